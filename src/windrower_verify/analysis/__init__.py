@@ -1,0 +1,1 @@
+"""Analyses: pure functions from parameters to frozen results."""

@@ -1,0 +1,1 @@
+"""Linear models of the paper's loops (python-control objects)."""
