@@ -21,6 +21,7 @@ import math
 import re
 import tomllib
 from dataclasses import dataclass
+from functools import lru_cache
 from importlib import resources
 from pathlib import Path
 from typing import Any, Iterator, Mapping
@@ -108,13 +109,20 @@ class Params(Mapping[str, Any]):
                 out[k] = v
         return out
 
-    def with_overrides(self, overrides: Mapping[str, Any]) -> "Params":
-        """A new validated tree with dotted keys replaced (used by sweeps and tests)."""
+    def with_overrides(self, overrides: Mapping[str, Any], *, check_domain: bool = True) -> "Params":
+        """A new tree with dotted keys replaced (used by sweeps, inferences and tests).
+
+        Keys and types are always checked; ``check_domain=False`` skips the cross-key
+        domain rules, for analyses that scan one loop's parameter beyond what the whole
+        cascade's configuration would accept (e.g. the velocity sample time alone).
+        """
         data = self.to_dict()
+        flat = _defaults_flat()
         for dotted, value in overrides.items():
-            _check_known(dotted, value, _defaults_flat(), source="<override>", line=None)
+            _check_known(dotted, value, flat, source="<override>", line=None)
             _assign(data, dotted, value)
-        validate(data, source="<override>", lines={})
+        if check_domain:
+            validate(data, source="<override>", lines={})
         return Params(data)
 
 
@@ -142,11 +150,17 @@ def _merge_new(into: dict, new: Mapping[str, Any], where: str) -> None:
             into[k] = copy.deepcopy(v)
 
 
-def _paper_document() -> dict:
+@lru_cache(maxsize=1)
+def _paper_document_cached() -> str:
     doc: dict = {}
     for f in _shipped_files():
         _merge_new(doc, tomllib.loads(f.read_text(encoding="utf-8")), f.name)
-    return doc
+    return json.dumps(doc)
+
+
+def _paper_document() -> dict:
+    """The shipped files merged (parsed once per process; a fresh copy each call)."""
+    return json.loads(_paper_document_cached())
 
 
 def paper_defaults() -> dict:

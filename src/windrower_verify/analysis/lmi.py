@@ -1,0 +1,762 @@
+"""Switched-system Lyapunov analysis of the cylinder position loop (Sec. 2.4-2.5, Fig. 9).
+
+The paper proves each branch stable by its root locus and concludes that the switched
+controller is stable ("the other branches ... retain the same basic root locus profile.
+Hence, the system is stable in regions 1A and 1B", Sec. 2.5.1).  Stability of every mode
+does not imply stability under switching.  This module builds the modes, searches a
+common quadratic Lyapunov function with cvxpy + Clarabel, and never trusts the solver:
+every certificate is re-checked numerically and then proved in exact rational arithmetic
+(:mod:`.certify`).
+
+Realisation of the controller state (it matters when the compensator switches)
+-------------------------------------------------------------------------------
+The bank of lag compensators of Fig. 8 is taken to run *as a bank*: every compensator
+is updated at every sample with the same error e = r - y, and the switch of Fig. 9
+only selects whose output uc drives the deadzone inversion.  Each compensator's output
+is then a function of the error history alone, whatever its internal realisation, so
+switching keeps every state meaningful.  Written minimally, the bank keeps one filter
+state per distinct compensator pole q::
+
+    w_q[k+1] = q w_q[k] + e[k]                       (e = r - y = -ytilde)
+    uc[k]    = Kcp_n ((pole_n - zero_n) w_{pole_n}[k] + e[k])   (branch n selected)
+
+since Kcp (z - zero)/(z - pole) = Kcp (1 + (pole - zero)/(z - pole)).  The state is
+x = (ytilde, w_q1, ..., w_qm), ytilde = y - r in mm, the poles q sorted ascending.  With
+the shipped design (one pole for all four branches) x = (y - r, w).
+
+Modes (every branch in every region it can drive, Fig. 7 / Fig. 9)
+------------------------------------------------------------------
+plant in a sample: ytilde[k+1] = ytilde[k] + T K uc[k]  (ZOH of dy/dt = K uc), so
+A(K) = [[1 - T K Kcp, T K Kcp (pole - zero) ...], [-1, q, ...], ...], affine in K.
+
+* region 1A / 1B  K = ka1 / kb1 at the vertices (1 -/+ ka1_rel_uncertainty).
+* region 2A / 2B  blocked flow, K = 0 (Eq. 10): marginal, eigenvalue 1.
+* region 3A / 3B  Eq. 11, dy/dt = KA3 y uc = (KA3 y) uc: the integrator with the
+  state-dependent gain K = KA3 |y| in (0, KA3 (1 + ka3_rel_uncertainty) * stroke]; over a
+  sample the exact map is ytilde[k+1] = ytilde[k] + T Kbar uc with Kbar between
+  KA3 y[k] and KA3 y[k+1], so the vertices K = 0 and K = KA3_max * stroke cover it.
+* branch 4's band |uc| < delta3 (zero current, both ports to tank, the spring centres
+  the cylinder, r = 0): ytilde[k+1] = lam ytilde[k] with an unprinted spring-return rate,
+  covered by the vertices lam = 0 and lam = 1 (every rate >= 0).
+
+A Lyapunov inequality Ai' P Ai <= P is convex in Ai (Schur complement), so a P valid at
+the vertices holds on the whole segment between them, also when the gain varies from
+sample to sample.  The same segment [0, K_max] also holds every sector effect of the
+inversion (flow ~ uc - delta2 beyond the deadband, saturation at uc_max): each is an
+effective gain in [0, K].  The exact matrices are computed in rational arithmetic from
+the exact binary values of the configuration floats; the solver gets their nearest floats.
+
+Allowed transitions (Fig. 9 read from Sec. 2.4): for a setpoint r > 0 branches 1 and 2
+alternate (|e| vs delta1); r < 0: branches 1 and 3; r = 0: branch 4 only ("Branch 4 is
+used when rcp = 0").  Within a branch the region follows uc and y, arbitrarily.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+from fractions import Fraction
+
+import numpy as np
+
+from ..config import Params
+from . import certify as ex
+
+SOLVER = "CLARABEL"
+MARGIN_TOL = 1e-9          # solver margin t below this is not a certificate
+BISECTION_STEPS = 12
+DECAY_SLACK = 0.05         # certified rho^2 = rho*^2 + slack (1 - rho*^2)
+SEARCH_LEN = 12            # longest power in destabilising-sequence search
+DWELL_MAX = 400            # samples
+
+REALISATION = (
+    "Bank realisation: every lag compensator of Fig. 8 is updated at every sample with the "
+    "same error e = r - y and the switch selects whose output drives the inversion; minimal "
+    "form: one filter state per distinct pole q, w_q[k+1] = q w_q[k] + e[k], and branch n "
+    "outputs uc = Kcp_n ((pole_n - zero_n) w_{pole_n} + e). State x = (y - r [mm], w_q ...), "
+    "poles ascending. The mode matrices are exact rationals computed from the exact binary "
+    "values of the configuration floats; the solver sees their nearest floats.")
+
+
+@dataclass(frozen=True)
+class Mode:
+    """One linear mode x[k+1] = A x[k] of a switched system."""
+
+    name: str
+    A: tuple                      # exact: tuple of tuples of Fraction
+    branch: int | None = None
+    regions: tuple = ()
+    group: tuple = ()             # Fig. 9 setpoint groups in which the mode can run
+    gain: str = ""                # description of the plant gain at this vertex
+
+    @property
+    def n(self) -> int:
+        return len(self.A)
+
+    def exact(self) -> list:
+        return [list(r) for r in self.A]
+
+    def float(self) -> np.ndarray:
+        return np.array([[float(v) for v in r] for r in self.A])
+
+
+def modes_from_matrices(mats, names=None, groups=None) -> list:
+    """Modes from float or rational matrices (each entry taken exactly)."""
+    out = []
+    for i, m in enumerate(mats):
+        name = names[i] if names else f"A{i + 1}"
+        out.append(Mode(name, tuple(tuple(ex.frac(v) for v in r) for r in m),
+                        group=tuple(groups[i]) if groups else ("all",)))
+    return out
+
+
+# --------------------------------------------------------------------------- cylinder modes
+
+def _f(x) -> Fraction:
+    return ex.frac(float(x))
+
+
+REALISATIONS = {
+    "bank": REALISATION,
+    "observer": ("Single compensator state carried across switches, coefficients switched "
+                 "(observer/transposed-direct form): s[k+1] = pole_n s[k] + Kcp_n (pole_n - zero_n) e[k], "
+                 "uc = s + Kcp_n e; state (y - r, s), s in units of uc."),
+    "direct": ("Shared difference-equation history, coefficients switched: uc[k] = pole_n uc[k-1] + "
+               "Kcp_n (e[k] - zero_n e[k-1]); state (y - r, uc[k-1], e[k-1])."),
+}
+
+
+def cylinder_modes(params: Params, realisation: str = "bank") -> tuple[list, list]:
+    """The cylinder loop's modes (see module docstring) and the state names.
+
+    ``realisation``: "bank" (the analysis' reading), or the variants "observer" and
+    "direct" (one compensator memory whose coefficients switch), see ``REALISATIONS``.
+    """
+    if realisation not in REALISATIONS:
+        raise ValueError(f"realisation must be one of {sorted(REALISATIONS)}, not {realisation!r}")
+    cyl = params.cylinder
+    pl = cyl.plant
+    T = _f(cyl.sample_time)
+    d1 = _f(pl.ka1_rel_uncertainty)
+    d3 = _f(pl.ka3_rel_uncertainty)
+    ka1, kb1, ka3, stroke = _f(pl.ka1), _f(pl.kb1), _f(pl.ka3), _f(pl.stroke)
+    br = {n: cyl[f"branch{n}"] for n in range(1, 5)}
+    poles = sorted({_f(br[n].pole) for n in br})
+    if realisation == "bank":
+        n = 1 + len(poles)
+        states = ["y - r (mm)"] + [f"w[pole={float(q)!r}] (mm*sample)" for q in poles]
+    elif realisation == "observer":
+        n, states = 2, ["y - r (mm)", "s (uc units)"]
+    else:
+        n, states = 3, ["y - r (mm)", "uc[k-1]", "e[k-1] (mm)"]
+
+    def mat(branch: int, k: Fraction | None, lam: Fraction | None = None) -> tuple:
+        b = br[branch]
+        kcp, z0, p0 = _f(b.kcp), _f(b.zero), _f(b.pole)
+        a = ex.zeros(n, n)
+        if realisation == "bank":
+            j = 1 + poles.index(p0)
+            if lam is None:
+                g = T * k * kcp
+                a[0][0] = 1 - g
+                a[0][j] = g * (p0 - z0)
+            else:
+                a[0][0] = lam
+            for i, q in enumerate(poles):
+                a[1 + i][0] = Fraction(-1)
+                a[1 + i][1 + i] = q
+        elif realisation == "observer":
+            if lam is None:
+                a[0][0], a[0][1] = 1 - T * k * kcp, T * k
+            else:
+                a[0][0] = lam
+            a[1][0], a[1][1] = -kcp * (p0 - z0), p0
+        else:
+            # uc = p0 uc_prev - kcp ytilde - kcp z0 e_prev
+            urow = [-kcp, p0, -kcp * z0]
+            if lam is None:
+                a[0] = [(1 if i == 0 else 0) + T * k * urow[i] for i in range(3)]
+            else:
+                a[0][0] = lam
+            a[1] = list(urow)
+            a[2][0] = Fraction(-1)
+        return tuple(tuple(r) for r in a)
+
+    lo1, hi1 = 1 - d1, 1 + d1
+    k3max = ka3 * (1 + d3) * stroke
+    rel1 = float(pl.ka1_rel_uncertainty)
+    rel3 = float(pl.ka3_rel_uncertainty)
+    specs = []  # (branch, regions, group, gain text, K or None, lam or None)
+    grp = {1: ("r>0", "r<0"), 2: ("r>0",), 3: ("r<0",), 4: ("r=0",)}
+    for b_ in (1, 2, 3, 4):
+        sides = {1: "AB", 2: "A", 3: "B", 4: "AB"}[b_]
+        for s in sides:
+            k = ka1 if s == "A" else kb1
+            kname = "ka1" if s == "A" else "kb1"
+            specs.append((b_, (f"1{s}",), f"{kname}*(1-{rel1:g})", k * lo1, None))
+            specs.append((b_, (f"1{s}",), f"{kname}*(1+{rel1:g})", k * hi1, None))
+        if b_ in (2, 3):
+            s = "A" if b_ == 2 else "B"
+            specs.append((b_, (f"2{s}", f"3{s}"), "0 (blocked; Eq. 11 at y = 0)", Fraction(0), None))
+            specs.append((b_, (f"3{s}",), f"ka3*(1+{rel3:g})*stroke", k3max, None))
+        if b_ == 4:
+            specs.append((b_, ("3A/3B zero current",), "spring return lam = 1", None, Fraction(1)))
+            specs.append((b_, ("3A/3B zero current",), "spring return lam = 0", None, Fraction(0)))
+    modes: list = []
+    for b_, regs, gtext, k, lam in specs:
+        a = mat(b_, k, lam)
+        name = f"branch{b_}.{'/'.join(regs)}.K={gtext}" if lam is None else f"branch{b_}.{regs[0]}.{gtext}"
+        modes.append(Mode(name, a, b_, regs, grp[b_], gtext))
+    return modes, states
+
+
+def merge_identical(modes: list) -> list:
+    """Modes with exactly equal matrices merged (names joined in order)."""
+    out: list = []
+    for m in modes:
+        for i, o in enumerate(out):
+            if o.A == m.A:
+                out[i] = Mode(o.name + " | " + m.name, o.A, o.branch if o.branch == m.branch else None,
+                              tuple(dict.fromkeys(o.regions + m.regions)),
+                              tuple(dict.fromkeys(o.group + m.group)), o.gain + " | " + m.gain)
+                break
+        else:
+            out.append(m)
+    return out
+
+
+# --------------------------------------------------------------------------- classification
+
+def classify(mode: Mode) -> dict:
+    """'stable' (Schur), 'marginal' (simple eigenvalue exactly 1, the rest inside) or
+    'unstable', decided exactly on the rational matrix."""
+    a = mode.exact()
+    c = ex.charpoly(a)
+    rho = float(max(abs(np.linalg.eigvals(mode.float()))))
+    if ex.schur_stable_poly(c):
+        kind = "stable"
+    elif sum(c) == 0:  # p(1) == 0: divide by (z - 1)
+        q = [c[0]]
+        for ck in c[1:-1]:
+            q.append(ck + q[-1])
+        kind = "marginal" if (sum(q) != 0 and ex.schur_stable_poly(q)) else "unstable"
+    else:
+        kind = "unstable"
+    return {"kind": kind, "spectral_radius": rho}
+
+
+# --------------------------------------------------------------------------- the LMI
+
+class _CommonLyapunov:
+    """max t  s.t.  P >= t I, trace P = 1, rho2 P - A'PA >= t I (stable),
+    Q'PV = 0 and W'(P - A'PA)W >= t I (marginal).  rho2 is a cvxpy Parameter (DPP)."""
+
+    def __init__(self, stable: list, marginal: list, n: int, parametric: bool = True):
+        import cvxpy as cp
+        self.cp = cp
+        self.P = cp.Variable((n, n), symmetric=True)
+        self.t = cp.Variable()
+        self.parametric = parametric
+        self.rho2 = cp.Parameter(nonneg=True, value=1.0) if parametric else 1.0
+        I = np.eye(n)
+        P, t = self.P, self.t
+        cons = [P >> t * I, cp.trace(P) == 1]  # trace normalisation: t < 0 means no P
+        for a in stable:
+            m = self.rho2 * P - a.T @ P @ a
+            cons.append(0.5 * (m + m.T) >> t * I)
+        for a, v, q, w in marginal:
+            if q.size and v.size:
+                cons.append(q.T @ P @ v == 0)
+            m = P - a.T @ P @ a
+            k = w.shape[1]
+            if k:
+                mw = w.T @ m @ w
+                cons.append(0.5 * (mw + mw.T) >> t * np.eye(k))
+        self.prob = cp.Problem(cp.Maximize(t), cons)
+        self.solves = 0
+
+    def solve(self, rho2: float) -> tuple[str, float | None, np.ndarray | None]:
+        if self.parametric:
+            self.rho2.value = rho2
+        elif rho2 != 1.0:
+            raise ValueError("a non-parametric problem is solved at rho^2 = 1 only")
+        try:
+            self.prob.solve(solver=SOLVER)
+        except Exception as err:  # solver failure is inconclusive, never a pass
+            self.solves += 1
+            return f"error: {type(err).__name__}", None, None
+        self.solves += 1
+        st = self.prob.status
+        if st != "optimal":
+            return st, None, None
+        return st, float(self.t.value), np.array(self.P.value)
+
+
+def _marginal_data(mode: Mode):
+    v, q, w = ex.marginal_constraints(mode.exact())
+    f = lambda m, n: np.array(ex.to_float(m)) if m else np.zeros((n, 0))
+    return v, q, w, f(v, mode.n), f(q, mode.n), f(w, mode.n)
+
+
+def common_lyapunov(modes: list, *, dt: float | None = None, decay: bool = True) -> dict:
+    """Common quadratic Lyapunov function for ``modes`` with exact verification.
+
+    Returns status ("feasible" | "infeasible" | "inconclusive"), certificate_verified,
+    certificate, margin, contraction (certified rho), decay_rate (-ln rho / dt), solver,
+    exact check items.  "infeasible": the solver's best margin t is < -MARGIN_TOL (no
+    common P exists with that margin; a destabilising sequence, if found elsewhere, proves
+    that no common P of any kind exists).
+    """
+    info = [classify(m) for m in modes]
+    stable = [m for m, c in zip(modes, info) if c["kind"] == "stable"]
+    marginal = [m for m, c in zip(modes, info) if c["kind"] == "marginal"]
+    unstable = [m.name for m, c in zip(modes, info) if c["kind"] == "unstable"]
+    out = {"status": "inconclusive", "certificate_verified": False, "certificate": None,
+           "margin": None, "contraction": None, "contraction_solver": None, "decay_rate": None,
+           "solver": {"name": SOLVER, "status": None, "solves": 0, "t_opt": None},
+           "exact_check": None, "numeric_check": None, "unstable_modes": unstable,
+           "mode_kinds": [c["kind"] for c in info]}
+    if unstable:
+        out["status"] = "infeasible"
+        out["reason"] = "a mode is not Schur stable by itself"
+        return out
+    n = modes[0].n
+    mdata = [_marginal_data(m) for m in marginal]
+    prob = _CommonLyapunov([m.float() for m in stable],
+                           [(m.float(), d[3], d[4], d[5]) for m, d in zip(marginal, mdata)], n,
+                           parametric=bool(decay and stable))
+    st, t1, p1 = prob.solve(1.0)
+    out["solver"].update(status=st, t_opt=t1)
+    try:
+        import cvxpy
+        import clarabel
+        out["solver"].update(cvxpy=cvxpy.__version__, clarabel=clarabel.__version__)
+    except Exception:  # pragma: no cover
+        pass
+    if st != "optimal":
+        out["solver"]["solves"] = prob.solves
+        out["reason"] = f"solver status {st!r} at rho = 1"
+        return out
+    if t1 < -MARGIN_TOL:
+        out["status"] = "infeasible"
+        out["solver"]["solves"] = prob.solves
+        out["reason"] = f"best common-P margin t = {t1:.3e} < 0"
+        return out
+    if t1 <= MARGIN_TOL:
+        out["solver"]["solves"] = prob.solves
+        out["reason"] = f"common-P margin t = {t1:.3e} within the solver tolerance"
+        return out
+    # ---- decay rate: bisection on rho for the asymptotically stable modes
+    rho_lo = max((classify(m)["spectral_radius"] for m in stable), default=0.0)
+    lo, hi = rho_lo, 1.0
+    if decay and stable:
+        for _ in range(BISECTION_STEPS):
+            mid = 0.5 * (lo + hi)
+            s, t, _p = prob.solve(mid * mid)
+            if s == "optimal" and t is not None and t > MARGIN_TOL:
+                hi = mid
+            else:
+                lo = mid
+        rho_star = hi
+        rho2c = rho_star ** 2 + DECAY_SLACK * (1 - rho_star ** 2)
+    else:
+        rho_star, rho2c = 1.0, 1.0
+    s, tc, pc = prob.solve(rho2c) if rho2c != 1.0 else (st, t1, p1)
+    if s != "optimal" or tc is None or tc <= MARGIN_TOL:  # fall back to the rho = 1 certificate
+        rho2c, tc, pc = 1.0, t1, p1
+    out["solver"].update(solves=prob.solves, t_certificate=tc)
+    # ---- numeric re-check of the float certificate
+    num = {"P_min_eig": float(np.linalg.eigvalsh(0.5 * (pc + pc.T)).min())}
+    num["stable_min_eig"] = min((float(np.linalg.eigvalsh(pc - m.float().T @ pc @ m.float()).min())
+                                 for m in stable), default=None)
+    num["ok"] = num["P_min_eig"] > 0 and (num["stable_min_eig"] is None or num["stable_min_eig"] > 0)
+    out["numeric_check"] = num
+    # ---- exact certificate: rational P, exact equalities for the marginal modes
+    pr = ex.rationalize(pc.tolist())
+    rows = []
+    for (v, q, _w, *_f) in mdata:
+        rows += ex.constraint_rows(n, v, q)
+    pr = ex.project_onto_constraints(pr, rows)
+    rho2_exact = Fraction(rho2c).limit_denominator(10 ** 12) if rho2c != 1.0 else None
+    chk = ex.check_lyapunov(pr, [(m.name, m.exact()) for m in stable],
+                            [(m.name, m.exact()) for m in marginal], rho2_exact)
+    out["exact_check"] = chk
+    out["certificate_verified"] = bool(chk["verified"] and num["ok"])
+    pf = np.array(ex.to_float(pr))
+    out["certificate"] = {"P": pf.tolist(), "P_exact": ex.to_str(pr),
+                          "rho2_exact": None if rho2_exact is None else str(rho2_exact)}
+    lam_max = float(np.linalg.eigvalsh(pf).max())
+    margins = [float(np.linalg.eigvalsh(pf - m.float().T @ pf @ m.float()).min()) / lam_max for m in stable]
+    for m, (v, q, w, *_r) in zip(marginal, mdata):
+        if w:
+            wf = np.array(ex.to_float(w))
+            mm = wf.T @ (pf - m.float().T @ pf @ m.float()) @ wf
+            margins.append(float(np.linalg.eigvalsh(0.5 * (mm + mm.T)).min()) / lam_max)
+    out["margin"] = min(margins) if margins else None
+    out["margin_definition"] = ("min over strict inequalities of lambda_min(P - A'PA)/lambda_max(P) "
+                                "(marginal modes: on the complement of the eigenvalue-1 eigenvectors), "
+                                "evaluated in float on the exact rational matrices; the proof is the "
+                                "exact pivots in exact_check")
+    if out["certificate_verified"]:
+        out["status"] = "feasible"
+        if rho2_exact is not None:
+            rho_c = math.sqrt(float(rho2_exact))
+            out["contraction"] = rho_c
+            out["contraction_solver"] = rho_star
+            if dt:
+                out["decay_rate"] = -math.log(rho_c) / dt
+    else:
+        out["reason"] = "the rounded certificate failed the exact check"
+    return out
+
+
+# --------------------------------------------------------------------------- instability
+
+def _transition_pairs(modes: list) -> list:
+    """(i, j), i != j, for modes sharing a Fig. 9 group (switching allowed between them)."""
+    pairs = []
+    for i, a in enumerate(modes):
+        for j, b in enumerate(modes):
+            if i != j and set(a.group) & set(b.group):
+                pairs.append((i, j))
+    return pairs
+
+
+def destabilising_sequence(modes: list, max_len: int = SEARCH_LEN) -> dict | None:
+    """Search periodic switching sequences A_j^b A_i^a (a, b <= max_len, i -> j allowed)
+    for a product with spectral radius > 1; the best one is proved exactly (the rational
+    product has an eigenvalue of modulus >= r > 1).  Returns None if none is found."""
+    if not modes:
+        return None
+    mats = [m.float() for m in modes]
+    n = mats[0].shape[0]
+    powers = [[np.eye(n)] for _ in mats]
+    for i, a in enumerate(mats):
+        for _ in range(max_len):
+            powers[i].append(a @ powers[i][-1])
+    best = (1.0, None)
+    for i, a in enumerate(mats):  # single unstable modes
+        r = float(max(abs(np.linalg.eigvals(a))))
+        if r > best[0] + 1e-12:
+            best = (r, [i])
+    cand, seqs = [], []
+    for i, j in _transition_pairs(modes):
+        for a_ in range(1, max_len + 1):
+            for b_ in range(1, max_len + 1):
+                cand.append(powers[j][b_] @ powers[i][a_])
+                seqs.append((i, a_, j, b_))
+    if cand:
+        ev = np.abs(np.linalg.eigvals(np.array(cand))).max(axis=1)
+        lens = np.array([s[1] + s[3] for s in seqs], dtype=float)
+        growth = ev ** (1.0 / lens)
+        k = int(np.argmax(growth))
+        if growth[k] > best[0] + 1e-12:
+            i, a_, j, b_ = seqs[k]
+            best = (float(growth[k]), [i] * a_ + [j] * b_)
+    if best[1] is None:
+        return None
+    seq = best[1]
+    prod = ex.product_growth([m.exact() for m in modes], seq)
+    rho_prod = float(max(abs(np.linalg.eigvals(np.array(ex.to_float(prod))))))
+    r = Fraction(1 + (rho_prod - 1) / 2).limit_denominator(10 ** 6)
+    proved = r > 1 and ex.spectral_radius_at_least(prod, r)
+    return {"sequence": [modes[i].name for i in seq], "sequence_index": seq, "length": len(seq),
+            "spectral_radius_product": rho_prod, "growth_per_sample": best[0],
+            "proved_exact": bool(proved), "proved_bound": str(r),
+            "note": ("the periodic switching sequence (product applied first to last) has "
+                     f"spectral radius {rho_prod:.6g} > 1: proved exactly via the Schur-Cohn "
+                     f"test on the rational product's characteristic polynomial scaled by {r}")}
+
+
+def simulate_switching(modes: list, *, P=None, sequence=None, steps: int = 400, runs: int = 32,
+                       seed: int = 0) -> dict:
+    """Cross-check by running the linear modes.
+
+    random: ``runs`` random initial states, the mode drawn uniformly among the modes of
+    one Fig. 9 group at every sample; worst-case: at every sample the allowed mode that
+    maximises the next V = x'Px (or ||x|| without P).  Reports the largest ||x_k||/||x_0||
+    and, with a certificate P, whether V ever increased (beyond 1e-9 relative) and the
+    bound sqrt(cond P) a certified design cannot exceed.  With ``sequence`` (mode indices),
+    also runs it periodically and reports the growth.
+    """
+    rng = np.random.default_rng(seed)
+    mats = [m.float() for m in modes]
+    n = mats[0].shape[0]
+    groups = sorted({g for m in modes for g in m.group})
+    members = {g: [i for i, m in enumerate(modes) if g in m.group] for g in groups}
+    Pm = None if P is None else np.array(P, dtype=float)
+    V = (lambda x: float(x @ Pm @ x)) if Pm is not None else (lambda x: float(x @ x))
+    worst_ratio, v_increase = 0.0, 0.0
+    for r_ in range(runs):
+        g = groups[r_ % len(groups)]
+        x0 = rng.standard_normal(n)
+        x = x0.copy()
+        idx = rng.choice(members[g], size=steps)
+        for i in idx:
+            xn = mats[i] @ x
+            if Pm is not None:
+                v_increase = max(v_increase, (V(xn) - V(x)) / max(V(x), 1e-300))
+            x = xn
+            worst_ratio = max(worst_ratio, float(np.linalg.norm(x) / np.linalg.norm(x0)))
+    greedy_ratio = 0.0
+    for g in groups:
+        for r_ in range(4):
+            x0 = rng.standard_normal(n)
+            x = x0.copy()
+            for _ in range(steps):
+                nxt = [mats[i] @ x for i in members[g]]
+                x = max(nxt, key=V)
+                greedy_ratio = max(greedy_ratio, float(np.linalg.norm(x) / np.linalg.norm(x0)))
+                if not np.isfinite(x).all() or np.linalg.norm(x) > 1e150:
+                    break
+    out = {"random_runs": runs, "steps": steps, "seed": seed,
+           "random_max_norm_ratio": worst_ratio, "worst_case_max_norm_ratio": greedy_ratio}
+    if Pm is not None:
+        w = np.linalg.eigvalsh(Pm)
+        bound = float(math.sqrt(w.max() / w.min()))
+        out["lyapunov_bound"] = bound
+        out["max_relative_V_increase"] = v_increase
+        out["never_diverges"] = bool(max(worst_ratio, greedy_ratio) <= bound * (1 + 1e-9) and v_increase <= 1e-9)
+    if sequence:
+        x0 = np.ones(n) / math.sqrt(n)
+        x = x0.copy()
+        periods = max(1, steps // len(sequence))
+        for _ in range(periods):
+            for i in sequence:
+                x = mats[i] @ x
+        out["sequence_periods"] = periods
+        out["sequence_norm_ratio"] = float(np.linalg.norm(x) / np.linalg.norm(x0))
+        out["sequence_diverges"] = bool(out["sequence_norm_ratio"] > 1e3)
+    return out
+
+
+# --------------------------------------------------------------------------- dwell time
+
+def _dwell_feasible(stable: list, pairs: list, N: int):
+    import cvxpy as cp
+    n = stable[0].n
+    I = np.eye(n)
+    Ps = [cp.Variable((n, n), symmetric=True) for _ in stable]
+    t = cp.Variable()
+    cons = []
+    for P, m in zip(Ps, stable):
+        a = m.float()
+        cons += [P >> t * I, P << I]
+        e = P - a.T @ P @ a
+        cons.append(0.5 * (e + e.T) >> t * I)
+    for i, j in pairs:
+        aN = np.linalg.matrix_power(stable[i].float(), N)
+        e = Ps[i] - aN.T @ Ps[j] @ aN
+        cons.append(0.5 * (e + e.T) >> t * I)
+    prob = cp.Problem(cp.Maximize(t), cons)
+    try:
+        prob.solve(solver=SOLVER)
+    except Exception:
+        return "error", None, None
+    if prob.status != "optimal":
+        return prob.status, None, None
+    return "optimal", float(t.value), [np.array(P.value) for P in Ps]
+
+
+def dwell_time(modes: list, dt: float | None = None, n_max: int = DWELL_MAX) -> dict:
+    """Minimum dwell time (Geromel & Colaneri, 2006, discrete time) for the asymptotically
+    stable modes along the allowed transitions: P_i > 0, A_i'P_iA_i < P_i and
+    (A_i^N)' P_j A_i^N < P_i for every allowed i -> j; then every switching signal that
+    stays >= N samples in each mode is stable.  Feasibility is monotone in N (if N works,
+    N + 1 does), so N is found by doubling and bisection; the certificate at N is proved
+    exactly.  Marginal modes (eigenvalue 1) cannot be part of a dwell-time argument and
+    are left out (listed)."""
+    kinds = [classify(m)["kind"] for m in modes]
+    stable = [m for m, k in zip(modes, kinds) if k == "stable"]
+    left_out = [m.name for m, k in zip(modes, kinds) if k != "stable"]
+    out = {"method": "Geromel-Colaneri mode-dependent Lyapunov functions, exact re-check",
+           "modes_left_out": left_out, "samples": None, "seconds": None, "verified": False}
+    if not stable:
+        out["reason"] = "no asymptotically stable mode"
+        return out
+    pairs = _transition_pairs(stable)
+    if not pairs:
+        out.update(samples=1, seconds=dt, verified=True, reason="no transitions between stable modes")
+        return out
+    ok = lambda N: (lambda r: r[0] == "optimal" and r[1] is not None and r[1] > MARGIN_TOL)(_dwell_feasible(stable, pairs, N))
+    N, prev = 1, 0
+    while N <= n_max and not ok(N):
+        prev, N = N, N * 2
+    if N > n_max:
+        if not ok(n_max):
+            out["reason"] = f"no certificate up to {n_max} samples"
+            return out
+        N = n_max
+    lo, hi = prev, N  # ok(hi), not ok(lo) (lo = 0 means untested)
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if ok(mid):
+            hi = mid
+        else:
+            lo = mid
+    st, t, Ps = _dwell_feasible(stable, pairs, hi)
+    # exact check
+    Pr = [ex.rationalize(P.tolist(), normalise=False) for P in Ps]
+    items = []
+    for i, (P, m) in enumerate(zip(Pr, stable)):
+        a = m.exact()
+        items.append(ex.is_pd(P)[0])
+        items.append(ex.is_pd(ex.add(P, ex.congruence(a, P), Fraction(-1)))[0])
+    for i, j in pairs:
+        aN = ex.matpow(stable[i].exact(), hi)
+        items.append(ex.is_pd(ex.add(Pr[i], ex.congruence(aN, Pr[j]), Fraction(-1)))[0])
+    out.update(samples=hi, seconds=None if dt is None else hi * dt, verified=bool(all(items)),
+               solver_margin=t, transitions=len(pairs),
+               certificates_exact=[ex.to_str(P) for P in Pr])
+    return out
+
+
+# --------------------------------------------------------------------------- the analyses
+
+def switched_stability(modes: list, *, dt: float | None = None, simulate: bool = True,
+                       dwell: bool = True) -> dict:
+    """The whole switched-system analysis of a list of modes (JSON-ready)."""
+    res = common_lyapunov(modes, dt=dt)
+    res["modes"] = [{"name": m.name, "kind": k, "branch": m.branch, "regions": list(m.regions),
+                     "groups": list(m.group), "A": m.float().tolist(), "A_exact": ex.to_str(m.exact()),
+                     "spectral_radius": classify(m)["spectral_radius"]}
+                    for m, k in zip(modes, res.pop("mode_kinds"))]
+    res["destabilising_sequence"] = None
+    res["dwell_time"] = None
+    if res["status"] != "feasible":
+        res["destabilising_sequence"] = destabilising_sequence(modes)
+        if dwell:
+            res["dwell_time"] = dwell_time(modes, dt)
+    else:
+        res["dwell_time"] = {"needed": False, "reason": "a common quadratic Lyapunov function exists "
+                             "(verified exactly): stability under arbitrary switching, no dwell time needed"}
+    if simulate:
+        seq = res["destabilising_sequence"]["sequence_index"] if res["destabilising_sequence"] else None
+        P = res["certificate"]["P"] if res["certificate_verified"] else None
+        res["simulation"] = simulate_switching(modes, P=P, sequence=seq)
+    return res
+
+
+GROUPS = ("r>0", "r<0", "r=0")
+
+
+def per_group(modes: list, dt: float | None) -> dict:
+    """A common quadratic Lyapunov function for each Fig. 9 setpoint group (the modes
+    that can follow one another without a setpoint change), each verified exactly."""
+    out = {}
+    for g in GROUPS:
+        mg = [m for m in modes if g in m.group]
+        if not mg:
+            continue
+        r = common_lyapunov(mg, dt=dt, decay=False)
+        out[g] = {"modes": [m.name for m in mg], "status": r["status"],
+                  "certificate_verified": r["certificate_verified"], "margin": r["margin"],
+                  "t_opt": r["solver"]["t_opt"], "solver_status": r["solver"]["status"],
+                  "P_exact": (r["certificate"] or {}).get("P_exact"), "reason": r.get("reason")}
+    return out
+
+
+def realisation_variant(params: Params, realisation: str) -> dict:
+    """The same analysis under another controller-state realisation (no simulation,
+    no dwell time): joint common P, per-group common P, destabilising-sequence search."""
+    raw, states = cylinder_modes(params, realisation)
+    modes = merge_identical(raw)
+    dt = float(params.cylinder.sample_time)
+    joint = common_lyapunov(modes, dt=dt, decay=False)
+    groups = per_group(modes, dt)
+    seq = destabilising_sequence(modes) if joint["status"] != "feasible" else None
+    return {"realisation": REALISATIONS[realisation], "states": states, "modes": len(modes),
+            "joint_status": joint["status"], "joint_certificate_verified": joint["certificate_verified"],
+            "joint_t_opt": joint["solver"]["t_opt"], "joint_reason": joint.get("reason"),
+            "per_group": {g: {k: v for k, v in r.items() if k != "P_exact"} for g, r in groups.items()},
+            "all_groups_verified": bool(groups) and all(r["certificate_verified"] for r in groups.values()),
+            "destabilising_sequence": seq}
+
+
+def analyze_lmi(params: Params, *, simulate: bool = True, variants: bool = True) -> dict:
+    """Switched-system Lyapunov analysis of the cylinder loop of ``params`` (JSON-ready).
+
+    Keys: status, certificate_verified, certificate {P, P_exact, rho2_exact}, margin,
+    margin_definition, contraction (certified rho: V(x+) <= rho^2 V(x) in every
+    asymptotically stable mode), contraction_solver, decay_rate (-ln rho / T, 1/s),
+    modes [...], realisation, states, solver {...}, exact_check, numeric_check,
+    destabilising_sequence, dwell_time, simulation (if ``simulate``), per_group
+    {"r>0" | "r<0" | "r=0": {...}}, all_groups_verified, variants {"observer", "direct"}
+    (if ``variants``).  ``status`` is that of ONE common P for every mode (arbitrary
+    switching among all of them); ``per_group`` is what Fig. 9 needs between setpoint changes.
+    """
+    raw, states = cylinder_modes(params)
+    modes = merge_identical(raw)
+    dt = float(params.cylinder.sample_time)
+    res = switched_stability(modes, dt=dt, simulate=simulate)
+    res["realisation"] = REALISATION
+    res["states"] = states
+    res["modes_before_merging"] = len(raw)
+    res["transitions"] = ("Fig. 9 read from Sec. 2.4: r > 0: branches 1 <-> 2; r < 0: 1 <-> 3; "
+                          "r = 0: branch 4 only; regions within a branch switch arbitrarily. The "
+                          "common-P search (status) covers arbitrary switching among all modes; "
+                          "per_group covers each setpoint group.")
+    groups = per_group(modes, dt)
+    res["per_group"] = groups
+    res["all_groups_verified"] = bool(groups) and all(r["certificate_verified"] for r in groups.values())
+    if variants:
+        res["variants"] = {name: realisation_variant(params, name) for name in ("observer", "direct")}
+    return res
+
+
+# --------------------------------------------------------------------------- negative controls
+
+def classic_unstable_pairs() -> dict:
+    """Textbook pairs of Schur-stable matrices that switching destabilises (exact rationals)."""
+    a = Fraction(7, 10)
+    h = Fraction(1, 2)
+    return {
+        "shear-pair": ([[a, a], [0, a]], [[a, 0], [a, a]]),      # product spectral radius 0.49*2.618 > 1
+        "nilpotent-swap": ([[0, 2], [0, h]], [[h, 0], [2, 0]]),  # A1 A2 = [[4, 0], [1, 0]]
+    }
+
+
+def negative_control(mats, names=None) -> dict:
+    """Switched analysis of an arbitrary set of matrices (all may switch arbitrarily)."""
+    modes = modes_from_matrices(mats, names)
+    return switched_stability(modes, dt=None, simulate=True)
+
+
+#: Overrides of this very loop: branch 1 (and 4) with a gain that passes the root-locus
+#: test in 1A and 1B (0 < Kcp < 2.25/(K T) for both sides, nominal plant), branches 2 and
+#: 3 as shipped, no plant uncertainty.  Every mode is Schur stable; switching is not.
+LOOP_NEGATIVE_OVERRIDES = {"cylinder.branch1.kcp": 600.0, "cylinder.branch4.kcp": 600.0,
+                           "cylinder.plant.ka1_rel_uncertainty": 0.0}
+
+
+def loop_negative_control(params: Params, overrides: dict | None = None) -> dict:
+    """analyze_lmi on the shipped design with ``LOOP_NEGATIVE_OVERRIDES`` (or others)."""
+    return analyze_lmi(params.with_overrides(overrides or LOOP_NEGATIVE_OVERRIDES))
+
+
+# --------------------------------------------------------------------------- robustness
+
+def max_certified_uncertainty(params: Params, key: str = "cylinder.plant.ka1_rel_uncertainty",
+                              steps: int = 12, hi: float = 0.95) -> dict:
+    """Largest value of ``key`` (a relative uncertainty) for which ONE common P exists
+    for every bank-realisation mode, by bisection on the solver's margin; the lower end
+    found is then verified exactly (the upper end is a solver estimate, not a proof)."""
+    def ok(val: float) -> bool:
+        modes = merge_identical(cylinder_modes(params.with_overrides({key: val}))[0])
+        r = common_lyapunov(modes, decay=False)
+        return r["status"] == "feasible"
+    lo = 0.0
+    if not ok(lo):
+        return {"key": key, "certified_up_to": None, "reason": "not certified even without uncertainty"}
+    if ok(hi):
+        return {"key": key, "certified_up_to": hi, "upper_estimate": None, "steps": 0}
+    up = hi
+    for _ in range(steps):
+        mid = 0.5 * (lo + up)
+        if ok(mid):
+            lo = mid
+        else:
+            up = mid
+    return {"key": key, "certified_up_to": lo, "not_certified_at": up, "steps": steps,
+            "note": "certified_up_to is verified exactly; not_certified_at is where the solver found no P"}

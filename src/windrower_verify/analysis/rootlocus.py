@@ -1,0 +1,150 @@
+"""Root loci (python-control ``root_locus_map``) and figures in the style of Figs. 5 and 10.
+
+Computing is separate from drawing: :func:`locus` returns the data, :func:`plot_root_locus`
+draws it: open-loop poles (x), zeros (o), the closed-loop poles at the configured gain
+(triangles), the unit circle, the constant-damping curve of the specification, and the
+poles at each stability bound marked with their gain.
+"""
+
+from __future__ import annotations
+
+import textwrap
+from dataclasses import dataclass
+from pathlib import Path
+
+import control as ct
+import numpy as np
+
+from ..config import Params
+from ..models import loops
+from . import exact_range
+
+
+@dataclass(frozen=True)
+class Locus:
+    name: str
+    title: str
+    gain_key: str
+    gain: float
+    dt: float
+    gains: np.ndarray
+    loci: np.ndarray          # [len(gains), n] closed-loop poles
+    ol_poles: np.ndarray
+    ol_zeros: np.ndarray
+    poles_at_gain: np.ndarray
+    bounds: tuple             # ((gain, poles ndarray, label), ...)
+
+
+def model_for(params: Params, name: str) -> loops.LoopModel:
+    """The loop model by its results name (see exact_range.char_for)."""
+    if name == "current":
+        return loops.current_loop(params, with_filter=False)
+    if name == "current.with_filter":
+        return loops.current_loop(params, with_filter=True)
+    if name.startswith("cylinder.branch"):
+        _, b, side = name.split(".")
+        return loops.cylinder_loop(params, int(b.removeprefix("branch")), side)
+    if name == "velocity":
+        return loops.velocity_loop(params, delay="none")
+    if name == "velocity.with_delay":
+        return loops.velocity_loop(params, delay="exact")
+    if name == "velocity.with_delay.samples":
+        return loops.velocity_loop(params, delay="samples")
+    raise KeyError(f"unknown loop {name!r}")
+
+
+def locus(params: Params, name: str, n: int = 1500) -> Locus:
+    model = model_for(params, name)
+    gi = exact_range.gain_interval(params, name)
+    top = (gi.upper if gi.upper else 10 * model.gain) * 1.6
+    top = max(top, 2 * model.gain)
+    gains = np.unique(np.concatenate([[0.0], np.geomspace(top * 1e-5, top, n), [model.gain]]))
+    L = model.open_loop(1.0)
+    data = ct.root_locus_map(L, gains)
+    loci = np.asarray(data.loci)
+    bounds = []
+    for g, kind in ((gi.lower, gi.boundary_kinds[0]), (gi.upper, gi.boundary_kinds[1])):
+        if g is not None and g > 0:
+            bounds.append((float(g), np.asarray(model.char_poles(g)), f"{model.gain_key.split('.')[-1]} = {g:.4g}"))
+    tf = ct.tf(L)
+    return Locus(name, model.title, model.gain_key, model.gain, model.dt, gains, loci,
+                 np.asarray(tf.poles()), np.asarray(tf.zeros()), np.asarray(model.char_poles()),
+                 tuple(bounds))
+
+
+def _zeta_curve(zeta: float, n: int = 400) -> np.ndarray:
+    """z = e^{sT} along s = wn(-zeta + j sqrt(1 - zeta^2)), wn T in [0, pi/sqrt(1-zeta^2)]."""
+    th = np.linspace(0, np.pi, n)
+    a = zeta / np.sqrt(1 - zeta ** 2)
+    return np.exp(-a * th + 1j * th)
+
+
+def plot_root_locus(params: Params, name: str, path: str | Path, *, zeta_spec: float | None = None) -> Path:
+    """Write the root-locus figure of a loop (``.svg`` or ``.png``); deterministic bytes."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    if path.suffix not in (".svg", ".png"):
+        raise ValueError(f"figure must end in .svg or .png, not {path.name!r}")
+    lc = locus(params, name)
+    zeta_spec = zeta_spec if zeta_spec is not None else (
+        params.specs.current_damping if name.startswith("current") else params.specs.cylinder_damping)
+    with plt.rc_context({"svg.hashsalt": "windrower-verify", "font.size": 9, "font.family": "DejaVu Sans"}):
+        fig, ax = plt.subplots(figsize=(5.6, 5.2))
+        t = np.linspace(0, 2 * np.pi, 721)
+        ax.plot(np.cos(t), np.sin(t), color="0.55", lw=0.8, ls="--", label="unit circle")
+        zc = _zeta_curve(zeta_spec)
+        ax.plot(zc.real, zc.imag, color="0.75", lw=0.7, ls=":")
+        ax.plot(zc.real, -zc.imag, color="0.75", lw=0.7, ls=":", label=f"ζ = {zeta_spec:g}")
+        for j in range(lc.loci.shape[1]):
+            br = lc.loci[:, j]
+            ax.plot(br.real, br.imag, color="tab:blue", lw=1.3, label="root locus" if j == 0 else None)
+        ax.plot(lc.ol_poles.real, lc.ol_poles.imag, "x", color="k", ms=8, mew=1.6, label="open-loop poles")
+        if len(lc.ol_zeros):
+            ax.plot(lc.ol_zeros.real, lc.ol_zeros.imag, "o", mfc="none", mec="k", ms=7, mew=1.3, label="open-loop zeros")
+        p = lc.poles_at_gain
+        key = lc.gain_key.split(".")[-1]
+        ax.plot(p.real, p.imag, "^", color="tab:red", ms=8,
+                label=f"closed loop, {key} = {lc.gain:g}")
+        for g, poles, label in lc.bounds:
+            gap = np.abs(np.abs(poles) - 1)
+            on = poles[gap <= gap.min() + 1e-6]
+            ax.plot(on.real, on.imag, "s", mfc="none", mec="tab:green", ms=8, mew=1.4)
+            ax.annotate(f"stability bound\n{label}", (on[0].real, on[0].imag), textcoords="offset points",
+                        xytext=(8, 10), fontsize=8, color="tab:green")
+        pts = np.concatenate([lc.ol_poles, lc.ol_zeros[np.abs(lc.ol_zeros) < 2], p])
+        lim = min(max(1.15, float(np.nanmax(np.abs(pts))) * 1.1), 2.2)
+        ax.set_xlim(-lim, lim); ax.set_ylim(-lim, lim)
+        ax.set_aspect("equal")
+        ax.axhline(0, color="0.85", lw=0.6); ax.axvline(0, color="0.85", lw=0.6)
+        ax.set_xlabel("Real axis"); ax.set_ylabel("Imaginary axis")
+        ax.set_title("\n".join(textwrap.wrap(lc.title, 62)), fontsize=8.5)
+        ax.legend(loc="lower left", fontsize=7, framealpha=0.9)
+        fig.tight_layout()
+        path.parent.mkdir(parents=True, exist_ok=True)
+        meta = {"Date": None} if path.suffix == ".svg" else {"Software": None}
+        fig.savefig(path, metadata=meta, dpi=130)
+        plt.close(fig)
+    return path
+
+
+def loop_name(params: Params, loop: str, *, branch: int = 1, region: str | None = None,
+              variant: str = "paper") -> str:
+    """The results name of a loop chosen on the command line."""
+    if loop == "current":
+        if variant not in ("paper", "with_filter"):
+            raise ValueError(f"the current loop has variants 'paper' and 'with_filter', not {variant!r}")
+        return "current.with_filter" if variant == "with_filter" else "current"
+    if loop == "cylinder":
+        sides = loops.BRANCH_REGION1[branch]
+        side = region or sides[0]
+        if side not in sides:
+            raise ValueError(f"branch {branch} drives region(s) {', '.join('1' + s for s in sides)}, not 1{side}")
+        return f"cylinder.branch{branch}.{side}"
+    if loop == "velocity":
+        if variant not in ("paper", "with_delay"):
+            raise ValueError(f"the velocity loop has variants 'paper' and 'with_delay', not {variant!r}")
+        return "velocity.with_delay" if variant == "with_delay" else "velocity"
+    raise ValueError(f"unknown loop {loop!r}")

@@ -1,0 +1,142 @@
+"""Command line: ``windrower-verify COMMAND ...``; ``main(argv) -> int``.
+
+Parses and dispatches only; every computation lives in the analysis modules.
+Exit codes: 0 done (gate: all checks passed), 1 gate check failed or inconclusive,
+2 usage, configuration or input error (message names file, line, key; no traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from .config import ConfigError, load_config
+
+LOOPS = ("current", "cylinder", "velocity")
+
+
+class UsageError(Exception):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # exit 2 with the message, through main's handler
+        raise UsageError(f"{self.prog}: {message}")
+
+
+def _add_config(p: argparse.ArgumentParser, positional: bool = False) -> None:
+    if not positional:
+        p.add_argument("--config", metavar="FILE", help="TOML file merged over the shipped paper design")
+    p.add_argument("--set", metavar="KEY=VALUE", action="append", default=[],
+                   help="override one config key by its dotted name, e.g. current.kpi=12 (repeatable)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = _Parser(prog="windrower-verify",
+                 description="Stability and design verification of the Foster et al. (2005) windrower cascade controller.")
+    sub = ap.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+
+    p = sub.add_parser("analyze", help="run every analysis, print a summary, optionally write the results JSON")
+    _add_config(p)
+    p.add_argument("--json", metavar="PATH", help="write the results document")
+
+    p = sub.add_parser("claims", help="the claims ledger as a table")
+    _add_config(p)
+
+    p = sub.add_parser("rlocus", help="one root-locus figure")
+    p.add_argument("loop", choices=LOOPS)
+    p.add_argument("--branch", type=int, default=1, choices=(1, 2, 3, 4), help="cylinder branch (default 1)")
+    p.add_argument("--region", choices=("A", "B"), default=None,
+                   help="cylinder region 1A or 1B (default: the first the branch drives)")
+    p.add_argument("--variant", choices=("paper", "with_filter", "with_delay"), default="paper",
+                   help="current: with_filter keeps the anti-aliasing filter; velocity: with_delay keeps the delay")
+    _add_config(p)
+    p.add_argument("--out", metavar="FILE", required=True, help="figure path ending in .svg or .png")
+    return ap
+
+
+def _params(args):
+    return load_config(getattr(args, "config", None), tuple(getattr(args, "set", []) or ()))
+
+
+# --------------------------------------------------------------------------- commands
+
+def cmd_analyze(args) -> int:
+    from .results import build_results, write_json
+    from .summary import format_summary
+
+    params = _params(args)
+    doc = build_results(params, progress=_progress())
+    if args.json:
+        write_json(doc, args.json)
+    sys.stdout.write(format_summary(doc))
+    if args.json:
+        sys.stdout.write(f"\nresults written to {args.json}\n")
+    return 0
+
+
+def cmd_claims(args) -> int:
+    from .claims import ledger
+    from .summary import format_claims
+
+    params = _params(args)
+    sys.stdout.write(format_claims(ledger(params, _external_claims(params))))
+    return 0
+
+
+def _external_claims(params) -> dict:
+    from .results import external_claims
+    return external_claims(params)
+
+
+def cmd_rlocus(args) -> int:
+    from .analysis.rootlocus import loop_name, plot_root_locus
+
+    params = _params(args)
+    out = Path(args.out)
+    if out.suffix not in (".svg", ".png"):
+        raise UsageError(f"rlocus: --out must end in .svg or .png, found {out.name!r}")
+    try:
+        name = loop_name(params, args.loop, branch=args.branch, region=args.region, variant=args.variant)
+    except ValueError as exc:
+        raise UsageError(f"rlocus: {exc}") from None
+    plot_root_locus(params, name, out)
+    print(f"wrote {out} ({name})")
+    return 0
+
+
+def _progress():
+    """A progress callback on stderr when it is a terminal and CI is not set."""
+    if os.environ.get("CI") or not sys.stderr.isatty():
+        return None
+
+    def say(msg: str) -> None:
+        sys.stderr.write(f"\r\033[K... {msg}")
+        sys.stderr.flush()
+    return say
+
+
+COMMANDS = {"analyze": cmd_analyze, "claims": cmd_claims, "rlocus": cmd_rlocus}
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser()
+    try:
+        try:
+            args = parser.parse_args(argv)
+        except SystemExit as exc:  # --help, --version
+            return int(exc.code or 0)
+        return COMMANDS[args.command](args)
+    except (ConfigError, UsageError) as exc:
+        sys.stderr.write(f"error: {exc}\n")
+        return 2
+    except BrokenPipeError:  # pragma: no cover
+        return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,196 @@
+"""The results document (schema_version 1): every analysis, as deterministic JSON.
+
+``build_results(params)`` runs the analyses and returns a plain dict; ``dumps`` /
+``write_json`` serialise it with sorted keys, floats rounded to 12 significant digits
+and non-finite numbers as ``null``, so the same inputs give the same bytes.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import platform
+from importlib import metadata
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from . import __version__
+from .config import Params, assumptions, config_hash
+from .analysis import exact_range, poles as pa
+from .analysis.rootlocus import model_for
+from .models import loops
+
+SCHEMA_VERSION = 1
+SIG_DIGITS = 12
+
+
+def _num(x: float) -> float | None:
+    x = float(x)
+    if not math.isfinite(x):
+        return None
+    if x == 0:
+        return 0.0
+    return float(f"{x:.{SIG_DIGITS}g}")
+
+
+def _pair(z: complex) -> list:
+    z = complex(z)
+    return [_num(z.real), _num(z.imag if abs(z.imag) > 1e-14 else 0.0)]
+
+
+def loop_result(params: Params, name: str) -> dict:
+    """One loop object of the contract (gain interval, poles, damping, settling, margins)."""
+    model = model_for(params, name)
+    gi = exact_range.gain_interval(params, name)
+    a = pa.analyze_poles(model)
+    inside = gi.contains(model.gain)
+    return {
+        "name": name,
+        "title": model.title,
+        "gain_key": model.gain_key,
+        "gain": _num(model.gain),
+        "dt": _num(model.dt),
+        "gain_interval": [None if gi.lower is None else _num(gi.lower), None if gi.upper is None else _num(gi.upper)],
+        "gain_interval_exact": [gi.lower_exact, gi.upper_exact],
+        "gain_interval_boundaries": list(gi.boundary_kinds),
+        "stable_intervals": [[None if lo is None else _num(lo), None if hi is None else _num(hi)]
+                             for lo, hi in gi.stable_intervals],
+        "characteristic_polynomial": gi.char_poly,
+        "poles": [_pair(p) for p in a.poles],
+        "spectral_radius": _num(a.spectral_radius),
+        "dominant_pole": _pair(a.dominant),
+        "damping_ratio": _num(a.damping_ratio),
+        "natural_frequency": _num(a.natural_frequency),
+        "settling_time_5pct": _num(a.settling_time_5pct),
+        "step": {"settling_time_5pct": _num(a.step.settling_time_5pct), "overshoot": _num(a.step.overshoot),
+                 "steady_state_error": _num(a.step.steady_state_error)},
+        "margins": {"gain_margin": _num(a.margins.gain_margin), "gain_margin_db": _num(a.margins.gain_margin_db),
+                    "phase_margin_deg": _num(a.margins.phase_margin_deg), "wpc": _num(a.margins.wpc),
+                    "wgc": _num(a.margins.wgc)},
+        "stable": bool(a.stable),
+        "gain_in_interval": bool(inside),
+        "variants": {},
+    }
+
+
+def _worst(regions: dict) -> dict:
+    """A branch's loop object: the worst case over the regions it drives."""
+    objs = list(regions.values())
+    worst = max(objs, key=lambda o: (o["spectral_radius"] is None, o["spectral_radius"] or 0.0))
+    out = dict(worst)
+    los = [o["gain_interval"][0] for o in objs]
+    his = [o["gain_interval"][1] for o in objs]
+    lo = max(x for x in los) if all(x is not None for x in los) else None
+    hi_vals = [x for x in his if x is not None]
+    hi = min(hi_vals) if hi_vals else None
+    out["gain_interval"] = [lo, hi]
+    his_exact = {o["gain_interval"][1]: o["gain_interval_exact"][1] for o in objs}
+    los_exact = {o["gain_interval"][0]: o["gain_interval_exact"][0] for o in objs}
+    out["gain_interval_exact"] = [los_exact.get(lo), his_exact.get(hi)]
+    out["damping_ratio"] = min((o["damping_ratio"] for o in objs if o["damping_ratio"] is not None), default=None)
+    out["settling_time_5pct"] = max((o["settling_time_5pct"] for o in objs if o["settling_time_5pct"] is not None),
+                                    default=None)
+    out["stable"] = all(o["stable"] for o in objs)
+    out["gain_in_interval"] = all(o["gain_in_interval"] for o in objs)
+    gms = [o["margins"]["gain_margin"] for o in objs if o["margins"]["gain_margin"] is not None]
+    pms = [o["margins"]["phase_margin_deg"] for o in objs if o["margins"]["phase_margin_deg"] is not None]
+    out["margins"] = dict(worst["margins"])
+    if gms:
+        out["margins"]["gain_margin"] = min(gms)
+        out["margins"]["gain_margin_db"] = _num(20 * math.log10(min(gms)))
+    if pms:
+        out["margins"]["phase_margin_deg"] = min(pms)
+    out["worst_region"] = worst["name"].rsplit(".", 1)[-1]
+    out["name"] = worst["name"].rsplit(".", 1)[0]
+    out["variants"] = {}
+    return out
+
+
+def loops_result(params: Params, progress: Callable[[str], None] | None = None) -> dict:
+    say = progress or (lambda _msg: None)
+    say("current loop")
+    cur = loop_result(params, "current")
+    cur["variants"]["with_filter"] = loop_result(params, "current.with_filter")
+    branches = {}
+    for n in range(1, 5):
+        say(f"cylinder branch {n}")
+        regions = {f"1{side}": loop_result(params, f"cylinder.branch{n}.{side}") for side in loops.BRANCH_REGION1[n]}
+        br = _worst(regions)
+        br["regions"] = regions
+        branches[str(n)] = br
+    printed_zero = -abs(params.cylinder.branch1.zero)
+    if printed_zero != params.cylinder.branch1.zero:
+        pv = params.with_overrides({"cylinder.branch1.zero": printed_zero})
+        branches["1"]["variants"]["eq5_as_printed"] = loop_result(pv, "cylinder.branch1.A")
+    say("velocity loop")
+    vel = loop_result(params, "velocity")
+    vel["with_delay"] = loop_result(params, "velocity.with_delay")
+    d, frac = loops.plants.delay_samples(params.velocity.delay, params.velocity.sample_time)
+    if frac:
+        vel["with_delay"]["variants"]["whole_samples"] = loop_result(params, "velocity.with_delay.samples")
+    return {"current": cur, "cylinder": {"branches": branches}, "velocity": vel}
+
+
+def versions() -> dict:
+    out = {"python": platform.python_version(), "windrower_verify": __version__}
+    for pkg in ("control", "sympy", "cvxpy", "clarabel", "numpy", "scipy", "matplotlib"):
+        try:
+            out[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            out[pkg] = None
+    return out
+
+
+def external_claims(params: Params, *, regions=None, lmi=None) -> dict:
+    """Claim verdicts decided by the per-region, LMI and reference-implementation modules."""
+    return {}
+
+
+def build_results(params: Params, *, progress: Callable[[str], None] | None = None) -> dict:
+    """Every analysis of the suite on one parameter tree."""
+    from . import claims as claims_mod
+
+    say = progress or (lambda _msg: None)
+    doc: dict[str, Any] = {
+        "schema_version": SCHEMA_VERSION,
+        "config": params.to_dict(),
+        "config_hash": config_hash(params),
+        "assumptions": assumptions(),
+        "versions": versions(),
+    }
+    doc["loops"] = loops_result(params, say)
+    external: dict = {}
+    doc["regions"], doc["lmi"], doc["validation"] = {}, {}, []
+    say("claims ledger")
+    doc["claims"] = claims_mod.ledger(params, external)
+    doc["checks"] = []
+    return doc
+
+
+def _clean(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        return _num(obj)
+    if isinstance(obj, complex):
+        return _pair(obj)
+    return obj
+
+
+def dumps(doc: dict) -> str:
+    return json.dumps(_clean(doc), sort_keys=True, indent=2, allow_nan=False, ensure_ascii=False) + "\n"
+
+
+def write_json(doc: dict, path: str | Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(dumps(doc), encoding="utf-8")
+    return path

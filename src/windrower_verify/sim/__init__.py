@@ -1,0 +1,1 @@
+"""The reference cascade implementation (controller as the embedded modules run it + plant)."""

@@ -1,0 +1,21 @@
+"""Optional numba compilation of the fixed-rate step functions.
+
+Every block is plain Python over scalars and small float arrays (C-like: explicit state,
+no allocation in the step).  With numba installed they are compiled (``cache=True``);
+without it they run unchanged, only slower.
+"""
+
+from __future__ import annotations
+
+try:  # pragma: no cover - exercised by whichever environment runs the tests
+    import numba as _numba
+
+    HAVE_NUMBA = True
+
+    def njit(fn):
+        return _numba.njit(cache=True, nogil=True)(fn)
+except ImportError:  # pragma: no cover
+    HAVE_NUMBA = False
+
+    def njit(fn):
+        return fn

@@ -1,0 +1,197 @@
+"""The whole cascade: controllers at their own rates, plant at the fine step; batch runs.
+
+One compiled loop (:func:`simulate_rows`) steps every run of a batch through the same
+time grid.  Per 100 Hz period k (t = k Tc)::
+
+    sample     measured currents (Gf outputs), cylinder position (quantised), filtered velocity
+    20 Hz      velocity PID (mode 'velocity'), its output delayed by the CAN bus
+    20 Hz      cylinder controller: Fig. 9 branch, lag bank, inversion -> i_ref
+    100 Hz     current PI per circuit -> PWM duties (or the reference itself in mode 'current')
+    fine step  PWM + dither -> solenoids + filters (exact) -> spool -> valve -> cylinder
+               -> drivetrain + sensor (exact) -> travelled distance
+
+Modes (what the reference drives): ``current`` (i_ref, A), ``cylinder`` (y_ref, mm,
+velocity loop open: the drivetrain still runs), ``velocity`` (v_ref, km/h).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import current_pi, cylinder, switching, valve, vehicle, velocity_pid
+from . import layout as L
+from ._jit import njit
+
+MODES = {"current": 0, "cylinder": 1, "velocity": 2}
+
+# logged columns (per 100 Hz sample, taken at the sample instant after the controllers ran)
+COLUMNS = ("t", "i_ref", "i", "i_true", "spool", "y_ref", "y", "y_meas", "branch", "uc",
+           "v_ref", "v", "v_true", "u_vel", "dist", "disturbance", "region")
+C = {name: k for k, name in enumerate(COLUMNS)}
+_T, _IREF, _I, _ITRUE, _SPOOL, _YREF, _Y, _YMEAS, _BRANCH, _UC = range(10)
+_VREF, _V, _VTRUE, _UVEL, _DIST, _DIST_D, _REGION = range(10, 17)
+N_COLUMNS = len(COLUMNS)
+CAN_BUF = 17
+
+
+@njit
+def _run_one(p, mode, ref, n_steps, table, table_ds, out, decimate, init):
+    n_sub = int(p[L.N_SUB])
+    n_cyl = int(p[L.N_CYL])
+    n_vel = int(p[L.N_VEL])
+    h, tc = p[L.H], p[L.TC]
+    ideal = p[L.IDEAL_CURRENT] != 0.0
+    s_cur = np.zeros(current_pi.N_STATE)
+    s_cyl = np.zeros(switching.N_STATE)
+    s_vel = np.zeros(velocity_pid.N_STATE)
+    xa = np.zeros(3)
+    xb = np.zeros(3)
+    can = np.zeros(CAN_BUF)
+    can_n = int(p[L.CAN_N])
+    y = init[0]
+    v = init[1]
+    vf = init[1]
+    spool = 0.0
+    dist = 0.0
+    i_ref = 0.0
+    y_ref = init[0]
+    u_vel = init[0] / p[L.UNIT_MM]
+    branch = 0
+    uc = 0.0
+    ua = 0.0
+    ub = 0.0
+    for j in range(CAN_BUF):
+        can[j] = u_vel
+    can_head = 0
+    scale = p[L.TERRAIN_SCALE]
+    for k in range(n_steps):
+        t = k * tc
+        meas_a = current_pi.measured_current(xa, p)
+        meas_b = current_pi.measured_current(xb, p)
+        y_meas = cylinder.measure_position(y, p)
+        v_meas = vf
+        v_ref = 0.0
+        if mode == 2:
+            v_ref = ref[k]
+            if k % n_vel == 0:
+                u_vel = velocity_pid.velocity_pid_step(s_vel, p, v_ref, v_meas)
+                can_head = (can_head + 1) % CAN_BUF
+                can[can_head] = u_vel
+                y_ref = can[(can_head - can_n) % CAN_BUF] * p[L.UNIT_MM]
+        elif mode == 1:
+            y_ref = ref[k]
+        if mode >= 1:
+            if k % n_cyl == 0:
+                i_ref, branch, uc = switching.cylinder_controller_step(s_cyl, p, y_ref, y_meas)
+        else:
+            i_ref = ref[k]
+        if not ideal:
+            ua, ub = current_pi.current_pi_step(s_cur, p, i_ref, meas_a, meas_b)
+        if k % decimate == 0:
+            r = k // decimate
+            out[_T, r] = t
+            out[_IREF, r] = i_ref
+            out[_I, r] = meas_a - meas_b
+            out[_ITRUE, r] = xa[0] - xb[0]
+            out[_SPOOL, r] = spool
+            out[_YREF, r] = y_ref
+            out[_Y, r] = y
+            out[_YMEAS, r] = y_meas
+            out[_BRANCH, r] = branch
+            out[_UC, r] = uc
+            out[_VREF, r] = v_ref
+            out[_V, r] = v_meas
+            out[_VTRUE, r] = v
+            out[_UVEL, r] = u_vel
+            out[_DIST, r] = dist
+            out[_DIST_D, r] = scale * vehicle.terrain_load(table, table_ds, dist)
+            out[_REGION, r] = valve.region_of(spool, p)
+        for j in range(n_sub):
+            ts = t + j * h
+            if ideal:
+                i_net = i_ref
+                spool = i_ref
+            else:
+                circuit = s_cur[current_pi.S_CIRCUIT]
+                current_pi.electrical_step(xa, current_pi.pwm_output(ua, circuit > 0.0, ts, p), p)
+                current_pi.electrical_step(xb, current_pi.pwm_output(ub, circuit < 0.0, ts, p), p)
+                i_net = xa[0] - xb[0]
+                spool = valve.spool_step(spool, i_net, p)
+            y = cylinder.cylinder_step(y, spool, p)
+            d = scale * vehicle.terrain_load(table, table_ds, dist)
+            v = vehicle.drivetrain_step(v, y, d, p)
+            vf = vehicle.sensor_step(vf, v, p)
+            dist += v / 3.6 * h
+
+
+@njit
+def _run_batch(P, mode, ref, n_steps, table, table_ds, out, decimate, init):
+    for b in range(P.shape[0]):
+        _run_one(P[b], mode, ref, n_steps, table, table_ds, out[b], decimate, init[b])
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """Logged signals of a batch: ``data[b, column, sample]``; ``columns`` names them."""
+
+    data: np.ndarray
+    mode: str
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.data[:, C[name], :]
+
+    @property
+    def t(self) -> np.ndarray:
+        return self.data[0, C["t"], :]
+
+
+def run_rows(rows: np.ndarray, mode: str, ref: np.ndarray, *, table: np.ndarray | None = None,
+             table_ds: float = vehicle.TABLE_DS, decimate: int = 1,
+             init: np.ndarray | None = None) -> BatchResult:
+    """Run a batch of parameter rows ``(B, N_PARAMS)`` on one reference (one value per 100 Hz step).
+
+    ``init[b] = (y0, v0)`` starts a run at a cylinder position and a speed (default rest).
+    """
+    rows = np.ascontiguousarray(np.atleast_2d(rows), dtype=float)
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {sorted(MODES)}, not {mode!r}")
+    ref = np.ascontiguousarray(ref, dtype=float)
+    n = ref.shape[0]
+    if table is None:
+        table = np.zeros(2)
+    decimate = int(decimate)
+    if decimate < 1:
+        raise ValueError("decimate must be >= 1")
+    B = rows.shape[0]
+    init = np.zeros((B, 2)) if init is None else np.ascontiguousarray(np.broadcast_to(init, (B, 2)), dtype=float)
+    out = np.zeros((B, N_COLUMNS, (n + decimate - 1) // decimate))
+    _run_batch(rows, MODES[mode], ref, n, np.ascontiguousarray(table, dtype=float), float(table_ds),
+               out, decimate, init)
+    return BatchResult(out, mode)
+
+
+def run_batch(params_seq, mode: str, ref: np.ndarray, *, terrain_scale=0.0, decimate: int = 1,
+              overrides_rows: dict | None = None, init=None) -> BatchResult:
+    """Monte-Carlo entry point: many parameter sets stepped together on one reference.
+
+    Parameters
+    ----------
+    params_seq : a Params tree or a sequence of them (one run each; same rates)
+    mode : 'current', 'cylinder' or 'velocity'
+    ref : reference at the 100 Hz base rate (A, mm or km/h by mode)
+    terrain_scale : float or per-run sequence; 0 = no terrain load
+    overrides_rows : {layout field name: value or per-run sequence} set on the rows
+        (implementation options that are not config keys, e.g. ``{"IDEAL_CURRENT": 1}``)
+    """
+    from ..config import Params  # local: avoid a cycle at import time
+    if isinstance(params_seq, Params):
+        params_seq = [params_seq]
+    params_seq = list(params_seq)
+    rows = L.param_rows(params_seq)
+    rows[:, L.TERRAIN_SCALE] = terrain_scale
+    for name, value in (overrides_rows or {}).items():
+        rows[:, L.FIELDS[name]] = value
+    table, ds = vehicle.terrain_table(params_seq[0])
+    return run_rows(rows, mode, ref, table=table, table_ds=ds, decimate=decimate, init=init)

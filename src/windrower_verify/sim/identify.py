@@ -1,0 +1,129 @@
+"""Identification of Gv as Sec. 2.6 did it: step test for the delay, RLS for gain and lag.
+
+* :func:`step_delay`: time from a step of the input until the output has moved by a
+  fraction (default 5 %) of its final change.
+* :func:`rls_forgetting`: recursive least squares with exponential forgetting
+  (Salgado et al. 1988 without the resetting) on the ARX form of a first-order model with
+  the delay found by the step test, at the velocity sample time Ts::
+
+      v[k] = a v[k-1] + b u[k-1-d] + c        =>  tau = -Ts / ln a,  K = b / (1 - a)
+
+  ``c`` absorbs an offset of the operating point.
+* :func:`kappa`: the fit index of Eq. 13.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def step_delay(t: np.ndarray, y: np.ndarray, t_step: float, fraction: float = 0.05,
+               t_end: float | None = None) -> float:
+    """Delay (s) from ``t_step`` until ``y`` has moved ``fraction`` of its final change."""
+    t = np.asarray(t, float)
+    y = np.asarray(y, float)
+    k0 = int(np.searchsorted(t, t_step))
+    k1 = len(t) if t_end is None else int(np.searchsorted(t, t_end))
+    y0 = y[max(k0 - 1, 0)]
+    yf = float(np.mean(y[max(k1 - 20, k0 + 1):k1]))
+    change = yf - y0
+    if change == 0.0:
+        return math.nan
+    moved = np.nonzero((y[k0:k1] - y0) / change >= fraction)[0]
+    if len(moved) == 0:
+        return math.nan
+    return float(t[k0 + moved[0]] - t_step)
+
+
+def tangent_delay(t: np.ndarray, y: np.ndarray, t_step: float, t_end: float | None = None) -> float:
+    """Ziegler-Nichols step-test dead time: where the tangent at the steepest point of the
+    response crosses the initial level, measured from the step (the construction that goes
+    with the Ziegler-Nichols tuning of Sec. 2.6)."""
+    t = np.asarray(t, float)
+    y = np.asarray(y, float)
+    k0 = int(np.searchsorted(t, t_step))
+    k1 = len(t) if t_end is None else int(np.searchsorted(t, t_end))
+    y0 = y[max(k0 - 1, 0)]
+    seg_t, seg_y = t[k0:k1], y[k0:k1]
+    slope = np.gradient(seg_y, seg_t)
+    sign = 1.0 if seg_y[-1] >= y0 else -1.0
+    j = int(np.argmax(sign * slope))
+    if slope[j] == 0.0:
+        return math.nan
+    return float(seg_t[j] - (seg_y[j] - y0) / slope[j] - t_step)
+
+
+def rls_forgetting(phi: np.ndarray, y: np.ndarray, lam: float = 0.995, p0: float = 1e4) -> tuple[np.ndarray, np.ndarray]:
+    """RLS with forgetting factor ``lam``: returns (final theta, theta history (N, n))."""
+    phi = np.asarray(phi, float)
+    y = np.asarray(y, float)
+    n = phi.shape[1]
+    theta = np.zeros(n)
+    P = np.eye(n) * p0
+    hist = np.zeros((len(y), n))
+    for k in range(len(y)):
+        f = phi[k]
+        Pf = P @ f
+        g = Pf / (lam + f @ Pf)
+        theta = theta + g * (y[k] - f @ theta)
+        P = (P - np.outer(g, Pf)) / lam
+        hist[k] = theta
+    return theta, hist
+
+
+def fit_first_order(u: np.ndarray, v: np.ndarray, ts: float, delay_samples: int,
+                    lam: float = 0.995) -> dict:
+    """RLS fit of ``v[k] = a v[k-1] + b u[k-1-d] + c`` on samples at ``ts``."""
+    d = int(delay_samples)
+    k0 = d + 1
+    phi = np.column_stack([v[k0 - 1:-1], u[:len(u) - k0], np.ones(len(v) - k0)])
+    theta, hist = rls_forgetting(phi, v[k0:], lam)
+    a, b, c = theta
+    if not 0.0 < a < 1.0:
+        return {"a": a, "b": b, "c": c, "gain": math.nan, "time_constant": math.nan}
+    return {"a": float(a), "b": float(b), "c": float(c), "gain": float(b / (1.0 - a)),
+            "time_constant": float(-ts / math.log(a)), "history": hist}
+
+
+def simulate_fopdt(t: np.ndarray, u: np.ndarray, gain: float, tau: float, delay: float,
+                   y0: float = 0.0, u0: float | None = None) -> np.ndarray:
+    """K e^{-delay s}/(tau s + 1) driven by ``u`` held between the samples of ``t`` (uniform grid)."""
+    t = np.asarray(t, float)
+    u = np.asarray(u, float)
+    dt = float(t[1] - t[0])
+    nd = int(round(delay / dt))
+    u0 = u[0] if u0 is None else u0
+    ud = np.concatenate([np.full(nd, u0), u[:len(u) - nd]]) if nd > 0 else u
+    a = math.exp(-dt / tau)
+    y = np.empty_like(u)
+    x = y0
+    for k in range(len(u)):
+        y[k] = x
+        x = a * x + gain * (1.0 - a) * ud[k]
+    return y
+
+
+def kappa(y: np.ndarray, yhat: np.ndarray) -> float:
+    """Eq. 13: 100 (1 - sum (y - yhat)^2 / sum (y - mean y)^2)."""
+    y = np.asarray(y, float)
+    yhat = np.asarray(yhat, float)
+    den = float(np.sum((y - y.mean()) ** 2))
+    if den == 0.0:
+        return math.nan
+    return 100.0 * (1.0 - float(np.sum((y - yhat) ** 2)) / den)
+
+
+def prbs_hold(n: int, dt: float, low: float, high: float, min_hold: float, max_hold: float,
+              seed: int = 3) -> np.ndarray:
+    """A deterministic random binary signal with hold times in [min_hold, max_hold] s."""
+    rng = np.random.default_rng(seed)
+    out = np.empty(n)
+    k, level = 0, high
+    while k < n:
+        m = int(round(rng.uniform(min_hold, max_hold) / dt))
+        out[k:k + m] = level
+        level = low if level == high else high
+        k += m
+    return out

@@ -1,0 +1,648 @@
+"""The analyses' predictions checked by running the reference implementation.
+
+:func:`validate` returns the ``validation`` list of the results document (id, analysis,
+simulation, agrees, note); :func:`sim_claims` the computed verdicts of the simulation
+claims of the ledger.  Every number comes from a run or from :mod:`..models.loops`;
+tolerances are the module constants below, each with its reason.
+
+Runs shared by several entries are computed once per call (and for the last two
+configurations, so that ``validate`` followed by ``sim_claims`` on the same parameters
+runs them once).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+
+import control as ct
+import numpy as np
+
+from ..config import Params, config_hash
+from ..models import loops, plants
+from . import cascade, identify, scenarios
+from . import layout as L
+
+# ---- tolerances (fractions of the step unless stated)
+LINEAR_MATCH_TOL = 0.01     # exact discretisation on both sides: only rounding separates them
+BOUND_MARGIN = 0.02         # 'just below / just above' the bound: +/-2 % of the gain
+HARDWARE_MATCH_TOL = 0.10   # loops whose hardware (current loop, spool, valve) the analysis drops
+ID_GAIN_TOL = 0.10          # identified Gv gain within 10 % of 6
+ID_TAU_TOL = 0.25           # identified time constant within 25 % of 0.85 s
+ID_DELAY_SAMPLES = 1        # identified delay within one velocity sample of 0.15 s (velocity.delay_rel_uncertainty)
+SS_TOL_CURRENT = 0.005      # A: 'feedback eliminates steady-state errors'
+SS_TOL_VELOCITY = 0.001     # fraction of the setpoint: 'zero steady-state error'
+OSC_MIN_SWITCHES = 2        # circuit changes in a hold window that make 'oscillation'
+
+
+# --------------------------------------------------------------------------- helpers
+
+def _spectral_radius(loop: loops.LoopModel, k: float) -> float:
+    return float(np.max(np.abs(loop.poles(k))))
+
+
+def linear_bound(loop: loops.LoopModel, k_start: float | None = None, rel: float = 1e-6) -> float:
+    """Smallest gain above ``k_start`` (default the configured gain) where a pole leaves |z| < 1."""
+    lo = loop.gain if k_start is None else k_start
+    if _spectral_radius(loop, lo) >= 1.0:
+        raise ValueError(f"{loop.name}: not stable at the starting gain {lo}")
+    hi = lo * 1.25
+    while _spectral_radius(loop, hi) < 1.0:
+        lo, hi = hi, hi * 1.25
+        if hi > 1e9:
+            return math.inf
+    while hi - lo > rel * hi:
+        mid = 0.5 * (lo + hi)
+        if _spectral_radius(loop, mid) < 1.0:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+def _step_model(loop: loops.LoopModel, n: int, k: float | None = None) -> np.ndarray:
+    cl = loop.closed_loop(k)
+    t = np.arange(n) * loop.dt
+    return np.asarray(ct.step_response(cl, T=t).outputs).squeeze()
+
+
+def _overshoot(y: np.ndarray, y0: float, y1: float) -> float:
+    step = y1 - y0
+    return float(max(np.max((y - y0) / step) - 1.0, 0.0))
+
+
+def _settling(t: np.ndarray, y: np.ndarray, y0: float, y1: float, band: float = 0.05) -> float:
+    err = np.abs((y - y1) / (y1 - y0))
+    out = np.nonzero(err > band)[0]
+    if len(out) == 0:
+        return 0.0
+    if out[-1] + 1 >= len(t):
+        return math.inf
+    return float(t[out[-1] + 1] - t[0])
+
+
+def _pole_settling(poles: np.ndarray, dt: float, band: float = 0.05) -> float:
+    r = float(np.max(np.abs(poles)))
+    return dt * math.log(band) / math.log(r)
+
+
+def current_exact_loop(params: Params) -> loops.LoopModel:
+    """Eq. 3 on the exact ZOH of the continuous cascade Gf(s) Gs(s) (the filter's input is not held)."""
+    c = params.current
+    dt = c.sample_time
+    plant = plants.zoh(ct.series(plants.solenoid(params), plants.antialias_filter(params)), dt)
+    return loops.LoopModel("current.with_filter.exact", "Current loop on ZOH(Gf Gs)", "current.kpi",
+                           float(c.kpi), dt, plant, loops.current_controller_unit(params))
+
+
+class _Runs:
+    """Memo of the runs one call shares."""
+
+    def __init__(self, params: Params):
+        self.params = params
+        self.memo: dict = {}
+
+    def get(self, key, fn):
+        if key not in self.memo:
+            self.memo[key] = fn()
+        return self.memo[key]
+
+
+_CACHE: "OrderedDict[str, _Runs]" = OrderedDict()
+
+
+def _runs_for(params: Params) -> _Runs:
+    key = config_hash(params)
+    if key not in _CACHE:
+        _CACHE[key] = _Runs(params)
+        while len(_CACHE) > 2:
+            _CACHE.popitem(last=False)
+    return _CACHE[key]
+
+
+def _entry(id_, analysis, simulation, agrees, note) -> dict:
+    return {"id": id_, "analysis": analysis, "simulation": simulation, "agrees": bool(agrees), "note": note}
+
+
+# --------------------------------------------------------------------------- current loop
+
+def _quiet(params: Params, **extra) -> Params:
+    over = {"sim.current.dither_amplitude": 0.0}
+    over.update(extra)
+    return params.with_overrides(over)
+
+
+_LIFT = {"UMAX_I": 1e9, "UMIN_I": -1e9}
+
+
+def _current_step_runs(params: Params, kpis, filt: bool, n: int, i0=0.5, i1=0.55, lifted=True):
+    ref = np.full(n, i1)
+    ref[:1] = i1
+    base = _quiet(params, **{"sim.current.measurement_filter": filt})
+    batch = [base.with_overrides({"current.kpi": float(k)}) for k in kpis]
+    r = cascade.run_batch(batch, "current", ref, overrides_rows=_LIFT if lifted else None)
+    return r["i"], r.t
+
+
+def _converges(e: np.ndarray, tol: float) -> bool:
+    n = len(e)
+    tail = np.abs(e[int(0.8 * n):])
+    return bool(np.all(np.isfinite(tail)) and np.max(tail) < tol)
+
+
+def current_entries(runs: _Runs) -> list[dict]:
+    params = runs.params
+    out = []
+    lin = loops.current_loop(params, with_filter=False)
+    n = 60
+    for filt, model, tag in ((False, lin, "CUR-STEP-POLES"), (True, current_exact_loop(params), "CUR-STEP-FILTER")):
+        i_sim, t = _current_step_runs(params, [params.current.kpi], filt, n, lifted=False, i1=0.5)
+        i_sim = i_sim[0]
+        i_mod = 0.5 * _step_model(model, n)
+        dev = float(np.max(np.abs(i_sim - i_mod)) / 0.5)
+        os_sim, os_mod = _overshoot(i_sim, 0.0, 0.5), _overshoot(i_mod, 0.0, 0.5)
+        ts_sim = _settling(t, i_sim, 0.0, 0.5)
+        poles = model.poles()
+        pole_txt = ", ".join(f"{z.real:.3f}{z.imag:+.3f}j" for z in poles[np.imag(poles) >= 0])
+        what = ("Eq. 3 on ZOH(Gs), filter left out as in Fig. 5" if not filt
+                else "Eq. 3 on the exact ZOH of Gf(s)Gs(s) (the hardware keeps the filter)")
+        note = (f"0.5 A step on solenoid A, dither off; max deviation of the sampled measured current "
+                f"from the model's step response {dev:.2e} of the step (tolerance {LINEAR_MATCH_TOL:g}).")
+        if filt:
+            sep = loops.current_loop(params, with_filter=True)
+            i_sep = 0.5 * _step_model(sep, n)
+            dev_sep = float(np.max(np.abs(i_sim - i_sep)) / 0.5)
+            note += (f" models.loops' filter variant (ZOH(Gs) and ZOH(Gf) in series, poles "
+                     f"{', '.join(f'{z.real:.3f}{z.imag:+.3f}j' for z in sep.poles() if z.imag >= 0)}) "
+                     f"deviates by {dev_sep:.3f}: its filter input is treated as held, which it is not.")
+        out.append(_entry(
+            tag,
+            f"{what}: poles {pole_txt}, overshoot {os_mod:.1%}, 5% settling {_pole_settling(poles, model.dt):.3f} s (pole radius)",
+            f"overshoot {os_sim:.1%}, 5% settling {ts_sim:.3f} s",
+            dev <= LINEAR_MATCH_TOL, note))
+    # stability bound without the filter (the paper's analysis) and the implementation's own
+    b_lin = linear_bound(lin)
+    rad_lo = _spectral_radius(lin, (1 - BOUND_MARGIN) * b_lin)
+    nb = int(min(max(3.0 * math.log(1e-4) / math.log(rad_lo), 100), 20000))
+    i_b, _ = _current_step_runs(params, [(1 - BOUND_MARGIN) * b_lin, (1 + BOUND_MARGIN) * b_lin], False, nb)
+    conv_lo = _converges(i_b[0] - 0.55, 1e-3 * 0.55)
+    conv_hi = _converges(i_b[1] - 0.55, 1e-3 * 0.55)
+    out.append(_entry(
+        "CUR-BOUND",
+        f"Eq. 3 on ZOH(Gs) is stable for Kpi < {b_lin:.3f} (bisection on the poles of models.loops.current_loop)",
+        f"Kpi = {(1 - BOUND_MARGIN) * b_lin:.2f}: {'converges' if conv_lo else 'does not converge'}; "
+        f"Kpi = {(1 + BOUND_MARGIN) * b_lin:.2f}: {'converges' if conv_hi else 'diverges'} ({nb} steps, filter off, PWM limits lifted)",
+        conv_lo and not conv_hi,
+        "converged = error below 0.1 % of the reference over the last 20 % of the run."))
+    exact = current_exact_loop(params)
+    b_exact = linear_bound(exact)
+    sep = loops.current_loop(params, with_filter=True)
+    b_sep = linear_bound(sep)
+    b_impl = implementation_current_bound(params, b_exact)
+    out.append(_entry(
+        "CUR-BOUND-FILTER",
+        f"with the anti-aliasing filter kept: Kpi < {b_exact:.3f} (exact ZOH of Gf Gs); "
+        f"models.loops' separate-ZOH variant gives {b_sep:.3f}",
+        f"the implementation (filter on the measurement) converges up to Kpi = {b_impl:.3f} (bisection on runs)",
+        abs(b_impl - b_exact) <= BOUND_MARGIN * b_exact,
+        f"the hardware's bound is {b_exact / b_lin:.0%} of the paper's 0 < Kpi < 56 reading ({b_lin:.2f}); "
+        f"at Kpi = {params.current.kpi:g} the filtered loop has pole radius {_spectral_radius(exact, params.current.kpi):.3f} "
+        f"against {_spectral_radius(lin, params.current.kpi):.3f} without the filter."))
+    return out
+
+
+def implementation_current_bound(params: Params, guess: float) -> float:
+    """Bisection on runs (filter on, PWM limits lifted): 6000-step runs, converged = error
+    below 1 % of the reference over the last 20 %."""
+    lo, hi = 0.5 * guess, 1.5 * guess
+    for _ in range(14):
+        mid = 0.5 * (lo + hi)
+        i_b, _ = _current_step_runs(params, [mid], True, 6000)
+        if _converges(i_b[0] - 0.55, 1e-2 * 0.55):
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+# --------------------------------------------------------------------------- cylinder loop
+
+def _cyl_runs(params: Params, kcps, step: float, duration: float, ideal: bool, linear_plant: bool):
+    over = {"sim.switching": False, "sim.current.dither_amplitude": 0.0, "sim.cylinder.position_resolution": 0.0}
+    if linear_plant:
+        over.update({"cylinder.plant.kb1": float(params.cylinder.plant.ka1), "sim.valve.spring_pressure": 0.0})
+    base = params.with_overrides(over)
+    batch = [base.with_overrides({"cylinder.branch1.kcp": float(k)}) for k in kcps]
+    n = int(round(duration / params.current.sample_time))
+    ref = np.full(n, step)
+    r = cascade.run_batch(batch, "cylinder", ref, overrides_rows={"IDEAL_CURRENT": 1.0} if ideal else None)
+    return r
+
+
+def cylinder_entries(runs: _Runs) -> list[dict]:
+    params = runs.params
+    out = []
+    loopA = loops.cylinder_loop(params, 1, "A")
+    n_cyl = int(round(params.cylinder.sample_time / params.current.sample_time))
+    # step response in region 1, switching disabled, full hardware
+    step = 10.0
+    r = _cyl_runs(params, [params.cylinder.branch1.kcp], step, 8.0, ideal=False, linear_plant=False)
+    y_sim = r["y"][0][::n_cyl]
+    t = r.t[::n_cyl]
+    y_mod = step * _step_model(loopA, len(t))
+    dev = float(np.max(np.abs(y_sim - y_mod)) / step)
+    r_id = _cyl_runs(params, [params.cylinder.branch1.kcp], step, 8.0, ideal=True, linear_plant=True)
+    dev_id = float(np.max(np.abs(r_id["y"][0][::n_cyl] - y_mod)) / step)
+    poles = loopA.poles()
+    out.append(_entry(
+        "CYL-STEP-POLES",
+        f"branch 1 in region 1A (Eq. 5 on ZOH(ka1/s)): poles {poles[1].real:.3f}+/-{abs(poles[1].imag):.3f}j, "
+        f"overshoot {_overshoot(y_mod, 0, step):.1%}, 5% settling {_settling(t, y_mod, 0, step):.2f} s",
+        f"10 mm step, switching disabled, full hardware: overshoot {_overshoot(y_sim, 0, step):.1%}, "
+        f"5% settling {_settling(t, y_sim, 0, step):.2f} s, max deviation {dev:.3f} of the step",
+        dev <= HARDWARE_MATCH_TOL,
+        f"tolerance {HARDWARE_MATCH_TOL:g} of the step for the hardware the analysis drops (current loop with filter, "
+        f"15 ms spool lag, supply-pressure and spring load, kb1 != ka1 on the overshoot); with ideal actuation and "
+        f"ka1 = kb1 the deviation is {dev_id:.1e}."))
+    # bound of region 1 with switching disabled
+    b_lin = linear_bound(loopA)
+    rad_lo = _spectral_radius(loopA, (1 - BOUND_MARGIN) * b_lin)
+    dur = min(max(math.log(1e-4) / math.log(rad_lo), 100) * params.cylinder.sample_time, 300.0)
+    small = 0.2  # mm: keeps |uc| = Kcp |e| below uc_max (no saturation) at the bound
+    rb = _cyl_runs(params, [(1 - BOUND_MARGIN) * b_lin, (1 + BOUND_MARGIN) * b_lin], small, dur, ideal=True, linear_plant=True)
+    e = rb["y"] - small
+    conv_lo, conv_hi = _converges(e[0], 1e-3 * small), _converges(e[1], 1e-3 * small)
+    out.append(_entry(
+        "CYL-BOUND",
+        f"region 1 (Eq. 5 on ZOH(ka1/s)) is stable for Kcp < {b_lin:.2f} (poles of models.loops.cylinder_loop)",
+        f"branch 1 only, ideal actuation, ka1 = kb1: Kcp = {(1 - BOUND_MARGIN) * b_lin:.1f} "
+        f"{'converges' if conv_lo else 'does not converge'}, Kcp = {(1 + BOUND_MARGIN) * b_lin:.1f} "
+        f"{'converges' if conv_hi else 'diverges'}",
+        conv_lo and not conv_hi,
+        f"{small} mm step so that |uc| stays below uc_max; {dur:.0f} s runs."))
+    b_impl = implementation_cylinder_bound(params, b_lin)
+    b_B = linear_bound(loops.cylinder_loop(params, 1, "B"))
+    out.append(_entry(
+        "CYL-BOUND-HARDWARE",
+        f"Kcp < {b_lin:.1f} (region 1A), < {b_B:.1f} (region 1B, kb1 = {params.cylinder.plant.kb1:g})",
+        f"the implementation with its hardware (branch 1 only) holds a 5 mm setpoint within +/-{CYL_HOLD_BAND_MM:g} mm "
+        f"up to Kcp = {b_impl:.1f} ({b_impl / b_lin:.0%} of the region-1A bound)",
+        b_impl <= b_lin * (1 + BOUND_MARGIN),
+        "an oscillation about the setpoint alternates between regions 1A and 1B and passes the current loop "
+        "(with its filter), the spool and the deadzones at each sign change, so the bound the implementation "
+        "actually has is lower than the analysis' (agrees = the analysis' bound is not exceeded; "
+        "nan would mean not even the lowest gain tried holds)."))
+    return out
+
+
+CYL_HOLD_BAND_MM = 1.0      # the implementation 'holds' a setpoint when it stays within Sec. 3.2's +/-1 mm
+
+
+def implementation_cylinder_bound(params: Params, guess: float) -> float:
+    """Largest branch-1 gain at which the full implementation (switching disabled) holds a
+    5 mm setpoint within +/-1 mm over the last 20 % of a 30 s run.  (With its hardware,
+    branch 1 alone never converges exactly: it keeps the small oscillation of the Remark,
+    so the bound is where that oscillation stops being small.)"""
+    kcps = np.linspace(0.05 * guess, 1.4 * guess, 28)
+
+    def holds(r, b):
+        return _converges(r["y"][b] - 5.0, CYL_HOLD_BAND_MM)
+    r = _cyl_runs(params, kcps, 5.0, 30.0, ideal=False, linear_plant=False)
+    ok = [holds(r, b) for b in range(len(kcps))]
+    lo = None
+    for k, good in zip(kcps, ok):
+        if not good:
+            break
+        lo = k
+    if lo is None:
+        return float("nan")
+    hi = lo + (kcps[1] - kcps[0])
+    for _ in range(8):
+        mid = 0.5 * (lo + hi)
+        rm = _cyl_runs(params, [mid], 5.0, 30.0, ideal=False, linear_plant=False)
+        if holds(rm, 0):
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+def switching_runs(runs: _Runs):
+    params = runs.params
+    tc = params.current.sample_time
+
+    def go():
+        n = int(round(30.0 / tc))
+        ref = np.full(n, 10.0)
+        ref[int(round(15.0 / tc)):] = -8.0
+        both = [params.with_overrides({"sim.switching": s}) for s in (False, True)]
+        return cascade.run_batch(both, "cylinder", ref), ref
+    return runs.get("switching", go)
+
+
+def switching_metrics(runs: _Runs) -> dict:
+    r, ref = switching_runs(runs)
+    params = runs.params
+    tc = params.current.sample_time
+    n_cyl = int(round(params.cylinder.sample_time / tc))
+    res = {}
+    for b, tag in ((0, "branch1"), (1, "switched")):
+        windows = []
+        for t0, t1 in ((7.0, 15.0), (22.0, 30.0)):
+            k0, k1 = int(round(t0 / tc)), int(round(t1 / tc))
+            i_ref = r["i_ref"][b][k0:k1:n_cyl]
+            sgn = np.sign(i_ref)
+            changes = int(np.sum(sgn[1:] * sgn[:-1] < 0))
+            y = r["y"][b][k0:k1]
+            windows.append({"circuit_changes": changes, "ptp": float(np.ptp(y)),
+                            "mean_error": float(np.mean(y - ref[k0:k1]))})
+        osc = all(w["circuit_changes"] >= OSC_MIN_SWITCHES for w in windows)
+        res[tag] = {"windows": windows, "oscillates": osc}
+    return res
+
+
+def tracking_metrics(runs: _Runs) -> dict:
+    res = runs.get("cylinder-steps", lambda: scenarios.run_scenario(runs.params, "cylinder-steps"))
+    c = res.columns
+    params = runs.params
+    tc = params.current.sample_time
+    n_cyl = int(round(params.cylinder.sample_time / tc))
+    t, y, r, br, i_ref = c["t"], c["y"], c["y_ref"], c["branch"], c["i_ref"]
+    ends = [t0 for t0, _ in scenarios.CYLINDER_SCHEDULE[1:]] + [float(t[-1]) + tc]
+    ss = []
+    for te in ends:
+        w = (t >= te - 1.0) & (t < te - 1e-9)
+        ss.append(float(np.max(np.abs(y[w] - r[w]))))
+    ys, bs, ii = y[::n_cyl], br[::n_cyl], i_ref[::n_cyl]
+    kinks, jumps = [], []
+    rs = r[::n_cyl]
+    res_mm = float(params.sim.cylinder.position_resolution)
+    discont = []
+    for k in range(3, len(bs) - 2):
+        # branch changes of the switching logic itself, not those a setpoint step causes
+        if bs[k] != bs[k - 1] and bs[k - 1] != 0 and np.all(rs[k - 3:k + 2] == rs[k]):
+            before, across, after = ys[k] - ys[k - 1], ys[k + 1] - ys[k], ys[k + 2] - ys[k + 1]
+            kinks.append(abs(across - before))
+            jumps.append(abs(ii[k] - ii[k - 1]))
+            # a discontinuity: the position jumps (moves more across the change than on either
+            # side) or reverses at the change
+            jump = abs(across) > max(abs(before), abs(after)) + res_mm
+            reverse = before * across < -res_mm ** 2
+            discont.append(bool(jump or reverse))
+    branches = sorted(set(int(b) for b in bs if b > 0))
+    return {"steady_state": ss, "max_ss": max(ss), "kink": max(kinks) if kinks else 0.0,
+            "jump": max(jumps) if jumps else 0.0, "branches": branches, "n_changes": len(kinks),
+            "discontinuities": int(sum(discont))}
+
+
+# --------------------------------------------------------------------------- velocity loop
+
+def velocity_step_metrics(runs: _Runs) -> dict:
+    res = runs.get("velocity-step", lambda: scenarios.run_scenario(runs.params, "velocity-step"))
+    c = res.columns
+    t, v, vr = c["t"], c["v"], c["v_ref"]
+    sched = scenarios.VELOCITY_SCHEDULE
+    steps = []
+    prev = 0.0
+    for j, (t0, val) in enumerate(sched):
+        t1 = sched[j + 1][0] if j + 1 < len(sched) else float(t[-1]) + 1e-9
+        w = (t >= t0) & (t < t1)
+        os_ = _overshoot(v[w], prev, val)
+        tail = (t >= t1 - 2.0) & (t < t1)
+        ss = float(np.max(np.abs(v[tail] - val)) / abs(val))
+        steps.append({"from": prev, "to": val, "overshoot": os_, "ss": ss,
+                      "settling": _settling(t[w] - t0, v[w], prev, val)})
+        prev = val
+    return {"steps": steps, "t": t, "v": v}
+
+
+def identification(runs: _Runs) -> dict:
+    def go():
+        params = _quiet(runs.params)
+        tc = params.current.sample_time
+        ts = params.velocity.sample_time
+        unit = params.velocity.input_unit_mm
+        n_per = int(round(ts / tc))
+        # step test: cylinder reference 10 -> 20 mm after 20 s at rest on level ground
+        n = int(round(40.0 / tc))
+        ref = np.full(n, 10.0)
+        ref[int(round(20.0 / tc)):] = 20.0
+        r = cascade.run_batch(params, "cylinder", ref)
+        delay = identify.tangent_delay(r.t, r["v"][0], 20.0)
+        d = max(int(round(delay / ts)), 0)
+        # persistent excitation about 11-12 km/h
+        n2 = int(round(240.0 / tc))
+        u = identify.prbs_hold(n2, tc, 14.0, 24.0, 1.5, 5.0)
+        r2 = cascade.run_batch(params, "cylinder", u)
+        idx = np.arange(0, n2, n_per)
+        uu, vv, tt = u[idx] / unit, r2["v"][0][idx], r2.t[idx]
+        skip = int(round(10.0 / ts))
+        fit = identify.fit_first_order(uu[skip:], vv[skip:], ts, d)
+        yh = identify.simulate_fopdt(tt[skip:], uu[skip:], fit["gain"], fit["time_constant"], d * ts, y0=vv[skip],
+                                     u0=uu[skip])
+        yp = identify.simulate_fopdt(tt[skip:], uu[skip:], params.velocity.plant_gain, params.velocity.time_constant,
+                                     params.velocity.delay, y0=vv[skip], u0=uu[skip])
+        return {"delay": delay, "delay_samples": d, "gain": fit["gain"], "tau": fit["time_constant"],
+                "kappa_id": identify.kappa(vv[skip:], yh), "kappa_paper": identify.kappa(vv[skip:], yp)}
+    return runs.get("identification", go)
+
+
+def velocity_entries(runs: _Runs) -> list[dict]:
+    params = runs.params
+    out = []
+    m = velocity_step_metrics(runs)
+    s0 = m["steps"][0]
+    model = loops.velocity_loop(params, delay="exact")
+    tv = params.velocity.sample_time
+    tc = params.current.sample_time
+    n_per = int(round(tv / tc))
+    # a small step about the field speed (linear region: no rate limit of the valve)
+    v1, dv, t_step = float(params.sim.terrain.reference_speed), 1.0, 30.0
+    n = int(round(60.0 / tc))
+    ref = np.full(n, v1)
+    ref[int(round(t_step / tc)):] = v1 + dv
+    rs = runs.get("vel-small-step", lambda: cascade.run_batch(_quiet(params), "velocity", ref))
+    t, v = rs.t, rs["v"][0]
+    w = t >= t_step
+    vs = v[w][::n_per]
+    vm = v1 + dv * _step_model(model, len(vs))
+    dev = float(np.max(np.abs(vs - vm)) / dv)
+    ts_ = np.arange(len(vs)) * tv
+    poles = model.poles()
+    dom = poles[np.argmax(np.abs(poles))]
+    out.append(_entry(
+        "VEL-STEP-POLES",
+        f"Eq. 14 on ZOH(Gv) with the delay kept: dominant poles {dom.real:.3f}+/-{abs(dom.imag):.3f}j, "
+        f"overshoot {_overshoot(vm, v1, v1 + dv):.1%}, 5% settling {_settling(ts_, vm, v1, v1 + dv):.2f} s",
+        f"{v1:g} -> {v1 + dv:g} km/h in the cascade: overshoot {_overshoot(vs, v1, v1 + dv):.1%}, "
+        f"5% settling {_settling(ts_, vs, v1, v1 + dv):.2f} s, max deviation {dev:.3f} of the step",
+        dev <= HARDWARE_MATCH_TOL,
+        f"tolerance {HARDWARE_MATCH_TOL:g}: the cascade is Gv only approximately (branch switching, deadzones, "
+        f"region-3 return). Large steps leave the linear region (the valve's flow limits the cylinder speed): "
+        + "; ".join(f"{s['from']:g} -> {s['to']:g}: overshoot {s['overshoot']:.1%}" for s in m["steps"])))
+    idr = identification(runs)
+    g_ok = abs(idr["gain"] - params.velocity.plant_gain) <= ID_GAIN_TOL * params.velocity.plant_gain
+    tau_ok = abs(idr["tau"] - params.velocity.time_constant) <= ID_TAU_TOL * params.velocity.time_constant
+    d_paper = int(round(params.velocity.delay / tv))
+    d_ok = abs(idr["delay_samples"] - d_paper) <= ID_DELAY_SAMPLES
+    out.append(_entry(
+        "VEL-GV-ID",
+        f"Gv(s) = {params.velocity.plant_gain:g} e^-{params.velocity.delay:g}s/({params.velocity.time_constant:g}s + 1), kappa 78.9 (Eq. 12-13)",
+        f"step test (Ziegler-Nichols tangent) delay {idr['delay']:.3f} s -> {idr['delay_samples']} samples; "
+        f"RLS (forgetting 0.995) gain {idr['gain']:.2f}, time constant {idr['tau']:.3f} s; kappa of the identified "
+        f"model {idr['kappa_id']:.1f}, of the paper's Gv on the same data {idr['kappa_paper']:.1f}",
+        g_ok and tau_ok and d_ok,
+        f"tolerances: gain {ID_GAIN_TOL:.0%}, time constant {ID_TAU_TOL:.0%}, delay {ID_DELAY_SAMPLES} sample; the "
+        f"drivetrain was chosen to make the chain close to Gv, so this checks the chain and the procedure; "
+        f"noise-free data give kappa far above the printed 78.9, which reflects the vehicle's noise and disturbances."))
+    return out
+
+
+def field(runs: _Runs) -> dict:
+    return runs.get("field", lambda: scenarios.field_runs(runs.params))
+
+
+def field_sensitivity(runs: _Runs) -> list[tuple[float, float]]:
+    def go():
+        out = []
+        for length in (float(runs.params.sim.vehicle.wheelbase), 20.0):
+            p = runs.params.with_overrides({"sim.terrain.transition_length": length})
+            f = scenarios.field_runs(p)
+            out.append((length, f["closed_band"]))
+        return out
+    return runs.get("field-sensitivity", go)
+
+
+# --------------------------------------------------------------------------- public
+
+def validate(params: Params) -> list[dict]:
+    """The validation list (id, analysis, simulation, agrees, note), every entry computed."""
+    runs = _runs_for(params)
+    out = current_entries(runs) + cylinder_entries(runs)
+    sw = switching_metrics(runs)
+    b1, sv = sw["branch1"], sw["switched"]
+    out.append(_entry(
+        "CYL-SWITCHING-SIM",
+        "Remark (Sec. 2.4): branch 1 alone oscillates about the setpoint through regions 3A/3B; the switched control does not",
+        f"circuit changes in the hold windows: branch 1 alone {[w['circuit_changes'] for w in b1['windows']]}, "
+        f"switched {[w['circuit_changes'] for w in sv['windows']]}; peak-to-peak y {[round(w['ptp'], 3) for w in b1['windows']]} "
+        f"vs {[round(w['ptp'], 3) for w in sv['windows']]} mm",
+        b1["oscillates"] and not sv["oscillates"],
+        f"setpoints +10 mm then -8 mm, 15 s each, windows the last 8 s of each; oscillation = at least "
+        f"{OSC_MIN_SWITCHES} changes of solenoid in every window."))
+    out += velocity_entries(runs)
+    f = field(runs)
+    out.append(_entry(
+        "VEL-FIELD-SIM",
+        f"closed loop holds {params.sim.terrain.reference_speed:g} km/h within +/-{params.sim.terrain.closed_loop_error:.0%} "
+        f"where the held cylinder gives +/-{params.sim.terrain.target_uncontrolled_error:.0%} (Sec. 3.3)",
+        f"terrain scale calibrated to {f['scale']:.4f} (uncontrolled band {f['open_band']:.1%}); closed-loop band "
+        f"{f['closed_band']:.1%} (peak {f['closed_peak']:.1%}, rms {f['closed_rms']:.1%})",
+        abs(f["closed_band"] - params.sim.terrain.closed_loop_error) <= params.sim.terrain.error_tolerance,
+        "band = 95 % quantile of |v - v_ref|/v_ref after the start-up, same metric for both runs."))
+    return out
+
+
+def _verdict(ok: bool, interpreted: bool) -> str:
+    if not ok:
+        return "discrepancy"
+    return "reproduced-with-interpretation" if interpreted else "reproduced"
+
+
+def sim_claims(params: Params) -> dict:
+    """Computed verdicts of CUR-SIM-VS-EXP, CYL-SWITCHING, CYL-TRACKING, VEL-SIM, VEL-FIELD, VEL-MODEL."""
+    runs = _runs_for(params)
+    out = {}
+    # CUR-SIM-VS-EXP
+    n = 60
+    res = {}
+    for filt in (False, True):
+        i_sim, t = _current_step_runs(params, [params.current.kpi], filt, n, lifted=False, i1=0.5)
+        res[filt] = (_overshoot(i_sim[0], 0, 0.5), float(abs(i_sim[0][-10:] - 0.5).max()))
+    ss_ok = res[False][1] <= SS_TOL_CURRENT and res[True][1] <= SS_TOL_CURRENT
+    more = res[True][0] > res[False][0]
+    out["CUR-SIM-VS-EXP"] = {
+        "verdict": "reproduced-with-interpretation" if ss_ok and more else "discrepancy",
+        "paper": "Simulated current tracking agrees with the experiment; feedback eliminates steady-state error; the experiment overshoots more than the simulation.",
+        "computed": (f"steady-state error {res[False][1]:.1e} A (model as analysed), {res[True][1]:.1e} A (filter kept); "
+                     f"overshoot {res[False][0]:.1%} without the filter, {res[True][0]:.1%} with it"),
+        "note": ("no experimental trace is given, so agreement with Fig. 12 is not checkable; what a simulation decides: "
+                 "zero steady-state error, and the hardware's anti-aliasing filter (left out of Fig. 5) raises the "
+                 "overshoot, which accounts for the experiment's larger overshoot better than the paper's fast-tuning remark")
+        if ss_ok and more else "the filter does not raise the overshoot, or a steady-state error remains",
+    }
+    sw = switching_metrics(runs)
+    osc_b1, osc_sw = sw["branch1"]["oscillates"], sw["switched"]["oscillates"]
+    out["CYL-SWITCHING"] = {
+        "verdict": _verdict(osc_b1 and not osc_sw, True),
+        "paper": "Switching from branch 1 to branch 2 or 3 near the setpoint removes the oscillation about the setpoint that branch 1 alone shows.",
+        "computed": (f"branch 1 alone: circuit changes {[w['circuit_changes'] for w in sw['branch1']['windows']]}, "
+                     f"p-p {[round(w['ptp'], 3) for w in sw['branch1']['windows']]} mm; switched: "
+                     f"{[w['circuit_changes'] for w in sw['switched']['windows']]}, "
+                     f"p-p {[round(w['ptp'], 3) for w in sw['switched']['windows']]} mm"),
+        "note": ("with the assumed valve (15 ms spool lag, currents of paper.toml) and the consistent inversions; "
+                 "'oscillation' read as repeated changes of solenoid while holding a setpoint"),
+    }
+    tm = tracking_metrics(runs)
+    # 'jumps sharply across the deadzones': at least the width of the blocked band 2A
+    jump_min = float(params.cylinder.valve.i_ap - params.cylinder.valve.i_at)
+    ok = (tm["max_ss"] <= 1.0 and tm["discontinuities"] == 0 and tm["branches"] == [1, 2, 3, 4]
+          and tm["jump"] >= jump_min)
+    out["CYL-TRACKING"] = {
+        "verdict": _verdict(ok, True),
+        "paper": "The cylinder tracks its reference with +/-1 mm steady-state error, smoothly, with no visible discontinuity when the branch changes; the valve current setpoint jumps sharply across the deadzones.",
+        "computed": (f"steady-state error before each setpoint change {[round(x, 3) for x in tm['steady_state']]} mm "
+                     f"(max {tm['max_ss']:.3f}); branches used {tm['branches']}; {tm['discontinuities']} of {tm['n_changes']} "
+                     f"branch changes with a jump or reversal of the position; the current setpoint jumps up to {tm['jump']:.2f} A"),
+        "note": (f"a simulation with assumed valve and branch 2/3 gains, not the experiment; a discontinuity = the "
+                 f"position moves more across the 20 Hz sample of the change than on either side (+ resolution) or "
+                 f"reverses there; the speed does change at 1 -> 2/3 (per-sample motion changes by up to "
+                 f"{tm['kink']:.2f} mm: the end of the fast approach); the current jump must exceed "
+                 f"{jump_min:g} A (the blocked band iAp - iAt); steady state = max |e| over the last 1 s before each change"),
+    }
+    vm = velocity_step_metrics(runs)
+    s0 = vm["steps"][0]
+    # 'zero' steady-state error: within SS_TOL_VELOCITY or the speed step of one position-resolution step
+    ss_tol = max(SS_TOL_VELOCITY, float(params.sim.vehicle.speed_per_mm * params.sim.cylinder.position_resolution)
+                 / s0["to"])
+    ok = s0["overshoot"] < float(params.specs.velocity_overshoot) and s0["ss"] <= ss_tol
+    model = loops.velocity_loop(params, delay="exact")
+    os_model = _overshoot(_step_model(model, 600), 0.0, 1.0)
+    out["VEL-SIM"] = {
+        "verdict": _verdict(ok, True),
+        "paper": "Undisturbed simulation without sensor noise: tracks with less than 3% overshoot, zero steady-state error, smooth response.",
+        "computed": (f"0 -> {s0['to']:g} km/h: overshoot {s0['overshoot']:.2%}, steady-state error {s0['ss']:.2e} of the setpoint (tolerance {ss_tol:.1e}); "
+                     + "; ".join(f"{s['from']:g} -> {s['to']:g}: overshoot {s['overshoot']:.1%}" for s in vm["steps"][1:])),
+        "note": (f"the step from rest to the field speed (the experiment's reference) in the reference cascade "
+                 f"decides; the paper's own simulation model (Eq. 14 on Gv with the delay, linear) overshoots "
+                 f"{os_model:.2%}, so the printed < 3 % holds for the model and the margin is thin in the cascade"),
+    }
+    f = field(runs)
+    sens = field_sensitivity(runs)
+    ok = abs(f["closed_band"] - float(params.sim.terrain.closed_loop_error)) <= float(params.sim.terrain.error_tolerance)
+    out["VEL-FIELD"] = {
+        "verdict": "reproduced-with-interpretation" if ok else "discrepancy",
+        "paper": "On the asphalt / gravel-grass / gully / hill path the vehicle tracks 11.3 km/h within about +/-0.5 km/h (+/-4%); with the cylinder held constant the error is about +/-2.4 km/h (+/-21%).",
+        "computed": (f"terrain calibrated on the uncontrolled run to {f['open_band']:.1%} (scale {f['scale']:.4f}); "
+                     f"closed loop predicted {f['closed_band']:.1%} (peak {f['closed_peak']:.1%}, rms {f['closed_rms']:.1%}) "
+                     f"against {params.sim.terrain.closed_loop_error:.0%} +/- {params.sim.terrain.error_tolerance:.0%}"),
+        "note": ("calibrate one, predict the other; the terrain's shape is assumed (Fig. 17 is not to scale): with grade "
+                 "changes rounded over " + ", ".join(f"{l:g} m the prediction is {b:.1%}" for l, b in sens)
+                 + f" (configured {params.sim.terrain.transition_length:g} m)"),
+    }
+    idr = identification(runs)
+    tv = params.velocity.sample_time
+    g_ok = abs(idr["gain"] - params.velocity.plant_gain) <= ID_GAIN_TOL * params.velocity.plant_gain
+    tau_ok = abs(idr["tau"] - params.velocity.time_constant) <= ID_TAU_TOL * params.velocity.time_constant
+    d_ok = abs(idr["delay_samples"] - int(round(params.velocity.delay / tv))) <= ID_DELAY_SAMPLES
+    out["VEL-MODEL"] = {
+        "verdict": _verdict(g_ok and tau_ok and d_ok, True),
+        "paper": "First-order-plus-delay model Gv(s) = 6 e^(-0.15 s)/(0.85 s + 1) from cylinder reference to filtered velocity; fit index kappa = 78.9 (Eq. 13).",
+        "computed": (f"re-identified from the simulated cascade: gain {idr['gain']:.2f}, time constant {idr['tau']:.3f} s, "
+                     f"delay {idr['delay']:.3f} s ({idr['delay_samples']} samples); kappa {idr['kappa_id']:.1f} (identified), "
+                     f"{idr['kappa_paper']:.1f} (paper's Gv)"),
+        "note": ("the first-order-plus-delay structure fits the cascade (kappa of the paper's Gv on simulated data); the "
+                 "drivetrain is an assumption chosen for this, so the printed kappa 78.9 (noisy vehicle data) is not "
+                 "checkable by a noise-free simulation"),
+    }
+    return out

@@ -1,0 +1,80 @@
+"""Plain-text summaries of a results document (stdout of ``analyze`` and ``claims``).
+
+Reads the results document only; computes nothing.
+"""
+
+from __future__ import annotations
+
+import textwrap
+
+
+def _f(x, nd=4):
+    if x is None:
+        return "inf"
+    return f"{x:.{nd}g}" if abs(x) >= 1e-3 or x == 0 else f"{x:.3e}"
+
+
+def _pole(p):
+    re, im = p
+    return f"{re:.4f}" if im == 0 else f"{re:.4f}{'+' if im > 0 else '-'}j{abs(im):.4f}"
+
+
+def _loop_rows(doc: dict):
+    L = doc["loops"]
+    yield "current", L["current"]
+    yield "current (+ filter Gf)", L["current"]["variants"]["with_filter"]
+    for n, br in sorted(L["cylinder"]["branches"].items()):
+        for reg, obj in sorted(br["regions"].items()):
+            yield f"cylinder br{n} {reg}", obj
+    if "eq5_as_printed" in L["cylinder"]["branches"]["1"].get("variants", {}):
+        yield "cylinder br1 1A (Eq.5 sign as printed)", L["cylinder"]["branches"]["1"]["variants"]["eq5_as_printed"]
+    yield "velocity", L["velocity"]
+    yield "velocity (+ delay)", L["velocity"]["with_delay"]
+
+
+def format_loops(doc: dict) -> str:
+    head = f"{'loop':40} {'gain':>14} {'stable interval':>22} {'dominant pole':>18} {'zeta':>7} {'ts5%':>8} {'GM dB':>7} {'PM deg':>7}  stable"
+    lines = [head, "-" * len(head)]
+    for label, o in _loop_rows(doc):
+        lo, hi = o["gain_interval"]
+        iv = f"{_f(lo)} < K < {_f(hi)}"
+        gain = f"{o['gain_key'].split('.')[-1]}={_f(o['gain'])}"
+        m = o["margins"]
+        lines.append(f"{label:40} {gain:>14} {iv:>22} {_pole(o['dominant_pole']):>18} {_f(o['damping_ratio'], 3):>7} "
+                     f"{_f(o['settling_time_5pct'], 3):>8} {_f(m['gain_margin_db'], 3):>7} {_f(m['phase_margin_deg'], 3):>7}  "
+                     f"{'yes' if o['stable'] else 'NO'}")
+    return "\n".join(lines) + "\n"
+
+
+def format_claims(claims: list, width: int = 110) -> str:
+    counts = {}
+    for c in claims:
+        counts[c["verdict"]] = counts.get(c["verdict"], 0) + 1
+    out = [f"{'id':20} {'verdict':32} computed", "-" * width]
+    order = {"discrepancy": 0, "reproduced-with-interpretation": 1, "not-checkable": 2, "reproduced": 3}
+    for c in sorted(claims, key=lambda c: (order.get(c["verdict"], 9), claims.index(c))):
+        out.append(f"{c['id']:20} {c['verdict']:32} {c['computed']}"[:width])
+        for ln in textwrap.wrap(c["note"], width - 6):
+            out.append("      " + ln)
+    out.append("-" * width)
+    out.append("verdicts: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
+    return "\n".join(out) + "\n"
+
+
+def format_summary(doc: dict) -> str:
+    parts = [f"windrower-verify analysis (config {doc['config_hash'][:12]})", "", "Linear loops", format_loops(doc)]
+    if doc.get("regions"):
+        parts += ["Valve regions (Sec. 2.5)"]
+        for reg, r in sorted(doc["regions"].items()):
+            parts.append(f"  {reg}: {r.get('verdict')}")
+        parts.append("")
+    if doc.get("lmi"):
+        lmi = doc["lmi"]
+        parts += [f"Switched-system LMI: {lmi.get('status')}, certificate verified exactly: {lmi.get('certificate_verified')}", ""]
+    if doc.get("validation"):
+        ok = sum(1 for v in doc["validation"] if v.get("agrees"))
+        parts += [f"Validation against the reference implementation: {ok}/{len(doc['validation'])} agree", ""]
+    parts += ["Claims ledger", format_claims(doc["claims"])]
+    parts += [f"{len(doc['assumptions'])} configuration values are assumptions (not printed in the paper); "
+              "see the report or results.json 'assumptions'."]
+    return "\n".join(parts) + "\n"
