@@ -496,7 +496,7 @@ def _lmi_check(results: Mapping, blame: _Blame) -> Check:
         seq = lmi.get("destabilising_sequence")
         s = ""
         if isinstance(seq, Mapping) and seq:
-            s = "; " + str(seq.get("description") or seq.get("sequence") or "a destabilising switching sequence exists")
+            s = "; " + str(seq.get("note") or seq.get("description") or "a destabilising switching sequence exists")
         return Check(cid, FAIL, f"no common quadratic Lyapunov function exists for the switched cylinder loop "
                      f"(lmi.status = infeasible), although each branch may be stable on its own{s}{nums}",
                      status, "feasible", key, line)

@@ -143,8 +143,25 @@ def versions() -> dict:
     return out
 
 
-def external_claims(params: Params, *, regions=None, lmi=None) -> dict:
-    """Claim verdicts decided by the per-region, LMI and reference-implementation modules."""
+def stability_sections(params: Params) -> tuple[dict, dict, dict]:
+    """(regions, lmi, velocity saturation) of issue 4's analyses."""
+    from .analysis import lmi, regions, saturation
+    return (regions.analyze_regions(params), lmi.analyze_lmi(params),
+            saturation.analyze_velocity_saturation(params))
+
+
+def external_claims(params: Params, *, regions=None, lmi=None, sim=None) -> dict:
+    """Claim verdicts decided outside the linear ledger: the per-region analysis and the
+    LMI (CYL-REGION-2/3, CYL-OTHER-BRANCHES) and the reference implementation."""
+    from .analysis import regions as regions_mod
+    if regions is None or lmi is None:
+        regions, lmi, _ = stability_sections(params)
+    out = dict(regions_mod.stability_claims(params, regions, lmi))
+    out.update(sim if sim is not None else sim_claims(params))
+    return out
+
+
+def sim_claims(params: Params) -> dict:
     return {}
 
 
@@ -161,8 +178,11 @@ def build_results(params: Params, *, progress: Callable[[str], None] | None = No
         "versions": versions(),
     }
     doc["loops"] = loops_result(params, say)
-    external: dict = {}
-    doc["regions"], doc["lmi"], doc["validation"] = {}, {}, []
+    say("valve regions and switched-system LMI")
+    doc["regions"], doc["lmi"], sat = stability_sections(params)
+    doc["loops"]["velocity"]["saturation"] = sat
+    doc["validation"] = []
+    external = external_claims(params, regions=doc["regions"], lmi=doc["lmi"], sim={})
     say("claims ledger")
     doc["claims"] = claims_mod.ledger(params, external)
     doc["checks"] = []

@@ -277,6 +277,10 @@ def project_onto_constraints(p: Mat, rows: list) -> Mat:
 
 # --------------------------------------------------------------------------- the check
 
+def _fl(x: Fraction | None) -> float | None:
+    return None if x is None else float(x)
+
+
 def check_lyapunov(p: Mat, stable: Iterable[tuple[str, Mat]], marginal: Iterable[tuple[str, Mat]],
                    rho2: Fraction | None = None) -> dict:
     """Exact check of a common quadratic Lyapunov function ``V(x) = x' P x``.
@@ -284,20 +288,22 @@ def check_lyapunov(p: Mat, stable: Iterable[tuple[str, Mat]], marginal: Iterable
     stable   (name, A): proves P - A'PA > 0 and, if ``rho2`` is given, rho2 P - A'PA > 0
     marginal (name, A): proves (P - A'PA) V = 0 on A's eigenvalue-1 eigenvectors V and
              W'(P - A'PA) W > 0 on their complement, i.e. P - A'PA >= 0
-    Returns a JSON-ready dict; ``verified`` is the conjunction of every item.
+    Returns a JSON-ready dict; ``verified`` is the conjunction of every item.  Each item
+    gives its smallest pivot as the nearest float (``min_pivot``; the exact pivots are
+    long rationals, reproducible from the exact P and A with this function).
     """
     items = []
     ok_p, piv_p = is_pd(p)
-    items.append({"what": "P > 0", "ok": ok_p, "min_pivot": None if piv_p is None else str(piv_p)})
+    items.append({"what": "P > 0", "ok": ok_p, "min_pivot": _fl(piv_p)})
     for name, a in stable:
         m = add(p, congruence(a, p), Fraction(-1))
         ok, piv = is_pd(m)
-        items.append({"what": f"P - A'PA > 0 [{name}]", "ok": ok, "min_pivot": None if piv is None else str(piv)})
+        items.append({"what": f"P - A'PA > 0 [{name}]", "ok": ok, "min_pivot": _fl(piv)})
         if rho2 is not None:
             m2 = add(scale(p, rho2), congruence(a, p), Fraction(-1))
             ok2, piv2 = is_pd(m2)
             items.append({"what": f"rho^2 P - A'PA > 0 [{name}]", "ok": ok2,
-                          "min_pivot": None if piv2 is None else str(piv2)})
+                          "min_pivot": _fl(piv2)})
     for name, a in marginal:
         m = add(p, congruence(a, p), Fraction(-1))
         v, _q, w = marginal_constraints(a)
@@ -308,7 +314,7 @@ def check_lyapunov(p: Mat, stable: Iterable[tuple[str, Mat]], marginal: Iterable
         else:
             ok_w, piv_w = True, None
         items.append({"what": f"P - A'PA >= 0 [{name}]", "ok": kernel_ok and ok_w and is_symmetric(m),
-                      "kernel_exact": kernel_ok, "min_pivot": None if piv_w is None else str(piv_w)})
+                      "kernel_exact": kernel_ok, "min_pivot": _fl(piv_w)})
     return {"verified": all(it["ok"] for it in items), "items": items}
 
 

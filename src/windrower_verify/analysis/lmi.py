@@ -382,6 +382,8 @@ def common_lyapunov(modes: list, *, dt: float | None = None, decay: bool = True)
     chk = ex.check_lyapunov(pr, [(m.name, m.exact()) for m in stable],
                             [(m.name, m.exact()) for m in marginal], rho2_exact)
     out["exact_check"] = chk
+    pivs = [it["min_pivot"] for it in chk["items"] if it["min_pivot"] is not None]
+    out["margin_min_pivot"] = min(pivs) if pivs else None
     out["certificate_verified"] = bool(chk["verified"] and num["ok"])
     pf = np.array(ex.to_float(pr))
     out["certificate"] = {"P": pf.tolist(), "P_exact": ex.to_str(pr),

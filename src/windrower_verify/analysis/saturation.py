@@ -14,6 +14,10 @@ i.e. a(w) + eps b(w) > 0 with a = 1 + Re H and b = Re H + |H|^2 (multiply by
 max(0, max over {a <= 0} of -a/b), evaluated on a dense frequency grid (numerical, not
 exact).  sat(u)/u >= eps holds for |u| <= u_max/eps, so the result is regional: the
 loop is absolutely stable while the unsaturated PID output stays below u_max/eps.
+When min Re(1 + H) > 0 the frequency condition holds for every eps < 4 min(1 + Re H)
+(b >= -1/4 always), and Re(k H) > -1 for every k in (0, 1] so the Nyquist count, hence
+stability, of the k-loop is the same for all of them as for the configured loop (k = 1):
+then every sector [eps, 1], eps > 0, is certified.
 The sector [0, 1] itself (eps = 0) can never be certified: H has the PID integrator's
 pole at z = 1, so the loop with the gain 0 is not asymptotically stable.  That is the
 integrator windup the paper's conditional integration prevents.

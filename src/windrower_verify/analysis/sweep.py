@@ -647,13 +647,16 @@ def read_sweep(path: str | Path) -> dict:
 
 # --------------------------------------------------------------------------- exact bounds
 
-def exact_bounds(params: Params, result: SweepResult, interval_fn=None, *, samples: int = 41):
+def exact_bounds(params: Params, result: SweepResult, interval_fn=None, *, samples: int | None = None):
     """Exact gain bounds to overlay on :func:`plot_sweep`, from an interval function
     (default: ``windrower_verify.analysis.exact_range.gain_interval``).
 
     1-D sweep of the gain key: the interval object itself.  2-D sweep with the gain on
     one axis: ``{label: (x, y)}`` curves of the lower and upper bound along the other axis,
-    one exact interval per sampled value of the other axis.  Otherwise None.
+    one exact interval per sampled value of the other axis (``samples`` values; default 41,
+    and 0 for the delay loops, whose exact intervals take seconds each); with
+    ``samples=0`` the interval at the design point, drawn as marks on the design's line.
+    Otherwise (the gain not swept) None.
     """
     if interval_fn is None:
         from . import exact_range
@@ -669,10 +672,14 @@ def exact_bounds(params: Params, result: SweepResult, interval_fn=None, *, sampl
         return interval_fn(p, result.loop) if n_args >= 2 else interval_fn(loop_model(p, result.loop))
 
     gk = result.gain_key
-    if result.axis1 is None:
-        return call(params) if result.names[0] == gk else None
     if gk not in result.names:
         return None
+    if result.axis1 is None:
+        return call(params)
+    if samples is None:
+        samples = 0 if result.loop.startswith("velocity.with_delay") else 41
+    if samples <= 0:
+        return call(params)
     gi = result.names.index(gk)
     other_key = result.names[1 - gi]
     other_axis = result.axis1 if gi == 0 else result.axis0
@@ -705,6 +712,11 @@ def _label(key: str) -> str:
     if key.endswith(".kcp"):
         return rf"$K_{{cp}}$   [{key}]"
     return key
+
+
+def _grey_map():
+    from matplotlib.colors import ListedColormap
+    return ListedColormap(["0.85"])
 
 
 def _runs(mask: np.ndarray):
@@ -762,7 +774,8 @@ def plot_sweep(result: SweepResult, path: str | Path, bounds=None) -> Path:
                 for v in ival:
                     if v is not None and np.isfinite(v):
                         ax.axvline(float(v), color="k", lw=0.9, ls="--", zorder=4)
-                handles.append(Line2D([], [], color="k", lw=0.9, ls="--", label="exact bounds"))
+                lab = ", ".join(f"{v:.4g}" for v in ival if v is not None)
+                handles.append(Line2D([], [], color="k", lw=0.9, ls="--", label=f"exact bounds ({lab})"))
             ax.plot([result.shipped[0]], [result.shipped_radius], marker="^", ms=7, mfc="k",
                     mec="k", ls="none", zorder=5)
             handles.append(Line2D([], [], marker="^", mfc="k", mec="k", ls="none",
@@ -772,26 +785,31 @@ def plot_sweep(result: SweepResult, path: str | Path, bounds=None) -> Path:
             y = np.asarray(result.axis1)
             S = np.asarray(result.stable, float).T
             R = np.asarray(result.spectral_radius).T
+            ax.pcolormesh(x, y, np.ma.masked_less(S, 0.5), shading="nearest", cmap=_grey_map(),
+                          vmin=0, vmax=1, rasterized=False, zorder=0, linewidth=0)
+            handles.append(Patch(color="0.85", label="stable grid points"))
             if len(x) > 1 and len(y) > 1:
-                ax.contourf(x, y, S, levels=[0.5, 1.5], colors=["0.85"], zorder=0)
-                ax.contour(x, y, S, levels=[0.5], colors="k", linewidths=0.5, zorder=1)
                 lv = [v for v in (0.2, 0.4, 0.6, 0.8, 0.9) if np.nanmin(R) < v < np.nanmax(R)]
                 if lv:
-                    cs = ax.contour(x, y, R, levels=lv, colors="0.45", linewidths=0.5,
-                                    linestyles="-", zorder=2)
+                    cs = ax.contour(x, y, np.where(S > 0.5, R, np.nan), levels=lv, colors="0.45",
+                                    linewidths=0.5, linestyles="-", zorder=2)
                     ax.clabel(cs, fmt="%.1f", fontsize=6)
-                    handles.append(Line2D([], [], color="0.45", lw=0.5, label=r"$|z|_{max}$ contours"))
-            handles.insert(0, Patch(color="0.85", label="stable grid points"))
+                    handles.append(Line2D([], [], color="0.45", lw=0.5,
+                                          label=r"contours of largest $|z|$"))
             if isinstance(bounds, Mapping):
                 for i, (lab, (bx, by)) in enumerate(bounds.items()):
-                    ax.plot(bx, by, color="k", lw=1.0, ls="--" if i == 0 else "-.", zorder=4)
-                    handles.append(Line2D([], [], color="k", lw=1.0, ls="--" if i == 0 else "-.", label=lab))
+                    ax.plot(bx, by, color="k", lw=1.1, ls="--" if i == 0 else "-.", zorder=4)
+                    handles.append(Line2D([], [], color="k", lw=1.1, ls="--" if i == 0 else "-.", label=lab))
             elif ival is not None and result.gain_key in result.names:
                 gi = result.names.index(result.gain_key)
+                other = result.shipped[1 - gi]
                 for v in ival:
                     if v is not None and np.isfinite(v):
-                        (ax.axvline if gi == 0 else ax.axhline)(float(v), color="k", lw=0.9, ls="--", zorder=4)
-                handles.append(Line2D([], [], color="k", lw=0.9, ls="--", label="exact bounds (design values)"))
+                        pt = (float(v), other) if gi == 0 else (other, float(v))
+                        ax.plot([pt[0]], [pt[1]], marker="|" if gi == 0 else "_", ms=14, mew=1.5,
+                                color="k", ls="none", zorder=4, clip_on=False)
+                handles.append(Line2D([], [], marker="|" if gi == 0 else "_", ms=10, mew=1.5, color="k",
+                                      ls="none", label="exact bounds at the design"))
             ax.plot([result.shipped[0]], [result.shipped[1]], marker="^", ms=7, mfc="k", mec="k",
                     ls="none", zorder=5)
             handles.append(Line2D([], [], marker="^", mfc="k", mec="k", ls="none", label="design"))

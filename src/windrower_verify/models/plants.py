@@ -48,8 +48,17 @@ def velocity_plant(params: Params) -> ct.TransferFunction:
 
 
 def zoh(sys: ct.TransferFunction, dt: float) -> ct.TransferFunction:
-    """Zero-order-hold discretisation (python-control ``c2d``)."""
-    return ct.c2d(sys, dt, method="zoh")
+    """Zero-order-hold discretisation (python-control ``c2d``).
+
+    scipy warns 'BadCoefficients' when the discretised numerator's leading coefficient is
+    ~1e-17 (a relative-degree-one filter); the tiny coefficient is harmless and the tests
+    cross-check the result against the exact ZOH of exact_range.
+    """
+    import warnings
+    from scipy.signal import BadCoefficients
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BadCoefficients)
+        return ct.c2d(sys, dt, method="zoh")
 
 
 def shift(d: int, dt: float) -> ct.TransferFunction:

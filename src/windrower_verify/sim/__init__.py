@@ -1,1 +1,35 @@
-"""The reference cascade implementation (controller as the embedded modules run it + plant)."""
+"""The reference cascade implementation: the controller as the embedded modules run it, a
+plant to run it against, named scenarios, and its validation against the analyses.
+
+Public API (imported lazily, so ``import windrower_verify.sim`` stays cheap)::
+
+    SCENARIOS                       name -> one-line description
+    run_scenario(params, name)      -> ScenarioResult (frozen; .columns: name -> numpy array)
+    write_csv(result, path)         deterministic CSV (header row, %.6f)
+    plot_scenario(result, path)     paper-style figure, .png or .svg, deterministic bytes
+    run_batch(params_seq, mode, ref, ...)  many parameter sets stepped together (Monte Carlo)
+    validate(params)                the results document's ``validation`` list
+    sim_claims(params)              computed verdicts of the simulation claims
+
+Blocks (fixed-rate step functions with explicit state, C-like): current_pi, deadzone,
+switching, velocity_pid (controllers); valve, cylinder, vehicle (plant); cascade (rates).
+"""
+
+from __future__ import annotations
+
+_EXPORTS = {
+    "SCENARIOS": "scenarios", "COLUMN_UNITS": "scenarios", "ScenarioResult": "scenarios",
+    "run_scenario": "scenarios", "write_csv": "scenarios", "plot_scenario": "scenarios",
+    "run_batch": "cascade", "run_rows": "cascade", "BatchResult": "cascade",
+    "validate": "validation", "sim_claims": "validation",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name):
+    if name in _EXPORTS:
+        import importlib
+        module = importlib.import_module(f".{_EXPORTS[name]}", __name__)
+        return getattr(module, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -14,8 +14,16 @@ try:  # pragma: no cover - exercised by whichever environment runs the tests
 
     def njit(fn):
         return _numba.njit(cache=True, nogil=True)(fn)
+
+    def njit_parallel(fn):
+        return _numba.njit(cache=True, nogil=True, parallel=True)(fn)
+
+    prange = _numba.prange
 except ImportError:  # pragma: no cover
     HAVE_NUMBA = False
 
     def njit(fn):
         return fn
+
+    njit_parallel = njit
+    prange = range

@@ -22,7 +22,7 @@ import numpy as np
 
 from . import current_pi, cylinder, switching, valve, vehicle, velocity_pid
 from . import layout as L
-from ._jit import njit
+from ._jit import njit, njit_parallel, prange
 
 MODES = {"current": 0, "cylinder": 1, "velocity": 2}
 
@@ -34,6 +34,7 @@ _T, _IREF, _I, _ITRUE, _SPOOL, _YREF, _Y, _YMEAS, _BRANCH, _UC = range(10)
 _VREF, _V, _VTRUE, _UVEL, _DIST, _DIST_D, _REGION = range(10, 17)
 N_COLUMNS = len(COLUMNS)
 CAN_BUF = 17
+PARALLEL_MIN_BATCH = 32   # smaller batches run serially (no thread start-up, no parallel compile)
 
 
 @njit
@@ -127,9 +128,20 @@ def _run_one(p, mode, ref, n_steps, table, table_ds, out, decimate, init):
 
 
 @njit
-def _run_batch(P, mode, ref, n_steps, table, table_ds, out, decimate, init):
+def _run_serial(P, mode, ref, n_steps, table, table_ds, out, decimate, init):
     for b in range(P.shape[0]):
         _run_one(P[b], mode, ref, n_steps, table, table_ds, out[b], decimate, init[b])
+
+
+@njit_parallel
+def _run_parallel(P, mode, ref, n_steps, table, table_ds, out, decimate, init):
+    for b in prange(P.shape[0]):   # runs are independent: one per thread
+        _run_one(P[b], mode, ref, n_steps, table, table_ds, out[b], decimate, init[b])
+
+
+def _run_batch(P, mode, ref, n_steps, table, table_ds, out, decimate, init):
+    run = _run_parallel if P.shape[0] >= PARALLEL_MIN_BATCH else _run_serial
+    run(P, mode, ref, n_steps, table, table_ds, out, decimate, init)
 
 
 @dataclass(frozen=True)

@@ -32,7 +32,8 @@ ID_TAU_TOL = 0.25           # identified time constant within 25 % of 0.85 s
 ID_DELAY_SAMPLES = 1        # identified delay within one velocity sample of 0.15 s (velocity.delay_rel_uncertainty)
 SS_TOL_CURRENT = 0.005      # A: 'feedback eliminates steady-state errors'
 SS_TOL_VELOCITY = 0.001     # fraction of the setpoint: 'zero steady-state error'
-OSC_MIN_SWITCHES = 2        # circuit changes in a hold window that make 'oscillation'
+OSC_MIN_SWITCHES = 2        # circuit changes in a hold window that make 'oscillation' ...
+OSC_MIN_PTP_MM = 0.1        # ... with a visible amplitude: peak-to-peak above two 0.05 mm resolution steps
 
 
 # --------------------------------------------------------------------------- helpers
@@ -356,7 +357,7 @@ def switching_metrics(runs: _Runs) -> dict:
             y = r["y"][b][k0:k1]
             windows.append({"circuit_changes": changes, "ptp": float(np.ptp(y)),
                             "mean_error": float(np.mean(y - ref[k0:k1]))})
-        osc = all(w["circuit_changes"] >= OSC_MIN_SWITCHES for w in windows)
+        osc = all(w["circuit_changes"] >= OSC_MIN_SWITCHES and w["ptp"] > OSC_MIN_PTP_MM for w in windows)
         res[tag] = {"windows": windows, "oscillates": osc}
     return res
 
@@ -529,7 +530,7 @@ def validate(params: Params) -> list[dict]:
         f"vs {[round(w['ptp'], 3) for w in sv['windows']]} mm",
         b1["oscillates"] and not sv["oscillates"],
         f"setpoints +10 mm then -8 mm, 15 s each, windows the last 8 s of each; oscillation = at least "
-        f"{OSC_MIN_SWITCHES} changes of solenoid in every window."))
+        f"{OSC_MIN_SWITCHES} changes of solenoid and a peak-to-peak position above {OSC_MIN_PTP_MM} mm in every window."))
     out += velocity_entries(runs)
     f = field(runs)
     out.append(_entry(
@@ -581,7 +582,8 @@ def sim_claims(params: Params) -> dict:
                      f"{[w['circuit_changes'] for w in sw['switched']['windows']]}, "
                      f"p-p {[round(w['ptp'], 3) for w in sw['switched']['windows']]} mm"),
         "note": ("with the assumed valve (15 ms spool lag, currents of paper.toml) and the consistent inversions; "
-                 "'oscillation' read as repeated changes of solenoid while holding a setpoint"),
+                 "'oscillation' read as repeated changes of solenoid while holding a setpoint, with a "
+                 f"peak-to-peak position above {OSC_MIN_PTP_MM} mm"),
     }
     tm = tracking_metrics(runs)
     # 'jumps sharply across the deadzones': at least the width of the blocked band 2A

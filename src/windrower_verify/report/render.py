@@ -1,0 +1,721 @@
+"""Render the report from the results document (and figure files) with Jinja2.
+
+Nothing here computes a result: every number on the page is read from the results
+document and only formatted (significant digits, units, ordering).  The figures are
+drawn beforehand by :func:`collect_figures` with the analyses' own plotting functions;
+:func:`write_report` only inlines and copies them.
+
+Determinism: the templates iterate in sorted or document order, SVGs are written with a
+fixed hash salt and without dates, their ``<metadata>`` block is dropped and their ids
+are made unique per figure, and no date appears unless ``SOURCE_DATE_EPOCH`` is set.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import math
+import os
+import re
+import sys
+import textwrap
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+__all__ = ["write_report", "cmd_report", "collect_figures", "FIGURE_SECTIONS"]
+
+TEMPLATES = Path(__file__).resolve().parent / "templates"
+
+#: Sections of the report, in the paper's order (id, title).
+FIGURE_SECTIONS = ("current", "cylinder", "velocity", "validation", "other")
+
+_VERDICT_ORDER = {"discrepancy": 0, "not-checkable": 1, "reproduced-with-interpretation": 2, "reproduced": 3}
+
+
+# --------------------------------------------------------------------------- formatting
+
+def num(x: Any, digits: int = 4) -> str:
+    """A reported number with ``digits`` significant digits; None -> an em dash."""
+    if x is None:
+        return "—"
+    if isinstance(x, bool):
+        return "yes" if x else "no"
+    if not isinstance(x, (int, float)):
+        return str(x)
+    x = float(x)
+    if not math.isfinite(x):
+        return "∞" if x > 0 else ("−∞" if x < 0 else "nan")
+    if x == 0:
+        return "0"
+    if abs(x) >= 10 ** digits or abs(x) < 1e-3:
+        return f"{x:.{max(digits - 1, 1)}e}"
+    return f"{x:.{digits}g}"
+
+
+def pct(x: Any, digits: int = 3) -> str:
+    if x is None or isinstance(x, bool) or not isinstance(x, (int, float)):
+        return "—"
+    return f"{100 * float(x):.{digits}g} %"
+
+
+def pole_text(p) -> str:
+    re_, im = (float(p[0]), float(p[1]))
+    if im == 0:
+        return num(re_)
+    return f"{num(re_)} {'+' if im > 0 else '−'} j{num(abs(im))}"
+
+
+def poles_text(ps) -> str:
+    """Closed-loop poles, conjugate pairs written once as a ± jb."""
+    if not ps:
+        return "—"
+    items, used = [], set()
+    for i, p in enumerate(ps):
+        if i in used:
+            continue
+        re_, im = float(p[0]), float(p[1])
+        if im != 0:
+            for j in range(i + 1, len(ps)):
+                if j not in used and abs(float(ps[j][0]) - re_) <= 1e-9 * max(1, abs(re_)) \
+                        and abs(float(ps[j][1]) + im) <= 1e-9 * max(1, abs(im)):
+                    used.add(j)
+                    items.append(f"{num(re_)} ± j{num(abs(im))}")
+                    break
+            else:
+                items.append(pole_text(p))
+        else:
+            items.append(num(re_))
+        used.add(i)
+    return ", ".join(items)
+
+
+def _symbol(gain_key: str | None) -> str:
+    leaf = (gain_key or "K").rsplit(".", 1)[-1]
+    return {"kpi": "Kpi", "kcp": "Kcp", "kp": "Kp"}.get(leaf, leaf)
+
+
+def interval_text(itv, gain_key: str | None) -> str:
+    if not isinstance(itv, (list, tuple)) or len(itv) != 2:
+        return "—"
+    s = _symbol(gain_key)
+    lo, hi = itv
+    if lo is None and hi is None:
+        return f"every {s}"
+    if lo is None:
+        return f"{s} < {num(hi, 6)}"
+    if hi is None:
+        return f"{num(lo, 6)} < {s}"
+    return f"{num(lo, 6)} < {s} < {num(hi, 6)}"
+
+
+def scalar_text(v: Any) -> str:
+    if isinstance(v, (int, float)) and not isinstance(v, bool):
+        return num(v, 6)
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if v is None:
+        return "—"
+    if isinstance(v, (list, tuple)):
+        if all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v) and len(v) <= 8:
+            return "[" + ", ".join(num(x, 6) for x in v) + "]"
+        s = json.dumps(v, sort_keys=True, default=str)
+        return s if len(s) <= 240 else s[:237] + "..."
+    return str(v)
+
+
+def flat_scalars(d: Any, prefix: str = "", *, depth: int = 3, skip: tuple = ()) -> list[tuple[str, str]]:
+    """(dotted key, text) of the scalars of a nested mapping, sorted; long lists summarised."""
+    out: list = []
+    if not isinstance(d, Mapping):
+        return out
+    for k in sorted(d, key=str):
+        if k in skip:
+            continue
+        v = d[k]
+        key = f"{prefix}.{k}" if prefix else str(k)
+        if isinstance(v, Mapping):
+            if depth > 1:
+                out.extend(flat_scalars(v, key, depth=depth - 1, skip=skip))
+            else:
+                out.append((key, f"{{{len(v)} entries}}"))
+        elif isinstance(v, (list, tuple)) and v and isinstance(v[0], (Mapping, list, tuple)):
+            out.append((key, f"[{len(v)} entries]"))
+        else:
+            out.append((key, scalar_text(v)))
+    return out
+
+
+def _md_cell(s: Any) -> str:
+    return str(s).replace("|", "\\|").replace("\n", " ")
+
+
+# --------------------------------------------------------------------------- view model
+
+_METRICS: tuple = (
+    ("configured gain", lambda L: f"{L.get('gain_key', '')} = {num(L.get('gain'), 6)}"),
+    ("stable gain interval", lambda L: interval_text(L.get("gain_interval"), L.get("gain_key"))),
+    ("exact bounds", lambda L: _exact(L.get("gain_interval_exact"))),
+    ("closed-loop poles", lambda L: poles_text(L.get("poles"))),
+    ("spectral radius", lambda L: num(L.get("spectral_radius"), 6)),
+    ("damping ratio (dominant poles)", lambda L: num(L.get("damping_ratio"))),
+    ("natural frequency, rad/s", lambda L: num(L.get("natural_frequency"))),
+    ("5 % settling time (dominant poles), s", lambda L: num(L.get("settling_time_5pct"))),
+    ("step: 5 % settling time, s", lambda L: num((L.get("step") or {}).get("settling_time_5pct"))),
+    ("step: overshoot", lambda L: pct((L.get("step") or {}).get("overshoot"))),
+    ("step: steady-state error", lambda L: num((L.get("step") or {}).get("steady_state_error"), 3)),
+    ("gain margin", lambda L: _gm(L.get("margins") or {})),
+    ("phase margin", lambda L: _pm(L.get("margins") or {})),
+    ("sample time, s", lambda L: num(L.get("dt"))),
+    ("stable", lambda L: "yes" if L.get("stable") is True else ("NO" if L.get("stable") is False else "—")),
+)
+
+
+def _exact(ex) -> str:
+    if not isinstance(ex, (list, tuple)) or len(ex) != 2:
+        return "—"
+    lo, hi = ex
+    return f"lower: {lo if lo is not None else '—'}; upper: {hi if hi is not None else '—'}"
+
+
+def _gm(m: Mapping) -> str:
+    if m.get("gain_margin") is None and m.get("gain_margin_db") is None:
+        return "∞ (no phase crossover)" if m else "—"
+    return f"{num(m.get('gain_margin'))} ({num(m.get('gain_margin_db'))} dB) at {num(m.get('wpc'))} rad/s"
+
+
+def _pm(m: Mapping) -> str:
+    if m.get("phase_margin_deg") is None:
+        return "∞ (no gain crossover)" if m else "—"
+    return f"{num(m.get('phase_margin_deg'))}° at {num(m.get('wgc'))} rad/s"
+
+
+def loop_table(columns: list[tuple[str, Mapping]]) -> dict:
+    """A comparison table: one column per loop object, one row per reported metric."""
+    cols = [(label, L) for label, L in columns if isinstance(L, Mapping)]
+    rows = [(name, [f(L) for _, L in cols]) for name, f in _METRICS]
+    return {"headers": [label for label, _ in cols], "rows": rows,
+            "titles": [(label, L.get("title", "")) for label, L in cols]}
+
+
+def _variants(L: Mapping, base: str) -> list[tuple[str, Mapping]]:
+    v = L.get("variants") or {}
+    return [(f"variant: {k}" + (f" ({base})" if base else ""), v[k]) for k in sorted(v) if isinstance(v[k], Mapping)]
+
+
+def _claims(results: Mapping) -> list[dict]:
+    claims = [c for c in results.get("claims") or [] if isinstance(c, Mapping)]
+    indexed = list(enumerate(claims))
+    indexed.sort(key=lambda ic: (_VERDICT_ORDER.get(ic[1].get("verdict"), -1), ic[0]))
+    return [dict(c) for _, c in indexed]
+
+
+def _claim_counts(claims: list) -> list[tuple[str, int]]:
+    counts: dict = {}
+    for c in claims:
+        counts[c.get("verdict")] = counts.get(c.get("verdict"), 0) + 1
+    return sorted(counts.items(), key=lambda kv: (_VERDICT_ORDER.get(kv[0], -1), str(kv[0])))
+
+
+def _saturation(results: Mapping) -> Mapping | None:
+    for cand in (results.get("saturation"), (results.get("loops") or {}).get("velocity", {}).get("saturation"),
+                 results.get("velocity_saturation")):
+        if isinstance(cand, Mapping) and cand:
+            return cand
+    return None
+
+
+def _region_rows(results: Mapping) -> list[dict]:
+    regions = results.get("regions") or {}
+    out = []
+    for name in ("1A", "1B", "2A", "2B", "3A", "3B"):
+        r = regions.get(name)
+        if isinstance(r, Mapping):
+            out.append({"name": name, "verdict": r.get("verdict", "—"), "argument": r.get("argument", "")})
+    for name in sorted(k for k in regions if k not in ("1A", "1B", "2A", "2B", "3A", "3B")):
+        r = regions[name]
+        if isinstance(r, Mapping):
+            out.append({"name": name, "verdict": r.get("verdict", "—"), "argument": r.get("argument", "")})
+    return out
+
+
+_LMI_HEAD = ("status", "certificate_verified", "margin", "margin_definition", "decay_rate", "contraction",
+             "states", "realisation", "transitions", "modes_before_merging")
+
+
+def _lmi_view(results: Mapping) -> dict | None:
+    lmi = results.get("lmi")
+    if not isinstance(lmi, Mapping) or not lmi:
+        return None
+    head = [(k, scalar_text(lmi[k])) for k in _LMI_HEAD if k in lmi and not isinstance(lmi[k], Mapping)]
+    modes = []
+    for m in lmi.get("modes") or []:
+        if isinstance(m, Mapping):
+            modes.append({"name": m.get("name", ""), "kind": m.get("kind", ""), "branch": scalar_text(m.get("branch")),
+                          "regions": ", ".join(str(x) for x in m.get("regions") or []),
+                          "spectral_radius": num(m.get("spectral_radius"), 6)})
+    rest = flat_scalars(lmi, skip=_LMI_HEAD + ("modes", "certificate", "simulation"), depth=2)
+    seq = lmi.get("destabilising_sequence")
+    dwell = lmi.get("dwell_time")
+    return {"head": head, "modes": modes, "rest": rest,
+            "sequence": flat_scalars(seq, depth=1) if isinstance(seq, Mapping) else [],
+            "dwell": flat_scalars(dwell, depth=1) if isinstance(dwell, Mapping) else [],
+            "certificate": flat_scalars(lmi.get("certificate"), depth=1) if isinstance(lmi.get("certificate"), Mapping) else []}
+
+
+def _figure_section(name: str) -> str:
+    kind, _, rest = name.partition(".")
+    if kind == "sim":
+        return "validation"
+    for s in ("current", "cylinder", "velocity"):
+        if rest.startswith(s):
+            return s
+    return "other"
+
+
+_KIND_ORDER = {"rlocus": 0, "step": 1, "sweep": 2, "sim": 3}
+
+
+def _normalise_svg(text: str, prefix: str) -> str:
+    """Inline-ready SVG: no XML declaration, doctype or metadata; ids unique per figure."""
+    text = re.sub(r"<\?xml[^>]*\?>\s*", "", text)
+    text = re.sub(r"<!DOCTYPE[^>]*>\s*", "", text, flags=re.S)
+    text = re.sub(r"<metadata>.*?</metadata>\s*", "", text, flags=re.S)
+    text = re.sub(r'(\bid="|href="#|url\(#)([^")]+)', lambda m: f"{m.group(1)}{prefix}-{m.group(2)}", text)
+    return text.strip() + "\n"
+
+
+def _file_svg(text: str) -> str:
+    """The figures/ copy: the same drawing, without the date-bearing metadata block."""
+    return re.sub(r"<metadata>.*?</metadata>\s*", "", text, flags=re.S)
+
+
+def _figures(figures: Mapping, fig_dir: Path) -> dict:
+    out: dict = {s: [] for s in FIGURE_SECTIONS}
+    for name in sorted(figures, key=lambda n: (_KIND_ORDER.get(n.split(".", 1)[0], 9), n)):
+        spec = figures[name]
+        if isinstance(spec, (str, Path)):
+            spec = {"path": spec}
+        spec = dict(spec)
+        section = spec.get("section") or _figure_section(name)
+        caption = spec.get("caption") or name
+        if spec.get("absent") is not None or spec.get("path") is None:
+            out.setdefault(section, []).append({"name": name, "caption": caption,
+                                                "absent": spec.get("absent") or "not produced"})
+            continue
+        src = Path(spec["path"])
+        safe = re.sub(r"[^A-Za-z0-9_.-]", "_", name)
+        if src.suffix.lower() != ".svg":
+            raise ValueError(f"figure {name!r}: the report inlines SVG only, got {src.name!r}")
+        text = src.read_text(encoding="utf-8")
+        dest = fig_dir / f"{safe}.svg"
+        dest.write_text(_file_svg(text), encoding="utf-8")
+        fid = "f" + re.sub(r"[^A-Za-z0-9]", "", safe)
+        out.setdefault(section, []).append({"name": name, "caption": caption, "file": f"figures/{safe}.svg",
+                                            "kind": name.split(".", 1)[0],
+                                            "svg": _normalise_svg(text, fid), "anchor": f"fig-{safe}"})
+    keep = {Path(f["file"]).name for sec in out.values() for f in sec if "file" in f}
+    for old in fig_dir.glob("*.svg"):  # a figure of an earlier run that this one does not have
+        if old.name not in keep:
+            old.unlink()
+    return out
+
+
+def _generated() -> str | None:
+    epoch = os.environ.get("SOURCE_DATE_EPOCH")
+    if not epoch:
+        return None
+    try:
+        t = _dt.datetime.fromtimestamp(int(epoch), tz=_dt.timezone.utc)
+    except (ValueError, OverflowError, OSError):
+        return None
+    return t.strftime("%Y-%m-%d %H:%M UTC")
+
+
+def _flat_config(config: Mapping, prefix: str = "") -> list[tuple[str, Any]]:
+    out = []
+    for k in sorted(config):
+        v = config[k]
+        key = f"{prefix}.{k}" if prefix else k
+        if isinstance(v, Mapping):
+            out.extend(_flat_config(v, key))
+        else:
+            out.append((key, v))
+    return out
+
+
+def build_view(results: Mapping, figures: dict) -> dict:
+    """Everything the templates print, read from the results document and formatted."""
+    loops = results.get("loops") or {}
+    cur = loops.get("current") or {}
+    cyl = (loops.get("cylinder") or {}).get("branches") or {}
+    vel = loops.get("velocity") or {}
+    cyl_cols, cyl_variants, branch_notes = [], [], []
+    for b in sorted(cyl, key=lambda s: int(s) if str(s).isdigit() else 99):
+        B = cyl[b]
+        if not isinstance(B, Mapping):
+            continue
+        regs = B.get("regions") or {}
+        cyl_cols += [(f"branch {b}, region {r}", regs[r]) for r in sorted(regs)]
+        cyl_variants += [(f"branch {b}, {label}", L) for label, L in _variants(B, "")]
+        w = B.get("worst_region")
+        branch_notes.append({"n": b, "regions": sorted(regs),
+                             "worst": (f"1{w}" if w in ("A", "B") else w) if w else None})
+    vel_cols = [("delay dropped (as analysed in the paper)", vel)]
+    if isinstance(vel.get("with_delay"), Mapping):
+        vel_cols.append(("delay kept", vel["with_delay"]))
+        vel_cols += _variants(vel["with_delay"], "delay kept")
+    vel_cols += _variants(vel, "delay dropped")
+    config = results.get("config") or {}
+    flat_cfg = dict(_flat_config(config))
+    assumptions = results.get("assumptions") or {}
+    claims = _claims(results)
+    checks = [c for c in results.get("checks") or [] if isinstance(c, Mapping)]
+    sat = _saturation(results)
+    return {
+        "title": "Stability verification of the windrower cascade velocity controller",
+        "paper": ("Foster, Strosser, Peters, Sun, “Automatic velocity control of a self-propelled windrower”, "
+                  "Computers and Electronics in Agriculture 47 (2005) 41–58"),
+        "generated": _generated(),
+        "config_hash": results.get("config_hash", "—"),
+        "schema_version": results.get("schema_version", "—"),
+        "current": loop_table([("as analysed (Fig. 5)", cur)] + _variants(cur, "")) if cur else None,
+        "cylinder": loop_table(cyl_cols) if cyl_cols else None,
+        "cylinder_variants": loop_table(cyl_variants) if cyl_variants else None,
+        "branches": branch_notes,
+        "regions": _region_rows(results),
+        "lmi": _lmi_view(results),
+        "velocity": loop_table(vel_cols) if vel else None,
+        "saturation": {"proved": list(sat.get("proved") or []), "not_proved": list(sat.get("not_proved") or []),
+                       "rows": flat_scalars(sat, skip=("proved", "not_proved"), depth=3)} if sat else None,
+        "validation": [e for e in results.get("validation") or [] if isinstance(e, Mapping)],
+        "claims": claims,
+        "claim_counts": _claim_counts(claims),
+        "assumptions": [(k, scalar_text(flat_cfg.get(k)), assumptions[k]) for k in sorted(assumptions)],
+        "config": [(k, scalar_text(v)) for k, v in sorted(flat_cfg.items())],
+        "versions": sorted((results.get("versions") or {}).items()),
+        "checks": checks,
+        "check_counts": {s: sum(1 for c in checks if c.get("status", "pass" if c.get("passed") else "fail") == s)
+                         for s in ("pass", "fail", "inconclusive")},
+        "figures": figures,
+        "absent_sections": {"regions": not results.get("regions"), "lmi": not results.get("lmi"),
+                            "validation": not results.get("validation")},
+    }
+
+
+# --------------------------------------------------------------------------- writing
+
+def _env():
+    import jinja2
+
+    env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATES)), autoescape=jinja2.select_autoescape(
+        enabled_extensions=("html", "html.j2"), default_for_string=False), trim_blocks=True, lstrip_blocks=True,
+        keep_trailing_newline=True, undefined=jinja2.StrictUndefined)
+    env.filters.update(num=num, pct=pct, md=_md_cell, scalar=scalar_text)
+    return env
+
+
+def _css() -> str:
+    return (TEMPLATES / "report.css").read_text(encoding="utf-8")
+
+
+def write_report(results: dict, out_dir, figures: dict) -> None:
+    """Write ``out_dir/index.html``, ``report.md``, ``results.json`` and ``figures/``.
+
+    Parameters
+    ----------
+    results : dict
+        The results document (:func:`windrower_verify.results.build_results`).
+    out_dir : path
+        Created if missing.
+    figures : dict
+        ``{name: path}`` of SVG files, or ``{name: {"path": ..., "caption": ...}}``, or
+        ``{name: {"absent": "reason", "caption": ...}}`` for a figure that could not be
+        made (the report says so in its section).  Names start with ``rlocus.``,
+        ``step.``, ``sweep.`` or ``sim.``; the loop name after the prefix chooses the
+        section (``sim.*``: the validation section).
+    """
+    out = Path(out_dir)
+    fig_dir = out / "figures"
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    view = build_view(results, _figures(figures or {}, fig_dir))
+    env = _env()
+    html = env.get_template("index.html.j2").render(v=view, css=_css())
+    md = env.get_template("report.md.j2").render(v=view)
+    (out / "index.html").write_text(html, encoding="utf-8")
+    (out / "report.md").write_text(md, encoding="utf-8")
+    try:
+        from ..results import write_json
+    except ImportError:  # pragma: no cover - results.py always ships with the package
+        (out / "results.json").write_text(json.dumps(results, sort_keys=True, indent=2, allow_nan=False) + "\n",
+                                          encoding="utf-8")
+    else:
+        write_json(results, out / "results.json")
+
+
+# --------------------------------------------------------------------------- figures
+
+class _Progress:
+    """rich progress on stderr for a terminal; silent when stderr is not one or CI is set."""
+
+    def __init__(self, total: int, enabled: bool | None = None):
+        if enabled is None:
+            enabled = sys.stderr.isatty() and not os.environ.get("CI")
+        self.p = None
+        if enabled:
+            from rich.console import Console
+            from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+            self.p = Progress(TextColumn("[bold]report[/] {task.description}"), BarColumn(),
+                              TextColumn("{task.completed}/{task.total}"), TimeElapsedColumn(),
+                              console=Console(stderr=True), transient=True)
+            self.p.start()
+            self.task = self.p.add_task("", total=total)
+
+    def step(self, what: str) -> None:
+        if self.p is not None:
+            self.p.update(self.task, description=what)
+
+    def done(self) -> None:
+        if self.p is not None:
+            self.p.advance(self.task)
+
+    def say(self, what: str) -> None:
+        self.step(what)
+
+    def close(self) -> None:
+        if self.p is not None:
+            self.p.stop()
+
+
+def _rlocus_names(results: Mapping) -> list[str]:
+    names = []
+    loops = results.get("loops") or {}
+    cur = loops.get("current") or {}
+    if cur:
+        names.append("current")
+        if "with_filter" in (cur.get("variants") or {}):
+            names.append("current.with_filter")
+    branches = (loops.get("cylinder") or {}).get("branches") or {}
+    for b in sorted(branches, key=lambda s: int(s) if str(s).isdigit() else 99):
+        for r in sorted((branches[b] or {}).get("regions") or {}):
+            names.append(f"cylinder.branch{b}.{r[-1]}")
+    if loops.get("velocity"):
+        names.append("velocity")
+        if loops["velocity"].get("with_delay"):
+            names.append("velocity.with_delay")
+    return names
+
+
+def _loop_obj(results: Mapping, name: str) -> Mapping:
+    loops = results.get("loops") or {}
+    if name == "current":
+        return loops.get("current") or {}
+    if name == "current.with_filter":
+        return ((loops.get("current") or {}).get("variants") or {}).get("with_filter") or {}
+    if name.startswith("cylinder."):
+        _, br, side = name.split(".")
+        b = br.removeprefix("branch")
+        return (((loops.get("cylinder") or {}).get("branches") or {}).get(b, {}).get("regions") or {}).get(f"1{side}") or {}
+    if name == "velocity":
+        return loops.get("velocity") or {}
+    if name == "velocity.with_delay":
+        return (loops.get("velocity") or {}).get("with_delay") or {}
+    return {}
+
+
+#: Loops that get a step response with the dominant-pole envelope and a stability map.
+_STEP_LOOPS = ("current", "cylinder.branch1.A", "cylinder.branch2.A", "velocity", "velocity.with_delay")
+_SWEEP_1D = ("current", "current.with_filter", "cylinder.branch1.A", "cylinder.branch1.B", "velocity",
+             "velocity.with_delay")
+_SWEEP_2D = {"current": ("current.zero", -0.95, 0.95, 121),
+             "cylinder.branch1.A": ("cylinder.branch1.zero", -0.95, None, 121),
+             "velocity": ("velocity.tau_d", 0.0, 1.5, 121)}
+
+
+def _svg_rc():
+    return {"svg.hashsalt": "windrower-verify", "svg.fonttype": "none", "path.simplify": False}
+
+
+def _plot_step(params, results: Mapping, name: str, path: Path) -> None:
+    """The closed loop's linear step at the configured gain with the envelope the reported
+    dominant poles predict: 1 +/- e^(-zeta wn t)/sqrt(1 - zeta^2), and the reported settling time."""
+    import control as ct
+    import matplotlib
+    import numpy as np
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from ..analysis.rootlocus import model_for
+
+    L = _loop_obj(results, name)
+    model = model_for(params, name)
+    ts = L.get("settling_time_5pct")
+    horizon = 3.0 * ts if isinstance(ts, (int, float)) and ts else 200 * model.dt
+    n = max(int(round(horizon / model.dt)), 20)
+    t = np.arange(n + 1) * model.dt
+    resp = ct.step_response(model.closed_loop(), T=t)
+    y = np.asarray(resp.outputs).ravel()
+    yf = 1.0 - float((L.get("step") or {}).get("steady_state_error") or 0.0)
+    zeta, wn = L.get("damping_ratio"), L.get("natural_frequency")
+    with matplotlib.rc_context(dict(_svg_rc(), **{"font.size": 9})):
+        fig = Figure(figsize=(6.0, 3.4))
+        FigureCanvasAgg(fig)
+        ax = fig.add_subplot(1, 1, 1)
+        ax.step(t, y, where="post", color="k", lw=1.0, label="linear closed loop, step response")
+        if isinstance(zeta, (int, float)) and isinstance(wn, (int, float)) and wn > 0 and zeta > 0:
+            amp = 1.0 / math.sqrt(1 - zeta ** 2) if zeta < 1 else 1.0
+            env = amp * np.exp(-zeta * wn * t)
+            ax.plot(t, yf * (1 + env), color="tab:blue", lw=0.8, ls="--",
+                    label=f"dominant-pole envelope (ζ = {zeta:.3g}, ωn = {wn:.3g} rad/s)")
+            ax.plot(t, yf * (1 - env), color="tab:blue", lw=0.8, ls="--")
+        ax.axhspan(0.95 * yf, 1.05 * yf, color="0.9", lw=0, zorder=0, label="±5 % band")
+        if isinstance(ts, (int, float)):
+            ax.axvline(ts, color="tab:red", lw=0.8, ls=":", label=f"predicted 5 % settling, {ts:.3g} s")
+        ax.set_xlim(0, t[-1])
+        ax.set_ylim(min(0.0, float(np.nanmin(y))) - 0.05, max(1.6, float(np.nanmax(y)) * 1.05))
+        ax.set_xlabel("Time (s)")
+        ax.set_ylabel("Output / reference")
+        ax.set_title("\n".join(textwrap.wrap(f"Step response: {L.get('title', name)}", 80)), fontsize=8)
+        ax.legend(loc="upper right", fontsize=7)
+        ax.grid(True, lw=0.3, color="0.85")
+        fig.tight_layout()
+        fig.savefig(path, format="svg", metadata={"Date": None})
+
+
+def collect_figures(params, results: Mapping, fig_dir, *, progress=None) -> dict:
+    """Draw every figure the report shows into ``fig_dir``; ``{name: spec}`` for write_report.
+
+    Root loci (``analysis.rootlocus``) for every loop and branch region; step responses
+    with the predicted envelope; stability maps (``analysis.sweep``) when importable;
+    the reference implementation's scenarios (``sim.scenarios``) when importable.  A
+    figure that cannot be made is recorded as ``{"absent": reason}``.
+    """
+    import matplotlib
+
+    fig_dir = Path(fig_dir)
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    step = progress or (lambda _m: None)
+    figs: dict = {}
+    with matplotlib.rc_context(_svg_rc()):
+        try:
+            from ..analysis.rootlocus import plot_root_locus
+        except ImportError as exc:
+            plot_root_locus = None
+            figs["rlocus.current"] = {"absent": f"windrower_verify.analysis.rootlocus is not importable ({exc})",
+                                      "caption": "Root loci"}
+        for name in _rlocus_names(results) if plot_root_locus else []:
+            step(f"root locus {name}")
+            L = _loop_obj(results, name)
+            cap = f"Root locus: {L.get('title', name)} (cf. Figs. 5 and 10)"
+            p = fig_dir / f"rlocus.{name}.svg"
+            try:
+                plot_root_locus(params, name, p)
+                figs[f"rlocus.{name}"] = {"path": p, "caption": cap}
+            except Exception as exc:  # noqa: BLE001 - the report says what is missing
+                figs[f"rlocus.{name}"] = {"absent": f"{type(exc).__name__}: {exc}", "caption": cap}
+        for name in _STEP_LOOPS:
+            L = _loop_obj(results, name)
+            if not L:
+                continue
+            step(f"step response {name}")
+            cap = f"Step response with the dominant-pole envelope: {L.get('title', name)}"
+            p = fig_dir / f"step.{name}.svg"
+            try:
+                _plot_step(params, results, name, p)
+                figs[f"step.{name}"] = {"path": p, "caption": cap}
+            except Exception as exc:  # noqa: BLE001
+                figs[f"step.{name}"] = {"absent": f"{type(exc).__name__}: {exc}", "caption": cap}
+        figs.update(_sweep_figures(params, results, fig_dir, step))
+        figs.update(_sim_figures(params, fig_dir, step))
+    return figs
+
+
+def _sweep_figures(params, results: Mapping, fig_dir: Path, step) -> dict:
+    figs: dict = {}
+    try:
+        from ..analysis import sweep as sw
+    except ImportError as exc:
+        return {"sweep.current": {"absent": f"windrower_verify.analysis.sweep is not importable ({exc}); "
+                                            "no stability maps", "caption": "Stability maps"}}
+    for name in _SWEEP_1D:
+        L = _loop_obj(results, name)
+        itv = L.get("gain_interval") if L else None
+        if not itv or itv[1] is None:
+            continue
+        key = L.get("gain_key") or sw.gain_key(name)
+        step(f"stability map {name}")
+        cap = f"Stability map over {key}: {L.get('title', name)}"
+        p = fig_dir / f"sweep.{name}.svg"
+        try:
+            res = sw.sweep(params, name, [(key, 0.0, 1.3 * float(itv[1]), 521)], progress=False)
+            sw.plot_sweep(res, p, bounds=tuple(itv))
+            figs[f"sweep.{name}"] = {"path": p, "caption": cap}
+        except Exception as exc:  # noqa: BLE001
+            figs[f"sweep.{name}"] = {"absent": f"{type(exc).__name__}: {exc}", "caption": cap}
+    for name, (key2, lo2, hi2, n2) in _SWEEP_2D.items():
+        L = _loop_obj(results, name)
+        itv = L.get("gain_interval") if L else None
+        if not itv or itv[1] is None:
+            continue
+        key = L.get("gain_key") or sw.gain_key(name)
+        if hi2 is None:  # the lag zero must stay below its pole (Eq. 4)
+            hi2 = float(params.get_path(key2.rsplit(".", 1)[0] + ".pole")) - 0.01
+        step(f"stability map {name} x {key2}")
+        cap = f"Stability map over {key} and {key2}: {L.get('title', name)}"
+        p = fig_dir / f"sweep.{name}.2d.svg"
+        try:
+            res = sw.sweep(params, name, [(key, 0.0, 1.6 * float(itv[1]), 161), (key2, lo2, hi2, n2)],
+                           progress=False)
+            sw.plot_sweep(res, p, bounds=tuple(itv))
+            figs[f"sweep.{name}.2d"] = {"path": p, "caption": cap}
+        except Exception as exc:  # noqa: BLE001
+            figs[f"sweep.{name}.2d"] = {"absent": f"{type(exc).__name__}: {exc}", "caption": cap}
+    return figs
+
+
+def _sim_figures(params, fig_dir: Path, step) -> dict:
+    try:
+        from ..sim.scenarios import SCENARIOS, plot_scenario, run_scenario
+    except ImportError as exc:
+        return {"sim.reference": {"absent": f"windrower_verify.sim.scenarios is not importable ({exc}); "
+                                            "no simulation plots", "caption": "Reference implementation"}}
+    figs: dict = {}
+    for name in SCENARIOS:
+        step(f"simulation {name}")
+        cap = f"Reference implementation, scenario {name}: {SCENARIOS[name]}"
+        p = fig_dir / f"sim.{name}.svg"
+        try:
+            plot_scenario(run_scenario(params, name), p)
+            figs[f"sim.{name}"] = {"path": p, "caption": cap}
+        except Exception as exc:  # noqa: BLE001
+            figs[f"sim.{name}"] = {"absent": f"{type(exc).__name__}: {exc}", "caption": cap}
+    return figs
+
+
+def cmd_report(params, out_dir) -> int:
+    """``windrower-verify report``: results, figures, then the report; 0 when written."""
+    import tempfile
+
+    from ..results import build_results
+
+    out = Path(out_dir)
+    n_fig = 40
+    bar = _Progress(total=n_fig + 2)
+    try:
+        bar.step("results (every analysis)")
+        results = build_results(params, progress=bar.say if bar.p is not None else None)
+        bar.done()
+        with tempfile.TemporaryDirectory(prefix="wv-figs-") as tmp:
+            def step(msg: str) -> None:
+                bar.done()
+                bar.step(msg)
+            figures = collect_figures(params, results, tmp, progress=step)
+            bar.step("gate checks")
+            from ..gate import run_gate
+            results = run_gate(params, results=results).results_with_checks()
+            bar.step("writing the report")
+            write_report(results, out, figures)
+            bar.done()
+    finally:
+        bar.close()
+    return 0

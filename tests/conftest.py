@@ -1,0 +1,23 @@
+import os
+
+import matplotlib
+import pytest
+
+matplotlib.use("Agg")
+os.environ.setdefault("CI", "true")  # no progress output in tests
+
+
+@pytest.fixture(scope="session")
+def params():
+    from windrower_verify.config import default_params
+    return default_params()
+
+
+@pytest.fixture
+def write(tmp_path):
+    """Write a TOML file and return its path."""
+    def _write(text: str, name: str = "gains.toml"):
+        p = tmp_path / name
+        p.write_text(text, encoding="utf-8")
+        return p
+    return _write

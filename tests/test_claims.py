@@ -1,0 +1,106 @@
+"""The claims ledger: one computed verdict per id, and every decider able to fail."""
+
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from windrower_verify import claims as cl
+from windrower_verify.claims import LedgerContext, VERDICTS, ledger, load_claims
+
+SHARED = Path(__file__).resolve().parents[2] / "shared" / "spec" / "claims.toml"
+
+
+def test_shipped_claims_match_shared_spec():
+    if not SHARED.exists():
+        pytest.skip("shared/spec not beside the repository")
+    shared = tomllib.loads(SHARED.read_text())["claim"]
+    assert [c["id"] for c in shared] == [c.id for c in load_claims()]
+    assert [c["printed"] for c in shared] == [c.printed for c in load_claims()]
+
+
+@pytest.fixture(scope="module")
+def entries():
+    from windrower_verify.config import default_params
+    from windrower_verify.results import external_claims
+    p = default_params()
+    return {e["id"]: e for e in ledger(p, external_claims(p))}
+
+
+def test_every_claim_has_exactly_one_verdict(entries):
+    ids = [c.id for c in load_claims()]
+    assert sorted(entries) == sorted(ids) and len(ids) == len(set(ids))
+    for e in entries.values():
+        assert e["verdict"] in VERDICTS and e["note"]
+
+
+@pytest.mark.parametrize("cid,verdict", [
+    ("CUR-ZERO", "reproduced"), ("CUR-POLES", "reproduced"), ("CUR-RANGE", "reproduced-with-interpretation"),
+    ("CUR-SETTLING", "reproduced"), ("CUR-DAMPING", "discrepancy"), ("CUR-FILTER-ATTEN", "discrepancy"),
+    ("CYL-EQ5", "discrepancy"), ("CYL-RANGE", "reproduced-with-interpretation"), ("CYL-POLES", "discrepancy"),
+    ("CYL-LAG-FORM", "reproduced"), ("VALVE-IAX", "discrepancy"), ("CYL-THRESHOLDS", "reproduced"),
+    ("VEL-POLES", "reproduced-with-interpretation"), ("VEL-GAINS", "reproduced-with-interpretation"),
+])
+def test_shipped_design_verdicts(entries, cid, verdict):
+    """The verdicts the closing note reports, as computed for the shipped design."""
+    assert entries[cid]["verdict"] == verdict, entries[cid]["note"]
+
+
+def _v(params, decider):
+    return decider(LedgerContext(params))
+
+
+def test_cur_poles_fails_with_wrong_plant_gain(params):
+    # the deciders infer Kc from the printed bound, so a different Kpi breaks the poles
+    p = params.with_overrides({"current.kpi": 12.0})
+    assert _v(p, cl.d_cur_poles).verdict == "discrepancy"
+
+
+def test_cur_range_fails_when_bound_moves(params):
+    assert _v(params.with_overrides({"current.plant_gain": 0.06}), cl.d_cur_range).verdict == "discrepancy"
+
+
+def test_cur_damping_reproduces_at_the_gain_giving_0707(params):
+    p = params.with_overrides({"current.kpi": 10.82})
+    v = _v(p, cl.d_cur_damping)
+    assert v.verdict == "reproduced", v.note
+
+
+def test_cyl_poles_fails_with_printed_zero_sign(params):
+    p = params.with_overrides({"cylinder.branch1.zero": -0.6})
+    assert _v(p, cl.d_cyl_poles).verdict == "discrepancy"
+
+
+def test_lag_form_fails_for_a_lead(params):
+    # a lead compensator (zero right of pole) is refused by the loader, so build the tree unchecked
+    p = params.with_overrides({"cylinder.branch2.zero": 0.9}, check_domain=False)
+    assert _v(p, cl.d_cyl_lag_form).verdict == "discrepancy"
+
+
+def test_valve_iax_reproduces_when_iap_exceeds_three_iat(params):
+    p = params.with_overrides({"cylinder.valve.i_at": 0.1, "cylinder.valve.i_bt": 0.1,
+                               "cylinder.valve.i_at_min": 0.02, "cylinder.valve.i_bt_min": 0.02})
+    assert _v(p, cl.d_valve_iax).verdict == "reproduced"
+
+
+def test_vel_poles_discrepancy_at_other_rate(params):
+    p = params.with_overrides({"velocity.sample_time": 0.01}, check_domain=False)
+    assert _v(p, cl.d_vel_poles).verdict == "discrepancy"
+
+
+def test_thresholds_fail_when_changed(params):
+    assert _v(params.with_overrides({"cylinder.delta1": 4.0}), cl.d_cyl_thresholds).verdict == "discrepancy"
+
+
+def test_filter_attenuation_reproduces_for_a_steeper_filter(params):
+    # Eq. 2 with its DC term lowered to 38000: -15.27 dB at 50 Hz, which prints as -15
+    p = params.with_overrides({"current.filter_num": [49.4, 38000.0], "current.filter_den": [1.0, 733.0, 38000.0]})
+    v = _v(p, cl.d_cur_filter_atten)
+    assert v.verdict == "reproduced" and v.computed == "-15.27 dB"
+
+
+def test_printed_precision():
+    assert cl.printed("0.27").interval() == pytest.approx((0.265, 0.275))
+    assert cl.printed("808").interval() == pytest.approx((807.5, 808.5))
+    assert cl.printed("0.017").truncates_to(0.0177) and not cl.printed("0.017").rounds_to(0.0177)
+    assert cl.printed("-0.44").truncates_to(-0.4446) and cl.printed("-0.44").rounds_to(-0.4446)

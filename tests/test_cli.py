@@ -1,0 +1,53 @@
+"""The command line: analyze / claims / rlocus through main([...])."""
+
+import json
+
+from windrower_verify.cli import main
+
+
+def test_analyze_json_is_deterministic_and_complete(tmp_path, capsys):
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    assert main(["analyze", "--json", str(a)]) == 0
+    out = capsys.readouterr().out
+    assert "Claims ledger" in out and "current" in out
+    assert main(["analyze", "--json", str(b)]) == 0
+    assert a.read_bytes() == b.read_bytes()
+    doc = json.loads(a.read_text())
+    assert doc["schema_version"] == 1
+    for key in ("current", "velocity"):
+        loop = doc["loops"][key]
+        for k in ("gain_interval", "gain_interval_exact", "poles", "damping_ratio", "settling_time_5pct", "stable"):
+            assert k in loop, (key, k)
+    assert set(doc["loops"]["cylinder"]["branches"]) == {"1", "2", "3", "4"}
+    assert "with_delay" in doc["loops"]["velocity"]
+    assert list(doc) == sorted(doc)
+    assert len(doc["claims"]) == 28
+
+
+def test_analyze_with_set_changes_results(tmp_path):
+    f = tmp_path / "r.json"
+    assert main(["analyze", "--set", "current.kpi=60", "--json", str(f)]) == 0
+    doc = json.loads(f.read_text())
+    assert doc["loops"]["current"]["stable"] is False
+    assert doc["loops"]["current"]["gain"] == 60
+
+
+def test_claims_table(capsys):
+    assert main(["claims"]) == 0
+    out = capsys.readouterr().out
+    assert "CYL-EQ5" in out and "discrepancy" in out and "verdicts:" in out
+
+
+def test_rlocus_writes_figure(tmp_path, capsys):
+    out = tmp_path / "cyl.svg"
+    assert main(["rlocus", "cylinder", "--branch", "3", "--out", str(out)]) == 0
+    assert out.exists() and "cylinder.branch3.B" in capsys.readouterr().out
+
+
+def test_rlocus_bad_usage(tmp_path, capsys):
+    assert main(["rlocus", "cylinder", "--branch", "2", "--region", "B", "--out", str(tmp_path / "x.png")]) == 2
+    assert "drives region(s) 1A" in capsys.readouterr().err
+    assert main(["rlocus", "current", "--out", str(tmp_path / "x.pdf")]) == 2
+    assert ".svg or .png" in capsys.readouterr().err
+    assert main(["rlocus", "nonsense", "--out", "x.png"]) == 2
+    assert main([]) == 2

@@ -1,0 +1,156 @@
+"""Switched-system Lyapunov certificates (lmi.py, certify.py).
+
+Paper, Sec. 2.5.1: "The other branches have minor gain and pole-zero changes in the lag
+compensator but retain the same basic root locus profile. Hence, the system is stable in
+regions 1A and 1B."  Per-branch stability does not imply stability under switching; the
+tests check that the suite proves what can be proved and exhibits what cannot.
+"""
+
+import json
+from fractions import Fraction
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from windrower_verify.analysis import certify as ex
+from windrower_verify.analysis import lmi
+from windrower_verify.analysis.regions import analyze_regions
+from windrower_verify.config import default_params
+
+
+@pytest.fixture(scope="module")
+def params():
+    return default_params()
+
+
+@pytest.fixture(scope="module")
+def shipped(params):
+    return lmi.analyze_lmi(params)
+
+
+def _exact_modes(res):
+    return [([[Fraction(v) for v in row] for row in m["A_exact"]], m["kind"]) for m in res["modes"]]
+
+
+def test_shipped_certificate_verified_exactly(shipped):
+    assert shipped["status"] == "feasible"
+    assert shipped["certificate_verified"] is True
+    assert shipped["solver"]["status"] == "optimal"
+    assert all(item["ok"] for item in shipped["exact_check"]["items"])
+    assert shipped["margin"] > 0
+    assert 0 < shipped["contraction"] < 1 and shipped["decay_rate"] > 0
+    kinds = {m["kind"] for m in shipped["modes"]}
+    assert kinds == {"stable", "marginal"}           # region 2 is in the mode set
+    assert shipped["dwell_time"]["needed"] is False
+
+
+def test_certificate_checked_independently_with_sympy(shipped):
+    """Re-prove the certificate with sympy's exact definiteness tests (not certify.py)."""
+    P = sp.Matrix([[sp.Rational(v) for v in row] for row in shipped["certificate"]["P_exact"]])
+    assert P.is_positive_definite
+    for A, kind in _exact_modes(shipped):
+        A = sp.Matrix(A)
+        M = P - A.T * P * A
+        if kind == "stable":
+            assert M.is_positive_definite
+        else:
+            assert M.is_positive_semidefinite and not M.is_positive_definite  # eigenvalue 1: V constant on it
+
+
+def test_exact_check_rejects_a_perturbed_certificate(shipped):
+    P = [[Fraction(v) for v in row] for row in shipped["certificate"]["P_exact"]]
+    modes = _exact_modes(shipped)
+    stable = [(f"m{i}", A) for i, (A, k) in enumerate(modes) if k == "stable"]
+    marginal = [(f"m{i}", A) for i, (A, k) in enumerate(modes) if k == "marginal"]
+    assert ex.check_lyapunov(P, stable, marginal)["verified"]
+    # (a) a tiny change of one entry breaks the exact kernel condition of the marginal mode
+    bad = [row[:] for row in P]
+    bad[0][1] = bad[1][0] = P[0][1] + Fraction(1, 10 ** 9)
+    assert not ex.check_lyapunov(bad, stable, marginal)["verified"]
+    # (b) a grossly wrong P (identity) fails a strict inequality
+    assert not ex.check_lyapunov(ex.eye(len(P)), stable, [])["verified"]
+    # (c) an indefinite P fails P > 0
+    neg = [[-v for v in row] for row in P]
+    assert not ex.check_lyapunov(neg, stable, marginal)["verified"]
+
+
+def test_modes_cover_every_branch_and_region(shipped):
+    names = " ".join(m["name"] for m in shipped["modes"])
+    for token in ("branch1.1A", "branch1.1B", "branch2.1A", "branch2.2A/3A", "branch2.3A",
+                  "branch3.1B", "branch3.3B", "branch4.1A", "branch4.1B", "zero current"):
+        assert token in names
+    assert "(1-0.2)" in names and "(1+0.2)" in names      # uncertainty vertices
+    assert "bank" in shipped["realisation"].lower()
+
+
+@pytest.mark.parametrize("name", sorted(lmi.classic_unstable_pairs()))
+def test_classic_negative_controls(name):
+    a1, a2 = lmi.classic_unstable_pairs()[name]
+    for a in (a1, a2):
+        assert max(abs(np.linalg.eigvals(np.array(a, dtype=float)))) < 1   # each one stable
+    res = lmi.negative_control([a1, a2])
+    assert res["status"] == "infeasible"
+    assert res["certificate_verified"] is False
+    seq = res["destabilising_sequence"]
+    assert seq["spectral_radius_product"] > 1 and seq["proved_exact"]
+    assert res["simulation"]["sequence_diverges"]
+    assert res["dwell_time"]["verified"] and res["dwell_time"]["samples"] >= 1
+
+
+def test_loop_negative_control(params):
+    """Branch gains that each pass the root-locus test in 1A and 1B but break the switched loop."""
+    bad = params.with_overrides(lmi.LOOP_NEGATIVE_OVERRIDES)
+    reg = analyze_regions(bad)
+    assert reg["1A"]["verdict"] == "stable" and reg["1B"]["verdict"] == "stable"
+    res = lmi.analyze_lmi(bad)
+    assert all(m["kind"] in ("stable", "marginal") for m in res["modes"])
+    assert res["status"] == "infeasible"
+    seq = res["destabilising_sequence"]
+    assert seq["proved_exact"] and seq["spectral_radius_product"] > 1
+    assert res["simulation"]["sequence_diverges"]
+    assert res["dwell_time"]["verified"]
+
+
+def test_per_group_and_realisation_variants(shipped):
+    """Fig. 9 only switches branches within one setpoint group; the per-group certificates
+    are verified exactly for the bank realisation and for single-memory realisations."""
+    assert shipped["all_groups_verified"]
+    assert set(shipped["per_group"]) == {"r>0", "r<0", "r=0"}
+    for name in ("observer", "direct"):
+        var = shipped["variants"][name]
+        assert var["all_groups_verified"], name
+        assert var["joint_status"] in ("feasible", "infeasible", "inconclusive")
+
+
+def test_certified_design_never_diverges_under_switching(shipped):
+    sim = shipped["simulation"]
+    assert sim["never_diverges"]
+    assert sim["max_relative_V_increase"] <= 1e-9
+    assert sim["worst_case_max_norm_ratio"] <= sim["lyapunov_bound"]
+
+
+def test_unstable_mode_is_infeasible():
+    res = lmi.negative_control([[[Fraction(11, 10), 0], [0, Fraction(1, 2)]]])
+    assert res["status"] == "infeasible" and res["unstable_modes"] == ["A1"]
+
+
+def test_solver_failure_is_inconclusive(params, monkeypatch):
+    monkeypatch.setattr(lmi, "SOLVER", "NO_SUCH_SOLVER")
+    res = lmi.analyze_lmi(params, simulate=False, variants=False)
+    assert res["status"] == "inconclusive" and res["certificate_verified"] is False
+
+
+def test_deterministic_json(params):
+    one = lmi.analyze_lmi(params, variants=False)
+    two = lmi.analyze_lmi(params, variants=False)
+    assert json.dumps(one, sort_keys=True, allow_nan=False) == json.dumps(two, sort_keys=True, allow_nan=False)
+
+
+def test_exact_helpers():
+    F = Fraction
+    assert ex.is_pd([[F(2), F(1)], [F(1), F(1)]])[0]
+    assert not ex.is_pd([[F(1), F(2)], [F(2), F(1)]])[0]
+    assert ex.spectral_radius_at_least([[F(0), F(2)], [F(2), F(0)]], F(19, 10))
+    assert not ex.spectral_radius_at_least([[F(0), F(2)], [F(2), F(0)]], F(21, 10))
+    assert ex.charpoly([[F(1), F(2)], [F(3), F(4)]]) == [1, -5, -2]
