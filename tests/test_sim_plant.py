@@ -2,7 +2,6 @@
 
 import math
 
-import numpy as np
 import pytest
 
 from windrower_verify.config import ConfigError, assumptions, default_params, load_config

@@ -10,7 +10,8 @@ from windrower_verify.models import loops
 from windrower_verify.sim import identify, validation
 
 VERDICTS = {"reproduced", "reproduced-with-interpretation", "discrepancy", "not-checkable"}
-CLAIMS = {"CUR-SIM-VS-EXP", "CYL-SWITCHING", "CYL-TRACKING", "VEL-SIM", "VEL-FIELD", "VEL-MODEL"}
+CLAIMS = {"CUR-SIM-VS-EXP", "CYL-SWITCHING", "CYL-TRACKING", "VEL-SIM", "VEL-FIELD", "VEL-MODEL",
+          "DZ-EQ6", "DZ-EQ7", "DZ-EQ8"}
 
 
 @pytest.mark.slow

@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+import io
 import json
 import math
 
@@ -311,7 +312,7 @@ def test_progress_off_in_ci_and_without_terminal(monkeypatch):
     monkeypatch.setenv("CI", "true")
     assert not S._progress_enabled(None, 1000)
     monkeypatch.delenv("CI")
-    monkeypatch.setattr("sys.stderr", open("/dev/null", "w"))
+    monkeypatch.setattr("sys.stderr", io.StringIO())
     assert not S._progress_enabled(None, 1000)
     assert S._progress_enabled(True, 10)
 
@@ -351,3 +352,8 @@ def test_bad_scheduler(params):
     pytest.importorskip("distributed")
     with pytest.raises(ConfigError, match="scheduler"):
         S.sweep(params, "current", [("current.kpi", 0, 80, 5)], scheduler="bogus")
+
+
+def test_loop_names_follow_the_models():
+    from windrower_verify.models import loops
+    assert S._BRANCH_SIDES == loops.BRANCH_REGION1

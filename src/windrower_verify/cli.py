@@ -55,6 +55,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help="current: with_filter keeps the anti-aliasing filter; velocity: with_delay keeps the delay")
     _add_config(p)
     p.add_argument("--out", metavar="FILE", required=True, help="figure path ending in .svg or .png")
+
+    p = sub.add_parser("sweep", help="stability map over one or two config keys")
+    p.add_argument("loop", help="current, cylinder or velocity (with --branch/--region/--variant), or a full loop "
+                                "name such as cylinder.branch1.B or velocity.with_delay")
+    p.add_argument("--grid", metavar="KEY=LO:HI:N", action="append", default=[], required=True,
+                   help="a swept config key and its linear grid (give one or two)")
+    p.add_argument("--branch", type=int, default=1, choices=(1, 2, 3, 4))
+    p.add_argument("--region", choices=("A", "B"), default=None)
+    p.add_argument("--variant", choices=("paper", "with_filter", "with_delay"), default="paper")
+    _add_config(p)
+    p.add_argument("--out", metavar="FILE", required=True, help=".npz or .json")
+    p.add_argument("--plot", metavar="FIG", help="also draw the map with its exact bounds (.svg or .png)")
     return ap
 
 
@@ -108,6 +120,20 @@ def cmd_rlocus(args) -> int:
     return 0
 
 
+def cmd_sweep(args) -> int:
+    from .analysis.rootlocus import loop_name
+    from .analysis.sweep import cmd_sweep as run_sweep
+
+    params = _params(args)
+    loop = args.loop
+    if loop in LOOPS:
+        try:
+            loop = loop_name(params, loop, branch=args.branch, region=args.region, variant=args.variant)
+        except ValueError as exc:
+            raise UsageError(f"sweep: {exc}") from None
+    return run_sweep(params, loop, args.grid, args.out, args.plot)
+
+
 def _progress():
     """A progress callback on stderr when it is a terminal and CI is not set."""
     if os.environ.get("CI") or not sys.stderr.isatty():
@@ -119,7 +145,7 @@ def _progress():
     return say
 
 
-COMMANDS = {"analyze": cmd_analyze, "claims": cmd_claims, "rlocus": cmd_rlocus}
+COMMANDS = {"analyze": cmd_analyze, "claims": cmd_claims, "rlocus": cmd_rlocus, "sweep": cmd_sweep}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -664,12 +664,14 @@ def _drift_checks(results: Mapping, baseline: Mapping, blame: _Blame) -> list[Ch
 def _pole_distance(a, b) -> float | None:
     if not isinstance(a, list) or not isinstance(b, list) or len(a) != len(b):
         return None
-    pa = sorted(complex(*p) for p in a) if a else []
-    pb = sorted(complex(*p) for p in b) if b else []
-    key = lambda c: (round(c.real, 9), round(c.imag, 9))  # noqa: E731
-    pa.sort(key=key)
-    pb.sort(key=key)
-    # greedy matching is enough for drift (the poles are close or it fails anyway)
+    try:
+        pa = [complex(float(p[0]), float(p[1])) for p in a]
+        pb = [complex(float(p[0]), float(p[1])) for p in b]
+    except (TypeError, ValueError, IndexError):
+        return None
+    if not pa:
+        return 0.0
+    # greedy nearest matching is enough for drift (the poles are close or it fails anyway)
     rest = list(pb)
     worst = 0.0
     for p in pa:
@@ -967,3 +969,28 @@ def cmd_gate(args) -> int:
         write_results_json(res, args.json)
     sys.stdout.flush()
     return res.exit_code
+
+
+def main_files(argv: Sequence[str] | None = None) -> int:
+    """``python -m windrower_verify.gate FILE...`` (the pre-commit hook): the gate on each
+    file; the exit code is the worst of the files' codes (2 for a bad file)."""
+    import argparse
+
+    files = list(sys.argv[1:] if argv is None else argv)
+    if not files:
+        sys.stderr.write("usage: python -m windrower_verify.gate FILE.toml [FILE.toml ...]\n")
+        return 2
+    worst = 0
+    for f in files:
+        print(f"== windrower-verify gate {f}")
+        try:
+            code = cmd_gate(argparse.Namespace(file=f, set=[], baseline=None, junit=None, summary=None, json=None))
+        except ConfigError as exc:
+            sys.stderr.write(f"error: {exc}\n")
+            code = 2
+        worst = max(worst, code)
+    return worst
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main_files())

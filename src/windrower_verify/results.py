@@ -40,6 +40,14 @@ def _pair(z: complex) -> list:
     return [_num(z.real), _num(z.imag if abs(z.imag) > 1e-14 else 0.0)]
 
 
+GAIN_SCALING = {
+    "current": "Kpi of Ci(z) = Kpi (z - zero)/(z - 1), zero fixed",
+    "cylinder": "Kcp of Ccp(z) = Kcp (z - zero)/(z - pole), zero and pole fixed",
+    "velocity": ("Kp of Eq. 14 with tau_i and tau_d fixed: the P gain Kp, the I gain Kp Ts/(2 tau_i) and the "
+                 "tachometric D gain Kp tau_d/Ts are scaled together"),
+}
+
+
 def loop_result(params: Params, name: str) -> dict:
     """One loop object of the contract (gain interval, poles, damping, settling, margins)."""
     model = model_for(params, name)
@@ -55,6 +63,7 @@ def loop_result(params: Params, name: str) -> dict:
         "gain_interval": [None if gi.lower is None else _num(gi.lower), None if gi.upper is None else _num(gi.upper)],
         "gain_interval_exact": [gi.lower_exact, gi.upper_exact],
         "gain_interval_boundaries": list(gi.boundary_kinds),
+        "gain_scaling": GAIN_SCALING[name.split(".")[0]],
         "stable_intervals": [[None if lo is None else _num(lo), None if hi is None else _num(hi)]
                              for lo, hi in gi.stable_intervals],
         "characteristic_polynomial": gi.char_poly,

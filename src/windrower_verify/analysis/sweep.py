@@ -55,6 +55,8 @@ __all__ = ["SweepResult", "sweep", "loop_keys", "loop_names", "gain_key", "loop_
 
 #: Points per chunk (whole rows of axis0): small enough to stay in cache.
 CHUNK_POINTS = 1 << 16
+#: Largest grid: the result arrays (9 bytes a point) must fit in memory.
+MAX_POINTS = 500_000_000
 
 _BRANCH_SIDES = {1: ("A", "B"), 2: ("A",), 3: ("B",), 4: ("A", "B")}  # = loops.BRANCH_REGION1
 
@@ -293,9 +295,9 @@ def _delay_plant(gain, rate, T, delay, *, exact: bool) -> tuple[_Poly, _Poly]:
 
 def _schur(poly: _Poly, shape: tuple) -> tuple[np.ndarray, np.ndarray]:
     """(stable, spectral radius) of the polynomial at every point of ``shape``."""
-    c = [np.broadcast_to(np.asarray(x, float), shape) for x in poly.c]
-    p1 = np.broadcast_to(np.asarray(poly.at1, float), shape)
-    pm1 = np.broadcast_to(np.asarray(poly.atm1, float), shape)
+    c = [np.asarray(x, float) for x in poly.c]
+    p1 = np.asarray(poly.at1, float)
+    pm1 = np.asarray(poly.atm1, float)
     # roots at z = 0 (trailing zero coefficients everywhere) change nothing: drop them
     while len(c) > 2 and not np.any(c[-1]):
         c.pop()
@@ -304,19 +306,32 @@ def _schur(poly: _Poly, shape: tuple) -> tuple[np.ndarray, np.ndarray]:
     lead = c[0]
     if np.any(lead == 0):
         raise ValueError("characteristic polynomial loses degree on the grid")
-    sgn = np.sign(lead)
-    ok = (sgn * p1 > 0) & ((-1.0) ** n * sgn * pm1 > 0)
+    if lead.ndim == 0 and lead == 1.0:       # monic (every loop here): skip the divisions
+        sgn = 1.0
+        c = [c[0]] + [np.broadcast_to(x, shape) for x in c[1:]]
+    else:
+        sgn = np.sign(lead)
+        c = [np.broadcast_to(x / lead, shape) for x in c]
+        lead = np.ones(())
+    ok = np.broadcast_to((sgn * p1 > 0) & ((-1.0) ** n * sgn * pm1 > 0), shape).copy()
     if n == 1:
-        root = np.abs(c[1] / lead)
+        root = np.abs(c[1])
         return ok & (root < 1), root
     if n == 2:
-        a1, a0 = c[1] / lead, c[2] / lead
-        ok &= np.abs(a0) < 1
-        disc = a1 * a1 - 4.0 * a0
-        sq = np.sqrt(np.abs(disc))
-        radius = np.where(disc >= 0, 0.5 * (np.abs(a1) + sq), np.sqrt(np.abs(a0)))
-        return ok, radius
-    a = np.stack([x / lead for x in c])             # monic, shape (n+1, *shape)
+        # radius = max((|a1| + sqrt(max(a1^2 - 4 a0, 0)))/2, sqrt|a0|): the first term for
+        # real roots, the second for a complex pair (and never above the true radius)
+        a1, a0 = c[1], c[2]
+        abs_a0 = np.abs(a0)
+        ok &= abs_a0 < 1
+        disc = a1 * a1
+        disc -= 4.0 * a0
+        np.maximum(disc, 0.0, out=disc)
+        np.sqrt(disc, out=disc)
+        disc += np.abs(a1)
+        disc *= 0.5
+        np.sqrt(abs_a0, out=abs_a0)
+        return ok, np.maximum(disc, abs_a0, out=disc)
+    a = np.stack([np.broadcast_to(x, shape) for x in c])   # monic, shape (n+1, *shape)
     for k in range(n, 0, -1):                       # Schur-Cohn reduction
         gam = a[k]
         ok &= np.abs(gam) < 1
@@ -325,7 +340,7 @@ def _schur(poly: _Poly, shape: tuple) -> tuple[np.ndarray, np.ndarray]:
         a = q / denom
     pts = int(np.prod(shape)) if shape else 1
     comp = np.zeros((pts, n, n))
-    comp[:, 0, :] = -np.stack([x / lead for x in c[1:]]).reshape(n, pts).T
+    comp[:, 0, :] = -np.stack(c[1:]).reshape(n, pts).T
     idx = np.arange(n - 1)
     comp[:, idx + 1, idx] = 1.0
     radius = np.abs(np.linalg.eigvals(comp)).max(axis=-1).reshape(shape)
@@ -412,6 +427,10 @@ def _validate_grids(params: Params, loop: str, grids) -> None:
         if n == 1 and float(lo) != float(hi):
             raise ConfigError(f"expected LO == HI for a single point, found {lo!r} and {hi!r}",
                               file="--grid", key=key)
+    total = math.prod(int(g[3]) for g in grids)
+    if total > MAX_POINTS:
+        raise ConfigError(f"expected at most {MAX_POINTS:.0e} grid points in all, found {total:.3g}",
+                          file="--grid", key=grids[-1][0])
     # every corner of the grid must be a valid configuration (the domains are convex)
     corners = [[]]
     for key, lo, hi, _ in grids:
@@ -780,7 +799,8 @@ def plot_sweep(result: SweepResult, path: str | Path, bounds=None) -> Path:
                     mec="k", ls="none", zorder=5)
             handles.append(Line2D([], [], marker="^", mfc="k", mec="k", ls="none",
                                   label=f"design, {result.shipped[0]:g}"))
-            ax.set_xlim(x[0], x[-1])
+            if x[0] < x[-1]:
+                ax.set_xlim(x[0], x[-1])
         else:
             y = np.asarray(result.axis1)
             S = np.asarray(result.stable, float).T
@@ -789,11 +809,13 @@ def plot_sweep(result: SweepResult, path: str | Path, bounds=None) -> Path:
                           vmin=0, vmax=1, rasterized=False, zorder=0, linewidth=0)
             handles.append(Patch(color="0.85", label="stable grid points"))
             if len(x) > 1 and len(y) > 1:
-                lv = [v for v in (0.2, 0.4, 0.6, 0.8, 0.9) if np.nanmin(R) < v < np.nanmax(R)]
+                Rs = R[S > 0.5]
+                lv = [v for v in (0.2, 0.4, 0.6, 0.8, 0.9, 0.95, 0.98)
+                      if Rs.size and Rs.min() < v < Rs.max()]
                 if lv:
                     cs = ax.contour(x, y, np.where(S > 0.5, R, np.nan), levels=lv, colors="0.45",
                                     linewidths=0.5, linestyles="-", zorder=2)
-                    ax.clabel(cs, fmt="%.1f", fontsize=6)
+                    ax.clabel(cs, fmt="%g", fontsize=6)
                     handles.append(Line2D([], [], color="0.45", lw=0.5,
                                           label=r"contours of largest $|z|$"))
             if isinstance(bounds, Mapping):
@@ -813,8 +835,10 @@ def plot_sweep(result: SweepResult, path: str | Path, bounds=None) -> Path:
             ax.plot([result.shipped[0]], [result.shipped[1]], marker="^", ms=7, mfc="k", mec="k",
                     ls="none", zorder=5)
             handles.append(Line2D([], [], marker="^", mfc="k", mec="k", ls="none", label="design"))
-            ax.set_xlim(x[0], x[-1])
-            ax.set_ylim(y[0], y[-1])
+            if x[0] < x[-1]:
+                ax.set_xlim(x[0], x[-1])
+            if y[0] < y[-1]:
+                ax.set_ylim(y[0], y[-1])
             ax.set_ylabel(_label(result.names[1]))
         ax.set_xlabel(_label(result.names[0]))
         n_st = int(np.count_nonzero(result.stable))

@@ -47,8 +47,6 @@ def num(x: Any, digits: int = 4) -> str:
         return "∞" if x > 0 else ("−∞" if x < 0 else "nan")
     if x == 0:
         return "0"
-    if abs(x) >= 10 ** digits or abs(x) < 1e-3:
-        return f"{x:.{max(digits - 1, 1)}e}"
     return f"{x:.{digits}g}"
 
 

@@ -283,8 +283,6 @@ def _checks(fn, p, eq: str, side_b_signed: bool) -> dict:
             issues.append(f"B piece leaves [iBp, iBpmax] in magnitude (reaches {mag.min():.3f} A)")
         if side_b_signed and not np.all(f_lo <= tol):
             issues.append("B piece is not negative (the signed convention of Eq. 8 puts B currents below zero)")
-        if abs(f_lo[-1]) > tol and abs(abs(fn(umin - eps)) - abs(f_lo[-1])) > 1e-6:
-            pass  # covered by the ucmin jump check
     return {"ok": not issues, "issues": issues}
 
 

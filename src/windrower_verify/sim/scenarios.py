@@ -9,7 +9,6 @@ the unit of every column written.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
@@ -118,14 +117,12 @@ def _uncontrolled(params, scales: np.ndarray):
     """Uncontrolled runs (cylinder held at the level-ground position) for several terrain scales."""
     t_ = params.sim.terrain
     n, tc = _n(params, float(t_.duration))
-    batch = [params] * len(scales)
     holds = np.array([vehicle.hold_position(params, s, float(t_.reference_speed)) for s in scales])
-    # one shared reference per batch: run the holds as separate 1-run batches only if they differ
+    # each scale has its own held position, i.e. its own reference: one run each
     results = []
     for s, y_hold in zip(scales, holds):
         ref = np.full(n, y_hold)
         results.append(cascade.run_batch(params, "cylinder", ref, terrain_scale=float(s)))
-    del batch
     return results, holds
 
 
@@ -269,7 +266,7 @@ def plot_scenario(result: ScenarioResult, path) -> None:
             ax1.set_title("Velocity control on the field path (cf. Figs. 16-17), simulation")
             ax1.legend(loc="lower left", fontsize=7)
             ax2.plot(c["t"], c["disturbance"], "k-", lw=0.8)
-            ax2.set_ylabel("Terrain load\n(fraction of speed)")
+            ax2.set_ylabel("Terrain load, closed-loop\nrun (fraction of speed)")
             ax2.set_xlabel("Time (s)")
         else:  # pragma: no cover
             raise ValueError(result.name)

@@ -21,7 +21,6 @@ import numpy as np
 from ..config import Params, config_hash
 from ..models import loops, plants
 from . import cascade, identify, scenarios
-from . import layout as L
 
 # ---- tolerances (fractions of the step unless stated)
 LINEAR_MATCH_TOL = 0.01     # exact discretisation on both sides: only rounding separates them
@@ -551,9 +550,11 @@ def _verdict(ok: bool, interpreted: bool) -> str:
 
 
 def sim_claims(params: Params) -> dict:
-    """Computed verdicts of CUR-SIM-VS-EXP, CYL-SWITCHING, CYL-TRACKING, VEL-SIM, VEL-FIELD, VEL-MODEL."""
+    """Computed verdicts of CUR-SIM-VS-EXP, CYL-SWITCHING, CYL-TRACKING, VEL-SIM, VEL-FIELD,
+    VEL-MODEL, and of the deadzone equations DZ-EQ6/7/8 (:func:`.deadzone.deadzone_claims`)."""
+    from . import deadzone
     runs = _runs_for(params)
-    out = {}
+    out = dict(deadzone.deadzone_claims(params))
     # CUR-SIM-VS-EXP
     n = 60
     res = {}
@@ -610,6 +611,7 @@ def sim_claims(params: Params) -> dict:
     ok = s0["overshoot"] < float(params.specs.velocity_overshoot) and s0["ss"] <= ss_tol
     model = loops.velocity_loop(params, delay="exact")
     os_model = _overshoot(_step_model(model, 600), 0.0, 1.0)
+    os_quiet = velocity_step_metrics(_Runs(_quiet(params)))["steps"][0]["overshoot"]
     out["VEL-SIM"] = {
         "verdict": _verdict(ok, True),
         "paper": "Undisturbed simulation without sensor noise: tracks with less than 3% overshoot, zero steady-state error, smooth response.",
@@ -617,7 +619,8 @@ def sim_claims(params: Params) -> dict:
                      + "; ".join(f"{s['from']:g} -> {s['to']:g}: overshoot {s['overshoot']:.1%}" for s in vm["steps"][1:])),
         "note": (f"the step from rest to the field speed (the experiment's reference) in the reference cascade "
                  f"decides; the paper's own simulation model (Eq. 14 on Gv with the delay, linear) overshoots "
-                 f"{os_model:.2%}, so the printed < 3 % holds for the model and the margin is thin in the cascade"),
+                 f"{os_model:.2%}, so the printed < 3 % holds for the model; the cascade sits near the threshold "
+                 f"({os_quiet:.2%} with the PWM dither off), so this verdict is sensitive to the assumed hardware"),
     }
     f = field(runs)
     sens = field_sensitivity(runs)

@@ -1,0 +1,226 @@
+"""The stability report (report/): contents, self-containment, determinism.
+
+The end-to-end tests run ``cmd_report`` on the shipped design (every analysis and every
+figure); the hand-made document at the top only unit-tests the rendering.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from windrower_verify.report import render
+from windrower_verify.report import write_report
+
+TEMPLATES = Path(render.__file__).resolve().parent / "templates"
+
+
+@pytest.fixture(autouse=True)
+def _no_epoch(monkeypatch):
+    monkeypatch.delenv("SOURCE_DATE_EPOCH", raising=False)
+
+
+# --------------------------------------------------------------------------- hand-made document
+
+def _loop(name, gain_key, gain, **kw):
+    L = {"name": name, "title": f"title of {name}", "gain_key": gain_key, "gain": gain, "dt": 0.01,
+         "gain_interval": [0.0, 56.123], "gain_interval_exact": ["0", "56123/1000"],
+         "poles": [[0.2711, 0.2522], [0.2711, -0.2522]], "spectral_radius": 0.37031, "damping_ratio": 0.80111,
+         "natural_frequency": 124.5, "settling_time_5pct": 0.0301, "step": {"settling_time_5pct": 0.03,
+         "overshoot": 0.0153, "steady_state_error": 0.0}, "margins": {"gain_margin": 5.97, "gain_margin_db": 15.52,
+         "phase_margin_deg": 65.77, "wgc": 59.01, "wpc": 314.2}, "stable": True, "variants": {}}
+    L.update(kw)
+    return L
+
+
+def _doc():
+    regions = {"1A": _loop("cylinder.branch1.A", "cylinder.branch1.kcp", 35.1),
+               "1B": _loop("cylinder.branch1.B", "cylinder.branch1.kcp", 35.1, damping_ratio=0.66651)}
+    br = dict(regions["1B"], regions=regions, worst_region="B")
+    return {
+        "schema_version": 1, "config": {"current": {"kpi": 9.4}, "specs": {"current_damping": 0.707}},
+        "config_hash": "abc123", "assumptions": {"current.kpi": "because <reasons> & more"},
+        "versions": {"python": "3.11.7", "control": "0.10.2"},
+        "loops": {"current": _loop("current", "current.kpi", 9.4,
+                                   variants={"with_filter": _loop("current.with_filter", "current.kpi", 9.4)}),
+                  "cylinder": {"branches": {"1": br}},
+                  "velocity": dict(_loop("velocity", "velocity.kp", 0.15),
+                                   with_delay=_loop("velocity.with_delay", "velocity.kp", 0.15))},
+        "regions": {"1A": {"verdict": "stable", "argument": "Jury conditions hold"},
+                    "2A": {"verdict": "marginally-stable", "argument": "blocked"}},
+        "lmi": {"status": "feasible", "certificate_verified": True, "margin": 0.000272, "decay_rate": 0.35},
+        "claims": [{"id": "A-OK", "source": "Sec. 1", "kind": "model", "printed": "p", "verdict": "reproduced",
+                    "paper": "1", "computed": "1.0", "note": "fine"},
+                   {"id": "B-BAD", "source": "Sec. 2", "kind": "model", "printed": "p", "verdict": "discrepancy",
+                    "paper": "2", "computed": "3", "note": "off by | one"}],
+        "validation": [{"id": "V-1", "analysis": 0.03, "simulation": 0.031, "agrees": True, "note": "n"}],
+        "checks": [],
+    }
+
+
+def _svg(path: Path, label: str) -> Path:
+    path.write_text('<?xml version="1.0" encoding="utf-8" standalone="no"?>\n'
+                    '<!DOCTYPE svg PUBLIC "-//W3C//DTD SVG 1.1//EN" "http://www.w3.org/Graphics/SVG/1.1/DTD/svg11.dtd">\n'
+                    '<svg xmlns="http://www.w3.org/2000/svg" xmlns:xlink="http://www.w3.org/1999/xlink" width="10pt" '
+                    'height="10pt" viewBox="0 0 10 10"><metadata><dc:date>2026-01-01</dc:date></metadata>'
+                    f'<defs><clipPath id="p1"><rect width="5" height="5"/></clipPath></defs>'
+                    f'<g clip-path="url(#p1)"><text>{label}</text></g></svg>\n')
+    return path
+
+
+def test_write_report_outputs_and_sections(tmp_path):
+    figs = {"rlocus.current": {"path": _svg(tmp_path / "a.svg", "AAA"), "caption": "root locus of current"},
+            "rlocus.cylinder.branch1.A": _svg(tmp_path / "b.svg", "BBB"),
+            "sim.field-path": {"absent": "the simulator is not installed", "caption": "field path"}}
+    out = tmp_path / "rep"
+    write_report(_doc(), out, figs)
+    html = (out / "index.html").read_text()
+    md = (out / "report.md").read_text()
+    assert json.loads((out / "results.json").read_text())["config_hash"] == "abc123"
+    assert sorted(p.name for p in (out / "figures").iterdir()) == ["rlocus.current.svg", "rlocus.cylinder.branch1.A.svg"]
+    for title in ("Current loop", "Cylinder position loop", "Switched-system certificate", "Velocity loop",
+                  "validation", "Claims ledger", "Assumptions", "Configuration", "versions"):
+        assert title in html and title in md, title
+    # figures inline, each with its own ids; no metadata (dates), no doctype inside the page
+    assert html.count("<svg") == 2 and "AAA" in html and "BBB" in html
+    assert "<metadata>" not in html and "2026-01-01" not in html and html.count("<!DOCTYPE") == 1
+    assert 'id="frlocuscurrent-p1"' in html and "url(#frlocuscurrent-p1)" in html
+    assert "the simulator is not installed" in html and "the simulator is not installed" in md
+    assert "![root locus of current](figures/rlocus.current.svg)" in md
+    # every number comes from the document
+    for text in ("0 &lt; Kpi &lt; 56.123", "0.2711 ± j0.2522", "0.8011", "0.6665", "65.77°", "0.000272",
+                 "abc123", "3.11.7", "Jury conditions hold", "marginally-stable"):
+        assert text in html, text
+    assert "because &lt;reasons&gt; &amp; more" in html
+    assert "off by \\| one" in md
+
+
+def test_claims_discrepancies_first(tmp_path):
+    out = tmp_path / "rep"
+    write_report(_doc(), out, {})
+    html = (out / "index.html").read_text()
+    assert html.index("B-BAD") < html.index("A-OK")
+    md = (out / "report.md").read_text()
+    assert md.index("`B-BAD`") < md.index("`A-OK`")
+
+
+def test_html_is_self_contained(tmp_path):
+    out = tmp_path / "rep"
+    write_report(_doc(), out, {"rlocus.current": _svg(tmp_path / "a.svg", "A")})
+    html = (out / "index.html").read_text()
+    assert not re.search(r"<(script|link|img|iframe|object|embed)\b", html)
+    assert not re.search(r"""(src|href)\s*=\s*["'](https?:|//|file:)""", html)
+    assert "@import" not in html and "url(http" not in html
+    assert "<style>" in html and "@media print" in html
+
+
+def test_missing_sections_are_said(tmp_path):
+    doc = _doc()
+    doc["lmi"], doc["regions"], doc["validation"] = {}, {}, []
+    out = tmp_path / "rep"
+    write_report(doc, out, {})
+    html = (out / "index.html").read_text()
+    assert "no switched-system (LMI) section" in html
+    assert "no per-region verdicts" in html
+    assert "no validation entries" in html
+
+
+def test_numbers_follow_the_document(tmp_path):
+    doc = _doc()
+    doc["loops"]["current"]["damping_ratio"] = 0.123456
+    doc["loops"]["current"]["gain_interval"] = [0.0, 77.77]
+    out = tmp_path / "rep"
+    write_report(doc, out, {})
+    html = (out / "index.html").read_text()
+    assert "0.1235" in html and "0 &lt; Kpi &lt; 77.77" in html and "0.8011" not in html.split("Cylinder")[0]
+
+
+def test_templates_type_no_result():
+    """No printed or computed result is typed into a template: the paper's numbers must
+    reach the page through the results document."""
+    paper_numbers = ["0.707", "56", "808", "35.1", "9.4", "0.27", "0.25", "0.85", "0.13", "0.44", "0.96",
+                     "0.017", "0.03", "0.15", "0.276", "11.3", "78.9", "-15"]
+    for t in TEMPLATES.glob("*.j2"):
+        text = re.sub(r"\{\{.*?\}\}|\{%.*?%\}", "", t.read_text(), flags=re.S)
+        for n in paper_numbers:
+            assert not re.search(rf"(?<![\w.]){re.escape(n)}(?![\w.])", text), (t.name, n)
+
+
+def test_date_only_with_source_date_epoch(tmp_path, monkeypatch):
+    out = tmp_path / "a"
+    write_report(_doc(), out, {})
+    assert not re.search(r"20\d\d-\d\d-\d\d", (out / "index.html").read_text())
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1700000000")
+    out2 = tmp_path / "b"
+    write_report(_doc(), out2, {})
+    assert "generated 2023-11-14 22:13 UTC" in (out2 / "index.html").read_text()
+
+
+def test_write_report_is_deterministic_and_drops_stale_figures(tmp_path):
+    figs = {"rlocus.current": _svg(tmp_path / "a.svg", "A"), "rlocus.velocity": _svg(tmp_path / "b.svg", "B")}
+    a, b = tmp_path / "x", tmp_path / "y"
+    write_report(_doc(), a, figs)
+    write_report(copy.deepcopy(_doc()), b, dict(reversed(list(figs.items()))))
+    for name in ("index.html", "report.md", "results.json", "figures/rlocus.current.svg"):
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+    write_report(_doc(), a, {"rlocus.current": figs["rlocus.current"]})
+    assert [p.name for p in (a / "figures").iterdir()] == ["rlocus.current.svg"]
+
+
+# --------------------------------------------------------------------------- the shipped design
+
+@pytest.fixture(scope="module")
+def shipped_report(tmp_path_factory):
+    from windrower_verify.config import default_params
+    from windrower_verify.report import cmd_report
+
+    out = tmp_path_factory.mktemp("report")
+    assert cmd_report(default_params(), out) == 0
+    return out
+
+
+def test_shipped_report_contents(shipped_report):
+    out = shipped_report
+    doc = json.loads((out / "results.json").read_text())
+    html = (out / "index.html").read_text()
+    md = (out / "report.md").read_text()
+    figs = sorted(p.name for p in (out / "figures").iterdir())
+    # a root locus for every loop and every branch region, inline
+    for name in ("current", "current.with_filter", "cylinder.branch1.A", "cylinder.branch1.B",
+                 "cylinder.branch2.A", "cylinder.branch3.B", "cylinder.branch4.A", "cylinder.branch4.B",
+                 "velocity", "velocity.with_delay"):
+        assert f"rlocus.{name}.svg" in figs, name
+    assert html.count("<svg") == len(figs)
+    for f in figs:
+        assert f"figures/{f}" in md and f"figures/{f}" in html
+    # every claim, every assumption, the hash and the versions
+    for c in doc["claims"]:
+        assert c["id"] in html and c["id"] in md
+    for k in doc["assumptions"]:
+        assert k in html and k in md
+    assert doc["config_hash"] in html and doc["config_hash"] in md
+    for pkg, ver in doc["versions"].items():
+        assert pkg in html and (ver is None or str(ver) in html)
+    # the gate's checks are in the shipped report's results
+    assert doc["checks"] and {c["id"] for c in doc["checks"]} >= {"stability.current", "switched.certificate"}
+    # numbers from the document
+    cur = doc["loops"]["current"]
+    assert render.interval_text(cur["gain_interval"], cur["gain_key"]).replace("<", "&lt;") in html
+    assert render.poles_text(cur["poles"]) in html
+
+
+@pytest.mark.slow
+def test_report_is_deterministic(shipped_report, tmp_path):
+    from windrower_verify.config import default_params
+    from windrower_verify.report import cmd_report
+
+    again = tmp_path / "again"
+    assert cmd_report(default_params(), again) == 0
+    files = sorted(p.relative_to(shipped_report) for p in shipped_report.rglob("*") if p.is_file())
+    assert files == sorted(p.relative_to(again) for p in again.rglob("*") if p.is_file())
+    for f in files:
+        assert (shipped_report / f).read_bytes() == (again / f).read_bytes(), str(f)
