@@ -130,16 +130,20 @@ def test_shipped_design_passes_every_loop_check(shipped_doc, params):
                 "spec.velocity.with_delay.overshoot", "spec.cylinder.branch1.1A.settling_time",
                 "spec.cylinder.branch4.1B.damping"):
         assert ids[cid].passed, ids[cid].detail
-    # only the sections not yet integrated into the results document may fail
-    bad = {c.id for c in res.checks if not c.passed}
-    allowed = set()
-    if not shipped_doc.get("lmi"):
-        allowed.add("switched.certificate")
-    if not shipped_doc.get("validation"):
-        allowed.add("validation")
-    assert bad <= allowed, [ids[i].detail for i in sorted(bad - allowed)]
-    if not allowed:
-        assert res.exit_code == 0
+    # the certificate and the validation checks mirror the document's own sections
+    # (an absent section fails; a validation entry fails exactly when it disagrees)
+    lmi = shipped_doc.get("lmi") or {}
+    cert_ok = lmi.get("status") == "feasible" and lmi.get("certificate_verified") is True
+    assert ids["switched.certificate"].passed == cert_ok
+    entries = shipped_doc.get("validation") or []
+    if entries:
+        for e in entries:
+            assert ids[f"validation.{e['id']}"].passed == (e["agrees"] is True), e["id"]
+    else:
+        assert ids["validation"].status == "fail"
+    rest = [c for c in res.checks if c.id != "switched.certificate" and not c.id.startswith("validation")]
+    assert all(c.passed for c in rest), [c.detail for c in rest if not c.passed]
+    assert res.exit_code == (0 if cert_ok and entries and all(e["agrees"] is True for e in entries) else 1)
 
 
 def test_check_ids_are_stable_and_unique(shipped_doc, params):
@@ -237,8 +241,14 @@ def test_harmless_changes_pass(shipped_doc, params):
     ov = {"current.kpi": 9.0, "velocity.kp": 0.14, "cylinder.branch2.kcp": 11.0, "cylinder.branch3.kcp": 8.5}
     p = params.with_overrides(ov)
     res = _gate(p, shipped_doc, list(ov))
-    bad = [c for c in res.checks if not c.passed and c.id not in ("switched.certificate", "validation")]
-    assert not bad, [c.detail for c in bad]
+    assert not _changed_failures(res), [c.detail for c in _changed_failures(res)]
+
+
+def _changed_failures(res) -> list:
+    """Failing checks other than those of sections the helper keeps from the shipped
+    design (certificate, validation): the checks a gain change is responsible for."""
+    return [c for c in res.checks if not c.passed and c.id != "switched.certificate"
+            and not c.id.startswith("validation")]
 
 
 def test_examples_as_shipped(shipped_doc):
@@ -251,8 +261,7 @@ def test_examples_as_shipped(shipped_doc):
     assert text[c.line - 1].strip().startswith("kpi")
     ok = load_config(EXAMPLES / "gains-retuned-ok.toml")
     res = _gate(ok, shipped_doc, ["current.kpi", "velocity.kp"])
-    bad = [c for c in res.checks if not c.passed and c.id not in ("switched.certificate", "validation")]
-    assert not bad, [c.detail for c in bad]
+    assert not _changed_failures(res), [c.detail for c in _changed_failures(res)]
 
 
 # --------------------------------------------------------------------------- switched system

@@ -232,9 +232,9 @@ def d_cur_range(ctx: LedgerContext) -> Verdict:
     ok = gi.lower == 0 and hi_p.rounds_to(gi.upper)
     note = (f"Exact bound (bilinear transform + Routh-Hurwitz, sympy): 0 < Kpi < {gi.upper_exact} = {gi.upper:.4f}, "
             f"lost at z = -1. This is the statement the loop gain Kc is inferred from (CUR-POLES is the check). "
-            f"With the anti-aliasing filter Gf kept in the feedback path (hardware of Sec. 2.3 the analysis leaves out) "
-            f"the bound shrinks to 0 < Kpi < {gf.upper:.3f} (a complex pair crosses |z| = 1): Kpi = 9.4 then has a gain "
-            f"margin of only {gf.upper / ctx.params.current.kpi:.2f}.")
+            f"With the anti-aliasing filter Gf kept on the measurement (hardware of Sec. 2.3 the analysis leaves out; loop "
+            f"plant ZOH(Gs Gf)) the bound shrinks to 0 < Kpi < {gf.upper:.3f} (a complex pair crosses |z| = 1) and "
+            f"Kpi = {ctx.params.current.kpi:g} has a gain margin of {gf.upper / ctx.params.current.kpi:.2f}.")
     verdict = (INTERPRETED if ok else DISCREPANCY)
     return Verdict(verdict, f"0 < Kpi < {hi_p.describe()}", f"0 < Kpi < {gi.upper:.4f}", note)
 
@@ -495,11 +495,14 @@ def d_vehicle(ctx: LedgerContext) -> Verdict:
                    "; ".join(f"{k} {1 / v:g} Hz" for k, v in rates.items()), note)
 
 
-def _pending(check: str) -> Callable[[LedgerContext], Verdict]:
-    def decide(ctx: LedgerContext) -> Verdict:
-        return Verdict(NOT_CHECKABLE, "", "not computed in this run",
-                       f"Decided by {check}, which did not run (its module is not installed in this build).")
-    return decide
+#: Claims decided outside this module, by the module named: results.external_claims
+#: collects them (analysis.regions.stability_claims, sim.sim_claims) and passes them in.
+EXTERNAL = {
+    "CUR-SIM-VS-EXP": "sim", "CYL-SWITCHING": "sim", "CYL-TRACKING": "sim", "VEL-MODEL": "sim",
+    "VEL-SIM": "sim", "VEL-FIELD": "sim", "DZ-EQ6": "sim.deadzone", "DZ-EQ7": "sim.deadzone",
+    "DZ-EQ8": "sim.deadzone", "CYL-OTHER-BRANCHES": "analysis.lmi", "CYL-REGION-2": "analysis.regions",
+    "CYL-REGION-3": "analysis.regions",
+}
 
 
 DECIDERS: dict[str, Callable[[LedgerContext], Verdict]] = {
@@ -509,27 +512,15 @@ DECIDERS: dict[str, Callable[[LedgerContext], Verdict]] = {
     "CUR-RANGE": d_cur_range,
     "CUR-SETTLING": d_cur_settling,
     "CUR-DAMPING": d_cur_damping,
-    "CUR-SIM-VS-EXP": _pending("the reference implementation (sim)"),
     "CYL-SPEC": d_cyl_spec,
     "CYL-LAG-FORM": d_cyl_lag_form,
     "CYL-EQ5": d_cyl_eq5,
     "CYL-POLES": d_cyl_poles,
     "CYL-RANGE": d_cyl_range,
-    "CYL-OTHER-BRANCHES": _pending("the switched-system LMI analysis"),
-    "CYL-REGION-2": _pending("the per-region analysis"),
-    "CYL-REGION-3": _pending("the per-region analysis"),
     "VALVE-IAX": d_valve_iax,
-    "DZ-EQ6": _pending("the deadzone-inversion checks of the reference implementation"),
-    "DZ-EQ7": _pending("the deadzone-inversion checks of the reference implementation"),
-    "DZ-EQ8": _pending("the deadzone-inversion checks of the reference implementation"),
     "CYL-THRESHOLDS": d_cyl_thresholds,
-    "CYL-SWITCHING": _pending("the reference implementation (sim)"),
-    "CYL-TRACKING": _pending("the reference implementation (sim)"),
-    "VEL-MODEL": _pending("the re-identification of Gv from the reference implementation"),
     "VEL-GAINS": d_vel_gains,
     "VEL-POLES": d_vel_poles,
-    "VEL-SIM": _pending("the reference implementation (sim)"),
-    "VEL-FIELD": _pending("the reference implementation (sim)"),
     "VEHICLE": d_vehicle,
 }
 
@@ -549,7 +540,8 @@ def ledger(params: Params, external: dict | None = None) -> list[dict]:
     claims = load_claims()
     missing = sorted(set(c.id for c in claims) - set(DECIDERS) - set(ext))
     if missing:
-        raise RuntimeError(f"claims without a decider: {missing}")
+        raise RuntimeError("claims without a verdict: " + ", ".join(
+            f"{m} (decided by {EXTERNAL.get(m, 'no module')})" for m in missing))
     for c in claims:
         v = ext[c.id] if c.id in ext else DECIDERS[c.id](ctx)
         out.append({"id": c.id, "source": c.source, "kind": c.kind, "printed": c.printed,

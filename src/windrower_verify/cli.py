@@ -56,6 +56,13 @@ def build_parser() -> argparse.ArgumentParser:
     _add_config(p)
     p.add_argument("--out", metavar="FILE", required=True, help="figure path ending in .svg or .png")
 
+    p = sub.add_parser("simulate", help="run the reference cascade implementation on a named scenario")
+    p.add_argument("scenario", nargs="?", help="scenario name (see --list)")
+    p.add_argument("--list", action="store_true", help="name the scenarios and exit")
+    _add_config(p)
+    p.add_argument("--out", metavar="FILE.csv", help="CSV of the run (t, signals; units in the README)")
+    p.add_argument("--plot", metavar="FILE.png", help="paper-style figure (.png or .svg)")
+
     p = sub.add_parser("sweep", help="stability map over one or two config keys")
     p.add_argument("loop", help="current, cylinder or velocity (with --branch/--region/--variant), or a full loop "
                                 "name such as cylinder.branch1.B or velocity.with_delay")
@@ -120,6 +127,38 @@ def cmd_rlocus(args) -> int:
     return 0
 
 
+def cmd_simulate(args) -> int:
+    from . import sim
+
+    if args.list:
+        width = max(len(n) for n in sim.SCENARIOS)
+        for name, what in sim.SCENARIOS.items():
+            print(f"{name:{width}}  {what}")
+        return 0
+    if not args.scenario:
+        raise UsageError("simulate: name a scenario (windrower-verify simulate --list names them)")
+    if args.scenario not in sim.SCENARIOS:
+        import difflib
+        close = difflib.get_close_matches(args.scenario, list(sim.SCENARIOS), n=1)
+        hint = f" (did you mean '{close[0]}'?)" if close else ""
+        raise UsageError(f"simulate: unknown scenario {args.scenario!r}{hint}; known: {', '.join(sim.SCENARIOS)}")
+    if not args.out:
+        raise UsageError("simulate: --out FILE.csv is required")
+    if Path(args.out).suffix != ".csv":
+        raise UsageError(f"simulate: --out must end in .csv, found {Path(args.out).name!r}")
+    if args.plot and Path(args.plot).suffix not in (".png", ".svg"):
+        raise UsageError(f"simulate: --plot must end in .png or .svg, found {Path(args.plot).name!r}")
+    params = _params(args)
+    result = sim.run_scenario(params, args.scenario)
+    sim.write_csv(result, args.out)
+    msg = f"wrote {args.out}"
+    if args.plot:
+        sim.plot_scenario(result, args.plot)
+        msg += f" and {args.plot}"
+    print(msg)
+    return 0
+
+
 def cmd_sweep(args) -> int:
     from .analysis.rootlocus import loop_name
     from .analysis.sweep import cmd_sweep as run_sweep
@@ -145,7 +184,8 @@ def _progress():
     return say
 
 
-COMMANDS = {"analyze": cmd_analyze, "claims": cmd_claims, "rlocus": cmd_rlocus, "sweep": cmd_sweep}
+COMMANDS = {"analyze": cmd_analyze, "claims": cmd_claims, "rlocus": cmd_rlocus, "simulate": cmd_simulate,
+            "sweep": cmd_sweep}
 
 
 def main(argv: list[str] | None = None) -> int:

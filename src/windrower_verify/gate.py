@@ -52,7 +52,7 @@ import os
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 from .config import ConfigError, Params, load_config
 from .config.loader import _flatten, key_lines, paper_defaults
@@ -336,13 +336,13 @@ def _stability_check(loop_id: str, L: Mapping, blame: _Blame) -> Check:
     if key and key != gk:
         dep = f" (the interval as configured with {key} = {_val(blame.value(key))})"
     if inside and flag:
-        room = [x for x in ((gain - lo) if lo is not None else None,
-                            (hi - gain) if hi is not None else None) if x is not None]
-        rel = ""
         if hi is not None and hi != 0:
-            rel = f", {100 * (hi - gain) / abs(hi):.1f} % below the upper bound"
-        margin = f"; distance to the nearest bound {fmt(min(room))}{rel}" if room else ""
-        return Check(cid, PASS, f"{gk} = {_val(gain)} is inside the stable interval {interval}{margin}{rho_txt}",
+            room = f" ({100 * (hi - gain) / abs(hi):.1f} % below the upper bound)"
+        elif lo is not None:
+            room = f" (above the lower bound by {fmt(gain - lo)})"
+        else:
+            room = ""
+        return Check(cid, PASS, f"{gk} = {_val(gain)} is inside the stable interval {interval}{room}{rho_txt}",
                      gain, [lo, hi], key, line)
     if not inside:
         if hi is not None and gain >= hi:
@@ -501,7 +501,8 @@ def _lmi_check(results: Mapping, blame: _Blame) -> Check:
                      f"(lmi.status = infeasible), although each branch may be stable on its own{s}{nums}",
                      status, "feasible", key, line)
     if status == "inconclusive":
-        why = lmi.get("reason") or (lmi.get("solver") or {}).get("status") if isinstance(lmi.get("solver"), Mapping) else lmi.get("reason")
+        solver = lmi.get("solver") if isinstance(lmi.get("solver"), Mapping) else {}
+        why = lmi.get("reason") or solver.get("status")
         return Check(cid, INCONCLUSIVE, f"the switched-system LMI is inconclusive (the solver did not reach an "
                      f"accurate answer{': ' + str(why) if why else ''}); inconclusive is not a pass{nums}",
                      status, "feasible", key, line)

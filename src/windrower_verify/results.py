@@ -171,7 +171,15 @@ def external_claims(params: Params, *, regions=None, lmi=None, sim=None) -> dict
 
 
 def sim_claims(params: Params) -> dict:
-    return {}
+    """Verdicts of the simulation claims and the deadzone equations (reference implementation)."""
+    from . import sim
+    return sim.sim_claims(params)
+
+
+def validation(params: Params) -> list:
+    """Analysis predictions checked by running the reference implementation."""
+    from . import sim
+    return sim.validate(params)
 
 
 def build_results(params: Params, *, progress: Callable[[str], None] | None = None) -> dict:
@@ -190,8 +198,9 @@ def build_results(params: Params, *, progress: Callable[[str], None] | None = No
     say("valve regions and switched-system LMI")
     doc["regions"], doc["lmi"], sat = stability_sections(params)
     doc["loops"]["velocity"]["saturation"] = sat
-    doc["validation"] = []
-    external = external_claims(params, regions=doc["regions"], lmi=doc["lmi"], sim={})
+    say("reference implementation: validation runs")
+    doc["validation"] = validation(params)
+    external = external_claims(params, regions=doc["regions"], lmi=doc["lmi"], sim=sim_claims(params))
     say("claims ledger")
     doc["claims"] = claims_mod.ledger(params, external)
     doc["checks"] = []

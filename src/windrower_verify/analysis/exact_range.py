@@ -115,10 +115,16 @@ def current_char(params: Params, *, with_filter: bool = False) -> CharPoly:
     if not with_filter:
         return CharPoly("current", "current.kpi", sp.expand(cden * pden), sp.expand(cnum * pnum),
                         "(z - 1)(z - a) + Kpi g (z - zero), a = exp(-500 T), g = Kc (1 - a)")
-    fnum, fden = zoh_rational(list(c.filter_num), list(c.filter_den), T)
+    # the filter acts on the continuous coil current: the loop plant is ZOH(Gs Gf)
+    gs_num = [R(c.plant_gain) * R(c.solenoid_pole)]
+    num_s = sp.Poly(sp.expand(gs_num[0] * sum(R(x) * sp.Symbol("s") ** i
+                                              for i, x in enumerate(reversed(c.filter_num)))), sp.Symbol("s"))
+    den_s = sp.Poly(sp.expand((sp.Symbol("s") + R(c.solenoid_pole)) * sum(
+        R(x) * sp.Symbol("s") ** i for i, x in enumerate(reversed(c.filter_den)))), sp.Symbol("s"))
+    fnum, fden = zoh_rational(num_s.all_coeffs(), den_s.all_coeffs(), T)
     fnum, fden = (sp.N(e, 60) for e in (fnum, fden))
-    return CharPoly("current.with_filter", "current.kpi", sp.expand(cden * pden * fden),
-                    sp.expand(cnum * pnum * fnum), "filter ZOH(Gf) in the feedback path").numeric()
+    return CharPoly("current.with_filter", "current.kpi", sp.expand(cden * fden),
+                    sp.expand(cnum * fnum), "loop plant ZOH(Gs Gf): filter on the measurement").numeric()
 
 
 def cylinder_char(params: Params, branch: int, side: str) -> CharPoly:

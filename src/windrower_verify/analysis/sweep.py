@@ -232,8 +232,9 @@ def char_coefficients(loop: str, v: Mapping[str, Any]) -> _Poly:
         num_p, den_p = _zoh_first_order(g("current.plant_gain"), g("current.solenoid_pole"), T)
         num_c, den_c = _Poly([1.0, -z0]), _Poly([1.0, -1.0])
         if loop == "current.with_filter":
-            num_s, den_s = _zoh_rational(v["current.filter_num"], v["current.filter_den"], T)
-            return den_p * den_c * den_s + (num_p * num_c * num_s).scale(K)
+            # the filter acts on the continuous coil current: the loop plant is ZOH(Gs Gf)
+            return _filter_loop(K, den_c, num_c, g("current.plant_gain"), g("current.solenoid_pole"),
+                                v["current.filter_num"], v["current.filter_den"], T)
         return den_p * den_c + (num_p * num_c).scale(K)
     if loop.startswith("cylinder"):
         _, br, side = loop.split(".")
@@ -254,6 +255,32 @@ def char_coefficients(loop: str, v: Mapping[str, Any]) -> _Poly:
         return cden * den_p + (num_p * ctrl).scale(K)
     num_p, den_p = _delay_plant(gain, rate, T, g("velocity.delay"), exact=loop == "velocity.with_delay")
     return cden * den_p + (num_p * ctrl).scale(K)
+
+
+def _filter_loop(K, den_c, num_c, kc, rate, fnum, fden, T) -> "_Poly":
+    """(z - 1) den + K (z - zero) num with num/den = ZOH(kc rate/(s + rate) Gf(s)); the
+    solenoid pole may vary over the grid (one batched ZOH per distinct value)."""
+    rates = np.asarray(rate, float)
+    if rates.ndim == 0:
+        num_s, den_s = _zoh_rational(float(rates) * np.asarray(fnum, float),
+                                     np.polymul([1.0, float(rates)], np.asarray(fden, float)), T)
+        return den_c * den_s + (num_c * num_s).scale(K * kc)
+    shape = np.broadcast_shapes(rates.shape, np.shape(T), np.shape(K), np.shape(kc))
+    rb = np.broadcast_to(rates, shape)
+    Tb = np.broadcast_to(np.asarray(T, float), shape)
+    out = None
+    for r in np.unique(rb):
+        mask = rb == r
+        num_s, den_s = _zoh_rational(r * np.asarray(fnum, float), np.polymul([1.0, r], np.asarray(fden, float)),
+                                     Tb[mask])
+        part = den_c * den_s + (num_c * num_s).scale(np.broadcast_to(np.asarray(K * kc, float), shape)[mask])
+        if out is None:
+            out = [np.zeros(shape) for _ in part.c]
+            at1, atm1 = np.zeros(shape), np.zeros(shape)
+        for i, c in enumerate(part.c):
+            out[i][mask] = c
+        at1[mask], atm1[mask] = part.at1, part.atm1
+    return _Poly(out, at1, atm1)
 
 
 def _delay_plant(gain, rate, T, delay, *, exact: bool) -> tuple[_Poly, _Poly]:

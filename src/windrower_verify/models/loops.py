@@ -130,14 +130,21 @@ def current_controller_unit(params: Params) -> ct.TransferFunction:
 
 
 def current_loop(params: Params, *, with_filter: bool | None = None) -> LoopModel:
+    """The current loop.  With the filter, the controller sees the sampled output of
+    Gs Gf driven by the held command, so the loop plant is ZOH(Gs Gf) (the filter's input,
+    the coil current, is not held: ZOH(Gs) ZOH(Gf) would be wrong) and the output is the
+    measured (filtered) current."""
     c = params.current
     with_filter = c.filter_in_loop if with_filter is None else with_filter
     dt = c.sample_time
-    plant = plants.zoh(plants.solenoid(params), dt)
-    sensor = plants.zoh(plants.antialias_filter(params), dt) if with_filter else None
-    title = "Current loop, Ci(z) on ZOH(Gs)" + (" with ZOH(Gf) in the feedback path" if with_filter else "")
+    if with_filter:
+        plant = plants.zoh(ct.series(plants.solenoid(params), plants.antialias_filter(params)), dt)
+        title = "Current loop, Ci(z) on ZOH(Gs Gf): the anti-aliasing filter kept on the measurement"
+    else:
+        plant = plants.zoh(plants.solenoid(params), dt)
+        title = "Current loop, Ci(z) on ZOH(Gs)"
     return LoopModel(CURRENT + (".with_filter" if with_filter else ""), title, "current.kpi",
-                     float(c.kpi), dt, plant, current_controller_unit(params), None, sensor)
+                     float(c.kpi), dt, plant, current_controller_unit(params))
 
 
 # --------------------------------------------------------------------------- cylinder

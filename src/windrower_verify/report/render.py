@@ -20,7 +20,7 @@ import re
 import sys
 import textwrap
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any, Mapping
 
 __all__ = ["write_report", "cmd_report", "collect_figures", "FIGURE_SECTIONS"]
 
@@ -525,9 +525,11 @@ def _loop_obj(results: Mapping, name: str) -> Mapping:
 _STEP_LOOPS = ("current", "cylinder.branch1.A", "cylinder.branch2.A", "velocity", "velocity.with_delay")
 _SWEEP_1D = ("current", "current.with_filter", "cylinder.branch1.A", "cylinder.branch1.B", "velocity",
              "velocity.with_delay")
-_SWEEP_2D = {"current": ("current.zero", -0.95, 0.95, 121),
-             "cylinder.branch1.A": ("cylinder.branch1.zero", -0.95, None, 121),
-             "velocity": ("velocity.tau_d", 0.0, 1.5, 121)}
+#: 2-D maps: (second key, lo, hi, n); modest grids because the map is drawn cell by cell
+#: as vector paths (plot_sweep's pcolormesh) and inlined into the page.
+_SWEEP_2D = {"current": ("current.zero", -0.95, 0.95, 51),
+             "cylinder.branch1.A": ("cylinder.branch1.zero", -0.95, None, 51),
+             "velocity": ("velocity.tau_d", 0.0, 1.5, 51)}
 
 
 def _svg_rc():
@@ -662,7 +664,7 @@ def _sweep_figures(params, results: Mapping, fig_dir: Path, step) -> dict:
         cap = f"Stability map over {key} and {key2}: {L.get('title', name)}"
         p = fig_dir / f"sweep.{name}.2d.svg"
         try:
-            res = sw.sweep(params, name, [(key, 0.0, 1.6 * float(itv[1]), 161), (key2, lo2, hi2, n2)],
+            res = sw.sweep(params, name, [(key, 0.0, 1.6 * float(itv[1]), 61), (key2, lo2, hi2, n2)],
                            progress=False)
             sw.plot_sweep(res, p, bounds=tuple(itv))
             figs[f"sweep.{name}.2d"] = {"path": p, "caption": cap}

@@ -44,8 +44,12 @@ def _spectral_radius(loop: loops.LoopModel, k: float) -> float:
 def linear_bound(loop: loops.LoopModel, k_start: float | None = None, rel: float = 1e-6) -> float:
     """Smallest gain above ``k_start`` (default the configured gain) where a pole leaves |z| < 1."""
     lo = loop.gain if k_start is None else k_start
-    if _spectral_radius(loop, lo) >= 1.0:
-        raise ValueError(f"{loop.name}: not stable at the starting gain {lo}")
+    tries = 0
+    while _spectral_radius(loop, lo) >= 1.0:  # an unstable design: search from below
+        lo *= 0.5
+        tries += 1
+        if tries > 60:
+            return math.nan
     hi = lo * 1.25
     while _spectral_radius(loop, hi) < 1.0:
         lo, hi = hi, hi * 1.25
