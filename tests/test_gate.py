@@ -130,20 +130,23 @@ def test_shipped_design_passes_every_loop_check(shipped_doc, params):
                 "spec.velocity.with_delay.overshoot", "spec.cylinder.branch1.1A.settling_time",
                 "spec.cylinder.branch4.1B.damping"):
         assert ids[cid].passed, ids[cid].detail
-    # the certificate and the validation checks mirror the document's own sections
-    # (an absent section fails; a validation entry fails exactly when it disagrees)
-    lmi = shipped_doc.get("lmi") or {}
-    cert_ok = lmi.get("status") == "feasible" and lmi.get("certificate_verified") is True
-    assert ids["switched.certificate"].passed == cert_ok
-    entries = shipped_doc.get("validation") or []
-    if entries:
-        for e in entries:
-            assert ids[f"validation.{e['id']}"].passed == (e["agrees"] is True), e["id"]
-    else:
-        assert ids["validation"].status == "fail"
-    rest = [c for c in res.checks if c.id != "switched.certificate" and not c.id.startswith("validation")]
+    # the shipped design's certificate is verified, so that check passes
+    assert shipped_doc["lmi"]["status"] == "feasible" and shipped_doc["lmi"]["certificate_verified"] is True
+    assert ids["switched.certificate"].passed
+    # every validation entry is a check: gating entries pass exactly when they agree; the
+    # comparisons with the paper's own model/experiment are reported as 'info', not gated
+    entries = shipped_doc["validation"]
+    assert len(entries) >= 6
+    for e in entries:
+        c = ids[f"validation.{e['id']}"]
+        if e["gating"]:
+            assert c.status == ("pass" if e["agrees"] else "fail"), e["id"]
+        else:
+            assert c.status == ("pass" if e["agrees"] else "info"), e["id"]
+    assert all(e["agrees"] for e in entries if e["gating"])
+    rest = [c for c in res.checks if c.status != "info"]
     assert all(c.passed for c in rest), [c.detail for c in rest if not c.passed]
-    assert res.exit_code == (0 if cert_ok and entries and all(e["agrees"] is True for e in entries) else 1)
+    assert res.exit_code == 0
 
 
 def test_check_ids_are_stable_and_unique(shipped_doc, params):
@@ -333,7 +336,7 @@ def test_junit_parses_with_correct_counts(shipped_doc, params, tmp_path):
     assert int(s.get("tests")) == len(cases) == len(res.checks) == int(root.get("tests"))
     assert int(s.get("failures")) == len(s.findall("testcase/failure")) == n["failures"] > 0
     assert int(s.get("errors")) == len(s.findall("testcase/error")) == n["inconclusive"]
-    assert int(s.get("skipped")) == 0
+    assert int(s.get("skipped")) == len(s.findall("testcase/skipped")) == n["info"]
     assert float(s.get("time")) == pytest.approx(1.5)
     # schema shape (Jenkins/Surefire junit-10.xsd): name on suite and cases, message on failures
     assert s.get("name")

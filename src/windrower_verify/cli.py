@@ -56,6 +56,19 @@ def build_parser() -> argparse.ArgumentParser:
     _add_config(p)
     p.add_argument("--out", metavar="FILE", required=True, help="figure path ending in .svg or .png")
 
+    p = sub.add_parser("gate", help="the CI gate: stability and specs of a gain file (exit 1 when a check fails)")
+    p.add_argument("file", nargs="?", metavar="FILE", help="gain file (TOML; partial files allowed)")
+    p.add_argument("--set", metavar="KEY=VALUE", action="append", default=[],
+                   help="override one config key by its dotted name (repeatable)")
+    p.add_argument("--baseline", metavar="PATH", help="a results.json to compare every reported number with")
+    p.add_argument("--junit", metavar="PATH", help="write JUnit XML, one testcase per check")
+    p.add_argument("--summary", metavar="PATH", help="write a Markdown summary (also appended to $GITHUB_STEP_SUMMARY)")
+    p.add_argument("--json", metavar="PATH", help="write the results document with its checks")
+
+    p = sub.add_parser("report", help="the stability report: index.html, report.md, results.json, figures/")
+    _add_config(p)
+    p.add_argument("--out", metavar="DIR", default="reports", help="output folder (default: reports)")
+
     p = sub.add_parser("simulate", help="run the reference cascade implementation on a named scenario")
     p.add_argument("scenario", nargs="?", help="scenario name (see --list)")
     p.add_argument("--list", action="store_true", help="name the scenarios and exit")
@@ -127,6 +140,16 @@ def cmd_rlocus(args) -> int:
     return 0
 
 
+def cmd_gate(args) -> int:
+    from .gate import cmd_gate as run_gate
+    return run_gate(args)
+
+
+def cmd_report(args) -> int:
+    from .report import cmd_report as run_report
+    return run_report(_params(args), args.out)
+
+
 def cmd_simulate(args) -> int:
     from . import sim
 
@@ -185,6 +208,7 @@ def _progress():
 
 
 COMMANDS = {"analyze": cmd_analyze, "claims": cmd_claims, "rlocus": cmd_rlocus, "simulate": cmd_simulate,
+            "gate": cmd_gate, "report": cmd_report,
             "sweep": cmd_sweep}
 
 

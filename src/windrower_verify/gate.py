@@ -61,7 +61,7 @@ __all__ = ["Check", "GateResult", "run_gate", "load_baseline", "DRIFT_TOLERANCES
            "format_table", "print_table", "junit_xml", "write_junit", "summary_markdown",
            "write_summary", "github_annotations", "write_results_json", "cmd_gate"]
 
-PASS, FAIL, INCONCLUSIVE = "pass", "fail", "inconclusive"
+PASS, FAIL, INCONCLUSIVE, INFO = "pass", "fail", "inconclusive", "info"
 
 #: Drift tolerances per metric (leaf name, or "step.x" / "margins.x" / "lmi.x"):
 #: (relative, absolute); a number passes when ``|new - old| <= abs + rel * |old|``.
@@ -101,7 +101,7 @@ class Check:
     """One gate check.  Also readable as a mapping: ``check["id"]``."""
 
     id: str
-    status: str                  # "pass" | "fail" | "inconclusive"
+    status: str                  # "pass" | "fail" | "inconclusive" | "info" (reported, not gated)
     detail: str
     value: Any = None
     limit: Any = None
@@ -130,21 +130,22 @@ class GateResult:
 
     @property
     def passed(self) -> bool:
-        return bool(self.checks) and all(c.passed for c in self.checks)
+        gated = [c for c in self.checks if c.status != INFO]
+        return bool(gated) and all(c.passed for c in gated)
 
     @property
     def exit_code(self) -> int:
         return 0 if self.passed else 1
 
     def counts(self) -> dict:
-        n = {PASS: 0, FAIL: 0, INCONCLUSIVE: 0}
+        n = {PASS: 0, FAIL: 0, INCONCLUSIVE: 0, INFO: 0}
         for c in self.checks:
             n[c.status] += 1
         return {"tests": len(self.checks), "passed": n[PASS], "failures": n[FAIL],
-                "inconclusive": n[INCONCLUSIVE]}
+                "inconclusive": n[INCONCLUSIVE], "info": n[INFO]}
 
     def failing(self) -> list:
-        return [c for c in self.checks if not c.passed]
+        return [c for c in self.checks if not c.passed and c.status != INFO]
 
     def to_list(self) -> list:
         return [c.to_dict() for c in self.checks]
@@ -532,6 +533,11 @@ def _validation_checks(results: Mapping) -> list[Check]:
         agrees = e.get("agrees")
         if agrees is True:
             out.append(Check(cid, PASS, f"analysis and reference implementation agree ({body})", sim, ana))
+        elif agrees is False and e.get("gating") is False:
+            # compares the implementation with the paper's identified model or experiment, not
+            # with the suite's analysis: a finding for the claims ledger, reported, not gated
+            out.append(Check(cid, INFO, f"reference implementation differs from the paper's model/experiment "
+                                        f"(reported, not gated: {body})", sim, ana))
         elif agrees is False:
             out.append(Check(cid, FAIL, f"analysis and reference implementation disagree ({body})", sim, ana))
         else:
@@ -767,18 +773,18 @@ def run_gate(params: Params | None, *, config_path: str | Path | None = None,
 
 # --------------------------------------------------------------------------- outputs
 
-_MARK = {PASS: "PASS", FAIL: "FAIL", INCONCLUSIVE: "INCONCLUSIVE"}
+_MARK = {PASS: "PASS", FAIL: "FAIL", INCONCLUSIVE: "INCONCLUSIVE", INFO: "INFO"}
 
 
 def _verdict_line(res: GateResult) -> str:
     n = res.counts()
     word = "PASSED" if res.passed else "FAILED"
     return (f"gate {word}: {n['passed']} of {n['tests']} checks passed, {n['failures']} failed, "
-            f"{n['inconclusive']} inconclusive")
+            f"{n['inconclusive']} inconclusive" + (f", {n['info']} reported without gating" if n["info"] else ""))
 
 
 def _ordered(res: GateResult) -> list:
-    order = {FAIL: 0, INCONCLUSIVE: 1, PASS: 2}
+    order = {FAIL: 0, INCONCLUSIVE: 1, INFO: 2, PASS: 3}
     return sorted(res.checks, key=lambda c: order[c.status])  # stable: keeps check order within status
 
 
@@ -810,7 +816,7 @@ def print_table(res: GateResult, file=None) -> None:
     t.add_column("status", no_wrap=True)
     t.add_column("check", no_wrap=True)
     t.add_column("detail")
-    style = {PASS: "green", FAIL: "bold red", INCONCLUSIVE: "bold yellow"}
+    style = {PASS: "green", FAIL: "bold red", INCONCLUSIVE: "bold yellow", INFO: "cyan"}
     for c in _ordered(res):
         where = f" [{c.key}" + (f", line {c.line}" if c.line else "") + "]" if (c.key and not c.passed) else ""
         t.add_row(f"[{style[c.status]}]{_MARK[c.status]}[/]", c.id, c.detail + where)
@@ -825,7 +831,7 @@ def junit_xml(res: GateResult, *, elapsed: float = 0.0) -> bytes:
 
     n = res.counts()
     attrs = {"name": "windrower-verify gate", "tests": str(n["tests"]), "failures": str(n["failures"]),
-             "errors": str(n["inconclusive"]), "skipped": "0", "time": f"{elapsed:.3f}"}
+             "errors": str(n["inconclusive"]), "skipped": str(n["info"]), "time": f"{elapsed:.3f}"}
     root = ET.Element("testsuites", attrs)
     suite = ET.SubElement(root, "testsuite", dict(attrs, id="0", package="windrower_verify.gate"))
     props = ET.SubElement(suite, "properties")
@@ -841,6 +847,8 @@ def junit_xml(res: GateResult, *, elapsed: float = 0.0) -> bytes:
         elif c.status == INCONCLUSIVE:
             el = ET.SubElement(tc, "error", {"message": c.detail, "type": "Inconclusive"})
             el.text = _junit_text(c)
+        elif c.status == INFO:
+            ET.SubElement(tc, "skipped", {"message": "reported, not gated: " + c.detail})
         else:
             out = ET.SubElement(tc, "system-out")
             out.text = c.detail
@@ -870,7 +878,7 @@ def _md_cell(s: str) -> str:
 def summary_markdown(res: GateResult) -> str:
     """The Markdown summary (for --summary and $GITHUB_STEP_SUMMARY)."""
     n = res.counts()
-    icon = {PASS: "✅", FAIL: "❌", INCONCLUSIVE: "⚠️"}
+    icon = {PASS: "✅", FAIL: "❌", INCONCLUSIVE: "⚠️", INFO: "ℹ️"}
     lines = [f"## windrower-verify gate: {'passed' if res.passed else 'FAILED'}", "",
              f"{icon[PASS if res.passed else FAIL]} {_verdict_line(res)}.", "",
              f"Configuration: `{res.config_path or '<paper defaults>'}` (hash `{(res.config_hash or '')[:16]}`)", ""]

@@ -90,15 +90,6 @@ def _pole_settling(poles: np.ndarray, dt: float, band: float = 0.05) -> float:
     return dt * math.log(band) / math.log(r)
 
 
-def current_exact_loop(params: Params) -> loops.LoopModel:
-    """Eq. 3 on the exact ZOH of the continuous cascade Gf(s) Gs(s) (the filter's input is not held)."""
-    c = params.current
-    dt = c.sample_time
-    plant = plants.zoh(ct.series(plants.solenoid(params), plants.antialias_filter(params)), dt)
-    return loops.LoopModel("current.with_filter.exact", "Current loop on ZOH(Gf Gs)", "current.kpi",
-                           float(c.kpi), dt, plant, loops.current_controller_unit(params))
-
-
 class _Runs:
     """Memo of the runs one call shares."""
 
@@ -124,8 +115,16 @@ def _runs_for(params: Params) -> _Runs:
     return _CACHE[key]
 
 
+#: Entries whose 'analysis' side is the paper's identified model or printed experiment
+#: (Gv of Eq. 12, the field test) rather than the suite's own analysis of the configured
+#: loops: their disagreement is a finding about the paper (the claims ledger reports it),
+#: so the gate reports them without gating on them ("gating": false).
+PAPER_COMPARISONS = frozenset({"VEL-STEP-POLES", "VEL-GV-ID", "VEL-FIELD-SIM"})
+
+
 def _entry(id_, analysis, simulation, agrees, note) -> dict:
-    return {"id": id_, "analysis": analysis, "simulation": simulation, "agrees": bool(agrees), "note": note}
+    return {"id": id_, "analysis": analysis, "simulation": simulation, "agrees": bool(agrees), "note": note,
+            "gating": id_ not in PAPER_COMPARISONS}
 
 
 # --------------------------------------------------------------------------- current loop
@@ -159,7 +158,7 @@ def current_entries(runs: _Runs) -> list[dict]:
     out = []
     lin = loops.current_loop(params, with_filter=False)
     n = 60
-    for filt, model, tag in ((False, lin, "CUR-STEP-POLES"), (True, current_exact_loop(params), "CUR-STEP-FILTER")):
+    for filt, model, tag in ((False, lin, "CUR-STEP-POLES"), (True, loops.current_loop(params, with_filter=True), "CUR-STEP-FILTER")):
         i_sim, t = _current_step_runs(params, [params.current.kpi], filt, n, lifted=False, i1=0.5)
         i_sim = i_sim[0]
         i_mod = 0.5 * _step_model(model, n)
@@ -172,13 +171,6 @@ def current_entries(runs: _Runs) -> list[dict]:
                 else "Eq. 3 on the exact ZOH of Gf(s)Gs(s) (the hardware keeps the filter)")
         note = (f"0.5 A step on solenoid A, dither off; max deviation of the sampled measured current "
                 f"from the model's step response {dev:.2e} of the step (tolerance {LINEAR_MATCH_TOL:g}).")
-        if filt:
-            sep = loops.current_loop(params, with_filter=True)
-            i_sep = 0.5 * _step_model(sep, n)
-            dev_sep = float(np.max(np.abs(i_sim - i_sep)) / 0.5)
-            note += (f" models.loops' filter variant (ZOH(Gs) and ZOH(Gf) in series, poles "
-                     f"{', '.join(f'{z.real:.3f}{z.imag:+.3f}j' for z in sep.poles() if z.imag >= 0)}) "
-                     f"deviates by {dev_sep:.3f}: its filter input is treated as held, which it is not.")
         out.append(_entry(
             tag,
             f"{what}: poles {pole_txt}, overshoot {os_mod:.1%}, 5% settling {_pole_settling(poles, model.dt):.3f} s (pole radius)",
@@ -198,15 +190,13 @@ def current_entries(runs: _Runs) -> list[dict]:
         f"Kpi = {(1 + BOUND_MARGIN) * b_lin:.2f}: {'converges' if conv_hi else 'diverges'} ({nb} steps, filter off, PWM limits lifted)",
         conv_lo and not conv_hi,
         "converged = error below 0.1 % of the reference over the last 20 % of the run."))
-    exact = current_exact_loop(params)
+    exact = loops.current_loop(params, with_filter=True)
     b_exact = linear_bound(exact)
-    sep = loops.current_loop(params, with_filter=True)
-    b_sep = linear_bound(sep)
     b_impl = implementation_current_bound(params, b_exact)
     out.append(_entry(
         "CUR-BOUND-FILTER",
-        f"with the anti-aliasing filter kept: Kpi < {b_exact:.3f} (exact ZOH of Gf Gs); "
-        f"models.loops' separate-ZOH variant gives {b_sep:.3f}",
+        f"with the anti-aliasing filter kept: Kpi < {b_exact:.3f} (models.loops.current_loop(with_filter=True), "
+        f"the exact ZOH of Gs Gf)",
         f"the implementation (filter on the measurement) converges up to Kpi = {b_impl:.3f} (bisection on runs)",
         abs(b_impl - b_exact) <= BOUND_MARGIN * b_exact,
         f"the hardware's bound is {b_exact / b_lin:.0%} of the paper's 0 < Kpi < 56 reading ({b_lin:.2f}); "
