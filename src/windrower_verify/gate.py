@@ -737,7 +737,11 @@ def run_gate(params: Params | None, *, config_path: str | Path | None = None,
         if params is None:
             raise ValueError("run_gate needs params or results")
         from .results import build_results
-        results = build_results(params)
+        if isinstance(baseline, (str, Path)):
+            baseline = load_baseline(baseline)
+        # without a baseline the gate needs only what it checks (no claims ledger, no
+        # per-region arguments, no LMI side studies); with one, every number for drift
+        results = build_results(params, scope="full" if baseline is not None else "gate")
     if isinstance(baseline, (str, Path)):
         baseline = load_baseline(baseline)
     if params is None:

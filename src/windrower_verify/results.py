@@ -152,9 +152,12 @@ def versions() -> dict:
     return out
 
 
-def stability_sections(params: Params) -> tuple[dict, dict, dict]:
-    """(regions, lmi, velocity saturation) of issue 4's analyses."""
+def stability_sections(params: Params, *, scope: str = "full") -> tuple[dict, dict, dict]:
+    """(regions, lmi, velocity saturation) of issue 4's analyses; scope "gate" computes the
+    switched-system certificate only (no per-region arguments, simulations or variants)."""
     from .analysis import lmi, regions, saturation
+    if scope == "gate":
+        return {}, lmi.analyze_lmi(params, simulate=False, variants=False), {}
     return (regions.analyze_regions(params), lmi.analyze_lmi(params),
             saturation.analyze_velocity_saturation(params))
 
@@ -182,8 +185,18 @@ def validation(params: Params) -> list:
     return sim.validate(params)
 
 
-def build_results(params: Params, *, progress: Callable[[str], None] | None = None) -> dict:
-    """Every analysis of the suite on one parameter tree."""
+SCOPES = ("full", "gate")
+
+
+def build_results(params: Params, *, progress: Callable[[str], None] | None = None, scope: str = "full") -> dict:
+    """Every analysis of the suite on one parameter tree.
+
+    ``scope="gate"`` leaves out what the gate does not check (the claims ledger, the
+    per-region arguments, the velocity saturation study, the LMI's side studies); the
+    document then says so in ``scope``.
+    """
+    if scope not in SCOPES:
+        raise ValueError(f"scope must be one of {SCOPES}, not {scope!r}")
     from . import claims as claims_mod
 
     say = progress or (lambda _msg: None)
@@ -193,16 +206,21 @@ def build_results(params: Params, *, progress: Callable[[str], None] | None = No
         "config_hash": config_hash(params),
         "assumptions": assumptions(),
         "versions": versions(),
+        "scope": scope,
     }
     doc["loops"] = loops_result(params, say)
     say("valve regions and switched-system LMI")
-    doc["regions"], doc["lmi"], sat = stability_sections(params)
-    doc["loops"]["velocity"]["saturation"] = sat
+    doc["regions"], doc["lmi"], sat = stability_sections(params, scope=scope)
+    if sat:
+        doc["loops"]["velocity"]["saturation"] = sat
     say("reference implementation: validation runs")
     doc["validation"] = validation(params)
-    external = external_claims(params, regions=doc["regions"], lmi=doc["lmi"], sim=sim_claims(params))
-    say("claims ledger")
-    doc["claims"] = claims_mod.ledger(params, external)
+    if scope == "full":
+        external = external_claims(params, regions=doc["regions"], lmi=doc["lmi"], sim=sim_claims(params))
+        say("claims ledger")
+        doc["claims"] = claims_mod.ledger(params, external)
+    else:
+        doc["claims"] = []
     doc["checks"] = []
     return doc
 

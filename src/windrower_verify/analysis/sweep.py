@@ -833,7 +833,7 @@ def plot_sweep(result: SweepResult, path: str | Path, bounds=None) -> Path:
             S = np.asarray(result.stable, float).T
             R = np.asarray(result.spectral_radius).T
             ax.pcolormesh(x, y, np.ma.masked_less(S, 0.5), shading="nearest", cmap=_grey_map(),
-                          vmin=0, vmax=1, rasterized=False, zorder=0, linewidth=0)
+                          vmin=0, vmax=1, rasterized=True, zorder=0, linewidth=0)
             handles.append(Patch(color="0.85", label="stable grid points"))
             if len(x) > 1 and len(y) > 1:
                 Rs = R[S > 0.5]

@@ -86,8 +86,9 @@ def _settling(t: np.ndarray, y: np.ndarray, y0: float, y1: float, band: float = 
 
 
 def _pole_settling(poles: np.ndarray, dt: float, band: float = 0.05) -> float:
-    r = float(np.max(np.abs(poles)))
-    return dt * math.log(band) / math.log(r)
+    """Envelope settling time of the slowest pole (the same rule as analysis.poles)."""
+    from ..analysis.poles import dominant_pole, envelope_settling
+    return envelope_settling(dominant_pole(np.asarray(poles)), dt, band)
 
 
 class _Runs:

@@ -1,0 +1,690 @@
+"""Monte-Carlo robustness of the reference implementation (issue 6).
+
+Many plants are drawn about the configured one and the reference cascade
+(:mod:`windrower_verify.sim`) is run on each, all runs of a chunk stepped together
+through :func:`windrower_verify.sim.cascade.run_rows` (one compiled loop over a
+``(B, N_PARAMS)`` array, one run per thread), never one process per run.
+
+What is drawn (uniform, independent, each within +/- its configured range about the
+configured value):
+
+===================  =============================================  ================================
+quantity             configuration key(s) set per run               range key
+===================  =============================================  ================================
+region-1 gain A      cylinder.plant.ka1                             cylinder.plant.ka1_rel_uncertainty
+region-1 gain B      cylinder.plant.kb1 (drawn on its own)          cylinder.plant.ka1_rel_uncertainty
+spring return        cylinder.plant.ka3                             cylinder.plant.ka3_rel_uncertainty
+cracking currents    cylinder.valve.i_ap, i_at, i_bp, i_bt          montecarlo.cracking_current_rel_uncertainty
+areas                cylinder.plant.area_ratio                      montecarlo.area_ratio_rel_uncertainty
+delay                sim.vehicle.can_delay, sensor_time_constant    velocity.delay_rel_uncertainty
+disturbance          terrain scale (calibrated on the nominal run)  montecarlo.terrain_scale_rel_uncertainty
+===================  =============================================  ================================
+
+The delay of Gv (Eq. 12) is not one element of the implementation: it is the CAN
+delay (whole 20 Hz samples), the speed sensor's filter and the lags of the cylinder
+loop.  A drawn shift ``d`` of the delay is realised as whole velocity samples on the
+CAN bus (``round((can_delay + d) / Tv)``) and the remainder on the sensor's time
+constant (a first-order lag delays a slow signal by its time constant), so the
+apparent delay moves by ``d`` continuously; the realised shift is recorded per run.
+The cracking currents are shared by the controller's inversion (Eqs. 6-8) and the
+valve in the implementation's parameter row, so a run is a valve *with its own
+calibration*; a calibration error (controller and valve disagreeing) needs separate
+plant-side fields in :mod:`windrower_verify.sim.layout`.
+
+Metrics per run:
+
+* velocity step of Fig. 15 (the first step of ``sim.scenarios.VELOCITY_SCHEDULE``,
+  from rest to the field speed, no terrain): ``overshoot`` (fraction of the step),
+  ``settling_time`` (s after the step, last exit from the +/-5 % band; ``inf`` if the
+  run ends outside it) and ``steady_state_error`` (largest ``|v - v_ref| / v_ref`` over
+  the last 2 s before the next step), as :mod:`windrower_verify.sim.validation` does;
+* field path (closed loop, terrain at the run's scale): ``field_band``, ``field_peak``,
+  ``field_rms`` of :func:`windrower_verify.sim.scenarios.field_error`.
+
+Specs (a run meets one when):
+
+* ``overshoot``: ``overshoot < specs.velocity_overshoot`` (Sec. 3.3, as the VEL-SIM claim);
+* ``settling_time``: ``settling_time <= T (1 + specs.settling_tolerance)`` with ``T`` the
+  5 % step settling time of the design's own analysis of the velocity loop (Eq. 14 on
+  ZOH(Gv) with the delay kept, :func:`windrower_verify.analysis.poles.analyze_poles`):
+  the cascade settles as fast as the linear design predicts, within the gate's tolerance.
+  The paper prints no velocity settling spec; this is the suite's reading;
+* ``steady_state_error``: below the VEL-SIM tolerance, ``max(SS_TOL_VELOCITY, one
+  position-resolution step of speed / v_ref)``;
+* ``field_band``: ``field_band <= sim.terrain.closed_loop_error + error_tolerance``
+  (Sec. 3.3's +/-4 %, as the VEL-FIELD claim).
+
+Reproducibility: the draws are one ``(n_runs, len(DIMS))`` array of
+``numpy.random.default_rng(seed).random``, row ``k`` for run ``k``; a chunk starting at
+run ``a`` advances the bit generator by ``a * len(DIMS)`` draws and takes its rows, so
+the draws do not depend on the chunking, and the first ``m`` runs of a campaign of
+``n > m`` runs are the campaign of ``m`` runs.  Runs do not interact, so the
+single-process run, any chunking and the Dask run (``scheduler=``) give the same bits on
+one machine.  On a cluster of different machines ``exp``/``sqrt`` of another build may
+differ in the last bit.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any, Mapping
+
+import numpy as np
+
+from ..config import ConfigError, Params, config_hash
+
+__all__ = ["CampaignResult", "campaign", "draw_uniforms", "plot_campaign", "cmd_montecarlo",
+           "DIMS", "METRICS", "SPECS", "PERCENTILES", "CHUNK_RUNS",
+           "PARAM_COLUMNS", "run_overrides", "spec_limits"]
+
+#: Drawn quantities, in the column order of the uniform draws (never reorder: seeds would change).
+DIMS = ("ka1", "kb1", "ka3", "i_ap", "i_at", "i_bp", "i_bt", "area_ratio", "delay", "terrain_scale")
+#: Per-run metrics.
+METRICS = ("settling_time", "overshoot", "steady_state_error", "field_band", "field_peak", "field_rms")
+#: Metrics with a spec (a run meets it or not).
+SPECS = ("settling_time", "overshoot", "steady_state_error", "field_band")
+PERCENTILES = (5, 50, 95, 99)
+#: Runs per chunk: >= 32 so that a chunk runs one member per thread (cascade.PARALLEL_MIN_BATCH).
+CHUNK_RUNS = 64
+#: Worst runs listed per spec.
+N_WORST = 5
+#: Per-run arrays go into the JSON only up to this many runs (``to_dict(per_run=None)``).
+PER_RUN_JSON_MAX = 4096
+SETTLING_BAND = 0.05
+SS_WINDOW = 2.0          # s before the end of the step window (as sim.validation)
+
+_CONFIG_KEYS = {          # drawn quantity -> the configuration key it sets (None: not a key)
+    "ka1": "cylinder.plant.ka1", "kb1": "cylinder.plant.kb1", "ka3": "cylinder.plant.ka3",
+    "i_ap": "cylinder.valve.i_ap", "i_at": "cylinder.valve.i_at",
+    "i_bp": "cylinder.valve.i_bp", "i_bt": "cylinder.valve.i_bt",
+    "area_ratio": "cylinder.plant.area_ratio", "delay": "velocity.delay", "terrain_scale": None,
+}
+_RANGE_KEYS = {
+    "ka1": "cylinder.plant.ka1_rel_uncertainty", "kb1": "cylinder.plant.ka1_rel_uncertainty",
+    "ka3": "cylinder.plant.ka3_rel_uncertainty",
+    "i_ap": "montecarlo.cracking_current_rel_uncertainty", "i_at": "montecarlo.cracking_current_rel_uncertainty",
+    "i_bp": "montecarlo.cracking_current_rel_uncertainty", "i_bt": "montecarlo.cracking_current_rel_uncertainty",
+    "area_ratio": "montecarlo.area_ratio_rel_uncertainty", "delay": "velocity.delay_rel_uncertainty",
+    "terrain_scale": "montecarlo.terrain_scale_rel_uncertainty",
+}
+#: Per-run parameter columns of the result (config keys where they are keys).
+PARAM_COLUMNS = ("cylinder.plant.ka1", "cylinder.plant.kb1", "cylinder.plant.ka3",
+                 "cylinder.valve.i_ap", "cylinder.valve.i_at", "cylinder.valve.i_bp", "cylinder.valve.i_bt",
+                 "cylinder.plant.area_ratio", "sim.vehicle.can_delay", "sim.vehicle.sensor_time_constant",
+                 "delay_shift", "terrain_scale")
+
+
+# --------------------------------------------------------------------------- draws
+
+def draw_uniforms(seed: int, start: int, count: int) -> np.ndarray:
+    """Rows ``start .. start+count-1`` of the campaign's ``(n_runs, len(DIMS))`` uniform draws.
+
+    ``default_rng(seed).random((n, D))`` fills row-major with one 64-bit output per
+    double; advancing the generator by ``start * D`` outputs gives the same rows
+    without drawing the ones before (``tests/test_montecarlo.py`` checks this).
+    """
+    rng = np.random.default_rng(seed)
+    if start:
+        rng.bit_generator.advance(int(start) * len(DIMS))
+    return rng.random((int(count), len(DIMS)))
+
+
+# --------------------------------------------------------------------------- the campaign's fixed inputs
+
+def _number(params: Params, key: str) -> float:
+    try:
+        return float(params.get_path(key))
+    except KeyError:
+        raise ConfigError("missing from the configuration (the shipped montecarlo.toml defines it)",
+                          file="montecarlo", key=key) from None
+
+
+def _check_ranges(params: Params) -> dict:
+    """Nominal values and half-widths; ConfigError when a range lets a run leave its domain."""
+    rel = {}
+    for dim, key in _RANGE_KEYS.items():
+        r = _number(params, key)
+        if not 0.0 <= r < 1.0:
+            raise ConfigError(f"expected a fraction in [0, 1), found {r!r}", file="montecarlo", key=key)
+        rel[dim] = r
+    valve = params.cylinder.valve
+    r = rel["i_ap"]
+    for side in ("a", "b"):
+        tmin, t, p, pmax = (float(valve[f"i_{side}t_min"]), float(valve[f"i_{side}t"]),
+                            float(valve[f"i_{side}p"]), float(valve[f"i_{side}p_max"]))
+        if not (tmin < t * (1 - r) and t * (1 + r) < p * (1 - r) and p * (1 + r) < pmax):
+            raise ConfigError(
+                f"a run could leave Fig. 7's order i_{side}t_min < i_{side}t < i_{side}p < i_{side}p_max: "
+                f"+/-{r:g} of i_{side}t = {t:g} A and i_{side}p = {p:g} A against {tmin:g} A and {pmax:g} A",
+                file="montecarlo", key="montecarlo.cracking_current_rel_uncertainty")
+    return rel
+
+
+def _spec(params: Params, terrain_scale: float) -> dict:
+    """Everything a chunk needs, as plain data (shipped to Dask workers)."""
+    from ..sim import scenarios
+    rel = _check_ranges(params)
+    nominal = {d: (_number(params, k) if k else terrain_scale) for d, k in _CONFIG_KEYS.items()}
+    tc = float(params.current.sample_time)
+    (t0, v_step), (t1, _) = scenarios.VELOCITY_SCHEDULE[0], scenarios.VELOCITY_SCHEDULE[1]
+    tr = params.sim.terrain
+    return {
+        "config": params.to_dict(), "rel": rel, "nominal": nominal,
+        "tc": tc, "tv": float(params.velocity.sample_time),
+        "can_delay": float(params.sim.vehicle.can_delay),
+        "sensor_tau": float(params.sim.vehicle.sensor_time_constant),
+        "step": {"t0": float(t0), "t1": float(t1), "v": float(v_step)},
+        "field": {"duration": float(tr.duration), "v": float(tr.reference_speed), "settle": float(tr.settle_time)},
+    }
+
+
+def _run_values(spec: dict, u: np.ndarray) -> dict[str, np.ndarray]:
+    """Physical per-run values from the uniforms ``u`` (rows: runs, columns: DIMS)."""
+    nom, rel = spec["nominal"], spec["rel"]
+    out = {}
+    for j, d in enumerate(DIMS):
+        s = 2.0 * u[:, j] - 1.0            # in [-1, 1); exactly 0 at u = 0.5
+        if d == "delay":
+            out[d] = nom[d] * rel[d] * s   # a shift of the delay, s
+        else:
+            out[d] = nom[d] * (1.0 + rel[d] * s)
+    return out
+
+
+def _delay_parts(spec: dict, shift: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """CAN delay (whole velocity samples), sensor time constant and realised shift per run."""
+    tv, can0, tau0 = spec["tv"], spec["can_delay"], spec["sensor_tau"]
+    can = np.empty_like(shift)
+    tau = np.empty_like(shift)
+    real = np.empty_like(shift)
+    for k, d in enumerate(shift):
+        d = float(d)
+        if d == 0.0:
+            can[k], tau[k], real[k] = can0, tau0, 0.0
+            continue
+        c = min(max(int(round((can0 + d) / tv)), 0), 16) * tv
+        t = max(tau0 + d - (c - can0), 0.0)
+        can[k], tau[k], real[k] = c, t, (c - can0) + (t - tau0)
+    return can, tau, real
+
+
+def run_overrides(result_or_params: Mapping[str, np.ndarray], k: int) -> dict:
+    """The configuration overrides that reproduce run ``k`` (``Params.with_overrides``);
+    the terrain scale is not a key (``run_batch(..., terrain_scale=...)``)."""
+    cols = result_or_params
+    return {c: float(cols[c][k]) for c in PARAM_COLUMNS[:-2]}
+
+
+def _rows(spec: dict, base_row: np.ndarray, cols: Mapping[str, np.ndarray]) -> np.ndarray:
+    """Parameter rows of the runs: the nominal row with the drawn fields re-derived.
+
+    The same arithmetic, in the same order, as :func:`windrower_verify.sim.layout.param_row`
+    for the fields the draws change (the electrical matrices, whose ``expm`` dominates
+    ``param_row``'s cost, do not change); ``tests/test_montecarlo.py`` checks the rows
+    equal ``param_row(params.with_overrides(run_overrides(...)))`` bit for bit.
+    """
+    from ..sim import layout as L
+    c = spec["config"]
+    valve, plant = c["cylinder"]["valve"], c["cylinder"]["plant"]
+    n = len(cols["cylinder.plant.ka1"])
+    rows = np.repeat(base_row[None, :], n, axis=0)
+    ka1, kb1, ka3 = cols["cylinder.plant.ka1"], cols["cylinder.plant.kb1"], cols["cylinder.plant.ka3"]
+    iap, iat, ibp, ibt = (cols[f"cylinder.valve.{k}"] for k in ("i_ap", "i_at", "i_bp", "i_bt"))
+    ar = cols["cylinder.plant.area_ratio"]
+    ucmax, ucmin = float(valve["uc_max"]), float(valve["uc_min"])
+    rows[:, L.I_AP], rows[:, L.I_AT], rows[:, L.I_BP], rows[:, L.I_BT] = iap, iat, ibp, ibt
+    rows[:, L.I_AX], rows[:, L.I_BX] = 0.5 * (iap + iat), 0.5 * (ibp + ibt)
+    rows[:, L.G_A] = ka1 * ucmax / (float(valve["i_ap_max"]) - iap)
+    rows[:, L.G_B] = kb1 * (-ucmin) / (float(valve["i_bp_max"]) - ibp)
+    rows[:, L.R3A] = ka3 * (-ucmin)
+    rows[:, L.R3B] = ka3 * (-ucmin) * ar
+    h = float(base_row[L.H])
+    tau = cols["sim.vehicle.sensor_time_constant"]
+    rows[:, L.SENSOR_DECAY] = [np.exp(-h / float(t)) if t > 0 else 0.0 for t in tau]   # scalar exp, as param_row
+    rows[:, L.CAN_N] = [round(float(x) / spec["tv"]) for x in cols["sim.vehicle.can_delay"]]
+    return rows
+
+
+def _step_metrics(t: np.ndarray, v: np.ndarray, step: dict) -> dict[str, np.ndarray]:
+    """Overshoot, 5 % settling and steady-state error of ``v[b, :]`` for the step 0 -> step['v'] at t0."""
+    t0, t1, val = step["t0"], step["t1"], step["v"]
+    w = t >= t0 - 1e-12
+    tw, vw = t[w] - t[w][0], v[:, w]
+    over = np.maximum(np.max(vw / val, axis=1) - 1.0, 0.0)
+    outside = np.abs((vw - val) / val) > SETTLING_BAND
+    n = vw.shape[1]
+    any_out = outside.any(axis=1)
+    last = n - 1 - np.argmax(outside[:, ::-1], axis=1)          # last sample outside the band
+    settle = np.where(any_out, tw[np.minimum(last + 1, n - 1)], 0.0)
+    settle = np.where(any_out & (last + 1 >= n), np.inf, settle)
+    tail = (t >= t1 - SS_WINDOW) & (t < t1)
+    ss = np.max(np.abs(v[:, tail] - val), axis=1) / abs(val)
+    bad = ~np.all(np.isfinite(vw), axis=1)                       # a diverged run fails every spec
+    return {"overshoot": np.where(bad, np.inf, over), "settling_time": np.where(bad, np.inf, settle),
+            "steady_state_error": np.where(bad, np.inf, ss)}
+
+
+def _run_chunk(spec: dict, seed: int, start: int, count: int, u: np.ndarray | None = None) -> dict:
+    """Runs ``start .. start+count-1``: their parameters and metrics (arrays of length count)."""
+    from ..sim import cascade, layout, scenarios, vehicle
+    base = Params(spec["config"])
+    if u is None:
+        u = draw_uniforms(seed, start, count)
+    vals = _run_values(spec, u)
+    can, tau, shift = _delay_parts(spec, vals["delay"])
+    cols = {_CONFIG_KEYS[d]: vals[d] for d in DIMS if d not in ("delay", "terrain_scale")}
+    cols.update({"sim.vehicle.can_delay": can, "sim.vehicle.sensor_time_constant": tau,
+                 "delay_shift": shift, "terrain_scale": vals["terrain_scale"]})
+    cols = {c: np.asarray(cols[c], dtype=float) for c in PARAM_COLUMNS}
+    rows = _rows(spec, layout.param_row(base), cols)
+    tc = spec["tc"]
+    # velocity step of Fig. 15: undisturbed, from rest
+    st = spec["step"]
+    n_step = int(round(st["t1"] / tc))
+    ref = np.zeros(n_step)
+    ref[np.arange(n_step) * tc >= st["t0"] - 1e-12] = st["v"]
+    rows[:, layout.TERRAIN_SCALE] = 0.0
+    rs = cascade.run_rows(rows, "velocity", ref)
+    metrics = _step_metrics(rs.t, rs["v"], st)
+    del rs
+    # field path, closed loop, each run at its own terrain scale
+    fd = spec["field"]
+    n_field = int(round(fd["duration"] / tc))
+    table, ds = vehicle.terrain_table(base)
+    rows[:, layout.TERRAIN_SCALE] = cols["terrain_scale"]
+    rf = cascade.run_rows(rows, "velocity", np.full(n_field, fd["v"]), table=table, table_ds=ds)
+    vf = rf["v"]
+    fe = scenarios.field_error(rf.t, vf, fd["v"], fd["settle"])
+    bad = ~np.all(np.isfinite(vf), axis=1)
+    for k in ("band", "peak", "rms"):
+        metrics[f"field_{k}"] = np.where(bad, np.inf, np.asarray(fe[k], dtype=float))
+    return {"params": cols, "metrics": metrics}
+
+
+# --------------------------------------------------------------------------- specs
+
+def spec_limits(params: Params) -> dict:
+    """Each spec: limit, sense (``<`` or ``<=``) and where the limit comes from."""
+    from ..analysis.poles import analyze_poles
+    from ..models import loops
+    from ..sim import validation
+    sp = params.specs
+    tol = float(sp.settling_tolerance)
+    t_model = float(analyze_poles(loops.velocity_loop(params, delay="exact")).step.settling_time_5pct)
+    v_step = _spec_step_speed()
+    ss_tol = max(validation.SS_TOL_VELOCITY,
+                 float(params.sim.vehicle.speed_per_mm * params.sim.cylinder.position_resolution) / v_step)
+    tr = params.sim.terrain
+    return {
+        "overshoot": {"limit": float(sp.velocity_overshoot), "sense": "<",
+                      "source": "specs.velocity_overshoot (Sec. 3.3: less than 3 % overshoot)"},
+        "settling_time": {"limit": t_model * (1.0 + tol), "sense": "<=",
+                          "source": (f"5 % step settling of Eq. 14 on ZOH(Gv) with the delay kept ({t_model:g} s, "
+                                     f"the design's analysis) x (1 + specs.settling_tolerance = {tol:g}); "
+                                     "the paper prints no velocity settling spec")},
+        "steady_state_error": {"limit": ss_tol, "sense": "<=",
+                               "source": ("VEL-SIM's tolerance: max(sim.validation.SS_TOL_VELOCITY, "
+                                          "sim.vehicle.speed_per_mm * sim.cylinder.position_resolution / v_ref)")},
+        "field_band": {"limit": float(tr.closed_loop_error) + float(tr.error_tolerance), "sense": "<=",
+                       "source": "sim.terrain.closed_loop_error + sim.terrain.error_tolerance (Sec. 3.3: +/-4 %)"},
+    }
+
+
+def _spec_step_speed() -> float:
+    from ..sim import scenarios
+    return float(scenarios.VELOCITY_SCHEDULE[0][1])
+
+
+def _meets(x: np.ndarray, limit: float, sense: str) -> np.ndarray:
+    return (x < limit) if sense == "<" else (x <= limit)   # NaN / inf: never
+
+
+# --------------------------------------------------------------------------- result
+
+def _frozen(a) -> np.ndarray:
+    a = np.array(a, copy=True)
+    a.setflags(write=False)
+    return a
+
+
+def _num(x: float):
+    """JSON number, or null for a non-finite value (a run that never settled)."""
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+@dataclass(frozen=True)
+class CampaignResult:
+    """A Monte-Carlo campaign: per-run parameters and metrics, the specs and the nominal run.
+
+    ``params[col][k]`` and ``metrics[name][k]`` belong to run ``k``; ``meets[spec][k]``
+    says whether run ``k`` meets that spec.  Summaries (:meth:`percentiles`,
+    :meth:`fraction_meeting`, :meth:`worst`) are computed from these arrays.
+    """
+
+    seed: int
+    n_runs: int
+    config_hash: str
+    terrain_scale: float          # the calibrated (nominal) terrain scale
+    ranges: MappingProxyType      # dim -> {"key", "range_key", "nominal", "low", "high"}
+    specs: MappingProxyType       # spec -> {"limit", "sense", "source"}
+    params: MappingProxyType      # column -> array (n_runs,)
+    metrics: MappingProxyType     # metric -> array (n_runs,)
+    nominal: MappingProxyType     # {"params": {...}, "metrics": {...}}: the configured plant itself
+    simulated_seconds: float
+    meets: MappingProxyType = field(init=False)
+
+    def __post_init__(self):
+        m = {s: _frozen(_meets(self.metrics[s], self.specs[s]["limit"], self.specs[s]["sense"])) for s in SPECS}
+        object.__setattr__(self, "meets", MappingProxyType(m))
+
+    # summaries
+    def percentiles(self, metric: str) -> dict:
+        """5/50/95/99 % (empirical: a sample value, ``inverted_cdf``, so a never-settled run is inf, not NaN)."""
+        x = np.asarray(self.metrics[metric], dtype=float)
+        x = np.where(np.isnan(x), np.inf, x)
+        q = np.percentile(x, PERCENTILES, method="inverted_cdf")
+        out = {f"p{p}": float(v) for p, v in zip(PERCENTILES, q)}
+        out.update(min=float(np.min(x)), max=float(np.max(x)),
+                   n_finite=int(np.count_nonzero(np.isfinite(x))))
+        fin = x[np.isfinite(x)]
+        out["mean"] = float(np.mean(fin)) if fin.size else math.nan
+        return out
+
+    def fraction_meeting(self) -> dict:
+        out = {s: float(np.mean(self.meets[s])) for s in SPECS}
+        out["all"] = float(np.mean(np.logical_and.reduce([self.meets[s] for s in SPECS])))
+        return out
+
+    def worst(self, metric: str, k: int = N_WORST) -> list[dict]:
+        """The ``k`` runs with the largest ``metric`` (ties: lower run index first), with their parameters."""
+        x = np.asarray(self.metrics[metric], dtype=float)
+        x = np.where(np.isnan(x), np.inf, x)
+        order = np.argsort(-x, kind="stable")[:k]
+        return [{"run": int(i), "value": _num(x[i]),
+                 "meets": bool(self.meets[metric][i]) if metric in self.meets else None,
+                 "params": {c: float(self.params[c][i]) for c in PARAM_COLUMNS},
+                 "metrics": {m: _num(self.metrics[m][i]) for m in METRICS}} for i in order]
+
+    def to_dict(self, per_run: bool | None = None) -> dict:
+        """JSON-ready and deterministic (non-finite numbers as null).
+
+        ``per_run``: include the per-run arrays; None: when ``n_runs <= PER_RUN_JSON_MAX``.
+        """
+        if per_run is None:
+            per_run = self.n_runs <= PER_RUN_JSON_MAX
+        frac = self.fraction_meeting()
+        d = {
+            "schema": "windrower-verify/montecarlo/1",
+            "seed": self.seed, "runs": self.n_runs, "config_hash": self.config_hash,
+            "simulated_seconds": self.simulated_seconds,
+            "terrain_scale_calibrated": self.terrain_scale,
+            "ranges": {k: dict(v) for k, v in self.ranges.items()},
+            "specs": {s: {**self.specs[s], "fraction_meeting": frac[s]} for s in SPECS},
+            "fraction_meeting": frac,
+            "summary": {m: {k: _num(v) if isinstance(v, float) else v for k, v in self.percentiles(m).items()}
+                        for m in METRICS},
+            "worst": {s: self.worst(s) for s in SPECS},
+            "nominal": {"params": dict(self.nominal["params"]),
+                        "metrics": {m: _num(v) for m, v in self.nominal["metrics"].items()},
+                        "meets": dict(self.nominal["meets"])},
+            "per_run": None,
+        }
+        if per_run:
+            d["per_run"] = {"params": {c: [float(x) for x in self.params[c]] for c in PARAM_COLUMNS},
+                            "metrics": {m: [_num(x) for x in self.metrics[m]] for m in METRICS},
+                            "meets": {s: [bool(x) for x in self.meets[s]] for s in SPECS}}
+        return d
+
+
+# --------------------------------------------------------------------------- progress (as analysis.sweep)
+
+def _progress_enabled(progress: bool | None, n_chunks: int) -> bool:
+    if progress is not None:
+        return bool(progress) and n_chunks > 1
+    if os.environ.get("CI"):
+        return False
+    try:
+        tty = sys.stderr.isatty()
+    except (AttributeError, ValueError):
+        tty = False
+    return tty and n_chunks >= 4
+
+
+class _Bar:
+    def __init__(self, enabled: bool, total: int, label: str):
+        self.p = None
+        if enabled:
+            from rich.console import Console
+            from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+            self.p = Progress(TextColumn(label), BarColumn(), TextColumn("{task.completed}/{task.total} chunks"),
+                              TimeRemainingColumn(), console=Console(stderr=True), transient=True)
+            self.p.start()
+            self.t = self.p.add_task(label, total=total)
+
+    def advance(self):
+        if self.p is not None:
+            self.p.advance(self.t)
+
+    def close(self):
+        if self.p is not None:
+            self.p.stop()
+
+
+# --------------------------------------------------------------------------- campaign
+
+def _check_int(name: str, value, lo: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer, float)) or \
+            (isinstance(value, float) and not value.is_integer()):
+        raise ConfigError(f"expected a whole number, found {value!r}", file="montecarlo", key=name)
+    v = int(value)
+    if v < lo:
+        raise ConfigError(f"expected a whole number >= {lo}, found {value!r}", file="montecarlo", key=name)
+    return v
+
+
+def campaign(params: Params, n_runs: int | None = None, *, seed: int = 0, scheduler=None,
+             chunk: int = CHUNK_RUNS, progress: bool | None = None,
+             terrain_scale: float | None = None) -> CampaignResult:
+    """Monte-Carlo robustness campaign of the reference implementation.
+
+    Parameters
+    ----------
+    params : Params
+        The configuration: the nominal plant and the ranges (see the module docstring).
+    n_runs : int or None
+        Number of runs (>= 1); None: ``montecarlo.runs``.
+    seed : int
+        Seed of ``numpy.random.default_rng`` (>= 0).
+    scheduler : None, "local", "tcp://host:port", or a ``distributed.Client``
+        None runs in this process; otherwise the chunks run on Dask (``"local"``: a
+        LocalCluster started and closed here).  The results are the same either way.
+    chunk : int
+        Runs per chunk (a chunk is one batch of the compiled loop).
+    progress : bool or None
+        A rich progress bar on stderr; None: only on a terminal, never when CI is set.
+    terrain_scale : float or None
+        The nominal terrain scale; None: calibrated on the nominal plant
+        (:func:`windrower_verify.sim.scenarios.calibrate_terrain`).
+
+    Returns
+    -------
+    CampaignResult
+    """
+    from ..sim import scenarios
+    n_runs = _check_int("runs", params.montecarlo.runs if n_runs is None else n_runs, 1)
+    seed = _check_int("seed", seed, 0)
+    chunk = _check_int("chunk", chunk, 1)
+    if terrain_scale is None:
+        terrain_scale = float(scenarios.calibrate_terrain(params)["scale"])
+    spec = _spec(params, float(terrain_scale))
+    chunks = [(a, min(n_runs, a + chunk)) for a in range(0, n_runs, chunk)]
+    bar = _Bar(_progress_enabled(progress, len(chunks)), len(chunks), "montecarlo")
+    try:
+        if scheduler is None:
+            parts = []
+            for a, b in chunks:
+                parts.append(_run_chunk(spec, seed, a, b - a))
+                bar.advance()
+        else:
+            parts = _run_dask(scheduler, spec, seed, chunks, bar)
+    finally:
+        bar.close()
+    cols = MappingProxyType({c: _frozen(np.concatenate([p["params"][c] for p in parts])) for c in PARAM_COLUMNS})
+    mets = MappingProxyType({m: _frozen(np.concatenate([p["metrics"][m] for p in parts])) for m in METRICS})
+    # the configured plant itself: u = 0.5 in every column gives every factor exactly 1
+    nom = _run_chunk(spec, seed, 0, 1, u=np.full((1, len(DIMS)), 0.5))
+    limits = spec_limits(params)
+    nominal_metrics = {m: float(nom["metrics"][m][0]) for m in METRICS}
+    nominal = MappingProxyType({
+        "params": {c: float(nom["params"][c][0]) for c in PARAM_COLUMNS},
+        "metrics": nominal_metrics,
+        "meets": {s: bool(_meets(np.array([nominal_metrics[s]]), limits[s]["limit"], limits[s]["sense"])[0])
+                  for s in SPECS},
+    })
+    ranges = {}
+    for d in DIMS:
+        nomv, r = spec["nominal"][d], spec["rel"][d]
+        lo, hi = (-nomv * r, nomv * r) if d == "delay" else (nomv * (1 - r), nomv * (1 + r))
+        ranges[d] = {"key": _CONFIG_KEYS[d] or "terrain scale (calibrated)", "range_key": _RANGE_KEYS[d],
+                     "nominal": nomv, "rel_uncertainty": r, "low": lo, "high": hi,
+                     "distribution": "uniform" + (" shift of the delay, s" if d == "delay" else "")}
+    sim_s = n_runs * (spec["step"]["t1"] + spec["field"]["duration"])
+    return CampaignResult(seed, n_runs, config_hash(params), float(terrain_scale), MappingProxyType(ranges),
+                          MappingProxyType(limits), cols, mets, nominal, float(sim_s))
+
+
+def _run_dask(scheduler, spec, seed, chunks, bar) -> list:
+    try:
+        from distributed import Client, LocalCluster, as_completed
+    except ImportError as exc:  # pragma: no cover - optional dependency
+        raise ConfigError("the Dask scheduler needs the optional dependency dask[distributed] "
+                          f"({exc})", file="montecarlo") from None
+    own_client = own_cluster = None
+    if isinstance(scheduler, str):
+        if scheduler == "local":
+            own_cluster = LocalCluster(n_workers=max(1, min(os.cpu_count() or 1, 4)),
+                                       threads_per_worker=1, processes=True, dashboard_address=None)
+            own_client = Client(own_cluster)
+        elif scheduler.startswith(("tcp://", "tls://", "inproc://", "ws://", "wss://")):
+            own_client = Client(scheduler)
+        else:
+            raise ConfigError(f"expected scheduler None, 'local' or an address like 'tcp://host:8786', "
+                              f"found {scheduler!r}", file="--scheduler")
+        client = own_client
+    else:
+        client = scheduler
+    try:
+        futures = [client.submit(_run_chunk, spec, seed, a, b - a, pure=False) for a, b in chunks]
+        index = {f.key: i for i, f in enumerate(futures)}
+        parts: list = [None] * len(futures)
+        for fut in as_completed(futures):
+            parts[index[fut.key]] = fut.result()
+            bar.advance()
+        return parts
+    finally:
+        if own_client is not None:
+            own_client.close()
+        if own_cluster is not None:
+            own_cluster.close()
+
+
+# --------------------------------------------------------------------------- figures
+
+_LABELS = {"settling_time": ("5 % settling time after the 0 -> 11.3 km/h step", "s", 1.0),
+           "overshoot": ("overshoot of the step", "%", 100.0),
+           "steady_state_error": ("steady-state error of the step", "% of setpoint", 100.0),
+           "field_band": ("field-path error band (95 % of samples)", "% of 11.3 km/h", 100.0)}
+
+
+def plot_campaign(result: CampaignResult, path) -> Path:
+    """Histograms (left) and empirical CDFs (right) of the four spec metrics, spec and nominal
+    marked; ``.png`` or ``.svg`` by suffix, deterministic bytes."""
+    import matplotlib
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in (".png", ".svg"):
+        raise ConfigError(f"expected a figure file ending in .png or .svg, found {str(path)!r}", file="--plot")
+    frac = result.fraction_meeting()
+    with matplotlib.rc_context({"svg.hashsalt": "windrower-verify", "font.size": 8, "path.simplify": False}):
+        fig = Figure(figsize=(7.6, 9.0))
+        for row, m in enumerate(SPECS):
+            title, unit, f = _LABELS[m]
+            x = np.asarray(result.metrics[m], dtype=float)
+            fin = np.sort(x[np.isfinite(x)]) * f
+            n_inf = int(x.size - fin.size)
+            lim = result.specs[m]["limit"] * f
+            nomv = result.nominal["metrics"][m] * f
+            ax_h = fig.add_subplot(len(SPECS), 2, 2 * row + 1)
+            ax_c = fig.add_subplot(len(SPECS), 2, 2 * row + 2)
+            if fin.size:
+                lo, hi = min(fin[0], lim, nomv), max(fin[-1], lim, nomv)
+                pad = 0.05 * (hi - lo) if hi > lo else max(abs(hi), 1e-9) * 0.05
+                bins = np.linspace(lo - pad, hi + pad, 31)
+                ax_h.hist(fin, bins=bins, color="0.6", edgecolor="0.3", linewidth=0.4)
+                ax_c.step(fin, np.arange(1, fin.size + 1) / x.size, "k-", lw=0.9, where="post")
+            for ax in (ax_h, ax_c):
+                ax.axvline(lim, color="k", ls="--", lw=1.0, label=f"spec {result.specs[m]['sense']} {lim:.3g} {unit}")
+                ax.axvline(nomv, color="0.4", ls=":", lw=1.2, label=f"configured plant {nomv:.3g} {unit}")
+                ax.grid(True, lw=0.3, color="0.85")
+                ax.set_xlabel(f"{title} ({unit})")
+            ax_h.set_ylabel("runs")
+            ax_c.set_ylabel("fraction of runs")
+            ax_c.set_ylim(0.0, 1.02)
+            note = f"{frac[m]:.1%} of {result.n_runs} runs meet the spec"
+            if n_inf:
+                note += f"; {n_inf} never settle"
+            ax_h.set_title(note, fontsize=8)
+            ax_c.legend(loc="lower right", fontsize=6.5)
+        fig.suptitle(f"Monte-Carlo robustness of the reference cascade (seed {result.seed}, {result.n_runs} runs; "
+                     f"all specs met: {frac['all']:.1%})", fontsize=9)
+        fig.tight_layout(rect=(0, 0, 1, 0.97))
+        FigureCanvasAgg(fig)
+        if suffix == ".svg":
+            fig.savefig(path, format="svg", metadata={"Date": None})
+        else:
+            fig.savefig(path, format="png", dpi=120, metadata={"Software": None})
+    return path
+
+
+# --------------------------------------------------------------------------- CLI
+
+def cmd_montecarlo(params: Params, runs: int | None, seed: int, out: str, plot: str | None,
+                   scheduler: str | None) -> int:
+    """``windrower-verify montecarlo [--runs N] [--seed S] --out F.json [--plot F.png|.svg] [--scheduler ADDR]``.
+
+    ``runs`` None takes ``montecarlo.runs``; ``scheduler`` ``"local"`` or an address runs on
+    Dask.  Writes the campaign's :meth:`CampaignResult.to_dict` as JSON with sorted keys.
+    """
+    n = _check_int("--runs", params.montecarlo.runs if runs is None else runs, 1)
+    s = _check_int("--seed", seed, 0)
+    if Path(out).suffix.lower() != ".json":
+        raise ConfigError(f"expected an output file ending in .json, found {out!r}", file="--out")
+    if plot is not None and Path(plot).suffix.lower() not in (".svg", ".png"):
+        raise ConfigError(f"expected a figure file ending in .svg or .png, found {plot!r}", file="--plot")
+    if scheduler is not None and not isinstance(scheduler, str):
+        raise ConfigError(f"expected a scheduler address, found {scheduler!r}", file="--scheduler")
+    if scheduler is not None and scheduler != "local" and not scheduler.startswith(
+            ("tcp://", "tls://", "inproc://", "ws://", "wss://")):
+        raise ConfigError(f"expected 'local' or an address like 'tcp://host:8786', found {scheduler!r}",
+                          file="--scheduler")
+    _check_ranges(params)
+    result = campaign(params, n, seed=s, scheduler=scheduler)
+    text = json.dumps(result.to_dict(), sort_keys=True, indent=1, allow_nan=False)
+    Path(out).write_text(text + "\n", encoding="utf-8")
+    if plot is not None:
+        plot_campaign(result, plot)
+    frac = result.fraction_meeting()
+    print(f"montecarlo: {n} runs (seed {s}); meeting the specs: "
+          + ", ".join(f"{k} {frac[k]:.1%}" for k in SPECS) + f", all {frac['all']:.1%}; wrote {out}"
+          + (f" and {plot}" if plot else ""))
+    return 0
