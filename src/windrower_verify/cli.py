@@ -213,6 +213,11 @@ COMMANDS = {"analyze": cmd_analyze, "claims": cmd_claims, "rlocus": cmd_rlocus, 
 
 
 def main(argv: list[str] | None = None) -> int:
+    import warnings
+    from scipy.signal import BadCoefficients
+    # python-control's ss->tf of the filter loop leaves a ~1e-17 leading numerator
+    # coefficient; scipy's warning about it says nothing actionable to a user
+    warnings.filterwarnings("ignore", category=BadCoefficients)
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser()
     try:

@@ -73,7 +73,7 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Mapping
+from typing import Mapping
 
 import numpy as np
 
@@ -81,7 +81,7 @@ from ..config import ConfigError, Params, config_hash
 
 __all__ = ["CampaignResult", "campaign", "draw_uniforms", "plot_campaign", "cmd_montecarlo",
            "DIMS", "METRICS", "SPECS", "PERCENTILES", "CHUNK_RUNS",
-           "PARAM_COLUMNS", "run_overrides", "spec_limits"]
+           "PARAM_COLUMNS", "run_overrides", "spec_limits", "model_settling_time"]
 
 #: Drawn quantities, in the column order of the uniform draws (never reorder: seeds would change).
 DIMS = ("ka1", "kb1", "ka3", "i_ap", "i_at", "i_bp", "i_bt", "area_ratio", "delay", "terrain_scale")
@@ -214,11 +214,11 @@ def _delay_parts(spec: dict, shift: np.ndarray) -> tuple[np.ndarray, np.ndarray,
     return can, tau, real
 
 
-def run_overrides(result_or_params: Mapping[str, np.ndarray], k: int) -> dict:
+def run_overrides(columns: Mapping[str, np.ndarray], k: int) -> dict:
     """The configuration overrides that reproduce run ``k`` (``Params.with_overrides``);
-    the terrain scale is not a key (``run_batch(..., terrain_scale=...)``)."""
-    cols = result_or_params
-    return {c: float(cols[c][k]) for c in PARAM_COLUMNS[:-2]}
+    the terrain scale is not a key (``run_batch(..., terrain_scale=...)``).  ``columns``:
+    :attr:`CampaignResult.params`."""
+    return {c: float(columns[c][k]) for c in PARAM_COLUMNS[:-2]}
 
 
 def _rows(spec: dict, base_row: np.ndarray, cols: Mapping[str, np.ndarray]) -> np.ndarray:
@@ -309,14 +309,27 @@ def _run_chunk(spec: dict, seed: int, start: int, count: int, u: np.ndarray | No
 
 # --------------------------------------------------------------------------- specs
 
+def model_settling_time(params: Params) -> float:
+    """5 % step settling of the velocity loop as the design analyses it (Eq. 14 on ZOH(Gv), delay kept).
+
+    The value :func:`windrower_verify.analysis.poles.analyze_poles` reports as
+    ``step.settling_time_5pct`` (same horizon), without its margin search.
+    """
+    from ..analysis.poles import dominant_pole, envelope_settling, step_metrics
+    from ..models import loops
+    model = loops.velocity_loop(params, delay="exact")
+    T = model.dt
+    ts = envelope_settling(dominant_pole(model.poles()), T)
+    horizon = max(10 * ts, 50 * T) if np.isfinite(ts) else 200 * T
+    return float(step_metrics(model.closed_loop(), min(horizon, 20000 * T)).settling_time_5pct)
+
+
 def spec_limits(params: Params) -> dict:
     """Each spec: limit, sense (``<`` or ``<=``) and where the limit comes from."""
-    from ..analysis.poles import analyze_poles
-    from ..models import loops
     from ..sim import validation
     sp = params.specs
     tol = float(sp.settling_tolerance)
-    t_model = float(analyze_poles(loops.velocity_loop(params, delay="exact")).step.settling_time_5pct)
+    t_model = model_settling_time(params)
     v_step = _spec_step_speed()
     ss_tol = max(validation.SS_TOL_VELOCITY,
                  float(params.sim.vehicle.speed_per_mm * params.sim.cylinder.position_resolution) / v_step)
@@ -378,6 +391,7 @@ class CampaignResult:
     metrics: MappingProxyType     # metric -> array (n_runs,)
     nominal: MappingProxyType     # {"params": {...}, "metrics": {...}}: the configured plant itself
     simulated_seconds: float
+    conditions: MappingProxyType  # the step and the field run every run is put through
     meets: MappingProxyType = field(init=False)
 
     def __post_init__(self):
@@ -412,6 +426,24 @@ class CampaignResult:
                  "params": {c: float(self.params[c][i]) for c in PARAM_COLUMNS},
                  "metrics": {m: _num(self.metrics[m][i]) for m in METRICS}} for i in order]
 
+    def sensitivity(self) -> dict:
+        """Spearman rank correlation of every drawn parameter with every metric (null if undefined)."""
+        from scipy.stats import spearmanr
+        out = {}
+        for m in METRICS:
+            y = np.asarray(self.metrics[m], dtype=float)
+            y = np.where(np.isnan(y), np.inf, y)          # ranks: a diverged run is the worst
+            y_varies = self.n_runs >= 3 and np.unique(y).size > 1
+            row = {}
+            for c in PARAM_COLUMNS:
+                x = np.asarray(self.params[c], dtype=float)
+                if not y_varies or np.unique(x).size < 2:
+                    row[c] = None
+                    continue
+                row[c] = _num(spearmanr(x, y).statistic)
+            out[m] = row
+        return out
+
     def to_dict(self, per_run: bool | None = None) -> dict:
         """JSON-ready and deterministic (non-finite numbers as null).
 
@@ -426,6 +458,8 @@ class CampaignResult:
             "simulated_seconds": self.simulated_seconds,
             "terrain_scale_calibrated": self.terrain_scale,
             "ranges": {k: dict(v) for k, v in self.ranges.items()},
+            "conditions": dict(self.conditions),
+            "sensitivity_spearman": self.sensitivity(),
             "specs": {s: {**self.specs[s], "fraction_meeting": frac[s]} for s in SPECS},
             "fraction_meeting": frac,
             "summary": {m: {k: _num(v) if isinstance(v, float) else v for k, v in self.percentiles(m).items()}
@@ -556,8 +590,14 @@ def campaign(params: Params, n_runs: int | None = None, *, seed: int = 0, schedu
                      "nominal": nomv, "rel_uncertainty": r, "low": lo, "high": hi,
                      "distribution": "uniform" + (" shift of the delay, s" if d == "delay" else "")}
     sim_s = n_runs * (spec["step"]["t1"] + spec["field"]["duration"])
+    st, fd = spec["step"], spec["field"]
+    conditions = {"step_from": 0.0, "step_to": st["v"], "step_at": st["t0"], "step_run_end": st["t1"],
+                  "step_terrain": "none (Fig. 15, undisturbed)", "field_speed": fd["v"],
+                  "field_duration": fd["duration"], "field_settle_time": fd["settle"],
+                  "field_band_quantile": float(scenarios.BAND_QUANTILE), "settling_band": SETTLING_BAND,
+                  "steady_state_window": SS_WINDOW}
     return CampaignResult(seed, n_runs, config_hash(params), float(terrain_scale), MappingProxyType(ranges),
-                          MappingProxyType(limits), cols, mets, nominal, float(sim_s))
+                          MappingProxyType(limits), cols, mets, nominal, float(sim_s), MappingProxyType(conditions))
 
 
 def _run_dask(scheduler, spec, seed, chunks, bar) -> list:
@@ -581,7 +621,8 @@ def _run_dask(scheduler, spec, seed, chunks, bar) -> list:
     else:
         client = scheduler
     try:
-        futures = [client.submit(_run_chunk, spec, seed, a, b - a, pure=False) for a, b in chunks]
+        (spec_f,) = client.scatter([spec], broadcast=True)    # the configuration once per worker, not per task
+        futures = [client.submit(_run_chunk, spec_f, seed, a, b - a, pure=False) for a, b in chunks]
         index = {f.key: i for i, f in enumerate(futures)}
         parts: list = [None] * len(futures)
         for fut in as_completed(futures):
@@ -597,10 +638,14 @@ def _run_dask(scheduler, spec, seed, chunks, bar) -> list:
 
 # --------------------------------------------------------------------------- figures
 
-_LABELS = {"settling_time": ("5 % settling time after the 0 -> 11.3 km/h step", "s", 1.0),
-           "overshoot": ("overshoot of the step", "%", 100.0),
-           "steady_state_error": ("steady-state error of the step", "% of setpoint", 100.0),
-           "field_band": ("field-path error band (95 % of samples)", "% of 11.3 km/h", 100.0)}
+def _labels(result: CampaignResult) -> dict:
+    c = result.conditions
+    step = f"{c['step_from']:g} -> {c['step_to']:g} km/h step"
+    return {"settling_time": (f"{c['settling_band']:.0%} settling time after the {step}", "s", 1.0),
+            "overshoot": (f"overshoot of the {step}", "%", 100.0),
+            "steady_state_error": (f"steady-state error of the {step}", "% of setpoint", 100.0),
+            "field_band": (f"field-path error band ({c['field_band_quantile']:.0%} of samples)",
+                           f"% of {c['field_speed']:g} km/h", 100.0)}
 
 
 def plot_campaign(result: CampaignResult, path) -> Path:
@@ -615,10 +660,11 @@ def plot_campaign(result: CampaignResult, path) -> Path:
     if suffix not in (".png", ".svg"):
         raise ConfigError(f"expected a figure file ending in .png or .svg, found {str(path)!r}", file="--plot")
     frac = result.fraction_meeting()
+    labels = _labels(result)
     with matplotlib.rc_context({"svg.hashsalt": "windrower-verify", "font.size": 8, "path.simplify": False}):
         fig = Figure(figsize=(7.6, 9.0))
         for row, m in enumerate(SPECS):
-            title, unit, f = _LABELS[m]
+            title, unit, f = labels[m]
             x = np.asarray(result.metrics[m], dtype=float)
             fin = np.sort(x[np.isfinite(x)]) * f
             n_inf = int(x.size - fin.size)

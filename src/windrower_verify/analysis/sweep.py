@@ -106,18 +106,9 @@ def loop_keys(loop: str) -> tuple[str, ...]:
 
 def loop_model(params: Params, loop: str):
     """The python-control :class:`~windrower_verify.models.loops.LoopModel` of a loop name."""
-    from ..models import loops
+    from .rootlocus import model_for
     _check_loop(loop)
-    if loop == "current":
-        return loops.current_loop(params, with_filter=False)
-    if loop == "current.with_filter":
-        return loops.current_loop(params, with_filter=True)
-    if loop.startswith("cylinder"):
-        _, br, side = loop.split(".")
-        return loops.cylinder_loop(params, int(br.removeprefix("branch")), side)
-    if loop == "velocity":
-        return loops.velocity_loop(params, delay="none")
-    return loops.velocity_loop(params, delay="exact" if loop == "velocity.with_delay" else "samples")
+    return model_for(params, loop)
 
 
 # --------------------------------------------------------------------------- polynomials

@@ -692,8 +692,12 @@ def _sim_figures(params, fig_dir: Path, step) -> dict:
     return figs
 
 
-def cmd_report(params, out_dir) -> int:
-    """``windrower-verify report``: results, figures, then the report; 0 when written."""
+def cmd_report(params, out_dir, *, pinned_versions: dict | None = None) -> int:
+    """``windrower-verify report``: results, figures, then the report; 0 when written.
+
+    ``pinned_versions`` replaces the tool and library versions of this environment (the
+    staleness test regenerates the committed report with the versions it records, so
+    that only a change of code or configuration makes it stale)."""
     import tempfile
 
     from ..results import build_results
@@ -704,6 +708,8 @@ def cmd_report(params, out_dir) -> int:
     try:
         bar.step("results (every analysis)")
         results = build_results(params, progress=bar.say if bar.p is not None else None)
+        if pinned_versions is not None:
+            results["versions"] = dict(pinned_versions)
         bar.done()
         with tempfile.TemporaryDirectory(prefix="wv-figs-") as tmp:
             def step(msg: str) -> None:
