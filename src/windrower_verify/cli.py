@@ -76,6 +76,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="FILE.csv", help="CSV of the run (t, signals; units in the README)")
     p.add_argument("--plot", metavar="FILE.png", help="paper-style figure (.png or .svg)")
 
+    p = sub.add_parser("montecarlo", help="Monte-Carlo robustness of the reference implementation")
+    _add_config(p)
+    p.add_argument("--runs", type=int, default=None, help="number of runs (default: montecarlo.runs)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--out", metavar="FILE.json", required=True, help="campaign summary (JSON)")
+    p.add_argument("--plot", metavar="FIG", help="distributions with the spec limits (.png or .svg)")
+    p.add_argument("--scheduler", metavar="ADDR", default=None,
+                   help="run on Dask: 'local' (a LocalCluster) or a scheduler address tcp://host:8786")
+
     p = sub.add_parser("sweep", help="stability map over one or two config keys")
     p.add_argument("loop", help="current, cylinder or velocity (with --branch/--region/--variant), or a full loop "
                                 "name such as cylinder.branch1.B or velocity.with_delay")
@@ -182,6 +191,11 @@ def cmd_simulate(args) -> int:
     return 0
 
 
+def cmd_montecarlo(args) -> int:
+    from .analysis.montecarlo import cmd_montecarlo as run_campaign
+    return run_campaign(_params(args), args.runs, args.seed, args.out, args.plot, args.scheduler)
+
+
 def cmd_sweep(args) -> int:
     from .analysis.rootlocus import loop_name
     from .analysis.sweep import cmd_sweep as run_sweep
@@ -208,7 +222,7 @@ def _progress():
 
 
 COMMANDS = {"analyze": cmd_analyze, "claims": cmd_claims, "rlocus": cmd_rlocus, "simulate": cmd_simulate,
-            "gate": cmd_gate, "report": cmd_report,
+            "gate": cmd_gate, "report": cmd_report, "montecarlo": cmd_montecarlo,
             "sweep": cmd_sweep}
 
 

@@ -68,8 +68,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
@@ -77,6 +75,7 @@ from typing import Mapping
 
 import numpy as np
 
+from ..progress import ChunkBar as _Bar, progress_enabled as _progress_enabled
 from ..config import ConfigError, Params, config_hash
 
 __all__ = ["CampaignResult", "campaign", "draw_uniforms", "plot_campaign", "cmd_montecarlo",
@@ -477,38 +476,6 @@ class CampaignResult:
         return d
 
 
-# --------------------------------------------------------------------------- progress (as analysis.sweep)
-
-def _progress_enabled(progress: bool | None, n_chunks: int) -> bool:
-    if progress is not None:
-        return bool(progress) and n_chunks > 1
-    if os.environ.get("CI"):
-        return False
-    try:
-        tty = sys.stderr.isatty()
-    except (AttributeError, ValueError):
-        tty = False
-    return tty and n_chunks >= 4
-
-
-class _Bar:
-    def __init__(self, enabled: bool, total: int, label: str):
-        self.p = None
-        if enabled:
-            from rich.console import Console
-            from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
-            self.p = Progress(TextColumn(label), BarColumn(), TextColumn("{task.completed}/{task.total} chunks"),
-                              TimeRemainingColumn(), console=Console(stderr=True), transient=True)
-            self.p.start()
-            self.t = self.p.add_task(label, total=total)
-
-    def advance(self):
-        if self.p is not None:
-            self.p.advance(self.t)
-
-    def close(self):
-        if self.p is not None:
-            self.p.stop()
 
 
 # --------------------------------------------------------------------------- campaign
@@ -601,39 +568,10 @@ def campaign(params: Params, n_runs: int | None = None, *, seed: int = 0, schedu
 
 
 def _run_dask(scheduler, spec, seed, chunks, bar) -> list:
-    try:
-        from distributed import Client, LocalCluster, as_completed
-    except ImportError as exc:  # pragma: no cover - optional dependency
-        raise ConfigError("the Dask scheduler needs the optional dependency dask[distributed] "
-                          f"({exc})", file="montecarlo") from None
-    own_client = own_cluster = None
-    if isinstance(scheduler, str):
-        if scheduler == "local":
-            own_cluster = LocalCluster(n_workers=max(1, min(os.cpu_count() or 1, 4)),
-                                       threads_per_worker=1, processes=True, dashboard_address=None)
-            own_client = Client(own_cluster)
-        elif scheduler.startswith(("tcp://", "tls://", "inproc://", "ws://", "wss://")):
-            own_client = Client(scheduler)
-        else:
-            raise ConfigError(f"expected scheduler None, 'local' or an address like 'tcp://host:8786', "
-                              f"found {scheduler!r}", file="--scheduler")
-        client = own_client
-    else:
-        client = scheduler
-    try:
-        (spec_f,) = client.scatter([spec], broadcast=True)    # the configuration once per worker, not per task
-        futures = [client.submit(_run_chunk, spec_f, seed, a, b - a, pure=False) for a, b in chunks]
-        index = {f.key: i for i, f in enumerate(futures)}
-        parts: list = [None] * len(futures)
-        for fut in as_completed(futures):
-            parts[index[fut.key]] = fut.result()
-            bar.advance()
-        return parts
-    finally:
-        if own_client is not None:
-            own_client.close()
-        if own_cluster is not None:
-            own_cluster.close()
+    from ..scaleout import run_chunks
+    # the configuration is scattered once per worker, not sent with every task
+    return run_chunks(scheduler, _run_chunk, [(seed, a, b - a) for a, b in chunks], broadcast=spec,
+                      advance=bar.advance)
 
 
 # --------------------------------------------------------------------------- figures

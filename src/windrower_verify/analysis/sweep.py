@@ -37,8 +37,6 @@ from __future__ import annotations
 import io
 import json
 import math
-import os
-import sys
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -46,6 +44,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from ..progress import ChunkBar as _Bar, progress_enabled as _progress_enabled
 from ..config import ConfigError, Params, known_keys
 from ..config.loader import _suggest  # did-you-mean, the loader's own wording
 
@@ -512,36 +511,6 @@ def _chunks(n0: int, n1: int, chunk_points: int) -> list[tuple[int, int]]:
     return [(i, min(n0, i + rows)) for i in range(0, n0, rows)]
 
 
-def _progress_enabled(progress: bool | None, n_chunks: int) -> bool:
-    if progress is not None:
-        return bool(progress) and n_chunks > 1
-    if os.environ.get("CI"):
-        return False
-    try:
-        tty = sys.stderr.isatty()
-    except (AttributeError, ValueError):
-        tty = False
-    return tty and n_chunks >= 16
-
-
-class _Bar:
-    def __init__(self, enabled: bool, total: int, label: str):
-        self.p = None
-        if enabled:
-            from rich.console import Console
-            from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
-            self.p = Progress(TextColumn(label), BarColumn(), TextColumn("{task.completed}/{task.total} chunks"),
-                              TimeRemainingColumn(), console=Console(stderr=True), transient=True)
-            self.p.start()
-            self.t = self.p.add_task(label, total=total)
-
-    def advance(self):
-        if self.p is not None:
-            self.p.advance(self.t)
-
-    def close(self):
-        if self.p is not None:
-            self.p.stop()
 
 
 def sweep(params: Params, loop: str, grids: Sequence[tuple], *, scheduler=None,
@@ -600,39 +569,9 @@ def sweep(params: Params, loop: str, grids: Sequence[tuple], *, scheduler=None,
 
 
 def _run_dask(scheduler, spec, axis0, axis1, chunks, bar) -> list:
-    try:
-        from distributed import Client, LocalCluster, as_completed
-    except ImportError as exc:  # pragma: no cover - optional dependency
-        raise ConfigError("the Dask scheduler needs the optional dependency dask[distributed] "
-                          f"({exc})", file="sweep") from None
-    own_client = own_cluster = None
-    if isinstance(scheduler, str):
-        if scheduler == "local":
-            own_cluster = LocalCluster(n_workers=max(1, min(os.cpu_count() or 1, 4)),
-                                       threads_per_worker=1, processes=True,
-                                       dashboard_address=None)
-            own_client = Client(own_cluster)
-        elif scheduler.startswith(("tcp://", "tls://", "inproc://", "ws://", "wss://")):
-            own_client = Client(scheduler)
-        else:
-            raise ConfigError(f"expected scheduler None, 'local' or an address like 'tcp://host:8786', "
-                              f"found {scheduler!r}", file="sweep")
-        client = own_client
-    else:
-        client = scheduler
-    try:
-        futures = [client.submit(_block, spec, axis0[a:b], axis1, pure=False) for a, b in chunks]
-        index = {f.key: i for i, f in enumerate(futures)}
-        parts: list = [None] * len(futures)
-        for fut in as_completed(futures):
-            parts[index[fut.key]] = fut.result()
-            bar.advance()
-        return parts
-    finally:
-        if own_client is not None:
-            own_client.close()
-        if own_cluster is not None:
-            own_cluster.close()
+    from ..scaleout import run_chunks
+    return run_chunks(scheduler, _block, [(spec, axis0[a:b], axis1) for a, b in chunks],
+                      advance=bar.advance, source="sweep")
 
 
 # --------------------------------------------------------------------------- files

@@ -103,6 +103,13 @@ def electrical_step(x, v, p):
     x[0] = p[b + 0] * i0 + p[b + 1] * f10 + p[b + 2] * f20 + p[g + 0] * v
     x[1] = p[b + 3] * i0 + p[b + 4] * f10 + p[b + 5] * f20 + p[g + 1] * v
     x[2] = p[b + 6] * i0 + p[b + 7] * f10 + p[b + 8] * f20 + p[g + 2] * v
+    # An idle circuit decays towards 0 for ever and ends in denormal numbers (~1e-323 A), whose
+    # arithmetic is many times slower; flush a state far below any measurable current to exactly
+    # 0, as flush-to-zero would on the C target.
+    if v == 0.0 and abs(x[0]) < 1e-30 and abs(x[1]) < 1e-30 and abs(x[2]) < 1e-30:
+        x[0] = 0.0
+        x[1] = 0.0
+        x[2] = 0.0
 
 
 @njit
