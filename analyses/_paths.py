@@ -11,7 +11,11 @@ FIGURES = ROOT / "reports" / "figures"
 def run(doc: str, draw) -> int:
     """Parse ``[--config FILE]``, load the parameters and call ``draw(params)``, which
     yields the paths it wrote; exit 2 with the loader's message on a bad configuration."""
+    import warnings
+    from scipy.signal import BadCoefficients
     from windrower_verify.config import ConfigError, load_config
+
+    warnings.filterwarnings("ignore", category=BadCoefficients)  # as the CLI does
 
     ap = argparse.ArgumentParser(description=doc)
     ap.add_argument("--config", help="TOML file merged over the shipped paper design")

@@ -312,8 +312,9 @@ def _figures(figures: Mapping, fig_dir: Path) -> dict:
                                             "kind": name.split(".", 1)[0],
                                             "svg": _normalise_svg(text, fid), "anchor": f"fig-{safe}"})
     keep = {Path(f["file"]).name for sec in out.values() for f in sec if "file" in f}
-    for old in fig_dir.glob("*.svg"):  # a figure of an earlier run that this one does not have
-        if old.name not in keep:
+    for old in fig_dir.glob("*.svg"):  # a figure of an earlier report that this one does not have
+        # (only the report's own kinds: analyses/ scripts keep their figures in the same folder)
+        if old.name not in keep and old.name.split(".", 1)[0] in _KIND_ORDER:
             old.unlink()
     return out
 
