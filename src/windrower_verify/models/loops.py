@@ -4,9 +4,9 @@ Every loop is written as ``1 + K * L(z) = 0`` with ``K`` the loop's scalar gain 
 config key in ``gain_key``) and ``L`` the open loop at unit gain, so that the root
 locus, the exact interval and the margins all speak about the same ``K``.
 
-current   Ci(z) = Kpi (z - zero)/(z - 1) on ZOH(Gs) at 100 Hz (Eq. 3); optionally the
-          anti-aliasing filter ZOH(Gf) in the feedback path (hardware the paper's
-          Fig. 5 leaves out).
+current   Ci(z) = Kpi (z - zero)/(z - 1) on ZOH(Gs) at 100 Hz (Eq. 3); optionally with the
+          anti-aliasing filter on the measurement, loop plant ZOH(Gs Gf) (hardware the
+          paper's Fig. 5 leaves out).
 cylinder  Ccp(z) = Kcp (z - zero)/(z - pole) on ZOH(K/s) at 20 Hz (Eqs. 4, 5, 9), with
           K = ka1 (region 1A) or kb1 (region 1B).
 velocity  Eq. 14 on ZOH(Gv): u = Kp [1 + Ts/(2 tau_i) (z+1)/(z-1)] e - Kp tau_d/Ts (1 - 1/z) y,
