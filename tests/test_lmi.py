@@ -16,12 +16,6 @@ import sympy as sp
 from windrower_verify.analysis import certify as ex
 from windrower_verify.analysis import lmi
 from windrower_verify.analysis.regions import analyze_regions
-from windrower_verify.config import default_params
-
-
-@pytest.fixture(scope="module")
-def params():
-    return default_params()
 
 
 @pytest.fixture(scope="module")

@@ -6,12 +6,6 @@ import pytest
 import sympy as sp
 
 from windrower_verify.analysis import lmi, regions
-from windrower_verify.config import default_params
-
-
-@pytest.fixture(scope="module")
-def params():
-    return default_params()
 
 
 @pytest.fixture(scope="module")

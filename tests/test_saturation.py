@@ -9,12 +9,6 @@ import json
 import pytest
 
 from windrower_verify.analysis import saturation
-from windrower_verify.config import default_params
-
-
-@pytest.fixture(scope="module")
-def params():
-    return default_params()
 
 
 @pytest.fixture(scope="module")

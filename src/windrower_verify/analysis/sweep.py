@@ -45,8 +45,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ..progress import ChunkBar as _Bar, progress_enabled as _progress_enabled
-from ..config import ConfigError, Params, known_keys
-from ..config.loader import _suggest  # did-you-mean, the loader's own wording
+from ..config import ConfigError, Params, did_you_mean as _suggest, known_keys
 
 __all__ = ["SweepResult", "sweep", "loop_keys", "loop_names", "gain_key", "loop_model",
            "plot_sweep", "write_sweep", "read_sweep", "parse_grid_spec", "cmd_sweep",

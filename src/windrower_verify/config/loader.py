@@ -240,6 +240,11 @@ def _type_name(v: Any) -> str:
     return type(v).__name__
 
 
+def did_you_mean(key: str, candidates) -> str:
+    """' (did you mean 'x'?)' for the closest candidate key, or ''."""
+    return _suggest(key, candidates)
+
+
 def _suggest(key: str, candidates) -> str:
     close = difflib.get_close_matches(key, list(candidates), n=1, cutoff=0.6)
     if not close:
