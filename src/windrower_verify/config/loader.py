@@ -408,6 +408,11 @@ def load_config(path: str | Path | None = None, overrides: list[str] | tuple[str
     except ConfigError as exc:
         if exc.key and lines.get(exc.key, 0) is None:
             raise ConfigError(exc.reason, file="--set", key=exc.key) from None
+        if overrides and (path is None or exc.line is None):
+            # a rule between keys broken by an override: name the overrides too
+            given = ", ".join(str(o) for o in overrides)
+            raise ConfigError(f"{exc.reason} (with --set {given}: change this key as well, or the override)",
+                              file=source if path is not None else "--set", line=exc.line, key=exc.key) from None
         raise
     return Params(data)
 
