@@ -179,6 +179,15 @@ def sim_claims(params: Params) -> dict:
     return sim.sim_claims(params)
 
 
+def robustness(params: Params) -> dict:
+    """The seeded Monte-Carlo campaign (montecarlo.runs runs, seed 0) as a summary."""
+    from .analysis import montecarlo
+    return montecarlo.campaign(params, seed=ROBUSTNESS_SEED).to_dict(per_run=False)
+
+
+ROBUSTNESS_SEED = 0
+
+
 def validation(params: Params) -> list:
     """Analysis predictions checked by running the reference implementation."""
     from . import sim
@@ -216,6 +225,8 @@ def build_results(params: Params, *, progress: Callable[[str], None] | None = No
     say("reference implementation: validation runs")
     doc["validation"] = validation(params)
     if scope == "full":
+        say("Monte-Carlo robustness of the reference implementation")
+        doc["robustness"] = robustness(params)
         external = external_claims(params, regions=doc["regions"], lmi=doc["lmi"], sim=sim_claims(params))
         say("claims ledger")
         doc["claims"] = claims_mod.ledger(params, external)

@@ -387,6 +387,7 @@ def build_view(results: Mapping, figures: dict) -> dict:
         "saturation": {"proved": list(sat.get("proved") or []), "not_proved": list(sat.get("not_proved") or []),
                        "rows": flat_scalars(sat, skip=("proved", "not_proved"), depth=3)} if sat else None,
         "validation": [e for e in results.get("validation") or [] if isinstance(e, Mapping)],
+        "robustness": _robustness_view(results.get("robustness")),
         "claims": claims,
         "claim_counts": _claim_counts(claims),
         "assumptions": [(k, scalar_text(flat_cfg.get(k)), assumptions[k]) for k in sorted(assumptions)],
@@ -628,6 +629,7 @@ def collect_figures(params, results: Mapping, fig_dir, *, progress=None) -> dict
                 figs[f"step.{name}"] = {"absent": f"{type(exc).__name__}: {exc}", "caption": cap}
         figs.update(_sweep_figures(params, results, fig_dir, step))
         figs.update(_sim_figures(params, fig_dir, step))
+        figs.update(_robustness_figure(params, results, fig_dir, step))
     return figs
 
 
@@ -672,6 +674,38 @@ def _sweep_figures(params, results: Mapping, fig_dir: Path, step) -> dict:
         except Exception as exc:  # noqa: BLE001
             figs[f"sweep.{name}.2d"] = {"absent": f"{type(exc).__name__}: {exc}", "caption": cap}
     return figs
+
+
+def _robustness_view(rob) -> dict | None:
+    """Rows of the Monte-Carlo summary: metric, percentiles, spec and fraction meeting it."""
+    if not isinstance(rob, Mapping) or not rob.get("summary"):
+        return None
+    specs = rob.get("specs") or {}
+    rows = []
+    for m, summ in rob["summary"].items():
+        spec = specs.get(m) or {}
+        rows.append({"metric": m, "p5": summ.get("p5"), "p50": summ.get("p50"), "p95": summ.get("p95"),
+                     "p99": summ.get("p99"),
+                     "spec": (f"{spec.get('sense', '')} {scalar_text(spec.get('limit'))}" if spec else "—"),
+                     "fraction": spec.get("fraction_meeting"), "source": spec.get("source", "")})
+    return {"runs": rob.get("runs"), "seed": rob.get("seed"), "rows": rows,
+            "all": (rob.get("fraction_meeting") or {}).get("all"),
+            "terrain_scale": rob.get("terrain_scale_calibrated"),
+            "ranges": flat_scalars(rob.get("ranges") or {}, depth=2)}
+
+
+def _robustness_figure(params, results: Mapping, fig_dir: Path, step) -> dict:
+    rob = results.get("robustness")
+    cap = "Monte-Carlo robustness of the reference implementation"
+    if not isinstance(rob, Mapping) or not rob.get("runs"):
+        return {"sim.montecarlo": {"absent": "the results document has no robustness section", "caption": cap}}
+    step("Monte-Carlo campaign figure")
+    from ..analysis.montecarlo import campaign, plot_campaign
+    p = fig_dir / "sim.montecarlo.svg"
+    # the same seeded campaign as the results document's (same runs, seed and config)
+    plot_campaign(campaign(params, int(rob["runs"]), seed=int(rob["seed"])), p)
+    return {"sim.montecarlo": {"path": p, "caption": f"{cap}: {rob['runs']} runs, seed {rob['seed']}; spec lines "
+                                                     "and the shipped plant marked"}}
 
 
 def _sim_figures(params, fig_dir: Path, step) -> dict:
