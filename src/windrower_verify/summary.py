@@ -74,6 +74,12 @@ def format_summary(doc: dict) -> str:
     if doc.get("validation"):
         ok = sum(1 for v in doc["validation"] if v.get("agrees"))
         parts += [f"Validation against the reference implementation: {ok}/{len(doc['validation'])} agree", ""]
+    rob = doc.get("robustness")
+    if rob and rob.get("fraction_meeting"):
+        frac = rob["fraction_meeting"]
+        each = ", ".join(f"{k} {100 * v:.1f} %" for k, v in frac.items() if k != "all")
+        parts += [f"Monte-Carlo robustness ({rob['runs']} runs, seed {rob['seed']}): runs meeting each spec: {each}; "
+                  f"all together {100 * frac['all']:.1f} %", ""]
     parts += ["Claims ledger", format_claims(doc["claims"])]
     parts += [f"{len(doc['assumptions'])} configuration values are assumptions (not printed in the paper); "
               "see the report or results.json 'assumptions'."]
