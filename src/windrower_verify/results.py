@@ -117,11 +117,14 @@ def _worst(regions: dict) -> dict:
     return out
 
 
-def loops_result(params: Params, progress: Callable[[str], None] | None = None) -> dict:
+def loops_result(params: Params, progress: Callable[[str], None] | None = None, *, variants: bool = True) -> dict:
+    """The contract's loops; ``variants=False`` leaves out the other readings and fuller
+    models (the gate checks the loops as analysed, not their variants)."""
     say = progress or (lambda _msg: None)
     say("current loop")
     cur = loop_result(params, "current")
-    cur["variants"]["with_filter"] = loop_result(params, "current.with_filter")
+    if variants:
+        cur["variants"]["with_filter"] = loop_result(params, "current.with_filter")
     branches = {}
     for n in range(1, 5):
         say(f"cylinder branch {n}")
@@ -130,14 +133,14 @@ def loops_result(params: Params, progress: Callable[[str], None] | None = None) 
         br["regions"] = regions
         branches[str(n)] = br
     printed_zero = -abs(params.cylinder.branch1.zero)
-    if printed_zero != params.cylinder.branch1.zero:
+    if variants and printed_zero != params.cylinder.branch1.zero:
         pv = params.with_overrides({"cylinder.branch1.zero": printed_zero})
         branches["1"]["variants"]["eq5_as_printed"] = loop_result(pv, "cylinder.branch1.A")
     say("velocity loop")
     vel = loop_result(params, "velocity")
     vel["with_delay"] = loop_result(params, "velocity.with_delay")
     d, frac = loops.plants.delay_samples(params.velocity.delay, params.velocity.sample_time)
-    if frac:
+    if variants and frac:
         vel["with_delay"]["variants"]["whole_samples"] = loop_result(params, "velocity.with_delay.samples")
     return {"current": cur, "cylinder": {"branches": branches}, "velocity": vel}
 
@@ -217,7 +220,7 @@ def build_results(params: Params, *, progress: Callable[[str], None] | None = No
         "versions": versions(),
         "scope": scope,
     }
-    doc["loops"] = loops_result(params, say)
+    doc["loops"] = loops_result(params, say, variants=scope == "full")
     say("valve regions and switched-system LMI")
     doc["regions"], doc["lmi"], sat = stability_sections(params, scope=scope)
     if sat:
