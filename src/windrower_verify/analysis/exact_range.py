@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 
 import mpmath
+import numpy as np
 import sympy as sp
 
 from ..config import Params
@@ -236,23 +237,67 @@ def _real_roots_in_K(expr: sp.Expr) -> list[tuple[float, str, int]]:
 
 
 def _schur_stable_at(cz: sp.Expr, k: float) -> bool:
+    """Schur stability at one gain strictly inside a candidate interval: double-precision
+    roots when every root is clearly off the unit circle, 40-digit roots otherwise."""
     coeffs = [complex(sp.N(c, 40)) for c in sp.Poly(cz.subs(K, sp.Float(k, 40)), z).all_coeffs()]
+    r = np.abs(np.roots(np.array(coeffs, dtype=complex)))
+    if len(r) and np.min(np.abs(r - 1.0)) > 1e-6:
+        return bool(np.max(r) < 1.0)
     with mpmath.workdps(40):
         roots = mpmath.polyroots(coeffs, maxsteps=200, extraprec=80)
     return max(abs(complex(r)) for r in roots) < 1 - 1e-12
 
 
+def _boundary_polys(cz: sp.Expr) -> tuple[int, sp.Expr, sp.Expr, sp.Expr | None]:
+    """(n, a_0(K), a_n(K), Delta_{n-1}(K)) of the bilinear-mapped polynomial.
+
+    The exp(...) atoms of an exact polynomial are replaced by plain symbols so that the
+    expansion and the Hurwitz determinant run in a polynomial ring over QQ (sympy
+    DomainMatrix), which is exact and far cheaper than expression-level expansion; the
+    atoms are put back afterwards.  Float (50-digit) polynomials take the same route
+    over RR's polynomial ring via expressions.
+    """
+    atoms = sorted(cz.atoms(sp.exp), key=sp.default_sort_key)
+    syms = [sp.Symbol(f"_e{i}") for i in range(len(atoms))]
+    czs = cz.xreplace(dict(zip(atoms, syms)))
+    back = dict(zip(syms, atoms))
+    if czs.atoms(sp.Float):
+        coeffs = bilinear(czs)
+        n = len(coeffs) - 1
+        delta = None
+        if n >= 2:
+            delta = sp.expand(hurwitz_matrix(coeffs)[: n - 1, : n - 1].det(method="berkowitz"))
+        return n, coeffs[-1], coeffs[0], delta
+    from sympy.polys.matrices import DomainMatrix
+    ring = sp.QQ[(K, *syms)]
+    cpoly = sp.Poly(czs, z)
+    n = cpoly.degree()
+    Pw = sp.Poly(0, w, domain=ring)
+    for (i,), ci in cpoly.terms():
+        Pw += sp.Poly(sp.expand((1 + w) ** i * (1 - w) ** (n - i)), w, domain=ring) * sp.Poly(ci, w, domain=ring)
+    coeffs = Pw.all_coeffs()
+    coeffs = [ring.zero] * (n + 1 - len(coeffs)) + [ring.convert(c) for c in coeffs]
+    to_expr = lambda c: ring.to_sympy(c).xreplace(back)  # noqa: E731
+    delta = None
+    if n >= 2:
+        rows = [[ring.zero] * (n - 1) for _ in range(n - 1)]
+        for i in range(n - 1):
+            for j in range(n - 1):
+                idx = 2 * j - i + 1
+                if 0 <= idx <= n:
+                    rows[i][j] = coeffs[idx]
+        delta = to_expr(DomainMatrix(rows, (n - 1, n - 1), ring).det())
+    return n, to_expr(coeffs[-1]), to_expr(coeffs[0]), delta
+
+
 @lru_cache(maxsize=256)
 def _interval_cached(cp: CharPoly, k0: float) -> GainInterval:
     cz = cp.expr()
-    coeffs = bilinear(cz)
-    n = len(coeffs) - 1
+    n, a0, an, delta = _boundary_polys(cz)
     cands: dict[float, tuple[str, str]] = {}
-    found = [("z=1", r) for r in _real_roots_in_K(coeffs[-1])]
-    found += [("z=-1", r) for r in _real_roots_in_K(coeffs[0])]
-    if n >= 2:
-        H = hurwitz_matrix(coeffs)
-        delta = sp.expand(H[: n - 1, : n - 1].det(method="berkowitz"))
+    found = [("z=1", r) for r in _real_roots_in_K(a0)]
+    found += [("z=-1", r) for r in _real_roots_in_K(an)]
+    if delta is not None:
         found += [("complex pair on |z| = 1", r) for r in _real_roots_in_K(delta)]
     for kind, (val, txt, _) in found:
         if not cp.exact and abs(val) < 1e-30:  # 50-digit arithmetic: a root at 0 within rounding
