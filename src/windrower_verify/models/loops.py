@@ -44,7 +44,6 @@ class LoopModel:
     ctrl_unit : LTI      controller in the error path at K = 1 (reference -> u)
     fb_unit : LTI        extra feedback at K = 1 acting on the measurement only
                          (tachometric derivative), or None
-    sensor : LTI         measurement dynamics in the feedback path, or None
     """
 
     name: str
@@ -55,24 +54,19 @@ class LoopModel:
     plant: object
     ctrl_unit: object
     fb_unit: object = None
-    sensor: object = None
     notes: tuple = field(default_factory=tuple)
 
     def open_loop(self, k: float = 1.0):
-        """K * L(z), broken at the plant input: plant * (ctrl + fb) * sensor."""
+        """K * L(z), broken at the plant input: plant * (ctrl + fb)."""
         c = self.ctrl_unit if self.fb_unit is None else ct.parallel(self.ctrl_unit, self.fb_unit)
-        loop = ct.series(c, self.plant)
-        if self.sensor is not None:
-            loop = ct.series(loop, self.sensor)
-        return k * loop
+        return k * ct.series(c, self.plant)
 
     def closed_loop(self, k: float | None = None) -> ct.StateSpace:
         """Reference -> measured output at gain ``k`` (default: the configured gain)."""
         k = self.gain if k is None else k
         c = k * ct.ss(self.ctrl_unit)
         fb = None if self.fb_unit is None else k * ct.ss(self.fb_unit)
-        sensor = None if self.sensor is None else ct.ss(self.sensor)
-        return _close(ct.ss(self.plant), sensor, _two_input_controller(c, fb))
+        return _close(ct.ss(self.plant), _two_input_controller(c, fb))
 
     def poles(self, k: float | None = None) -> np.ndarray:
         return np.sort_complex(self.closed_loop(k).poles())
@@ -96,29 +90,20 @@ def _two_input_controller(c: ct.StateSpace, fb: ct.StateSpace | None) -> ct.Stat
     return ct.ss(A, B, C, D, c.dt)
 
 
-def _close(P: ct.StateSpace, S: ct.StateSpace | None, K2: ct.StateSpace) -> ct.StateSpace:
-    """Close y = P u, ym = S y, u = K2 [r, ym]; output y, input r (strictly proper P)."""
+def _close(P: ct.StateSpace, K2: ct.StateSpace) -> ct.StateSpace:
+    """Close y = P u, u = K2 [r, y]; output y, input r (P strictly proper: no algebraic loop)."""
     if np.any(np.asarray(P.D) != 0):
         raise ValueError("plant must be strictly proper")
-    if S is None:
-        Ap, Bp, Cp = P.A, P.B, P.C
-        Cm = Cp
-    else:
-        np_, ns = P.nstates, S.nstates
-        Ap = np.block([[P.A, np.zeros((np_, ns))], [S.B @ P.C, S.A]])
-        Bp = np.vstack([P.B, np.zeros((ns, 1))])
-        Cp = np.hstack([P.C, np.zeros((1, ns))])
-        Cm = np.hstack([S.D @ P.C, S.C])
+    Ap, Bp, Cp = P.A, P.B, P.C
     Ak, Bk, Ck, Dk = K2.A, K2.B, K2.C, K2.D
     Bkr, Bky = Bk[:, :1], Bk[:, 1:]
     Dkr, Dky = Dk[:, :1], Dk[:, 1:]
-    n, m = Ap.shape[0], Ak.shape[0]
-    # u = Ck xk + Dkr r + Dky Cm xp  (P strictly proper: no algebraic loop)
-    A = np.block([[Ap + Bp @ Dky @ Cm, Bp @ Ck], [Bky @ Cm, Ak]])
+    m = Ak.shape[0]
+    # u = Ck xk + Dkr r + Dky Cp xp
+    A = np.block([[Ap + Bp @ Dky @ Cp, Bp @ Ck], [Bky @ Cp, Ak]])
     B = np.vstack([Bp @ Dkr, Bkr])
     C = np.hstack([Cp, np.zeros((1, m))])
-    D = np.zeros((1, 1))
-    return ct.ss(A, B, C, D, P.dt)
+    return ct.ss(A, B, C, np.zeros((1, 1)), P.dt)
 
 
 # --------------------------------------------------------------------------- current
