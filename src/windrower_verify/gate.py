@@ -454,8 +454,8 @@ def _spec_checks(loop_id: str, L: Mapping, blame: _Blame, specs: Mapping) -> lis
                          f"{100 * limit:g} %, specs.{spec_key})", v, limit, key, line)
         if v is None:
             return Check(cid, INCONCLUSIVE, f"step overshoot of {at} is not reported", None, limit, key, line)
-        if v <= limit:
-            return Check(cid, PASS, f"step overshoot of {at} is {100 * v:.2f} %, within the specification "
+        if v < limit:  # Sec. 3.3: "less than 3 % overshoot"
+            return Check(cid, PASS, f"step overshoot of {at} is {100 * v:.2f} %, below the specification "
                          f"{100 * limit:g} % (specs.{spec_key})", v, limit, key, line)
         return Check(cid, FAIL, f"step overshoot of {at} is {100 * v:.2f} %, above the specification "
                      f"{100 * limit:g} % (specs.{spec_key}) by {100 * (v - limit):.2f} percentage points",
