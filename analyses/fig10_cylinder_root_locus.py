@@ -8,12 +8,12 @@ import sys
 
 from _paths import FIGURES, run
 from windrower_verify.analysis.rootlocus import plot_root_locus
-from windrower_verify.models.loops import BRANCH_REGION1
+from windrower_verify.catalogue import BRANCH_REGIONS
 
 
 def draw(params):
     yield plot_root_locus(params, "cylinder.branch1.A", FIGURES / "fig10_cylinder_root_locus.svg")
-    for b, sides in BRANCH_REGION1.items():
+    for b, sides in BRANCH_REGIONS.items():
         for s in sides:
             yield plot_root_locus(params, f"cylinder.branch{b}.{s}", FIGURES / f"fig10_branch{b}_region1{s}.svg")
     printed = params.with_overrides({"cylinder.branch1.zero": -abs(params.cylinder.branch1.zero)})

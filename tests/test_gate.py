@@ -11,7 +11,7 @@
 * a baseline drifts only beyond the documented per-metric tolerances.
 
 The results documents come from the suite's analyses (``results.build_results`` for the
-shipped design, ``results.loop_result`` for the loop a mutation changes); the small
+shipped design, ``results.loop_object`` for the loop a mutation changes); the small
 hand-made documents at the end only unit-test the gate's wording and edge cases.
 """
 
@@ -63,16 +63,18 @@ def _doc_with(params, base: dict, loops_changed: set) -> dict:
     doc["config"] = params.to_dict()
     L = doc["loops"]
     if "current" in loops_changed:
-        L["current"] = R.loop_result(params, "current")
+        cur = R.loop_object(params, "current")
+        cur["variants"]["with_filter"] = R.loop_object(params, "current.with_filter")
+        L["current"] = cur
     for n in range(1, 5):
         if f"branch{n}" in loops_changed:
-            regions = {f"1{s}": R.loop_result(params, f"cylinder.branch{n}.{s}") for s in BRANCH_SIDES[n]}
+            regions = {f"1{s}": R.loop_object(params, f"cylinder.branch{n}.{s}") for s in BRANCH_SIDES[n]}
             br = dict(L["cylinder"]["branches"][str(n)])
             br["regions"] = regions
             L["cylinder"]["branches"][str(n)] = br
     if "velocity" in loops_changed:
-        vel = R.loop_result(params, "velocity")
-        vel["with_delay"] = R.loop_result(params, "velocity.with_delay")
+        vel = R.loop_object(params, "velocity")
+        vel["with_delay"] = R.loop_object(params, "velocity.with_delay")
         L["velocity"] = vel
     return doc
 
@@ -250,7 +252,7 @@ def test_harmless_changes_pass(shipped_doc, params):
 def _changed_failures(res) -> list:
     """Failing checks other than those of sections the helper keeps from the shipped
     design (certificate, validation): the checks a gain change is responsible for."""
-    return [c for c in res.checks if not c.passed and c.id != "switched.certificate"
+    return [c for c in res.checks if not c.passed and c.status != "info" and c.id != "switched.certificate"
             and not c.id.startswith("validation")]
 
 
@@ -497,6 +499,18 @@ def _char_current(c) -> np.ndarray:
     return np.polyadd(np.polymul([1, -1], [1, -p]), g * np.array([1, -c["zero"]]))
 
 
+def _char_current_filter(c) -> np.ndarray:
+    """Eq. 3 on the ZOH of Gs Gf (Eqs. 1, 2) from scipy's state-space ZOH (independent of
+    python-control): (z - 1) den(z) + Kpi (z - zero) num(z) = 0."""
+    from scipy import signal
+    num = np.polymul([c["plant_gain"] * c["solenoid_pole"]], c["filter_num"])
+    den = np.polymul([1.0, c["solenoid_pole"]], c["filter_den"])
+    A, B, C, D = signal.tf2ss(num, den)
+    Ad, Bd, Cd, Dd, _ = signal.cont2discrete((A, B, C, D), c["sample_time"], method="zoh")
+    nz, dz = signal.ss2tf(Ad, Bd, Cd, Dd)
+    return np.polyadd(np.polymul([1, -1], dz), c["kpi"] * np.polymul([1, -c["zero"]], nz[0]))
+
+
 def _char_cylinder(cyl, n: int, side: str) -> np.ndarray:
     """Eq. 4 on ZOH of Eq. 9 (K/s -> K T/(z - 1)): (z - 1)(z - pole) + Kcp K T (z - zero)."""
     b = cyl[f"branch{n}"]
@@ -523,6 +537,8 @@ def _char_velocity(v, delay: bool) -> np.ndarray:
 def _independent_rho(cfg: dict, loop_id: str) -> float:
     if loop_id == "current":
         c = _char_current(cfg["current"])
+    elif loop_id == "current.with_filter":
+        c = _char_current_filter(cfg["current"])
     elif loop_id.startswith("cylinder."):
         _, br, region = loop_id.split(".")
         c = _char_cylinder(cfg["cylinder"], int(br.removeprefix("branch")), region[-1])
@@ -662,7 +678,7 @@ def test_a_gate_without_checks_fails():
 def test_check_is_readable_as_a_mapping():
     c = G.Check("x", "fail", "d", 1.0, 2.0, "current.kpi", 3)
     assert c["id"] == "x" and c["passed"] is False and c["status"] == "fail" and c["key"] == "current.kpi"
-    assert set(c.to_dict()) == {"id", "passed", "status", "detail", "value", "limit", "key", "line"}
+    assert set(c.to_dict()) == {"id", "passed", "status", "detail", "value", "limit", "key", "line", "derived_from"}
 
 
 def test_precommit_entry_point(tmp_path, capsys, monkeypatch):

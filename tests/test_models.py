@@ -2,6 +2,8 @@
 
 import control as ct
 import numpy as np
+
+from windrower_verify import catalogue
 import pytest
 
 from windrower_verify.models import loops, plants
@@ -28,7 +30,7 @@ def test_closed_loop_poles_equal_feedback_poles(params):
     """The hand-closed state-space loop and python-control's feedback(K L, 1) agree."""
     models = [loops.current_loop(params), loops.current_loop(params, with_filter=True),
               loops.velocity_loop(params), loops.velocity_loop(params, delay="exact")]
-    models += [loops.cylinder_loop(params, b, s) for b in range(1, 5) for s in loops.BRANCH_REGION1[b]]
+    models += [loops.cylinder_loop(params, b, s) for b in range(1, 5) for s in catalogue.BRANCH_REGIONS[b]]
     for m in models:
         assert same_roots(m.poles(), m.char_poles(), 1e-7), m.name
 

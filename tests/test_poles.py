@@ -58,8 +58,8 @@ def test_phase_margin_matches_python_control_everywhere(params):
 
 
 def test_damping_matches_pole_in_results(params):
-    from windrower_verify.results import loop_result
-    o = loop_result(params, "cylinder.branch1.A")
+    from windrower_verify.results import loop_object
+    o = loop_object(params, "cylinder.branch1.A")
     re, im = o["dominant_pole"]
     assert math.isclose(o["damping_ratio"], pa.damping_ratio(complex(re, im), 0.05), rel_tol=1e-9)
 

@@ -354,6 +354,8 @@ def test_bad_scheduler(params):
         S.sweep(params, "current", [("current.kpi", 0, 80, 5)], scheduler="bogus")
 
 
-def test_loop_names_follow_the_models():
-    from windrower_verify.models import loops
-    assert S._BRANCH_SIDES == loops.BRANCH_REGION1
+def test_loop_names_follow_the_catalogue():
+    from windrower_verify import catalogue
+    names = S.loop_names()
+    assert "cylinder.branch2.A" in names and "cylinder.branch2.B" not in names
+    assert set(names) == {e.name for e in catalogue.entries() if e.overrides is None}

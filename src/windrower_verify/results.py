@@ -12,15 +12,14 @@ import math
 import platform
 from importlib import metadata
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
 from . import __version__
 from .config import Params, assumptions, config_hash
-from .analysis import exact_range, poles as pa
-from .analysis.rootlocus import model_for
-from .models import loops
+from . import catalogue
+from .analysis.loop_analysis import LoopResult, analyze_loop, worst_region
 
 SCHEMA_VERSION = 1
 SIG_DIGITS = 12
@@ -40,109 +39,50 @@ def _pair(z: complex) -> list:
     return [_num(z.real), _num(z.imag if abs(z.imag) > 1e-14 else 0.0)]
 
 
-GAIN_SCALING = {
-    "current": "Kpi of Ci(z) = Kpi (z - zero)/(z - 1), zero fixed",
-    "cylinder": "Kcp of Ccp(z) = Kcp (z - zero)/(z - pole), zero and pole fixed",
-    "velocity": ("Kp of Eq. 14 with tau_i and tau_d fixed: the P gain Kp, the I gain Kp Ts/(2 tau_i) and the "
-                 "tachometric D gain Kp tau_d/Ts are scaled together"),
-}
-
-
-def loop_result(params: Params, name: str) -> dict:
-    """One loop object of the contract (gain interval, poles, damping, settling, margins)."""
-    model = model_for(params, name)
-    gi = exact_range.gain_interval(params, name)
-    a = pa.analyze_poles(model)
-    inside = gi.contains(model.gain)
-    return {
-        "name": name,
-        "title": model.title,
-        "gain_key": model.gain_key,
-        "gain": _num(model.gain),
-        "dt": _num(model.dt),
-        "gain_interval": [None if gi.lower is None else _num(gi.lower), None if gi.upper is None else _num(gi.upper)],
-        "gain_interval_exact": [gi.lower_exact, gi.upper_exact],
-        "gain_interval_boundaries": list(gi.boundary_kinds),
-        "gain_scaling": GAIN_SCALING[name.split(".")[0]],
-        "stable_intervals": [[None if lo is None else _num(lo), None if hi is None else _num(hi)]
-                             for lo, hi in gi.stable_intervals],
-        "characteristic_polynomial": gi.char_poly,
-        "poles": [_pair(p) for p in a.poles],
-        "spectral_radius": _num(a.spectral_radius),
-        "dominant_pole": _pair(a.dominant),
-        "damping_ratio": _num(a.damping_ratio),
-        "natural_frequency": _num(a.natural_frequency),
-        "settling_time_5pct": _num(a.settling_time_5pct),
-        "step": {"settling_time_5pct": _num(a.step.settling_time_5pct), "overshoot": _num(a.step.overshoot),
-                 "steady_state_error": _num(a.step.steady_state_error)},
-        "margins": {"gain_margin": _num(a.margins.gain_margin), "gain_margin_db": _num(a.margins.gain_margin_db),
-                    "phase_margin_deg": _num(a.margins.phase_margin_deg), "wpc": _num(a.margins.wpc),
-                    "wgc": _num(a.margins.wgc)},
-        "stable": bool(a.stable),
-        "gain_in_interval": bool(inside),
-        "variants": {},
-    }
-
-
-def _worst(regions: dict) -> dict:
-    """A branch's loop object: the worst case over the regions it drives."""
-    objs = list(regions.values())
-    worst = max(objs, key=lambda o: (o["spectral_radius"] is None, o["spectral_radius"] or 0.0))
-    out = dict(worst)
-    los = [o["gain_interval"][0] for o in objs]
-    his = [o["gain_interval"][1] for o in objs]
-    lo = max(x for x in los) if all(x is not None for x in los) else None
-    hi_vals = [x for x in his if x is not None]
-    hi = min(hi_vals) if hi_vals else None
-    out["gain_interval"] = [lo, hi]
-    his_exact = {o["gain_interval"][1]: o["gain_interval_exact"][1] for o in objs}
-    los_exact = {o["gain_interval"][0]: o["gain_interval_exact"][0] for o in objs}
-    out["gain_interval_exact"] = [los_exact.get(lo), his_exact.get(hi)]
-    out["damping_ratio"] = min((o["damping_ratio"] for o in objs if o["damping_ratio"] is not None), default=None)
-    out["settling_time_5pct"] = max((o["settling_time_5pct"] for o in objs if o["settling_time_5pct"] is not None),
-                                    default=None)
-    out["stable"] = all(o["stable"] for o in objs)
-    out["gain_in_interval"] = all(o["gain_in_interval"] for o in objs)
-    gms = [o["margins"]["gain_margin"] for o in objs if o["margins"]["gain_margin"] is not None]
-    pms = [o["margins"]["phase_margin_deg"] for o in objs if o["margins"]["phase_margin_deg"] is not None]
-    out["margins"] = dict(worst["margins"])
-    if gms:
-        out["margins"]["gain_margin"] = min(gms)
-        out["margins"]["gain_margin_db"] = _num(20 * math.log10(min(gms)))
-    if pms:
-        out["margins"]["phase_margin_deg"] = min(pms)
-    out["worst_region"] = worst["name"].rsplit(".", 1)[-1]
-    out["name"] = worst["name"].rsplit(".", 1)[0]
-    out["variants"] = {}
+def analyze_loops(params: Params, progress: Callable[[str], None] | None = None, *,
+                  variants: bool = True) -> dict[str, LoopResult]:
+    """Every catalogue loop that exists for this configuration, analysed once:
+    ``{name: LoopResult}``; branch objects (the worst region) under ``cylinder.branchN``.
+    ``variants=False`` keeps the gated entries only (the gate's scope)."""
+    say = progress or (lambda _msg: None)
+    out: dict[str, LoopResult] = {}
+    for e in catalogue.active(params):
+        if not variants and not e.gated:
+            continue
+        say(e.label)
+        out[e.name] = analyze_loop(params, e)
+    for b in catalogue.BRANCH_REGIONS:
+        regions = {e.region: out[e.name] for e in catalogue.branch_entries(b)}
+        out[f"cylinder.branch{b}"] = worst_region(b, regions)
     return out
 
 
+def loops_section(params: Params, analysed: Mapping[str, LoopResult]) -> dict:
+    """The results document's ``loops``: every analysed entry at its catalogue path."""
+    tree: dict = {}
+    for b in catalogue.BRANCH_REGIONS:
+        _put(tree, ("loops", "cylinder", "branches", str(b)), analysed[f"cylinder.branch{b}"].to_dict())
+    for e in catalogue.entries():
+        if e.name in analysed and not (e.family == "cylinder" and e.variant is None):
+            _put(tree, e.path, analysed[e.name].to_dict())
+    return _clean(tree["loops"])
+
+
+def _put(tree: dict, path: tuple, obj: dict) -> None:
+    node = tree
+    for k in path[:-1]:
+        node = node.setdefault(k, {})
+    node[path[-1]] = obj
+
+
+def loop_object(params: Params, name: str) -> dict:
+    """One catalogue loop's object of the results document (JSON-ready)."""
+    return _clean(analyze_loop(params, catalogue.get(name)).to_dict())
+
+
 def loops_result(params: Params, progress: Callable[[str], None] | None = None, *, variants: bool = True) -> dict:
-    """The contract's loops; ``variants=False`` leaves out the other readings and fuller
-    models (the gate checks the loops as analysed, not their variants)."""
-    say = progress or (lambda _msg: None)
-    say("current loop")
-    cur = loop_result(params, "current")
-    if variants:
-        cur["variants"]["with_filter"] = loop_result(params, "current.with_filter")
-    branches = {}
-    for n in range(1, 5):
-        say(f"cylinder branch {n}")
-        regions = {f"1{side}": loop_result(params, f"cylinder.branch{n}.{side}") for side in loops.BRANCH_REGION1[n]}
-        br = _worst(regions)
-        br["regions"] = regions
-        branches[str(n)] = br
-    printed_zero = -abs(params.cylinder.branch1.zero)
-    if variants and printed_zero != params.cylinder.branch1.zero:
-        pv = params.with_overrides({"cylinder.branch1.zero": printed_zero})
-        branches["1"]["variants"]["eq5_as_printed"] = loop_result(pv, "cylinder.branch1.A")
-    say("velocity loop")
-    vel = loop_result(params, "velocity")
-    vel["with_delay"] = loop_result(params, "velocity.with_delay")
-    d, frac = loops.plants.delay_samples(params.velocity.delay, params.velocity.sample_time)
-    if variants and frac:
-        vel["with_delay"]["variants"]["whole_samples"] = loop_result(params, "velocity.with_delay.samples")
-    return {"current": cur, "cylinder": {"branches": branches}, "velocity": vel}
+    """The contract's loops; ``variants=False`` leaves out the other readings."""
+    return loops_section(params, analyze_loops(params, progress, variants=variants))
 
 
 def versions() -> dict:

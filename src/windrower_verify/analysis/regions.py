@@ -27,7 +27,7 @@ import sympy as sp
 
 from ..config import Params
 from ..models import loops
-from ..models.loops import BRANCH_REGION1
+from ..catalogue import BRANCH_REGIONS
 
 KCP = sp.Symbol("Kcp", real=True)
 POLE_TOL = 1e-9     # python-control vs sympy poles
@@ -129,7 +129,7 @@ def branch_region1(params: Params, branch: int, side: str) -> dict:
 
 
 def _region1(params: Params, side: str) -> dict:
-    branches = [n for n in (1, 2, 3, 4) if side in BRANCH_REGION1[n]]
+    branches = [n for n in (1, 2, 3, 4) if side in BRANCH_REGIONS[n]]
     res = {str(n): branch_region1(params, n, side) for n in branches}
     all_stable = all(r["stable"] for r in res.values())
     consistent = all(r["cross_check"]["ok"] and r["stable"] == r["schur_stable_by_poles"] for r in res.values())

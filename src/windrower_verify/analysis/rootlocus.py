@@ -15,6 +15,7 @@ from pathlib import Path
 import control as ct
 import numpy as np
 
+from .. import catalogue
 from ..config import Params
 from ..models import loops
 from . import exact_range
@@ -36,26 +37,14 @@ class Locus:
 
 
 def model_for(params: Params, name: str) -> loops.LoopModel:
-    """The loop model by its results name (see exact_range.char_for)."""
-    if name == "current":
-        return loops.current_loop(params, with_filter=False)
-    if name == "current.with_filter":
-        return loops.current_loop(params, with_filter=True)
-    if name.startswith("cylinder.branch"):
-        _, b, side = name.split(".")
-        return loops.cylinder_loop(params, int(b.removeprefix("branch")), side)
-    if name == "velocity":
-        return loops.velocity_loop(params, delay="none")
-    if name == "velocity.with_delay":
-        return loops.velocity_loop(params, delay="exact")
-    if name == "velocity.with_delay.samples":
-        return loops.velocity_loop(params, delay="samples")
-    raise KeyError(f"unknown loop {name!r}")
+    """The loop model of a catalogue name (:func:`windrower_verify.catalogue.get`)."""
+    return catalogue.get(name).loop_model(params)
 
 
 def locus(params: Params, name: str, n: int = 1500) -> Locus:
-    model = model_for(params, name)
-    gi = exact_range.gain_interval(params, name)
+    entry = catalogue.get(name)
+    model = entry.loop_model(params)
+    gi = exact_range.gain_interval(entry.params_for(params), entry.model_name)
     top = (gi.upper if gi.upper else 10 * model.gain) * 1.6
     top = max(top, 2 * model.gain)
     gains = np.unique(np.concatenate([[0.0], np.geomspace(top * 1e-5, top, n), [model.gain]]))
@@ -130,21 +119,7 @@ def plot_root_locus(params: Params, name: str, path: str | Path, *, zeta_spec: f
     return path
 
 
-def loop_name(params: Params, loop: str, *, branch: int = 1, region: str | None = None,
+def loop_name(params: Params, loop: str, *, branch: int | None = None, region: str | None = None,
               variant: str = "paper") -> str:
-    """The results name of a loop chosen on the command line."""
-    if loop == "current":
-        if variant not in ("paper", "with_filter"):
-            raise ValueError(f"the current loop has variants 'paper' and 'with_filter', not {variant!r}")
-        return "current.with_filter" if variant == "with_filter" else "current"
-    if loop == "cylinder":
-        sides = loops.BRANCH_REGION1[branch]
-        side = region or sides[0]
-        if side not in sides:
-            raise ValueError(f"branch {branch} drives region(s) {', '.join('1' + s for s in sides)}, not 1{side}")
-        return f"cylinder.branch{branch}.{side}"
-    if loop == "velocity":
-        if variant not in ("paper", "with_delay"):
-            raise ValueError(f"the velocity loop has variants 'paper' and 'with_delay', not {variant!r}")
-        return "velocity.with_delay" if variant == "with_delay" else "velocity"
-    raise ValueError(f"unknown loop {loop!r}")
+    """The catalogue name of a loop chosen on the command line (:func:`catalogue.choose`)."""
+    return catalogue.choose(loop, branch=branch, region=region, variant=variant).name

@@ -45,6 +45,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ..progress import ChunkBar as _Bar, progress_enabled as _progress_enabled
+from .. import catalogue
 from ..config import ConfigError, Params, did_you_mean as _suggest, known_keys
 
 __all__ = ["SweepResult", "sweep", "loop_keys", "loop_names", "gain_key", "loop_model",
@@ -56,18 +57,15 @@ CHUNK_POINTS = 1 << 16
 #: Largest grid: the result arrays (9 bytes a point) must fit in memory.
 MAX_POINTS = 500_000_000
 
-_BRANCH_SIDES = {1: ("A", "B"), 2: ("A",), 3: ("B",), 4: ("A", "B")}  # = loops.BRANCH_REGION1
+_LIST_KEYS = ("current.filter_num", "current.filter_den")  # polynomial coefficients, not sweepable
 
 
 # --------------------------------------------------------------------------- loops and keys
 
 def loop_names() -> list[str]:
-    """Every loop name ``sweep`` accepts."""
-    names = ["current", "current.with_filter"]
-    for b, sides in _BRANCH_SIDES.items():
-        names += [f"cylinder.branch{b}.{s}" for s in sides]
-    names += ["velocity", "velocity.with_delay", "velocity.with_delay.samples"]
-    return names
+    """Every loop name ``sweep`` accepts: the catalogue's models (readings excluded: they are
+    a base model on other parameters, sweep that model instead)."""
+    return [e.name for e in catalogue.entries() if e.overrides is None]
 
 
 def _check_loop(loop: str) -> None:
@@ -80,33 +78,19 @@ def _check_loop(loop: str) -> None:
 def gain_key(loop: str) -> str:
     """The config key that is the loop's scalar gain K."""
     _check_loop(loop)
-    if loop.startswith("current"):
-        return "current.kpi"
-    if loop.startswith("cylinder"):
-        return f"cylinder.{loop.split('.')[1]}.kcp"
-    return "velocity.kp"
+    return catalogue.get(loop).gain_key
 
 
 def loop_keys(loop: str) -> tuple[str, ...]:
     """The numeric config keys the loop's characteristic polynomial depends on."""
     _check_loop(loop)
-    if loop.startswith("current"):
-        return ("current.kpi", "current.zero", "current.sample_time", "current.plant_gain",
-                "current.solenoid_pole")
-    if loop.startswith("cylinder"):
-        _, br, side = loop.split(".")
-        return (f"cylinder.{br}.kcp", f"cylinder.{br}.zero", f"cylinder.{br}.pole",
-                "cylinder.sample_time", "cylinder.plant.ka1" if side == "A" else "cylinder.plant.kb1")
-    keys = ("velocity.kp", "velocity.tau_i", "velocity.tau_d", "velocity.sample_time",
-            "velocity.plant_gain", "velocity.time_constant")
-    return keys + (("velocity.delay",) if loop.startswith("velocity.with_delay") else ())
+    return tuple(k for k in catalogue.get(loop).keys if k not in _LIST_KEYS)
 
 
 def loop_model(params: Params, loop: str):
     """The python-control :class:`~windrower_verify.models.loops.LoopModel` of a loop name."""
-    from .rootlocus import model_for
     _check_loop(loop)
-    return model_for(params, loop)
+    return catalogue.get(loop).loop_model(params)
 
 
 # --------------------------------------------------------------------------- polynomials

@@ -4,9 +4,12 @@ Every loop is written as ``1 + K * L(z) = 0`` with ``K`` the loop's scalar gain 
 config key in ``gain_key``) and ``L`` the open loop at unit gain, so that the root
 locus, the exact interval and the margins all speak about the same ``K``.
 
-current   Ci(z) = Kpi (z - zero)/(z - 1) on ZOH(Gs) at 100 Hz (Eq. 3); optionally with the
-          anti-aliasing filter on the measurement, loop plant ZOH(Gs Gf) (hardware the
+current   Ci(z) = Kpi (z - zero)/(z - 1) on ZOH(Gs) at 100 Hz (Eq. 3); with_filter=True keeps the
+          anti-aliasing filter on the measurement, loop plant ZOH(Gs Gf) (the hardware the
           paper's Fig. 5 leaves out).
+
+Which of these models exist, and what they are called, is the catalogue's business
+(:mod:`windrower_verify.catalogue`); this module only builds them.
 cylinder  Ccp(z) = Kcp (z - zero)/(z - pole) on ZOH(K/s) at 20 Hz (Eqs. 4, 5, 9), with
           K = ka1 (region 1A) or kb1 (region 1B).
 velocity  Eq. 14 on ZOH(Gv): u = Kp [1 + Ts/(2 tau_i) (z+1)/(z-1)] e - Kp tau_d/Ts (1 - 1/z) y,
@@ -114,13 +117,12 @@ def current_controller_unit(params: Params) -> ct.TransferFunction:
     return ct.tf([1.0, -c.zero], [1.0, -1.0], c.sample_time)
 
 
-def current_loop(params: Params, *, with_filter: bool | None = None) -> LoopModel:
+def current_loop(params: Params, *, with_filter: bool = False) -> LoopModel:
     """The current loop.  With the filter, the controller sees the sampled output of
     Gs Gf driven by the held command, so the loop plant is ZOH(Gs Gf) (the filter's input,
     the coil current, is not held: ZOH(Gs) ZOH(Gf) would be wrong) and the output is the
     measured (filtered) current."""
     c = params.current
-    with_filter = c.filter_in_loop if with_filter is None else with_filter
     dt = c.sample_time
     if with_filter:
         plant = plants.zoh(ct.series(plants.solenoid(params), plants.antialias_filter(params)), dt)
@@ -139,10 +141,6 @@ def lag_unit(params: Params, branch: int, *, zero: float | None = None) -> ct.Tr
     b = params.cylinder[f"branch{branch}"]
     z0 = b.zero if zero is None else zero
     return ct.tf([1.0, -z0], [1.0, -b.pole], params.cylinder.sample_time)
-
-
-#: Regions of Fig. 7 in which each branch has a linear (region-1) loop.
-BRANCH_REGION1 = {1: ("A", "B"), 2: ("A",), 3: ("B",), 4: ("A", "B")}
 
 
 def cylinder_loop(params: Params, branch: int, side: str, *, zero: float | None = None) -> LoopModel:

@@ -1,0 +1,83 @@
+"""The CI gate: checks over the results document, an exit code, and CI-readable outputs.
+
+The gate never re-derives what an analysis already returned: it reads the results
+document (:func:`windrower_verify.results.build_results`) and compares the reported
+numbers with the thresholds of the configuration's ``[specs]`` table.
+
+Modules: :mod:`.records` (Check, GateResult), :mod:`.blame` (which key a failure blames),
+:mod:`.checks` (the checks), :mod:`.drift` (baseline comparison), :mod:`.outputs` (table,
+JUnit, Markdown, GitHub annotations), :mod:`.command` (the ``gate`` command).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Mapping
+
+from ..config import Params
+from .blame import Blame
+from .checks import (gated_loops, _lmi_check, _margin_check, _spec_checks, _stability_check,
+                     _validation_checks)
+from .drift import DRIFT_TOLERANCES, _drift_checks, load_baseline, reported_numbers
+from .records import FAIL, INCONCLUSIVE, INFO, PASS, Check, GateResult, fmt
+
+__all__ = ["Check", "GateResult", "run_gate", "load_baseline", "DRIFT_TOLERANCES",
+           "format_table", "print_table", "junit_xml", "write_junit", "summary_markdown",
+           "write_summary", "github_annotations", "write_results_json", "cmd_gate",
+           "PASS", "FAIL", "INCONCLUSIVE", "INFO", "reported_numbers"]
+
+
+def run_gate(params: Params | None, *, results: Mapping, config_path: str | Path | None = None,
+             baseline: Mapping | str | Path | None = None) -> GateResult:
+    """Every gate check over the results document of ``params``.
+
+    Parameters
+    ----------
+    params : Params
+        The resolved configuration (its ``[specs]`` table gives the thresholds).
+    config_path : path, optional
+        The user's TOML file; failing checks point at the blamed key's line in it.
+    baseline : mapping or path, optional
+        A results document to compare with (drift checks).
+    results : mapping
+        The results document (:func:`windrower_verify.results.build_results`); the gate
+        reads it and computes nothing of its own.
+    """
+    if isinstance(baseline, (str, Path)):
+        baseline = load_baseline(baseline)
+    if params is None:
+        specs = (results.get("config") or {}).get("specs") or {}
+    else:
+        specs = params.specs
+    blame = Blame(params, str(config_path) if config_path is not None else None)
+    checks: list[Check] = []
+    loops = gated_loops(results)
+    if not loops:
+        checks.append(Check("stability.loops", FAIL, "the results document reports no loops "
+                            "(expected loops.current, loops.cylinder.branches, loops.velocity)"))
+    for lid, L in loops:
+        checks.append(_stability_check(lid, L, blame))
+    for lid, L in loops:
+        checks.append(_margin_check(lid, L, blame, specs, "gain"))
+        checks.append(_margin_check(lid, L, blame, specs, "phase"))
+    for lid, L in loops:
+        checks.extend(_spec_checks(lid, L, blame, specs))
+    checks.append(_lmi_check(results, blame))
+    checks.extend(_validation_checks(results))
+    if baseline is not None:
+        checks.extend(_drift_checks(results, baseline, blame))
+    if not checks:
+        checks.append(Check("gate.no_checks", FAIL, "no check ran: a gate that checks nothing does not pass"))
+    ids = [c.id for c in checks]
+    if len(ids) != len(set(ids)):  # pragma: no cover - a defect of the results document
+        dup = sorted({i for i in ids if ids.count(i) > 1})
+        raise RuntimeError(f"duplicate check ids: {dup}")
+    return GateResult(tuple(checks), str(config_path) if config_path is not None else None,
+                      results.get("config_hash"), results)
+
+
+
+
+from .outputs import (format_table, github_annotations, junit_xml, print_table,  # noqa: E402
+                      summary_markdown, write_junit, write_results_json, write_summary)
+from .command import cmd_gate, main_files  # noqa: E402
