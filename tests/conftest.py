@@ -21,3 +21,12 @@ def write(tmp_path):
         p.write_text(text, encoding="utf-8")
         return p
     return _write
+
+
+@pytest.fixture(scope="session")
+def shipped_results():
+    """The full results document of the shipped design, built once per test session.
+    Tests must not modify it (deep-copy first)."""
+    from windrower_verify.config import default_params
+    from windrower_verify.results import build_results
+    return build_results(default_params())

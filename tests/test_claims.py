@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from windrower_verify import claims as cl
+from windrower_verify.claims import loops as cl
 from windrower_verify.claims import LedgerContext, VERDICTS, ledger, load_claims
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "spec" / "claims.toml"
@@ -20,11 +20,8 @@ def test_shipped_claims_match_shared_spec():
 
 
 @pytest.fixture(scope="module")
-def entries():
-    from windrower_verify.config import default_params
-    from windrower_verify.results import external_claims
-    p = default_params()
-    return {e["id"]: e for e in ledger(p, external_claims(p))}
+def entries(shipped_results):
+    return {e["id"]: e for e in shipped_results["claims"]}
 
 
 def test_every_claim_has_exactly_one_verdict(entries):

@@ -43,11 +43,9 @@ def _no_ci_env(monkeypatch):
 
 
 @pytest.fixture(scope="module")
-def shipped_doc():
-    """The results document of the shipped design (every analysis, once per module)."""
-    from windrower_verify.config import default_params
-    from windrower_verify.results import build_results
-    return build_results(default_params())
+def shipped_doc(shipped_results):
+    """The results document of the shipped design (built once per test session)."""
+    return copy.deepcopy(shipped_results)
 
 
 # --------------------------------------------------------------------------- helpers

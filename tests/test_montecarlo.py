@@ -13,7 +13,8 @@ import pytest
 
 from windrower_verify.analysis import montecarlo as mc
 from windrower_verify.config import ConfigError, default_params
-from windrower_verify.sim import cascade, layout, scenarios, validation
+from windrower_verify import validation
+from windrower_verify.sim import cascade, layout, scenarios
 
 N = 32
 

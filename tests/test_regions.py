@@ -2,6 +2,8 @@
 
 import json
 
+from windrower_verify.claims import regions as claims_regions
+
 import pytest
 import sympy as sp
 
@@ -61,7 +63,7 @@ def test_region2_jordan_block_is_unstable(params):
     bad = params.with_overrides({"cylinder.branch2.pole": 1.0})
     r = regions.analyze_regions(bad)
     assert r["2A"]["verdict"] == "unstable"
-    assert regions.stability_claims(bad, r, {"status": "inconclusive"})["CYL-REGION-2"]["verdict"] == "discrepancy"
+    assert claims_regions.stability_claims(bad, r, {"status": "inconclusive"})["CYL-REGION-2"]["verdict"] == "discrepancy"
 
 
 def test_region3_lyapunov(reg):
@@ -79,13 +81,13 @@ def test_region3_lyapunov(reg):
 def test_region3_setpoint_loop_can_fail(params):
     bad = regions.analyze_regions(params.with_overrides({"cylinder.plant.ka3": 0.1}))
     assert bad["3A"]["verdict"] == "unstable"
-    assert regions.stability_claims(params, bad, {"status": "inconclusive"})["CYL-REGION-3"]["verdict"] == "discrepancy"
+    assert claims_regions.stability_claims(params, bad, {"status": "inconclusive"})["CYL-REGION-3"]["verdict"] == "discrepancy"
 
 
 def test_claims_shipped(params, reg):
     L = lmi.analyze_lmi(params, simulate=False)
-    c = regions.stability_claims(params, reg, L)
-    assert json.dumps(c, sort_keys=True) == json.dumps(regions.stability_claims(params, reg, L), sort_keys=True)
+    c = claims_regions.stability_claims(params, reg, L)
+    assert json.dumps(c, sort_keys=True) == json.dumps(claims_regions.stability_claims(params, reg, L), sort_keys=True)
     assert set(c) == {"CYL-REGION-2", "CYL-REGION-3", "CYL-OTHER-BRANCHES"}
     assert c["CYL-REGION-2"]["verdict"] == "reproduced"
     assert c["CYL-REGION-3"]["verdict"] == "reproduced-with-interpretation"
@@ -97,10 +99,10 @@ def test_claims_shipped(params, reg):
 
 def test_other_branches_claim_fails_for_the_negative_control(params):
     bad = params.with_overrides(lmi.LOOP_NEGATIVE_OVERRIDES)
-    c = regions.stability_claims(bad, None, lmi.analyze_lmi(bad, simulate=False, variants=False))
+    c = claims_regions.stability_claims(bad, None, lmi.analyze_lmi(bad, simulate=False, variants=False))
     assert c["CYL-OTHER-BRANCHES"]["verdict"] == "discrepancy"
     # the claim's verdict follows the LMI: an inconclusive LMI gives not-checkable
-    c2 = regions.stability_claims(params, None, {"status": "inconclusive", "reason": "test"})
+    c2 = claims_regions.stability_claims(params, None, {"status": "inconclusive", "reason": "test"})
     assert c2["CYL-OTHER-BRANCHES"]["verdict"] == "not-checkable"
 
 

@@ -141,13 +141,15 @@ def test_array_input_and_bad_side(params):
 
 
 def test_deadzone_claims_decide_from_the_checks(params):
-    c = deadzone.deadzone_claims(params)
+    from windrower_verify.claims import deadzone as dzc
+    from windrower_verify.claims.deadzone import deadzone_claims
+    c = deadzone_claims(params)
     assert c["DZ-EQ6"]["verdict"] == "reproduced-with-interpretation"   # unsigned B, else sound
     assert c["DZ-EQ7"]["verdict"] == "discrepancy" and "region 3A" in c["DZ-EQ7"]["computed"]
     assert c["DZ-EQ8"]["verdict"] == "discrepancy" and "ucmin" in c["DZ-EQ8"]["computed"]
     p = L.param_row(params)
     # the checker passes the consistent maps and fails a map with a defect
-    assert deadzone._checks(lambda u: deadzone.eq7a_row(u, p), p, "eq7", True)["ok"]
-    assert deadzone._checks(lambda u: deadzone.eq8_row(u, p), p, "eq8", True)["ok"]
-    assert deadzone._checks(lambda u: deadzone.eq6_row(u, p), p, "eq6", True)["ok"]
-    assert not deadzone._checks(lambda u: deadzone.eq6_row(u, p) + 0.01, p, "eq6", True)["ok"]
+    assert dzc.inversion_checks(lambda u: deadzone.eq7a_row(u, p), p, "eq7", True)["ok"]
+    assert dzc.inversion_checks(lambda u: deadzone.eq8_row(u, p), p, "eq8", True)["ok"]
+    assert dzc.inversion_checks(lambda u: deadzone.eq6_row(u, p), p, "eq6", True)["ok"]
+    assert not dzc.inversion_checks(lambda u: deadzone.eq6_row(u, p) + 0.01, p, "eq6", True)["ok"]

@@ -30,7 +30,7 @@ CONTRACT = {
 def test_public_api():
     from windrower_verify import sim
     assert sim.SCENARIOS is scenarios.SCENARIOS
-    assert callable(sim.run_batch) and callable(sim.validate) and callable(sim.sim_claims)
+    assert callable(sim.run_batch) and not hasattr(sim, "validate")
 
 
 def test_names():

@@ -7,7 +7,8 @@ import pytest
 
 from windrower_verify.config import default_params
 from windrower_verify.models import loops
-from windrower_verify.sim import identify, validation
+from windrower_verify import validation
+from windrower_verify.sim import identify
 
 VERDICTS = {"reproduced", "reproduced-with-interpretation", "discrepancy", "not-checkable"}
 CLAIMS = {"CUR-SIM-VS-EXP", "CYL-SWITCHING", "CYL-TRACKING", "VEL-SIM", "VEL-FIELD", "VEL-MODEL",
@@ -29,9 +30,8 @@ def test_validate_entries_computed():
     assert by["CUR-STEP-POLES"]["agrees"] and by["CUR-BOUND"]["agrees"] and by["CYL-BOUND"]["agrees"]
 
 
-@pytest.mark.slow
-def test_sim_claims_verdicts():
-    claims = validation.sim_claims(default_params())
+def test_sim_claims_verdicts(shipped_results):
+    claims = {c["id"]: c for c in shipped_results["claims"] if c["id"] in CLAIMS}
     assert set(claims) == CLAIMS
     for c in claims.values():
         assert c["verdict"] in VERDICTS

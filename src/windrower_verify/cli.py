@@ -120,17 +120,12 @@ def cmd_analyze(args) -> int:
 
 
 def cmd_claims(args) -> int:
-    from .claims import ledger
+    from .claims import decide
     from .summary import format_claims
 
     params = _params(args)
-    sys.stdout.write(format_claims(ledger(params, _external_claims(params))))
+    sys.stdout.write(format_claims(decide(params)))
     return 0
-
-
-def _external_claims(params) -> dict:
-    from .results import external_claims
-    return external_claims(params)
 
 
 def cmd_rlocus(args) -> int:

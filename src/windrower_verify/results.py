@@ -105,23 +105,6 @@ def stability_sections(params: Params, *, scope: str = "full") -> tuple[dict, di
             saturation.analyze_velocity_saturation(params))
 
 
-def external_claims(params: Params, *, regions=None, lmi=None, sim=None) -> dict:
-    """Claim verdicts decided outside the linear ledger: the per-region analysis and the
-    LMI (CYL-REGION-2/3, CYL-OTHER-BRANCHES) and the reference implementation."""
-    from .analysis import regions as regions_mod
-    if regions is None or lmi is None:
-        regions, lmi, _ = stability_sections(params)
-    out = dict(regions_mod.stability_claims(params, regions, lmi))
-    out.update(sim if sim is not None else sim_claims(params))
-    return out
-
-
-def sim_claims(params: Params) -> dict:
-    """Verdicts of the simulation claims and the deadzone equations (reference implementation)."""
-    from . import sim
-    return sim.sim_claims(params)
-
-
 def robustness(params: Params) -> dict:
     """The seeded Monte-Carlo campaign (montecarlo.runs runs, seed 0) as a summary."""
     from .analysis import montecarlo
@@ -133,8 +116,8 @@ ROBUSTNESS_SEED = 0
 
 def validation(params: Params) -> list:
     """Analysis predictions checked by running the reference implementation."""
-    from . import sim
-    return sim.validate(params)
+    from .validation import validate
+    return validate(params)
 
 
 SCOPES = ("full", "gate")
@@ -170,9 +153,8 @@ def build_results(params: Params, *, progress: Callable[[str], None] | None = No
     if scope == "full":
         say("Monte-Carlo robustness of the reference implementation")
         doc["robustness"] = robustness(params)
-        external = external_claims(params, regions=doc["regions"], lmi=doc["lmi"], sim=sim_claims(params))
         say("claims ledger")
-        doc["claims"] = claims_mod.ledger(params, external)
+        doc["claims"] = claims_mod.decide(params, regions=doc["regions"], lmi=doc["lmi"])
     else:
         doc["claims"] = []
     doc["checks"] = []

@@ -37,7 +37,7 @@ Metrics per run:
   from rest to the field speed, no terrain): ``overshoot`` (fraction of the step),
   ``settling_time`` (s after the step, last exit from the +/-5 % band; ``inf`` if the
   run ends outside it) and ``steady_state_error`` (largest ``|v - v_ref| / v_ref`` over
-  the last 2 s before the next step), as :mod:`windrower_verify.sim.validation` does;
+  the last 2 s before the next step), as :mod:`windrower_verify.validation` does;
 * field path (closed loop, terrain at the run's scale): ``field_band``, ``field_peak``,
   ``field_rms`` of :func:`windrower_verify.sim.scenarios.field_error`.
 
@@ -49,7 +49,7 @@ Specs (a run meets one when):
   ZOH(Gv) with the delay kept, :func:`windrower_verify.analysis.poles.analyze_poles`):
   the cascade settles as fast as the linear design predicts, within the gate's tolerance.
   The paper prints no velocity settling spec; this is the suite's reading;
-* ``steady_state_error``: below the VEL-SIM tolerance, ``max(SS_TOL_VELOCITY, one
+* ``steady_state_error``: below the VEL-SIM tolerance, ``max(specs.velocity_steady_state_error, one
   position-resolution step of speed / v_ref)``;
 * ``field_band``: ``field_band <= sim.terrain.closed_loop_error + error_tolerance``
   (Sec. 3.3's +/-4 %, as the VEL-FIELD claim).
@@ -96,7 +96,7 @@ N_WORST = 5
 #: Per-run arrays go into the JSON only up to this many runs (``to_dict(per_run=None)``).
 PER_RUN_JSON_MAX = 4096
 SETTLING_BAND = 0.05
-SS_WINDOW = 2.0          # s before the end of the step window (as sim.validation)
+SS_WINDOW = 2.0          # s before the end of the step window (as windrower_verify.validation)
 
 _CONFIG_KEYS = {          # drawn quantity -> the configuration key it sets (None: not a key)
     "ka1": "cylinder.plant.ka1", "kb1": "cylinder.plant.kb1", "ka3": "cylinder.plant.ka3",
@@ -325,12 +325,11 @@ def model_settling_time(params: Params) -> float:
 
 def spec_limits(params: Params) -> dict:
     """Each spec: limit, sense (``<`` or ``<=``) and where the limit comes from."""
-    from ..sim import validation
     sp = params.specs
     tol = float(sp.settling_tolerance)
     t_model = model_settling_time(params)
     v_step = _spec_step_speed()
-    ss_tol = max(validation.SS_TOL_VELOCITY,
+    ss_tol = max(float(sp.velocity_steady_state_error),
                  float(params.sim.vehicle.speed_per_mm * params.sim.cylinder.position_resolution) / v_step)
     tr = params.sim.terrain
     return {
@@ -341,7 +340,7 @@ def spec_limits(params: Params) -> dict:
                                      f"the design's analysis) x (1 + specs.settling_tolerance = {tol:g}); "
                                      "the paper prints no velocity settling spec")},
         "steady_state_error": {"limit": ss_tol, "sense": "<=",
-                               "source": ("VEL-SIM's tolerance: max(sim.validation.SS_TOL_VELOCITY, "
+                               "source": ("VEL-SIM's tolerance: max(specs.velocity_steady_state_error, "
                                           "sim.vehicle.speed_per_mm * sim.cylinder.position_resolution / v_ref)")},
         "field_band": {"limit": float(tr.closed_loop_error) + float(tr.error_tolerance), "sense": "<=",
                        "source": "sim.terrain.closed_loop_error + sim.terrain.error_tolerance (Sec. 3.3: +/-4 %)"},

@@ -1,5 +1,6 @@
 """The reference cascade implementation: the controller as the embedded modules run it, a
-plant to run it against, named scenarios, and its validation against the analyses.
+plant to run it against, and named scenarios.  It imports nothing from the analyses
+(validation against them is :mod:`windrower_verify.validation`).
 
 Public API (imported lazily, so ``import windrower_verify.sim`` stays cheap)::
 
@@ -8,8 +9,6 @@ Public API (imported lazily, so ``import windrower_verify.sim`` stays cheap)::
     write_csv(result, path)         deterministic CSV (header row, %.6f)
     plot_scenario(result, path)     paper-style figure, .png or .svg, deterministic bytes
     run_batch(params_seq, mode, ref, ...)  many parameter sets stepped together (Monte Carlo)
-    validate(params)                the results document's ``validation`` list
-    sim_claims(params)              computed verdicts of the simulation claims
 
 Blocks (fixed-rate step functions with explicit state, C-like): current_pi, deadzone,
 switching, velocity_pid (controllers); valve, cylinder, vehicle (plant); cascade (rates).
@@ -21,7 +20,6 @@ _EXPORTS = {
     "SCENARIOS": "scenarios", "COLUMN_UNITS": "scenarios", "ScenarioResult": "scenarios",
     "run_scenario": "scenarios", "write_csv": "scenarios", "plot_scenario": "scenarios",
     "run_batch": "cascade", "run_rows": "cascade", "BatchResult": "cascade",
-    "validate": "validation", "sim_claims": "validation",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -1,4 +1,4 @@
-"""The claims ledger: one decider per claim id of ``spec/claims.toml``.
+"""Deciders of the linear loops' claims (current, cylinder, velocity, vehicle), one per claim id.
 
 Each decider computes its verdict from the models and analyses; none is typed in.
 Printed numbers are checked to their printed precision: a value printed as ``0.27``
@@ -27,85 +27,12 @@ import control as ct
 import numpy as np
 from scipy.optimize import brentq
 
-from .config import Params
-from .models import loops
-from .analysis import exact_range, poles as pa
+from ..config import Params
+from ..models import loops
+from ..analysis import exact_range, poles as pa
 
-REPRODUCED = "reproduced"
-INTERPRETED = "reproduced-with-interpretation"
-DISCREPANCY = "discrepancy"
-NOT_CHECKABLE = "not-checkable"
-VERDICTS = (REPRODUCED, INTERPRETED, DISCREPANCY, NOT_CHECKABLE)
-_RANK = {REPRODUCED: 0, INTERPRETED: 1, NOT_CHECKABLE: 2, DISCREPANCY: 3}
-
-
-@dataclass(frozen=True)
-class Claim:
-    id: str
-    source: str
-    kind: str
-    printed: str
-
-
-@dataclass(frozen=True)
-class Verdict:
-    verdict: str
-    paper: str
-    computed: str
-    note: str
-
-    def __post_init__(self):
-        if self.verdict not in VERDICTS:
-            raise ValueError(f"unknown verdict {self.verdict!r}")
-
-
-def load_claims() -> list[Claim]:
-    text = resources.files("windrower_verify").joinpath("spec/claims.toml").read_text(encoding="utf-8")
-    return [Claim(c["id"], c["source"], c["kind"], c["printed"]) for c in tomllib.loads(text)["claim"]]
-
-
-# --------------------------------------------------------------------------- precision
-
-@dataclass(frozen=True)
-class Printed:
-    """A printed decimal and the interval its digits stand for (rounding, or truncation)."""
-
-    text: str
-
-    @property
-    def value(self) -> float:
-        return float(self.text)
-
-    @property
-    def half_ulp(self) -> float:
-        exp = Decimal(self.text).as_tuple().exponent
-        return 0.5 * 10.0 ** exp
-
-    @property
-    def ulp(self) -> float:
-        return 2 * self.half_ulp
-
-    def rounds_to(self, x: float) -> bool:
-        """x prints as this text when rounded (interval [v - ulp/2, v + ulp/2])."""
-        return abs(x - self.value) <= self.half_ulp + 1e-12
-
-    def truncates_to(self, x: float) -> bool:
-        """x prints as this text when its further digits are cut off (towards zero)."""
-        v = self.value
-        if v >= 0:
-            return v - 1e-12 <= x < v + self.ulp
-        return v - self.ulp < x <= v + 1e-12
-
-    def interval(self) -> tuple[float, float]:
-        return (self.value - self.half_ulp, self.value + self.half_ulp)
-
-    def describe(self) -> str:
-        lo, hi = self.interval()
-        return f"{self.text} (i.e. {lo:.10g}..{hi:.10g})"
-
-
-def printed(text: str) -> Printed:
-    return Printed(text)
+from .vocabulary import (DISCREPANCY, INTERPRETED, NOT_CHECKABLE, REPRODUCED, VERDICTS, Claim,  # noqa: F401
+                         Printed, Verdict, load_claims, printed)
 
 
 def _c(z: complex, nd: int = 4) -> str:
@@ -175,7 +102,7 @@ def d_cur_filter_atten(ctx: LedgerContext) -> Verdict:
     p = printed("-15")
     f_hz = 0.5 / ctx.params.current.sample_time
     w = 2 * math.pi * f_hz
-    from .models import plants
+    from ..models import plants
     gf = plants.antialias_filter(ctx.params)
     gs = plants.solenoid(ctx.params) * (1.0 / ctx.params.current.plant_gain)
     att = 20 * math.log10(abs(complex(gf(1j * w))))
@@ -495,13 +422,13 @@ def d_vehicle(ctx: LedgerContext) -> Verdict:
                    "; ".join(f"{k} {1 / v:g} Hz" for k, v in rates.items()), note)
 
 
-#: Claims decided outside this module, by the module named: results.external_claims
-#: collects them (analysis.regions.stability_claims, sim.sim_claims) and passes them in.
+#: Claims decided from other analyses' results, by the module of this package named:
+#: :func:`windrower_verify.claims.decide` collects them and passes them in.
 EXTERNAL = {
-    "CUR-SIM-VS-EXP": "sim", "CYL-SWITCHING": "sim", "CYL-TRACKING": "sim", "VEL-MODEL": "sim",
-    "VEL-SIM": "sim", "VEL-FIELD": "sim", "DZ-EQ6": "sim.deadzone", "DZ-EQ7": "sim.deadzone",
-    "DZ-EQ8": "sim.deadzone", "CYL-OTHER-BRANCHES": "analysis.lmi", "CYL-REGION-2": "analysis.regions",
-    "CYL-REGION-3": "analysis.regions",
+    "CUR-SIM-VS-EXP": "simulation", "CYL-SWITCHING": "simulation", "CYL-TRACKING": "simulation",
+    "VEL-MODEL": "simulation", "VEL-SIM": "simulation", "VEL-FIELD": "simulation", "DZ-EQ6": "deadzone",
+    "DZ-EQ7": "deadzone", "DZ-EQ8": "deadzone", "CYL-OTHER-BRANCHES": "regions", "CYL-REGION-2": "regions",
+    "CYL-REGION-3": "regions",
 }
 
 
