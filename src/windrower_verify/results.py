@@ -150,6 +150,8 @@ def build_results(params: Params, *, progress: Callable[[str], None] | None = No
         doc["loops"]["velocity"]["saturation"] = sat
     say("reference implementation: validation runs")
     doc["validation"] = validation(params)
+    from .validation import cascade_responses
+    doc["cascade"] = cascade_responses(params)
     if scope == "full":
         say("Monte-Carlo robustness of the reference implementation")
         doc["robustness"] = robustness(params)

@@ -106,17 +106,23 @@ def _step_dict(s: pa.StepMetrics) -> dict:
             "steady_state_error": s.steady_state_error}
 
 
-def analyze_loop(params: Params, entry: catalogue.LoopEntry) -> LoopResult:
-    """Every linear analysis of one catalogue entry at the configured parameters."""
+def analyze_loop(params: Params, entry: catalogue.LoopEntry, *, robust: bool | None = None) -> LoopResult:
+    """Every linear analysis of one catalogue entry at the configured parameters; the robust
+    interval over the declared uncertainty (:mod:`.robust`) for gated entries (or when
+    ``robust`` is True)."""
     model = entry.loop_model(params)
     gi = exact_range.gain_interval(entry.params_for(params), entry.model_name)
     a = pa.analyze_poles(model)
+    rob = None
+    if entry.gated if robust is None else robust:
+        from .robust import robust_interval
+        rob = robust_interval(params, entry, gi)
     return LoopResult(
         name=entry.model_name, title=model.title, gain_key=model.gain_key, gain=float(model.gain),
         dt=float(model.dt), interval=gi, poles=a.poles, spectral_radius=a.spectral_radius,
         dominant_pole=a.dominant, damping_ratio=a.damping_ratio, natural_frequency=a.natural_frequency,
         settling_time_5pct=a.settling_time_5pct, step=a.step if a.stable else None, margins=a.margins,
-        stable=a.stable, model=entry.model, contents=entry.contents)
+        stable=a.stable, model=entry.model, contents=entry.contents, robust=rob)
 
 
 def worst_region(branch: int, regions: Mapping[str, LoopResult]) -> LoopResult:

@@ -16,8 +16,8 @@ from typing import Mapping
 
 from ..config import Params
 from .blame import Blame
-from .checks import (gated_loops, _lmi_check, _margin_check, _spec_checks, _stability_check,
-                     _validation_checks)
+from .checks import (gated_loops, mark_derived, _cascade_checks, _lmi_check, _margin_check, _robust_check,
+                     _robust_margin_check, _spec_checks, _stability_check, _validation_checks)
 from .drift import DRIFT_TOLERANCES, _drift_checks, load_baseline, reported_numbers
 from .records import FAIL, INCONCLUSIVE, INFO, PASS, Check, GateResult, fmt
 
@@ -58,14 +58,19 @@ def run_gate(params: Params | None, *, results: Mapping, config_path: str | Path
     for lid, L in loops:
         checks.append(_stability_check(lid, L, blame))
     for lid, L in loops:
+        checks.append(_robust_check(lid, L, blame))
+    for lid, L in loops:
         checks.append(_margin_check(lid, L, blame, specs, "gain"))
         checks.append(_margin_check(lid, L, blame, specs, "phase"))
+        checks.extend(_robust_margin_check(lid, L, blame, specs))
     for lid, L in loops:
         checks.extend(_spec_checks(lid, L, blame, specs))
+    checks.extend(_cascade_checks(results, blame, specs))
     checks.append(_lmi_check(results, blame))
     checks.extend(_validation_checks(results))
     if baseline is not None:
         checks.extend(_drift_checks(results, baseline, blame))
+    checks = mark_derived(checks)
     if not checks:
         checks.append(Check("gate.no_checks", FAIL, "no check ran: a gate that checks nothing does not pass"))
     ids = [c.id for c in checks]

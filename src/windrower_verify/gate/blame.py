@@ -33,6 +33,7 @@ class Blame:
             except (OSError, UnicodeDecodeError):
                 self.lines = {}
         self.params = params
+        self.config_path = config_path
 
     def pick(self, candidates: Sequence[str]) -> tuple[str | None, int | None]:
         cands = [c for c in candidates if c]

@@ -297,3 +297,181 @@ def short(x, n: int = 160) -> str:
     return s if len(s) <= n else s[: n - 3] + "..."
 
 
+
+
+# --------------------------------------------------------------------------- robust stability
+
+def _robust_check(loop_id: str, L: Mapping, blame: Blame) -> Check:
+    """``robust_stability.LOOP``: the configured gain inside the interval that is stable for
+    every plant of the declared uncertainty box (``L["robust"]``)."""
+    cid = f"robust_stability.{loop_id}"
+    gk = L.get("gain_key")
+    key, line = blame.pick(loop_candidates(loop_id))
+    rob = L.get("robust")
+    gain = _num(L.get("gain"))
+    if not isinstance(rob, Mapping) or not isinstance(rob.get("gain_interval"), (list, tuple)):
+        return Check(cid, FAIL, f"{_what(loop_id)}: the results document has no robust interval (loops' 'robust' "
+                     "object): robustness over the declared plant uncertainty was not proved", None, None, key, line)
+    lo, hi = (_num(x) for x in rob["gain_interval"])
+    sym = _symbol(gk or "K")
+    box = rob.get("box") or {}
+    box_txt = ", ".join(f"{k} in [{fmt(v[0])}, {fmt(v[1])}]" for k, v in sorted(box.items())) or "no declared uncertainty"
+    worst = rob.get("worst_case") or {}
+    worst_txt = ", ".join(f"{k} = {fmt(v)}" for k, v in sorted(worst.items()))
+    if rob.get("empty"):
+        return Check(cid, FAIL, f"{_what(loop_id)} is unstable at every gain for some plant of the box ({box_txt})"
+                     + (f"; worst case {worst_txt}" if worst_txt else ""), gain, [lo, hi], key, line)
+    if gain is None:
+        return Check(cid, INCONCLUSIVE, f"{_what(loop_id)}: the configured gain is not reported", None, [lo, hi],
+                     key, line)
+    interval = _interval_text(lo, hi, sym)
+    inside = (lo is None or gain > lo) and (hi is None or gain < hi)
+    gm = (rob.get("worst_case_margins") or {}).get("gain_margin")
+    extra = f"; worst-case gain margin {fmt(gm)}" if _num(gm) is not None else ""
+    if inside:
+        return Check(cid, PASS, f"{gk} = {_val(gain)} is inside {interval}, stable for every plant with {box_txt}"
+                     + (f" (the bound is reached at {worst_txt})" if worst_txt else "") + extra,
+                     gain, [lo, hi], key, line)
+    by = gain - hi if hi is not None and gain >= hi else (lo - gain if lo is not None else 0.0)
+    return Check(cid, FAIL, f"{gk} = {_val(gain)} is outside {interval}, the interval stable for every plant with "
+                 f"{box_txt} (by {fmt(by)}); the loop loses stability at {worst_txt or 'the nominal plant'}",
+                 gain, [lo, hi], key, line)
+
+
+def _robust_margin_check(loop_id: str, L: Mapping, blame: Blame, specs: Mapping) -> list[Check]:
+    """Worst-case gain and phase margins over the box (``robust_gain_margin.LOOP``,
+    ``robust_phase_margin.LOOP``), against the same minimums as the nominal margins."""
+    rob = L.get("robust") if isinstance(L.get("robust"), Mapping) else {}
+    m = rob.get("worst_case_margins") or {}
+    key, line = blame.pick(loop_candidates(loop_id))
+    out = []
+    for kind, field_, spec_key, unit in (("gain", "gain_margin_db", "min_gain_margin_db", "dB"),
+                                         ("phase", "phase_margin_deg", "min_phase_margin_deg", "deg")):
+        cid = f"robust_{kind}_margin.{loop_id}"
+        limit = _num(specs.get(spec_key))
+        v = _num(m.get(field_))
+        at = m.get("phase_margin_at") if kind == "phase" else rob.get("worst_case")
+        at_txt = ", ".join(f"{k} = {fmt(x)}" for k, x in sorted((at or {}).items())) or "the nominal plant"
+        if not rob or limit is None:
+            out.append(Check(cid, FAIL if not rob else INCONCLUSIVE,
+                             f"worst-case {kind} margin of {_what(loop_id)} is not reported" if not rob else
+                             f"specs.{spec_key} is not in the configuration", None, limit, key, line))
+            continue
+        if v is None:
+            unstable = rob.get("empty") or (kind == "phase" and m.get("phase_margin_at") and m.get("phase_margin_deg") is None
+                                            and not m.get("gain_margin"))
+            if unstable:
+                out.append(Check(cid, FAIL, f"worst-case {kind} margin of {_what(loop_id)}: a plant of the box is "
+                                 f"unstable at the configured gain ({at_txt})", None, limit, key, line))
+            else:
+                out.append(Check(cid, PASS, f"worst-case {kind} margin of {_what(loop_id)}: no crossover, unbounded",
+                                 None, limit, key, line))
+            continue
+        st = PASS if v >= limit else FAIL
+        word = "at least" if st == PASS else "below"
+        out.append(Check(cid, st, f"worst-case {kind} margin of {_what(loop_id)} over the uncertainty box is "
+                         f"{fmt(v)} {unit} (at {at_txt}), {word} the minimum {fmt(limit)} {unit} (specs.{spec_key})",
+                         v, limit, key, line))
+    return out
+
+
+# --------------------------------------------------------------------------- cascade responses
+
+def _replay(scenario: str, blame: Blame) -> str:
+    """The command that reruns the scenario on this configuration (every key it changes from
+    the shipped design as a ``--set``)."""
+    sets = " ".join(f"--set {k}={_val(blame.value(k))}" for k in sorted(blame.changed)
+                    if not isinstance(blame.value(k), (list, tuple, dict)))
+    return f"windrower-verify simulate {scenario}{(' ' + sets) if sets else ''} --out run.csv"
+
+
+def _cascade_checks(results: Mapping, blame: Blame, specs: Mapping) -> list[Check]:
+    """The response specs on the reference cascade: velocity overshoot (Sec. 3.3), zero
+    steady-state speed error (Sec. 3.3), cylinder tracking within +/-1 mm (Sec. 3.2)."""
+    cas = results.get("cascade")
+    vkeys = [k for k in ("velocity.kp", "velocity.tau_i", "velocity.tau_d", "velocity.sample_time")]
+    ckeys = list(catalogue.cylinder_keys())
+    if not isinstance(cas, Mapping):
+        return [Check("spec.cascade", FAIL, "the results document has no 'cascade' section: the response specs were "
+                      "not checked on the reference implementation")]
+    out = []
+    vel = cas.get("velocity_step") if isinstance(cas.get("velocity_step"), Mapping) else {}
+    key, line = blame.pick(vkeys)
+    run = _replay(str(vel.get("scenario", "velocity-step")), blame)
+    step = f"the reference cascade's speed step {fmt(vel.get('from'))} -> {fmt(vel.get('to'))} km/h"
+    lim = _num(specs.get("velocity_overshoot"))
+    if vel.get("diverges"):
+        peak = _num(vel.get("peak"))
+        msg = f"{step}: unstable, the response diverges" + (f" (peak {fmt(peak)} km/h)" if peak is not None else "")
+        out.append(Check("spec.cascade.velocity.overshoot", FAIL, f"{msg}; replay: {run}", None, lim, key, line))
+        out.append(Check("spec.cascade.velocity.steady_state_error", FAIL, f"{msg}; replay: {run}", None, None, key,
+                         line, derived_from="spec.cascade.velocity.overshoot"))
+    else:
+        os_ = _num(vel.get("overshoot"))
+        if lim is None or os_ is None:
+            out.append(Check("spec.cascade.velocity.overshoot", INCONCLUSIVE, f"{step}: overshoot or "
+                             "specs.velocity_overshoot not reported", os_, lim, key, line))
+        else:
+            st = PASS if os_ < lim else FAIL
+            out.append(Check("spec.cascade.velocity.overshoot", st,
+                             f"{step} overshoots {100 * os_:.2f} %, {'below' if st == PASS else 'not below'} the "
+                             f"specification {100 * lim:g} % (specs.velocity_overshoot, Sec. 3.3); replay: {run}",
+                             os_, lim, key, line))
+        ss, ss_lim = _num(vel.get("steady_state_error")), _num(vel.get("steady_state_limit"))
+        if ss is None or ss_lim is None:
+            out.append(Check("spec.cascade.velocity.steady_state_error", INCONCLUSIVE, f"{step}: steady-state error "
+                             "not reported", ss, ss_lim, key, line))
+        else:
+            st = PASS if ss <= ss_lim else FAIL
+            out.append(Check("spec.cascade.velocity.steady_state_error", st,
+                             f"{step}: steady-state error {100 * ss:.3g} % of the setpoint over the last 2 s, "
+                             f"{'within' if st == PASS else 'above'} {100 * ss_lim:.3g} % "
+                             f"(specs.velocity_steady_state_error or one position-resolution step, Sec. 3.3 'zero'); "
+                             f"replay: {run}", ss, ss_lim, key, line))
+    cyl = cas.get("cylinder_steps") if isinstance(cas.get("cylinder_steps"), Mapping) else {}
+    key, line = blame.pick(ckeys)
+    run = _replay(str(cyl.get("scenario", "cylinder-steps")), blame)
+    lim = _num(specs.get("cylinder_tracking_mm"))
+    if cyl.get("diverges"):
+        peak = _num(cyl.get("peak_mm"))
+        out.append(Check("spec.cascade.cylinder.tracking", FAIL, "the reference cascade's cylinder steps: unstable, "
+                         "the position diverges or runs into the stroke limit"
+                         + (f" (peak {fmt(peak)} mm)" if peak is not None else "") + f"; replay: {run}",
+                         None, lim, key, line))
+    else:
+        v = _num(cyl.get("max_steady_state_error_mm"))
+        if v is None or lim is None:
+            out.append(Check("spec.cascade.cylinder.tracking", INCONCLUSIVE, "cylinder tracking error or "
+                             "specs.cylinder_tracking_mm not reported", v, lim, key, line))
+        else:
+            st = PASS if v <= lim else FAIL
+            out.append(Check("spec.cascade.cylinder.tracking", st,
+                             f"the reference cascade's cylinder steps hold their setpoints within {fmt(v)} mm over the "
+                             f"last 1 s before each change, {'within' if st == PASS else 'outside'} +/-{fmt(lim)} mm "
+                             f"(specs.cylinder_tracking_mm, Sec. 3.2); replay: {run}", v, lim, key, line))
+    return out
+
+
+def mark_derived(checks: list[Check]) -> list[Check]:
+    """One bad gain gives the failures that explain it: a margin, spec or robust check of a
+    loop whose nominal stability check failed is marked ``derived_from`` that check (it still
+    fails), as is a validation entry of a loop that is unstable."""
+    from dataclasses import replace
+    unstable = {c.id.removeprefix("stability."): c.id for c in checks
+                if c.id.startswith("stability.") and c.status == FAIL}
+    out = []
+    for c in checks:
+        if c.status == FAIL and c.derived_from is None and not c.id.startswith("stability."):
+            for loop_id, sid in unstable.items():
+                tail = c.id.split(".", 1)[1] if "." in c.id else ""
+                if c.id.startswith(("gain_margin.", "phase_margin.", "robust_stability.", "robust_gain_margin.",
+                                    "robust_phase_margin.", "spec.")) and (tail == loop_id or tail.startswith(loop_id + ".")):
+                    c = replace(c, derived_from=sid, detail=c.detail + f" (follows from {sid})")
+                    break
+            if c.derived_from is None and c.id.startswith("validation."):
+                fam = {"CUR": "current", "CYL": "cylinder", "VEL": "velocity"}.get(c.id.split(".", 1)[1].split("-")[0])
+                sid = next((s for lid, s in unstable.items() if fam and lid.split(".")[0] == fam), None)
+                if sid:
+                    c = replace(c, derived_from=sid, detail=c.detail + f" (follows from {sid}: the loop is unstable)")
+        out.append(c)
+    return out

@@ -537,3 +537,52 @@ def validate(params: Params) -> list[dict]:
         abs(f["closed_band"] - params.sim.terrain.closed_loop_error) <= params.sim.terrain.error_tolerance,
         "band = 95 % quantile of |v - v_ref|/v_ref after the start-up, same metric for both runs."))
     return out
+
+
+# --------------------------------------------------------------------------- cascade responses
+
+#: A response is called diverging when it leaves this multiple of its setpoint (or is not finite).
+DIVERGENCE_FACTOR = 10.0
+
+
+def _diverges(y: np.ndarray, scale: float) -> bool:
+    return bool(not np.all(np.isfinite(y)) or np.max(np.abs(y)) > DIVERGENCE_FACTOR * max(abs(scale), 1e-12))
+
+
+def cascade_responses(params: Params) -> dict:
+    """The paper's response specs measured on the reference cascade, each naming the
+    scenario that replays it (``windrower-verify simulate SCENARIO``):
+
+    ``velocity_step``   the first step of ``velocity-step`` (from rest to the field speed, the
+                        experiment's reference): overshoot (Sec. 3.3: less than 3 %) and the
+                        steady-state error over the last 2 s, as a fraction of the setpoint;
+    ``cylinder_steps``  ``cylinder-steps``: the largest |y - y_ref| over the last 1 s before each
+                        setpoint change (Sec. 3.2: +/-1 mm).
+
+    A diverging response (not finite, or beyond :data:`DIVERGENCE_FACTOR` times its setpoint)
+    is reported as such, with no overshoot or error figure.
+    """
+    runs = _runs_for(params)
+    vm = velocity_step_metrics(runs)
+    s0 = vm["steps"][0]
+    v_div = _diverges(np.asarray(vm["v"]), s0["to"])
+    ss_tol = max(float(params.specs.velocity_steady_state_error),
+                 float(params.sim.vehicle.speed_per_mm * params.sim.cylinder.position_resolution) / abs(s0["to"]))
+    sched = scenarios.VELOCITY_SCHEDULE
+    t1 = sched[1][0] if len(sched) > 1 else float(np.asarray(vm["t"])[-1])
+    vel = {"scenario": "velocity-step", "from": s0["from"], "to": s0["to"], "window": [sched[0][0], float(t1)],
+           "diverges": v_div, "overshoot": None if v_div else s0["overshoot"],
+           "steady_state_error": None if v_div else s0["ss"], "steady_state_limit": ss_tol,
+           "peak": float(np.nanmax(np.abs(vm["v"]))) if np.any(np.isfinite(vm["v"])) else None}
+    res = runs.get("cylinder-steps", lambda: scenarios.run_scenario(runs.params, "cylinder-steps"))
+    y = np.asarray(res.columns["y"])
+    ref = max(abs(v) for _, v in scenarios.CYLINDER_SCHEDULE) or 1.0
+    y_div = _diverges(y, ref) or bool(np.max(np.abs(y)) >= float(params.cylinder.plant.stroke) - 1e-9)
+    cyl = {"scenario": "cylinder-steps", "diverges": y_div}
+    if not y_div:
+        tm = tracking_metrics(runs)
+        cyl.update({"steady_state_mm": tm["steady_state"], "max_steady_state_error_mm": tm["max_ss"]})
+    else:
+        cyl.update({"steady_state_mm": None, "max_steady_state_error_mm": None,
+                    "peak_mm": float(np.nanmax(np.abs(y))) if np.any(np.isfinite(y)) else None})
+    return {"velocity_step": vel, "cylinder_steps": cyl}
