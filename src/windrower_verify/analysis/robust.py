@@ -15,8 +15,8 @@ intersection over the box of the exact stable intervals
   of the upper bound over the parameter's range.  It is located on a grid of
   :data:`GRID` points, at each the first unstable gain of a :data:`GAIN_POINTS` gain grid
   from batched companion-matrix eigenvalues of the python-control model, refined by a second
-  grid between the worst point's neighbours, and the bound at the minimiser is computed
-  exactly.  Between grid points this is a numerical minimum, not a proof; the
+  grid between the worst point's neighbours; the bound is computed exactly at the
+  minimiser and at both ends of the range, and the smallest is taken.  Between grid points this is a numerical minimum, not a proof; the
   ``method`` says so, and the tests cross-check it against an independent eigenvalue scan.
 
 The worst-case margins are taken at the worst-case plant: the gain margin is
@@ -161,11 +161,18 @@ def robust_interval(params: Params, entry: catalogue.LoopEntry,
             j = int(np.argmin(ups2))
             if ups2[j] <= ups[i]:
                 theta = float(fine[j])
+        # the exact bound at the located minimiser and at both ends of the range: the smallest wins
+        cands = sorted({theta, float(lo), float(hi)})
+        bounds = []
+        for t in cands:
+            gi = _interval(params, entry, {**hi_vertex, key: t})
+            bounds.append((math.inf if gi.upper is None else gi.upper, t))
+        theta = min(bounds)[1]
         worst_hi[key] = theta
         worst_lo[key] = theta
         methods.append(f"{key}: minimum of the upper bound over [{lo:.6g}, {hi:.6g}] located on a {GRID}-point grid "
                        f"(batched eigenvalues, {GAIN_POINTS} gains), refined on a second grid between its neighbours; "
-                       f"exact interval at the minimiser (numerical between grid points)")
+                       f"exact intervals at the minimiser and both ends, the smallest taken (numerical between grid points)")
     gi_hi = _interval(params, entry, worst_hi)
     gi_lo = _interval(params, entry, worst_lo) if worst_lo != worst_hi else gi_hi
     upper, upper_exact = gi_hi.upper, gi_hi.upper_exact

@@ -452,6 +452,9 @@ def _cascade_checks(results: Mapping, blame: Blame, specs: Mapping) -> list[Chec
     return out
 
 
+SPEC_TAILS = ("damping", "settling_time", "overshoot")
+
+
 def mark_derived(checks: list[Check]) -> list[Check]:
     """One bad gain gives the failures that explain it: a margin, spec or robust check of a
     loop whose nominal stability check failed is marked ``derived_from`` that check (it still
@@ -462,12 +465,14 @@ def mark_derived(checks: list[Check]) -> list[Check]:
     out = []
     for c in checks:
         if c.status == FAIL and c.derived_from is None and not c.id.startswith("stability."):
-            for loop_id, sid in unstable.items():
-                tail = c.id.split(".", 1)[1] if "." in c.id else ""
-                if c.id.startswith(("gain_margin.", "phase_margin.", "robust_stability.", "robust_gain_margin.",
-                                    "robust_phase_margin.", "spec.")) and (tail == loop_id or tail.startswith(loop_id + ".")):
-                    c = replace(c, derived_from=sid, detail=c.detail + f" (follows from {sid})")
-                    break
+            tail = c.id.split(".", 1)[1] if "." in c.id else ""
+            own = c.id.startswith(("gain_margin.", "phase_margin.", "robust_stability.", "robust_gain_margin.",
+                                   "robust_phase_margin.", "spec."))
+            match = [lid for lid in unstable if own and (tail == lid or tail.startswith(lid + ".")
+                                                         and tail.removeprefix(lid + ".") in SPEC_TAILS)]
+            if match:
+                sid = unstable[max(match, key=len)]
+                c = replace(c, derived_from=sid, detail=c.detail + f" (follows from {sid})")
             if c.derived_from is None and c.id.startswith("validation."):
                 fam = {"CUR": "current", "CYL": "cylinder", "VEL": "velocity"}.get(c.id.split(".", 1)[1].split("-")[0])
                 sid = next((s for lid, s in unstable.items() if fam and lid.split(".")[0] == fam), None)
