@@ -101,3 +101,16 @@ def test_printed_precision():
     assert cl.printed("808").interval() == pytest.approx((807.5, 808.5))
     assert cl.printed("0.017").truncates_to(0.0177) and not cl.printed("0.017").rounds_to(0.0177)
     assert cl.printed("-0.44").truncates_to(-0.4446) and cl.printed("-0.44").rounds_to(-0.4446)
+
+
+def test_notes_speak_of_the_configured_gains(params):
+    """Under a user's gains a note that speaks of the configured value prints that value: the
+    shipped design's 9.4 and 35.1 appear only where the paper's printed text is quoted."""
+    p = params.with_overrides({"current.kpi": 12.0, "cylinder.branch1.kcp": 30.0})
+    ctx = cl.LedgerContext(p)
+    for cid in ("CUR-POLES", "CYL-SPEC", "CYL-POLES", "CYL-EQ5", "CUR-RANGE", "CUR-DAMPING"):
+        v = cl.DECIDERS[cid](ctx)
+        assert "9.4" not in v.note, (cid, v.note)
+        assert "35.1 puts" not in v.note and "Kcp = 35.1" not in v.note, (cid, v.note)
+    assert "Kpi = 12 " in cl.DECIDERS["CUR-POLES"](ctx).note
+    assert "Kcp = 30" in cl.DECIDERS["CYL-SPEC"](ctx).note

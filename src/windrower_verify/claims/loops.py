@@ -145,7 +145,7 @@ def d_cur_poles(ctx: LedgerContext) -> Verdict:
     cfg = _upper_pair(ctx.current.poles())
     ok = re_p.rounds_to(pole.real) and im_p.rounds_to(pole.imag)
     note = (f"Inference: the loop's DC gain Kc is not printed; CUR-RANGE's bound 56 gives Kc = {kc:.5f} "
-            f"(configured {ctx.params.current.plant_gain:g}). With that Kc, Kpi = 9.4 puts the poles at {_c(pole)}; "
+            f"(configured {ctx.params.current.plant_gain:g}). With that Kc, the configured Kpi = {ctx.params.current.kpi:g} puts the poles at {_c(pole)}; "
             f"over the bound's printed precision 55.5..56.5 they range {_c(band[0])} .. {_c(band[1])}. "
             f"At the configured Kc: {_c(cfg)}. The printed poles are a check, not a fit.")
     return Verdict(REPRODUCED if ok else DISCREPANCY, f"z = {re_p.text} +/- j{im_p.text} at Kpi = 9.4",
@@ -212,7 +212,7 @@ def d_cyl_spec(ctx: LedgerContext) -> Verdict:
     ok_z = z_p.rounds_to(a.damping_ratio)
     ok_f = f_p.rounds_to(fs)
     verdict = REPRODUCED if (ok_t and ok_z and ok_f) else DISCREPANCY
-    note = (f"Branch 1 in region 1A at Kcp = 35.1: 5 % settling {a.settling_time_5pct:.3f} s (poles) / "
+    note = (f"Branch 1 in region 1A at the configured Kcp = {ctx.params.cylinder.branch1.kcp:g}: 5 % settling {a.settling_time_5pct:.3f} s (poles) / "
             f"{a.step.settling_time_5pct:.2f} s (step, overshoot {100 * a.step.overshoot:.1f} %), zeta = "
             f"{a.damping_ratio:.4f}, {fs:g} Hz. The settling spec and the rate hold; the damping misses 0.707 by "
             f"{abs(a.damping_ratio - 0.707):.4f} (see CYL-POLES: 0.707 is the design target, not the achieved value).")
@@ -254,11 +254,11 @@ def d_cyl_eq5(ctx: LedgerContext) -> Verdict:
         verdict = REPRODUCED
     else:
         verdict = DISCREPANCY
-    note = (f"KA1 is inferred from CYL-RANGE (808) under each reading, then Fig. 10's poles are predicted at Kcp = 35.1. "
+    note = (f"KA1 is inferred from CYL-RANGE (808) under each reading, then Fig. 10's poles are predicted at the configured Kcp = {b1.kcp:g}. "
             f"Printed zero z = -0.6: KA1 = {pr[0]:.5f}, poles {_c(pr[1])} ({'match' if pr[2] else 'do not match'} "
             f"0.85 +/- j0.13). Zero z = +0.6: KA1 = {alt[0]:.5f}, poles {_c(alt[1])} "
             f"({'match' if alt[2] else 'do not match'}). The printed '+' sign is inconsistent with Fig. 10; the suite reads "
-            f"Ccp = 35.1 (z - 0.6)/(z - 0.8) (a true lag: zero 0.6 left of pole 0.8) and keeps the printed sign as the "
+            f"Eq. 5 as 35.1 (z - 0.6)/(z - 0.8) (a true lag: zero 0.6 left of pole 0.8) and keeps the printed sign as the "
             f"variant 'eq5_as_printed' of branch 1.")
     return Verdict(verdict, "35.1 (z + 0.6)/(z - 0.8)", f"printed sign: {_c(pr[1])}; zero +0.6: {_c(alt[1])}", note)
 
@@ -276,10 +276,10 @@ def d_cyl_poles(ctx: LedgerContext) -> Verdict:
     extra = ""
     if k707 is not None:
         extra = (f" zeta = 0.707 exactly would need Kcp = {k707:.2f} with this KA1 (poles "
-                 f"{_c(_upper_pair(m.char_poles(k707)), 3)}); or, keeping Kcp = 35.1, a KA1 for which the bound would be "
-                 f"{gi.upper * k707 / 35.1:.0f} instead of 808.")
+                 f"{_c(_upper_pair(m.char_poles(k707)), 3)}); or, keeping Kcp = {m.gain:g}, a KA1 for which the bound would be "
+                 f"{gi.upper * k707 / m.gain:.0f} instead of 808.")
     verdict = (INTERPRETED if ok_z else DISCREPANCY) if ok_p else DISCREPANCY
-    note = (f"With Eq. 5's zero at +0.6 (CYL-EQ5) and KA1 inferred from CYL-RANGE, Kcp = 35.1 puts the poles at "
+    note = (f"With Eq. 5's zero at +0.6 (CYL-EQ5) and KA1 inferred from CYL-RANGE, the configured Kcp = {m.gain:g} puts the poles at "
             f"{_c(pole)}: {'within' if ok_p else 'outside'} the printed precision. Their damping is {zeta:.4f}, "
             f"{'within' if ok_z else 'outside'} 0.707 +/- 0.0005; the printed poles 0.85 +/- j0.13 themselves give "
             f"{z_pp:.4f}. Poles, damping and bound cannot all hold to their printed digits.{extra}")
