@@ -30,3 +30,12 @@ def shipped_results():
     from windrower_verify.config import default_params
     from windrower_verify.results import build_results
     return build_results(default_params())
+
+
+@pytest.fixture(scope="session")
+def shipped_checked(shipped_results):
+    """The shipped results document with the gate's checks filled in (what ``report`` renders)."""
+    import copy
+    from windrower_verify.config import default_params
+    from windrower_verify.gate import run_gate
+    return run_gate(default_params(), results=copy.deepcopy(shipped_results)).results_with_checks()

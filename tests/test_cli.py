@@ -5,13 +5,15 @@ import json
 from windrower_verify.cli import main
 
 
-def test_analyze_json_is_deterministic_and_complete(tmp_path, capsys):
-    a, b = tmp_path / "a.json", tmp_path / "b.json"
+def test_analyze_json_is_deterministic_and_complete(tmp_path, capsys, shipped_results):
+    """Two builds of the same inputs give the same bytes: the command's document against the
+    session's (built earlier in this process by results.build_results)."""
+    from windrower_verify.results import dumps
+    a = tmp_path / "a.json"
     assert main(["analyze", "--json", str(a)]) == 0
     out = capsys.readouterr().out
     assert "Claims ledger" in out and "current" in out
-    assert main(["analyze", "--json", str(b)]) == 0
-    assert a.read_bytes() == b.read_bytes()
+    assert a.read_text() == dumps(shipped_results)
     doc = json.loads(a.read_text())
     assert doc["schema_version"] == 1
     for key in ("current", "velocity"):

@@ -6,25 +6,30 @@ release of a dependency does not count as staleness; any change of code, configu
 or numbers does.
 """
 
+import copy
 import json
 from pathlib import Path
 
 import pytest
 
-from windrower_verify.config import default_params
-from windrower_verify.report import cmd_report
+from windrower_verify.report import render_report
 
 REPORTS = Path(__file__).resolve().parents[1] / "reports"
 FILES = ("index.html", "report.md", "results.json")
 
 
 @pytest.fixture(scope="module")
-def regenerated(tmp_path_factory):
+def regenerated(tmp_path_factory, shipped_checked):
+    """The report of the shipped design rendered from this session's results document, with
+    the tool versions the committed report records (so that only a change of code or
+    configuration makes it stale)."""
     if not (REPORTS / "results.json").exists():
         pytest.fail("reports/results.json is missing: run `windrower-verify report --out reports` and commit it")
     committed = json.loads((REPORTS / "results.json").read_text())
     out = tmp_path_factory.mktemp("report")
-    assert cmd_report(default_params(), out, pinned_versions=committed["versions"]) == 0
+    doc = copy.deepcopy(shipped_checked)
+    doc["versions"] = committed["versions"]
+    render_report(doc, out)
     return out
 
 

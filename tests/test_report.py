@@ -174,12 +174,11 @@ def test_write_report_is_deterministic_and_drops_stale_figures(tmp_path):
 # --------------------------------------------------------------------------- the shipped design
 
 @pytest.fixture(scope="module")
-def shipped_report(tmp_path_factory):
-    from windrower_verify.config import default_params
-    from windrower_verify.report import cmd_report
+def shipped_report(tmp_path_factory, shipped_checked):
+    from windrower_verify.report import render_report
 
     out = tmp_path_factory.mktemp("report")
-    assert cmd_report(default_params(), out) == 0
+    render_report(copy.deepcopy(shipped_checked), out)
     return out
 
 
@@ -213,13 +212,13 @@ def test_shipped_report_contents(shipped_report):
     assert render.poles_text(cur["poles"]) in html
 
 
-@pytest.mark.slow
-def test_report_is_deterministic(shipped_report, tmp_path):
-    from windrower_verify.config import default_params
-    from windrower_verify.report import cmd_report
+def test_report_is_deterministic(shipped_report, shipped_checked, tmp_path):
+    """The same results document renders to the same bytes (the document's own determinism
+    is test_cli's)."""
+    from windrower_verify.report import render_report
 
     again = tmp_path / "again"
-    assert cmd_report(default_params(), again) == 0
+    render_report(copy.deepcopy(shipped_checked), again)
     files = sorted(p.relative_to(shipped_report) for p in shipped_report.rglob("*") if p.is_file())
     assert files == sorted(p.relative_to(again) for p in again.rglob("*") if p.is_file())
     for f in files:

@@ -108,7 +108,7 @@ def stability_sections(params: Params, *, scope: str = "full") -> tuple[dict, di
 def robustness(params: Params) -> dict:
     """The seeded Monte-Carlo campaign (montecarlo.runs runs, seed 0) as a summary."""
     from .analysis import montecarlo
-    return montecarlo.campaign(params, seed=ROBUSTNESS_SEED).to_dict(per_run=False)
+    return montecarlo.campaign(params, seed=ROBUSTNESS_SEED).to_dict(per_run=True)
 
 
 ROBUSTNESS_SEED = 0
@@ -155,6 +155,9 @@ def build_results(params: Params, *, progress: Callable[[str], None] | None = No
     if scope == "full":
         say("Monte-Carlo robustness of the reference implementation")
         doc["robustness"] = robustness(params)
+        from .figure_data import figure_data
+        say("figure data")
+        doc["figure_data"] = figure_data(params, doc["loops"], progress=say)
         say("claims ledger")
         doc["claims"] = claims_mod.decide(params, regions=doc["regions"], lmi=doc["lmi"])
     else:

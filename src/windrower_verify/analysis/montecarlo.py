@@ -671,3 +671,24 @@ def cmd_montecarlo(params: Params, runs: int | None, seed: int, out: str, plot: 
           + ", ".join(f"{k} {frac[k]:.1%}" for k in SPECS) + f", all {frac['all']:.1%}; wrote {out}"
           + (f" and {plot}" if plot else ""))
     return 0
+
+
+def campaign_from_dict(d: Mapping) -> CampaignResult:
+    """The campaign of a ``to_dict(per_run=True)`` document (the results document's
+    ``robustness``), for drawing it without rerunning it."""
+    pr = d.get("per_run")
+    if not isinstance(pr, Mapping):
+        raise ValueError("the campaign document has no per-run arrays (per_run)")
+    nominal = d["nominal"]
+    return CampaignResult(
+        int(d["seed"]), int(d["runs"]), str(d["config_hash"]), float(d["terrain_scale_calibrated"]),
+        MappingProxyType({k: dict(v) for k, v in d["ranges"].items()}),
+        MappingProxyType({s: {"limit": v["limit"], "sense": v["sense"], "source": v.get("source", "")}
+                          for s, v in d["specs"].items()}),
+        MappingProxyType({c: _frozen(np.asarray(v, dtype=float)) for c, v in pr["params"].items()}),
+        MappingProxyType({m: _frozen(np.asarray([np.inf if x is None else x for x in v], dtype=float))
+                          for m, v in pr["metrics"].items()}),
+        MappingProxyType({"params": dict(nominal["params"]),
+                          "metrics": {m: (np.inf if v is None else v) for m, v in nominal["metrics"].items()},
+                          "meets": dict(nominal.get("meets") or {})}),
+        float(d["simulated_seconds"]), MappingProxyType(dict(d["conditions"])))

@@ -34,6 +34,27 @@ class Locus:
     ol_zeros: np.ndarray
     poles_at_gain: np.ndarray
     bounds: tuple             # ((gain, poles ndarray, label), ...)
+    zeta_spec: float | None = None  # the damping specification drawn as a curve
+
+    def to_dict(self) -> dict:
+        """JSON-ready (complex numbers as [re, im] pairs); :meth:`from_dict` inverts it."""
+        def pairs(z):
+            return [[float(complex(x).real), float(complex(x).imag)] for x in np.ravel(z)]
+        return {"name": self.name, "title": self.title, "gain_key": self.gain_key, "gain": float(self.gain),
+                "dt": float(self.dt), "gains": [float(g) for g in self.gains],
+                "loci": [pairs(row) for row in self.loci], "ol_poles": pairs(self.ol_poles),
+                "ol_zeros": pairs(self.ol_zeros), "poles_at_gain": pairs(self.poles_at_gain),
+                "bounds": [[float(g), pairs(p), str(lbl)] for g, p, lbl in self.bounds],
+                "zeta_spec": self.zeta_spec}
+
+    @classmethod
+    def from_dict(cls, d) -> "Locus":
+        def cplx(ps):
+            return np.array([complex(re, im) for re, im in ps], dtype=complex)
+        return cls(d["name"], d["title"], d["gain_key"], d["gain"], d["dt"], np.asarray(d["gains"], dtype=float),
+                   np.array([cplx(row) for row in d["loci"]], dtype=complex), cplx(d["ol_poles"]),
+                   cplx(d["ol_zeros"]), cplx(d["poles_at_gain"]),
+                   tuple((g, cplx(p), lbl) for g, p, lbl in d["bounds"]), d.get("zeta_spec"))
 
 
 def model_for(params: Params, name: str) -> loops.LoopModel:
@@ -56,9 +77,10 @@ def locus(params: Params, name: str, n: int = 1500) -> Locus:
         if g is not None and g > 0:
             bounds.append((float(g), np.asarray(model.char_poles(g)), f"{model.gain_key.split('.')[-1]} = {g:.4g}"))
     tf = ct.tf(L)
+    zeta = params.specs.current_damping if name.startswith("current") else params.specs.cylinder_damping
     return Locus(name, model.title, model.gain_key, model.gain, model.dt, gains, loci,
                  np.asarray(tf.poles()), np.asarray(tf.zeros()), np.asarray(model.char_poles()),
-                 tuple(bounds))
+                 tuple(bounds), float(zeta))
 
 
 def _zeta_curve(zeta: float, n: int = 400) -> np.ndarray:
@@ -69,19 +91,24 @@ def _zeta_curve(zeta: float, n: int = 400) -> np.ndarray:
 
 
 def plot_root_locus(params: Params, name: str, path: str | Path, *, zeta_spec: float | None = None) -> Path:
-    """Write the root-locus figure of a loop (``.svg`` or ``.png``); deterministic bytes."""
+    """Compute and write the root-locus figure of a loop (``.svg`` or ``.png``)."""
+    return plot_locus(locus(params, name), path, zeta_spec=zeta_spec)
+
+
+def plot_locus(lc: Locus, path: str | Path, *, zeta_spec: float | None = None) -> Path:
+    """Write the root-locus figure of computed locus data; deterministic bytes."""
     import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     path = Path(path)
     if path.suffix not in (".svg", ".png"):
         raise ValueError(f"figure must end in .svg or .png, not {path.name!r}")
-    lc = locus(params, name)
-    zeta_spec = zeta_spec if zeta_spec is not None else (
-        params.specs.current_damping if name.startswith("current") else params.specs.cylinder_damping)
-    with plt.rc_context({"svg.hashsalt": "windrower-verify", "font.size": 9, "font.family": "DejaVu Sans"}):
-        fig, ax = plt.subplots(figsize=(5.6, 5.2))
+    zeta_spec = zeta_spec if zeta_spec is not None else (lc.zeta_spec if lc.zeta_spec is not None else 0.707)
+    with matplotlib.rc_context({"svg.hashsalt": "windrower-verify", "font.size": 9, "font.family": "DejaVu Sans"}):
+        fig = Figure(figsize=(5.6, 5.2))
+        FigureCanvasAgg(fig)
+        ax = fig.add_subplot(1, 1, 1)
         t = np.linspace(0, 2 * np.pi, 721)
         ax.plot(np.cos(t), np.sin(t), color="0.55", lw=0.8, ls="--", label="unit circle")
         zc = _zeta_curve(zeta_spec)
@@ -115,7 +142,6 @@ def plot_root_locus(params: Params, name: str, path: str | Path, *, zeta_spec: f
         path.parent.mkdir(parents=True, exist_ok=True)
         meta = {"Date": None} if path.suffix == ".svg" else {"Software": None}
         fig.savefig(path, metadata=meta, dpi=130)
-        plt.close(fig)
     return path
 
 

@@ -5,6 +5,6 @@
 first (the figure functions live with their analyses) and then renders.
 """
 
-from .render import cmd_report, collect_figures, write_report
+from .render import cmd_report, collect_figures, render_report, write_report
 
-__all__ = ["write_report", "cmd_report", "collect_figures"]
+__all__ = ["write_report", "cmd_report", "collect_figures", "render_report"]

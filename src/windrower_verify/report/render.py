@@ -487,76 +487,30 @@ class _Progress:
             self.p.stop()
 
 
-def _rlocus_names(results: Mapping) -> list[str]:
-    names = []
-    loops = results.get("loops") or {}
-    cur = loops.get("current") or {}
-    if cur:
-        names.append("current")
-        if "with_filter" in (cur.get("variants") or {}):
-            names.append("current.with_filter")
-    branches = (loops.get("cylinder") or {}).get("branches") or {}
-    for b in sorted(branches, key=lambda s: int(s) if str(s).isdigit() else 99):
-        for r in sorted((branches[b] or {}).get("regions") or {}):
-            names.append(f"cylinder.branch{b}.{r[-1]}")
-    if loops.get("velocity"):
-        names.append("velocity")
-        if loops["velocity"].get("with_delay"):
-            names.append("velocity.with_delay")
-    return names
-
-
 def _loop_obj(results: Mapping, name: str) -> Mapping:
-    loops = results.get("loops") or {}
-    if name == "current":
-        return loops.get("current") or {}
-    if name == "current.with_filter":
-        return ((loops.get("current") or {}).get("variants") or {}).get("with_filter") or {}
-    if name.startswith("cylinder."):
-        _, br, side = name.split(".")
-        b = br.removeprefix("branch")
-        return (((loops.get("cylinder") or {}).get("branches") or {}).get(b, {}).get("regions") or {}).get(f"1{side}") or {}
-    if name == "velocity":
-        return loops.get("velocity") or {}
-    if name == "velocity.with_delay":
-        return (loops.get("velocity") or {}).get("with_delay") or {}
-    return {}
-
-
-#: Loops that get a step response with the dominant-pole envelope and a stability map.
-_STEP_LOOPS = ("current", "cylinder.branch1.A", "cylinder.branch2.A", "velocity", "velocity.with_delay")
-_SWEEP_1D = ("current", "current.with_filter", "cylinder.branch1.A", "cylinder.branch1.B", "velocity",
-             "velocity.with_delay")
-#: 2-D maps: (second key, lo, hi, n); modest grids because the map is drawn cell by cell
-#: as vector paths (plot_sweep's pcolormesh) and inlined into the page.
-_SWEEP_2D = {"current": ("current.zero", -0.95, 0.95, 51),
-             "cylinder.branch1.A": ("cylinder.branch1.zero", -0.95, None, 51),
-             "velocity": ("velocity.tau_d", 0.0, 1.5, 51)}
+    """A catalogue loop's object in the results document ({} when absent)."""
+    from .. import catalogue
+    try:
+        return catalogue.get(name).find(results) or {}
+    except KeyError:
+        return {}
 
 
 def _svg_rc():
     return {"svg.hashsalt": "windrower-verify", "svg.fonttype": "none", "path.simplify": False}
 
 
-def _plot_step(params, results: Mapping, name: str, path: Path) -> None:
-    """The closed loop's linear step at the configured gain with the envelope the reported
+def _plot_step(data: Mapping, L: Mapping, name: str, path: Path) -> None:
+    """The closed loop's linear step (``figure_data.step``) with the envelope the reported
     dominant poles predict: 1 +/- e^(-zeta wn t)/sqrt(1 - zeta^2), and the reported settling time."""
-    import control as ct
     import matplotlib
     import numpy as np
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from ..analysis.rootlocus import model_for
-
-    L = _loop_obj(results, name)
-    model = model_for(params, name)
+    t = np.asarray(data["t"], dtype=float)
+    y = np.asarray(data["y"], dtype=float)
     ts = L.get("settling_time_5pct")
-    horizon = 3.0 * ts if isinstance(ts, (int, float)) and ts else 200 * model.dt
-    n = max(int(round(horizon / model.dt)), 20)
-    t = np.arange(n + 1) * model.dt
-    resp = ct.step_response(model.closed_loop(), T=t)
-    y = np.asarray(resp.outputs).ravel()
     yf = 1.0 - float((L.get("step") or {}).get("steady_state_error") or 0.0)
     zeta, wn = L.get("damping_ratio"), L.get("natural_frequency")
     with matplotlib.rc_context(dict(_svg_rc(), **{"font.size": 9})):
@@ -584,95 +538,76 @@ def _plot_step(params, results: Mapping, name: str, path: Path) -> None:
         fig.savefig(path, format="svg", metadata={"Date": None})
 
 
-def collect_figures(params, results: Mapping, fig_dir, *, progress=None) -> dict:
-    """Draw every figure the report shows into ``fig_dir``; ``{name: spec}`` for write_report.
+def _draw(figs: dict, key: str, caption: str, draw) -> None:
+    """Draw one figure into ``figs``; a figure that cannot be drawn from its data is recorded
+    as absent, with the reason, and the report says so."""
+    try:
+        figs[key] = {"path": draw(), "caption": caption}
+    except Exception as exc:  # noqa: BLE001 - the report names what is missing
+        figs[key] = {"absent": f"{type(exc).__name__}: {exc}", "caption": caption}
 
-    Root loci (``analysis.rootlocus``) for every loop and branch region; step responses
-    with the predicted envelope; stability maps (``analysis.sweep``) when importable;
-    the reference implementation's scenarios (``sim.scenarios``) when importable.  A
-    figure that cannot be made is recorded as ``{"absent": reason}``.
-    """
+
+def collect_figures(results: Mapping, fig_dir, *, progress=None) -> dict:
+    """Draw every figure the report shows into ``fig_dir`` from the results document's
+    ``figure_data`` and ``robustness`` (nothing is computed here); ``{name: spec}`` for
+    :func:`write_report`."""
     import matplotlib
+    import numpy as np
+
+    from ..analysis.rootlocus import Locus, plot_locus
+    from ..analysis.sweep import SweepResult, plot_sweep
+    from ..sim.scenarios import SCENARIOS, ScenarioResult, plot_scenario
+    from types import MappingProxyType
 
     fig_dir = Path(fig_dir)
     fig_dir.mkdir(parents=True, exist_ok=True)
     step = progress or (lambda _m: None)
+    data = results.get("figure_data") or {}
     figs: dict = {}
+    if not data:
+        figs["rlocus.current"] = {"absent": "the results document carries no figure_data", "caption": "Figures"}
     with matplotlib.rc_context(_svg_rc()):
-        try:
-            from ..analysis.rootlocus import plot_root_locus
-        except ImportError as exc:
-            plot_root_locus = None
-            figs["rlocus.current"] = {"absent": f"windrower_verify.analysis.rootlocus is not importable ({exc})",
-                                      "caption": "Root loci"}
-        for name in _rlocus_names(results) if plot_root_locus else []:
+        for name, d in (data.get("rlocus") or {}).items():
             step(f"root locus {name}")
             L = _loop_obj(results, name)
-            cap = f"Root locus: {L.get('title', name)} (cf. Figs. 5 and 10)"
             p = fig_dir / f"rlocus.{name}.svg"
-            try:
-                plot_root_locus(params, name, p)
-                figs[f"rlocus.{name}"] = {"path": p, "caption": cap}
-            except Exception as exc:  # noqa: BLE001 - the report says what is missing
-                figs[f"rlocus.{name}"] = {"absent": f"{type(exc).__name__}: {exc}", "caption": cap}
-        for name in _STEP_LOOPS:
+            _draw(figs, f"rlocus.{name}", f"Root locus: {L.get('title', name)} (cf. Figs. 5 and 10)",
+                  lambda d=d, p=p: plot_locus(Locus.from_dict(d), p))
+        for name, d in (data.get("step") or {}).items():
             L = _loop_obj(results, name)
-            if not L:
-                continue
             step(f"step response {name}")
-            cap = f"Step response with the dominant-pole envelope: {L.get('title', name)}"
             p = fig_dir / f"step.{name}.svg"
-            try:
-                _plot_step(params, results, name, p)
-                figs[f"step.{name}"] = {"path": p, "caption": cap}
-            except Exception as exc:  # noqa: BLE001
-                figs[f"step.{name}"] = {"absent": f"{type(exc).__name__}: {exc}", "caption": cap}
-        figs.update(_sweep_figures(params, results, fig_dir, step))
-        figs.update(_sim_figures(params, fig_dir, step))
-        figs.update(_robustness_figure(params, results, fig_dir, step))
-    return figs
+            _draw(figs, f"step.{name}", f"Step response with the dominant-pole envelope: {L.get('title', name)}",
+                  lambda d=d, L=L, name=name, p=p: (_plot_step(d, L, name, p), p)[1])
+        for key, d in (data.get("sweep") or {}).items():
+            name = key.removesuffix(".2d")
+            L = _loop_obj(results, name)
+            step(f"stability map {key}")
+            names = tuple(d["names"])
+            cap = f"Stability map over {' and '.join(names)}: {L.get('title', name)}"
+            p = fig_dir / f"sweep.{key}.svg"
 
+            def sweep_fig(d=d, names=names, p=p, L=L, name=name):
+                res = SweepResult(names, np.asarray(d["axis0"], dtype=float),
+                                  np.asarray(d["axis1"], dtype=float) if "axis1" in d else None,
+                                  np.asarray(d["stable"], dtype=bool), np.asarray(d["spectral_radius"], dtype=float),
+                                  name, tuple(d["shipped"]), bool(d["shipped_stable"]), float(d["shipped_radius"]),
+                                  d["gain_key"])
+                return plot_sweep(res, p, bounds=tuple(L.get("gain_interval") or (None, None)))
+            _draw(figs, f"sweep.{key}", cap, sweep_fig)
+        for name, d in (data.get("scenarios") or {}).items():
+            step(f"simulation {name}")
+            cap = f"Reference implementation, scenario {name}: {SCENARIOS.get(name, name)}" + (
+                f" (plotted every {d['decimation']}th sample, the 20 Hz controller rate)" if d.get("decimation", 1) > 1 else "")
+            p = fig_dir / f"sim.{name}.svg"
 
-def _sweep_figures(params, results: Mapping, fig_dir: Path, step) -> dict:
-    figs: dict = {}
-    try:
-        from ..analysis import sweep as sw
-    except ImportError as exc:
-        return {"sweep.current": {"absent": f"windrower_verify.analysis.sweep is not importable ({exc}); "
-                                            "no stability maps", "caption": "Stability maps"}}
-    for name in _SWEEP_1D:
-        L = _loop_obj(results, name)
-        itv = L.get("gain_interval") if L else None
-        if not itv or itv[1] is None:
-            continue
-        key = L.get("gain_key") or sw.gain_key(name)
-        step(f"stability map {name}")
-        cap = f"Stability map over {key}: {L.get('title', name)}"
-        p = fig_dir / f"sweep.{name}.svg"
-        try:
-            res = sw.sweep(params, name, [(key, 0.0, 1.3 * float(itv[1]), 521)], progress=False)
-            sw.plot_sweep(res, p, bounds=tuple(itv))
-            figs[f"sweep.{name}"] = {"path": p, "caption": cap}
-        except Exception as exc:  # noqa: BLE001
-            figs[f"sweep.{name}"] = {"absent": f"{type(exc).__name__}: {exc}", "caption": cap}
-    for name, (key2, lo2, hi2, n2) in _SWEEP_2D.items():
-        L = _loop_obj(results, name)
-        itv = L.get("gain_interval") if L else None
-        if not itv or itv[1] is None:
-            continue
-        key = L.get("gain_key") or sw.gain_key(name)
-        if hi2 is None:  # the lag zero must stay below its pole (Eq. 4)
-            hi2 = float(params.get_path(key2.rsplit(".", 1)[0] + ".pole")) - 0.01
-        step(f"stability map {name} x {key2}")
-        cap = f"Stability map over {key} and {key2}: {L.get('title', name)}"
-        p = fig_dir / f"sweep.{name}.2d.svg"
-        try:
-            res = sw.sweep(params, name, [(key, 0.0, 1.6 * float(itv[1]), 61), (key2, lo2, hi2, n2)],
-                           progress=False)
-            sw.plot_sweep(res, p, bounds=tuple(itv))
-            figs[f"sweep.{name}.2d"] = {"path": p, "caption": cap}
-        except Exception as exc:  # noqa: BLE001
-            figs[f"sweep.{name}.2d"] = {"absent": f"{type(exc).__name__}: {exc}", "caption": cap}
+            def sim_fig(d=d, name=name, p=p):
+                cols = MappingProxyType({k: np.asarray(v, dtype=float) for k, v in d["columns"].items()})
+                plot_scenario(ScenarioResult(name, SCENARIOS.get(name, name), cols,
+                                             MappingProxyType(dict(d.get("meta") or {}))), p)
+                return p
+            _draw(figs, f"sim.{name}", cap, sim_fig)
+        figs.update(_robustness_figure(results, fig_dir, step))
     return figs
 
 
@@ -694,69 +629,55 @@ def _robustness_view(rob) -> dict | None:
             "ranges": flat_scalars(rob.get("ranges") or {}, depth=2)}
 
 
-def _robustness_figure(params, results: Mapping, fig_dir: Path, step) -> dict:
+def _robustness_figure(results: Mapping, fig_dir: Path, step) -> dict:
     rob = results.get("robustness")
     cap = "Monte-Carlo robustness of the reference implementation"
     if not isinstance(rob, Mapping) or not rob.get("runs"):
         return {"sim.montecarlo": {"absent": "the results document has no robustness section", "caption": cap}}
     step("Monte-Carlo campaign figure")
-    from ..analysis.montecarlo import campaign, plot_campaign
+    from ..analysis.montecarlo import campaign_from_dict, plot_campaign
     p = fig_dir / "sim.montecarlo.svg"
-    # the same seeded campaign as the results document's (same runs, seed and config)
-    plot_campaign(campaign(params, int(rob["runs"]), seed=int(rob["seed"])), p)
-    return {"sim.montecarlo": {"path": p, "caption": f"{cap}: {rob['runs']} runs, seed {rob['seed']}; spec lines "
-                                                     "and the shipped plant marked"}}
-
-
-def _sim_figures(params, fig_dir: Path, step) -> dict:
-    try:
-        from ..sim.scenarios import SCENARIOS, plot_scenario, run_scenario
-    except ImportError as exc:
-        return {"sim.reference": {"absent": f"windrower_verify.sim.scenarios is not importable ({exc}); "
-                                            "no simulation plots", "caption": "Reference implementation"}}
     figs: dict = {}
-    for name in SCENARIOS:
-        step(f"simulation {name}")
-        cap = f"Reference implementation, scenario {name}: {SCENARIOS[name]}"
-        p = fig_dir / f"sim.{name}.svg"
-        try:
-            plot_scenario(run_scenario(params, name), p)
-            figs[f"sim.{name}"] = {"path": p, "caption": cap}
-        except Exception as exc:  # noqa: BLE001
-            figs[f"sim.{name}"] = {"absent": f"{type(exc).__name__}: {exc}", "caption": cap}
+    _draw(figs, "sim.montecarlo", f"{cap}: {rob['runs']} runs, seed {rob['seed']}; spec lines and the shipped "
+          "plant marked", lambda: plot_campaign(campaign_from_dict(rob), p))
     return figs
 
 
+def render_report(results: Mapping, out_dir, *, progress=None) -> None:
+    """Draw the figures from the results document and write the report into ``out_dir``
+    (``results`` must carry ``figure_data`` and, for the gate table, ``checks``)."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="wv-figs-") as tmp:
+        figures = collect_figures(results, tmp, progress=progress)
+        write_report(dict(results), out_dir, figures)
+
+
 def cmd_report(params, out_dir, *, pinned_versions: dict | None = None) -> int:
-    """``windrower-verify report``: results, figures, then the report; 0 when written.
+    """``windrower-verify report``: the results document (every analysis, once), the gate's
+    checks over it, then the report drawn from it; 0 when written.
 
     ``pinned_versions`` replaces the tool and library versions of this environment (the
     staleness test regenerates the committed report with the versions it records, so
     that only a change of code or configuration makes it stale)."""
-    import tempfile
-
+    from ..gate import run_gate
     from ..results import build_results
 
-    out = Path(out_dir)
-    n_fig = 40
-    bar = _Progress(total=n_fig + 2)
+    bar = _Progress(total=42)
     try:
         bar.step("results (every analysis)")
         results = build_results(params, progress=bar.say if bar.p is not None else None)
         if pinned_versions is not None:
             results["versions"] = dict(pinned_versions)
         bar.done()
-        with tempfile.TemporaryDirectory(prefix="wv-figs-") as tmp:
-            def step(msg: str) -> None:
-                bar.done()
-                bar.step(msg)
-            figures = collect_figures(params, results, tmp, progress=step)
-            bar.step("gate checks")
-            from ..gate import run_gate
-            results = run_gate(params, results=results).results_with_checks()
-            bar.step("writing the report")
-            write_report(results, out, figures)
+        bar.step("gate checks")
+        results = run_gate(params, results=results).results_with_checks()
+
+        def step(msg: str) -> None:
             bar.done()
+            bar.step(msg)
+        render_report(results, out_dir, progress=step)
+        bar.done()
     finally:
         bar.close()
     return 0
