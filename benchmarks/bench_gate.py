@@ -1,8 +1,7 @@
 """Whole-process gate time against a process that only imports the gate's dependencies.
 
 gate_over_import   median wall time of ``windrower-verify gate`` on the shipped design
-                   (a fresh interpreter each time: ``python -m windrower_verify.cli gate``
-                   once the CLI has the command, else the same through ``gate.cmd_gate``),
+                   (a fresh interpreter each time: ``python -m windrower_verify.cli gate``),
                    divided by the median wall time of a fresh interpreter that imports
                    exactly the modules the gate process had loaded when it finished (read
                    from that process's ``sys.modules``) and does nothing else.  The two
@@ -28,12 +27,7 @@ REPS = int(os.environ.get("WV_BENCH_GATE_REPS", "5"))
 _GATE = r"""
 import sys
 from windrower_verify import cli
-if "gate" in getattr(cli, "COMMANDS", {}):
-    code = cli.main(["gate"])
-else:
-    import argparse
-    from windrower_verify.gate import cmd_gate
-    code = cmd_gate(argparse.Namespace(file=None, set=[], baseline=None, junit=None, summary=None, json=None))
+code = cli.main(["gate"])
 if len(sys.argv) > 1:
     with open(sys.argv[1], "w") as f:
         f.write("\n".join(sorted(m for m in sys.modules if m != "__main__")))

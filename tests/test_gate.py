@@ -97,23 +97,9 @@ def _by_id(res) -> dict:
 
 
 def _gate_cli(argv: list[str]) -> int:
-    """``windrower-verify gate ARGV`` through cli.main once the command is wired there,
-    else through cmd_gate (ConfigError -> 2, as the CLI does)."""
+    """``windrower-verify gate ARGV`` through cli.main."""
     from windrower_verify import cli
-    if "gate" in getattr(cli, "COMMANDS", {}):
-        return cli.main(["gate", *argv])
-    ap = argparse.ArgumentParser()
-    ap.add_argument("file", nargs="?")
-    ap.add_argument("--set", action="append", default=[])
-    for opt in ("--baseline", "--junit", "--summary", "--json"):
-        ap.add_argument(opt)
-    args = ap.parse_args(argv)
-    try:
-        return G.cmd_gate(args)
-    except ConfigError as exc:
-        import sys
-        sys.stderr.write(f"error: {exc}\n")
-        return 2
+    return cli.main(["gate", *argv])
 
 
 # --------------------------------------------------------------------------- the shipped design
@@ -680,7 +666,8 @@ def test_check_is_readable_as_a_mapping():
 
 
 def test_precommit_entry_point(tmp_path, capsys, monkeypatch):
+    from windrower_verify import cli
     f = tmp_path / "bad.toml"
     f.write_text("[current]\nkpi = 'x'\n")
-    assert G.main_files([str(f)]) == 2
-    assert G.main_files([]) == 2
+    assert cli.gate_files([str(f)]) == 2
+    assert cli.gate_files([]) == 2

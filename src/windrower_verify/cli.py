@@ -33,6 +33,21 @@ def _add_config(p: argparse.ArgumentParser, positional: bool = False) -> None:
                    help="override one config key by its dotted name, e.g. current.kpi=12 (repeatable)")
 
 
+def _add_loop_options(p: argparse.ArgumentParser) -> None:
+    """--branch, --region, --variant: their choices from the loop catalogue."""
+    from . import catalogue
+    variants = sorted({v for fam in catalogue.FAMILIES for v in catalogue.variants_of(fam)})
+    p.add_argument("--branch", type=int, default=None, choices=tuple(catalogue.BRANCH_REGIONS),
+                   help="cylinder loop only: the Fig. 9 branch (default 1)")
+    p.add_argument("--region", choices=("A", "B"), default=None,
+                   help="cylinder loop only: valve region 1A or 1B (default: the first the branch drives; "
+                        "branch 2 drives 1A only, branch 3 1B only)")
+    p.add_argument("--variant", choices=variants, default="paper",
+                   help="the model: paper (as the paper analyses it, default); current: with_filter (the "
+                        "anti-aliasing filter kept, the hardware); velocity: with_delay (the transport delay kept "
+                        "exactly), whole_samples (rounded to whole samples); cylinder branch 1: eq5_as_printed")
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = _Parser(prog="windrower-verify",
                  description="Stability and design verification of the Foster et al. (2005) windrower cascade controller.")
@@ -48,11 +63,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("rlocus", help="one root-locus figure")
     p.add_argument("loop", choices=LOOPS)
-    p.add_argument("--branch", type=int, default=1, choices=(1, 2, 3, 4), help="cylinder branch (default 1)")
-    p.add_argument("--region", choices=("A", "B"), default=None,
-                   help="cylinder region 1A or 1B (default: the first the branch drives)")
-    p.add_argument("--variant", choices=("paper", "with_filter", "with_delay"), default="paper",
-                   help="current: with_filter keeps the anti-aliasing filter; velocity: with_delay keeps the delay")
+    _add_loop_options(p)
     _add_config(p)
     p.add_argument("--out", metavar="FILE", required=True, help="figure path ending in .svg or .png")
 
@@ -90,9 +101,7 @@ def build_parser() -> argparse.ArgumentParser:
                                 "name such as cylinder.branch1.B or velocity.with_delay")
     p.add_argument("--grid", metavar="KEY=LO:HI:N", action="append", default=[], required=True,
                    help="a swept config key and its linear grid (give one or two)")
-    p.add_argument("--branch", type=int, default=1, choices=(1, 2, 3, 4))
-    p.add_argument("--region", choices=("A", "B"), default=None)
-    p.add_argument("--variant", choices=("paper", "with_filter", "with_delay"), default="paper")
+    _add_loop_options(p)
     _add_config(p)
     p.add_argument("--out", metavar="FILE", required=True, help=".npz or .json")
     p.add_argument("--plot", metavar="FIG", help="also draw the map with its exact bounds (.svg or .png)")
@@ -144,9 +153,79 @@ def cmd_rlocus(args) -> int:
     return 0
 
 
+# --------------------------------------------------------------------------- gate
+
 def cmd_gate(args) -> int:
-    from .gate import cmd_gate as run_gate
-    return run_gate(args)
+    """``windrower-verify gate [FILE] [--set K=V]... [--baseline PATH] [--junit PATH]
+    [--summary PATH] [--json PATH]``: 0 every check passed, 1 otherwise; bad input raises
+    ConfigError (exit 2 at the CLI)."""
+    import time
+
+    from .gate import load_baseline, run_gate
+    from .gate.outputs import github_annotations, print_table, write_junit, write_results_json, write_summary
+
+    t0 = time.perf_counter()
+    file = getattr(args, "file", None)
+    sets = list(getattr(args, "set", None) or [])
+    params = load_config(file, sets)
+    baseline = None
+    if getattr(args, "baseline", None):
+        baseline = load_baseline(args.baseline)
+    for opt in ("junit", "summary", "json"):
+        target = getattr(args, opt, None)
+        if target:
+            parent = Path(target).resolve().parent
+            if not parent.is_dir():
+                raise ConfigError(f"the directory {str(parent)!r} for --{opt} does not exist", file=str(target),
+                                  key=f"--{opt}")
+    from .results import build_results
+    # without a baseline the gate needs only what it checks (no claims ledger, no per-region
+    # arguments, no LMI side studies); with one, every number for drift
+    results = build_results(params, scope="full" if baseline is not None else "gate")
+    res = run_gate(params, results=results, config_path=file, baseline=baseline)
+    elapsed = time.perf_counter() - t0
+    print_table(res)
+    if getattr(args, "junit", None):
+        write_junit(res, args.junit, elapsed=elapsed)
+    if getattr(args, "summary", None):
+        write_summary(res, args.summary)
+    step = os.environ.get("GITHUB_STEP_SUMMARY")
+    if step:
+        try:
+            write_summary(res, step, append=True)
+        except OSError as exc:
+            print(f"windrower-verify gate: cannot append to GITHUB_STEP_SUMMARY ({exc})", file=sys.stderr)
+    if os.environ.get("GITHUB_ACTIONS"):
+        for line in github_annotations(res):
+            print(line)
+    if getattr(args, "json", None):
+        write_results_json(res, args.json)
+    sys.stdout.flush()
+    return res.exit_code
+
+
+def gate_files(argv: Sequence[str] | None = None) -> int:
+    """``python -m windrower_verify.gate FILE...`` (the pre-commit hook): the gate on each
+    file; the exit code is the worst of the files' codes (2 for a bad file)."""
+    import argparse
+
+    files = list(sys.argv[1:] if argv is None else argv)
+    if not files:
+        sys.stderr.write("usage: python -m windrower_verify.gate FILE.toml [FILE.toml ...]\n")
+        return 2
+    worst = 0
+    for f in files:
+        print(f"== windrower-verify gate {f}")
+        try:
+            code = cmd_gate(argparse.Namespace(file=f, set=[], baseline=None, junit=None, summary=None, json=None))
+        except ConfigError as exc:
+            sys.stderr.write(f"error: {exc}\n")
+            code = 2
+        worst = max(worst, code)
+    return worst
+
+
+
 
 
 def cmd_report(args) -> int:

@@ -6,7 +6,8 @@ numbers with the thresholds of the configuration's ``[specs]`` table.
 
 Modules: :mod:`.records` (Check, GateResult), :mod:`.blame` (which key a failure blames),
 :mod:`.checks` (the checks), :mod:`.drift` (baseline comparison), :mod:`.outputs` (table,
-JUnit, Markdown, GitHub annotations), :mod:`.command` (the ``gate`` command).
+JUnit, Markdown, GitHub annotations).  The ``gate`` command itself, the only part that
+prints, is :func:`windrower_verify.cli.cmd_gate`.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from .records import FAIL, INCONCLUSIVE, INFO, PASS, Check, GateResult, fmt
 
 __all__ = ["Check", "GateResult", "run_gate", "load_baseline", "DRIFT_TOLERANCES",
            "format_table", "print_table", "junit_xml", "write_junit", "summary_markdown",
-           "write_summary", "github_annotations", "write_results_json", "cmd_gate",
+           "write_summary", "github_annotations", "write_results_json",
            "PASS", "FAIL", "INCONCLUSIVE", "INFO", "reported_numbers"]
 
 
@@ -85,4 +86,3 @@ def run_gate(params: Params | None, *, results: Mapping, config_path: str | Path
 
 from .outputs import (format_table, github_annotations, junit_xml, print_table,  # noqa: E402
                       summary_markdown, write_junit, write_results_json, write_summary)
-from .command import cmd_gate, main_files  # noqa: E402

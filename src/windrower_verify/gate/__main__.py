@@ -2,6 +2,6 @@
 
 import sys
 
-from .command import main_files
+from ..cli import gate_files
 
-sys.exit(main_files())
+sys.exit(gate_files())
