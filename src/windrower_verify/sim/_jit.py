@@ -18,6 +18,11 @@ try:  # pragma: no cover - exercised by whichever environment runs the tests
     def njit_parallel(fn):
         return _numba.njit(cache=True, nogil=True, parallel=True)(fn)
 
+    def njit_simd(fn):
+        """As :func:`njit` with numpy's error model: a float division by zero gives inf/nan
+        instead of raising, so a loop with divisions has no exit branch and can vectorise."""
+        return _numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
+
     prange = _numba.prange
 except ImportError:  # pragma: no cover
     HAVE_NUMBA = False
@@ -26,4 +31,5 @@ except ImportError:  # pragma: no cover
         return fn
 
     njit_parallel = njit
+    njit_simd = njit
     prange = range

@@ -20,9 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import current_pi, cylinder, switching, valve, vehicle, velocity_pid
+from . import current_pi, cylinder, lanes, switching, valve, vehicle, velocity_pid
 from . import layout as L
-from ._jit import njit, njit_parallel, prange
+from ._jit import HAVE_NUMBA, njit, njit_parallel, prange
 
 MODES = {"current": 0, "cylinder": 1, "velocity": 2}
 
@@ -35,6 +35,10 @@ _VREF, _V, _VTRUE, _UVEL, _DIST, _DIST_D, _REGION = range(10, 17)
 N_COLUMNS = len(COLUMNS)
 CAN_BUF = 17
 PARALLEL_MIN_BATCH = 32   # smaller batches run serially (no thread start-up, no parallel compile)
+#: Kernels of :func:`run_rows`: ``per-run`` (:func:`_run_one`, one run after another), ``lanes``
+#: (:mod:`.lanes`, the run axis innermost), ``auto`` (lanes from LANES_MIN_BATCH runs, with numba).
+KERNELS = ("auto", "per-run", "lanes")
+LANES_MIN_BATCH = 8
 
 
 @njit
@@ -144,28 +148,69 @@ def _run_batch(P, mode, ref, n_steps, table, table_ds, out, decimate, init):
     run(P, mode, ref, n_steps, table, table_ds, out, decimate, init)
 
 
+@njit_parallel
+def _run_lanes_parallel(P, mode, ref, n_steps, table, table_ds, out, decimate, init, logcol, group):
+    B = P.shape[0]
+    n_groups = (B + group - 1) // group
+    for g in prange(n_groups):   # groups of runs are independent: one per thread
+        a = g * group
+        b = min(B, a + group)
+        lanes.run_lanes(P[a:b], mode, ref, n_steps, table, table_ds, out[a:b], decimate, init[a:b], logcol)
+
+
+@njit
+def _run_lanes_serial(P, mode, ref, n_steps, table, table_ds, out, decimate, init, logcol, group):
+    B = P.shape[0]
+    for a in range(0, B, group):
+        b = min(B, a + group)
+        lanes.run_lanes(P[a:b], mode, ref, n_steps, table, table_ds, out[a:b], decimate, init[a:b], logcol)
+
+
+def _run_lanes_batch(P, mode, ref, n_steps, table, table_ds, out, decimate, init, logcol):
+    run = _run_lanes_parallel if P.shape[0] > lanes.W else _run_lanes_serial
+    run(P, mode, ref, n_steps, table, table_ds, out, decimate, init, logcol, lanes.W)
+
+
+def _uniform_rates(rows: np.ndarray) -> bool:
+    return all(np.all(rows[:, i] == rows[0, i]) for i in (L.H, L.TC, L.N_SUB, L.N_CYL, L.N_VEL))
+
+
 @dataclass(frozen=True)
 class BatchResult:
     """Logged signals of a batch: ``data[b, column, sample]``; ``columns`` names them."""
 
     data: np.ndarray
     mode: str
+    columns: tuple = COLUMNS
 
     def __getitem__(self, name: str) -> np.ndarray:
-        return self.data[:, C[name], :]
+        return self.data[:, self.columns.index(name), :]
 
     @property
     def t(self) -> np.ndarray:
-        return self.data[0, C["t"], :]
+        return self["t"][0]
 
 
 def run_rows(rows: np.ndarray, mode: str, ref: np.ndarray, *, table: np.ndarray | None = None,
              table_ds: float = vehicle.TABLE_DS, decimate: int = 1,
-             init: np.ndarray | None = None) -> BatchResult:
+             init: np.ndarray | None = None, columns=None, kernel: str = "auto") -> BatchResult:
     """Run a batch of parameter rows ``(B, N_PARAMS)`` on one reference (one value per 100 Hz step).
 
     ``init[b] = (y0, v0)`` starts a run at a cylinder position and a speed (default rest).
+    ``columns``: the logged columns (names of :data:`COLUMNS`, in that order in the result;
+    default all).  ``kernel``: one of :data:`KERNELS`; the two kernels give the same bits
+    (:mod:`.lanes`), ``lanes`` is faster from a few runs on and needs numba to be fast, and
+    the per-run kernel also takes rows whose rates differ.
     """
+    if kernel not in KERNELS:
+        raise ValueError(f"kernel must be one of {KERNELS}, not {kernel!r}")
+    if columns is None:
+        columns = COLUMNS
+    else:
+        unknown = [c for c in columns if c not in C]
+        if unknown or not columns:
+            raise ValueError(f"columns must be names of {COLUMNS}, not {unknown or columns!r}")
+        columns = tuple(c for c in COLUMNS if c in set(columns))
     rows = np.ascontiguousarray(np.atleast_2d(rows), dtype=float)
     if mode not in MODES:
         raise ValueError(f"mode must be one of {sorted(MODES)}, not {mode!r}")
@@ -178,14 +223,27 @@ def run_rows(rows: np.ndarray, mode: str, ref: np.ndarray, *, table: np.ndarray 
         raise ValueError("decimate must be >= 1")
     B = rows.shape[0]
     init = np.zeros((B, 2)) if init is None else np.ascontiguousarray(np.broadcast_to(init, (B, 2)), dtype=float)
+    table = np.ascontiguousarray(table, dtype=float)
+    use_lanes = kernel == "lanes" or (kernel == "auto" and HAVE_NUMBA and B >= LANES_MIN_BATCH)
+    if use_lanes and _uniform_rates(rows):
+        logcol = np.full(N_COLUMNS, -1, dtype=np.int64)
+        for j, c in enumerate(columns):
+            logcol[C[c]] = j
+        out = np.zeros((B, len(columns), (n + decimate - 1) // decimate))
+        _run_lanes_batch(rows, MODES[mode], ref, n, table, float(table_ds), out, decimate, init, logcol)
+        return BatchResult(out, mode, columns)
+    if kernel == "lanes":
+        raise ValueError("the lanes kernel needs one sim.fine_step and one set of sample times for the batch")
     out = np.zeros((B, N_COLUMNS, (n + decimate - 1) // decimate))
-    _run_batch(rows, MODES[mode], ref, n, np.ascontiguousarray(table, dtype=float), float(table_ds),
-               out, decimate, init)
-    return BatchResult(out, mode)
+    _run_batch(rows, MODES[mode], ref, n, table, float(table_ds), out, decimate, init)
+    if columns != COLUMNS:
+        out = np.ascontiguousarray(out[:, [C[c] for c in columns], :])
+    return BatchResult(out, mode, columns)
 
 
 def run_batch(params_seq, mode: str, ref: np.ndarray, *, terrain_scale=0.0, decimate: int = 1,
-              overrides_rows: dict | None = None, init=None) -> BatchResult:
+              overrides_rows: dict | None = None, init=None, columns=None,
+              kernel: str = "auto") -> BatchResult:
     """Monte-Carlo entry point: many parameter sets stepped together on one reference.
 
     Parameters
@@ -196,6 +254,7 @@ def run_batch(params_seq, mode: str, ref: np.ndarray, *, terrain_scale=0.0, deci
     terrain_scale : float or per-run sequence; 0 = no terrain load
     overrides_rows : {layout field name: value or per-run sequence} set on the rows
         (implementation options that are not config keys, e.g. ``{"IDEAL_CURRENT": 1}``)
+    init, columns, kernel : as :func:`run_rows`
     """
     from ..config import Params  # local: avoid a cycle at import time
     if isinstance(params_seq, Params):
@@ -206,4 +265,5 @@ def run_batch(params_seq, mode: str, ref: np.ndarray, *, terrain_scale=0.0, deci
     for name, value in (overrides_rows or {}).items():
         rows[:, L.FIELDS[name]] = value
     table, ds = vehicle.terrain_table(params_seq[0])
-    return run_rows(rows, mode, ref, table=table, table_ds=ds, decimate=decimate, init=init)
+    return run_rows(rows, mode, ref, table=table, table_ds=ds, decimate=decimate, init=init,
+                    columns=columns, kernel=kernel)

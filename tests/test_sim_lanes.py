@@ -1,0 +1,131 @@
+"""The lanes kernel (run axis innermost) against the per-run fine-step kernel: the same bits.
+
+Tolerance: none.  Both kernels evaluate the same IEEE expressions in the same order
+(no fast-math, no FMA contraction; sqrt, floor and division correctly rounded in vector
+and scalar form), so every logged column of every scenario must be equal exactly.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from windrower_verify.config import default_params
+from windrower_verify.sim import cascade, layout, scenarios, vehicle
+from windrower_verify.sim._jit import HAVE_NUMBA
+
+
+@pytest.fixture(scope="module")
+def params():
+    return default_params()
+
+
+def _forced(monkeypatch, kernel, used):
+    real = cascade.run_rows
+
+    def run_rows(*args, **kw):
+        kw["kernel"] = kernel
+        used.append(kernel)
+        return real(*args, **kw)
+
+    monkeypatch.setattr(cascade, "run_rows", run_rows)
+
+
+def _scenario(params, name, monkeypatch, kernel):
+    used = []
+    with monkeypatch.context() as m:
+        _forced(m, kernel, used)
+        if name == "field-path":
+            res = scenarios.field_path(params, scenarios.field_runs(params, scale=0.6))
+        else:
+            res = scenarios.run_scenario(params, name)
+    assert used and set(used) == {kernel}
+    return res
+
+
+@pytest.mark.parametrize("name", ["current-step", "cylinder-steps", "velocity-step", "field-path"])
+def test_every_scenario_is_bit_identical(params, name, monkeypatch):
+    ref = _scenario(params, name, monkeypatch, "per-run")
+    new = _scenario(params, name, monkeypatch, "lanes")
+    assert set(ref.columns) == set(new.columns)
+    for col in ref.columns:
+        a, b = np.asarray(ref.columns[col]), np.asarray(new.columns[col])
+        assert a.shape == b.shape and a.size > 0
+        assert np.array_equal(a, b), f"{name}: column {col} differs (max {np.nanmax(np.abs(a - b)):g})"
+
+
+def _mc_rows(params, n, scale):
+    rng = np.random.default_rng(7)
+    ka1, ka3 = float(params.cylinder.plant.ka1), float(params.cylinder.plant.ka3)
+    members = []
+    for _ in range(n):
+        u = rng.random(5)
+        members.append(params.with_overrides({
+            "cylinder.plant.ka1": ka1 * (0.8 + 0.4 * u[0]),
+            "cylinder.plant.kb1": ka1 * params.cylinder.plant.area_ratio * (0.8 + 0.4 * u[1]),
+            "cylinder.plant.ka3": ka3 * (0.8 + 0.4 * u[2]),
+            "cylinder.valve.i_at": float(params.cylinder.valve.i_at) * (0.95 + 0.1 * u[3]),
+            "sim.vehicle.can_delay": [0.1, 0.15, 0.2][int(3 * u[4])]}))
+    rows = layout.param_rows(members)
+    rows[:, layout.TERRAIN_SCALE] = scale * (0.5 + rng.random(n))
+    return rows
+
+
+def test_monte_carlo_batch_bit_identical_across_groups(params):
+    """40 runs: one full group of 32 lanes and one padded group; each run as the per-run kernel."""
+    rows = _mc_rows(params, 40, 0.6)
+    table, ds = vehicle.terrain_table(params)
+    n = int(round(25.0 / float(params.current.sample_time)))
+    ref = np.full(n, float(params.sim.terrain.reference_speed))
+    ref[: n // 5] = 0.0
+    a = cascade.run_rows(rows, "velocity", ref, table=table, table_ds=ds, kernel="per-run")
+    b = cascade.run_rows(rows, "velocity", ref, table=table, table_ds=ds, kernel="lanes")
+    assert np.array_equal(a.data, b.data)
+    # a run does not depend on its lane or on the other runs of its group
+    c = cascade.run_rows(rows[[37, 3, 21]], "velocity", ref, table=table, table_ds=ds, kernel="lanes")
+    assert np.array_equal(c.data, a.data[[37, 3, 21]])
+    # the runs differ (the test would pass trivially on identical rows otherwise)
+    assert np.ptp(a["v"][:, -1]) > 0.0
+
+
+def test_ideal_current_and_lifted_limits_bit_identical(params):
+    rows = layout.param_rows([params] * 3)
+    rows[1, layout.IDEAL_CURRENT] = 1.0
+    rows[2, layout.UMIN_I] = -5.0
+    n = int(round(6.0 / float(params.current.sample_time)))
+    ref = np.zeros(n)
+    ref[100:300], ref[300:] = 12.0, -7.0
+    a = cascade.run_rows(rows, "cylinder", ref, kernel="per-run", decimate=3)
+    b = cascade.run_rows(rows, "cylinder", ref, kernel="lanes", decimate=3)
+    assert np.array_equal(a.data, b.data)
+
+
+def test_columns_subset_equals_full_log(params):
+    rows = layout.param_rows([params] * 2)
+    ref = np.full(500, 5.0)
+    full = cascade.run_rows(rows, "velocity", ref, kernel="lanes")
+    for kernel in ("lanes", "per-run"):
+        part = cascade.run_rows(rows, "velocity", ref, columns=("v", "t"), kernel=kernel)
+        assert part.columns == ("t", "v") and part.data.shape[1] == 2
+        assert np.array_equal(part["v"], full["v"]) and np.array_equal(part.t, full.t)
+
+
+def test_auto_kernel_choice_and_bad_arguments(params):
+    rows = layout.param_rows([params] * cascade.LANES_MIN_BATCH)
+    ref = np.full(50, 5.0)
+    auto = cascade.run_rows(rows, "velocity", ref)
+    assert np.array_equal(auto.data, cascade.run_rows(rows, "velocity", ref, kernel="per-run").data)
+    with pytest.raises(ValueError, match="kernel"):
+        cascade.run_rows(rows, "velocity", ref, kernel="fast")
+    with pytest.raises(ValueError, match="columns"):
+        cascade.run_rows(rows, "velocity", ref, columns=("v", "speed"))
+    mixed = rows.copy()
+    mixed[1, layout.N_SUB] = 10
+    with pytest.raises(ValueError, match="lanes kernel"):
+        cascade.run_rows(mixed, "velocity", ref, kernel="lanes")
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="the plain-Python fallback is exercised without numba")
+def test_lanes_kernel_is_compiled():
+    from windrower_verify.sim import lanes
+    assert hasattr(lanes.run_lanes, "signatures")
