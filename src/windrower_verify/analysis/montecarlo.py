@@ -289,7 +289,7 @@ def _run_chunk(spec: dict, seed: int, start: int, count: int, u: np.ndarray | No
     ref = np.zeros(n_step)
     ref[np.arange(n_step) * tc >= st["t0"] - 1e-12] = st["v"]
     rows[:, layout.TERRAIN_SCALE] = 0.0
-    rs = cascade.run_rows(rows, "velocity", ref)
+    rs = cascade.run_rows(rows, "velocity", ref, columns=("t", "v"))
     metrics = _step_metrics(rs.t, rs["v"], st)
     del rs
     # field path, closed loop, each run at its own terrain scale
@@ -297,7 +297,8 @@ def _run_chunk(spec: dict, seed: int, start: int, count: int, u: np.ndarray | No
     n_field = int(round(fd["duration"] / tc))
     table, ds = vehicle.terrain_table(base)
     rows[:, layout.TERRAIN_SCALE] = cols["terrain_scale"]
-    rf = cascade.run_rows(rows, "velocity", np.full(n_field, fd["v"]), table=table, table_ds=ds)
+    rf = cascade.run_rows(rows, "velocity", np.full(n_field, fd["v"]), table=table, table_ds=ds,
+                          columns=("t", "v"))
     vf = rf["v"]
     fe = scenarios.field_error(rf.t, vf, fd["v"], fd["settle"])
     bad = ~np.all(np.isfinite(vf), axis=1)

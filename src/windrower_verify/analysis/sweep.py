@@ -15,16 +15,19 @@ Schur stability (all roots strictly inside the unit circle):
   the spectral radius from the quadratic formula;
 * degree >= 3: a vectorised Schur-Cohn reduction (one numpy pass per degree over the
   whole grid), together with the exact necessary conditions ``c(1) > 0`` and
-  ``(-1)^n c(-1) > 0``; the spectral radius from batched eigenvalues of the companion
-  matrices (``np.linalg.eigvals`` on a stacked array).
+  ``(-1)^n c(-1) > 0``; the spectral radius from
+  :func:`windrower_verify.analysis.spectral_radius.spectral_radius_rows`: Newton on the
+  dominant root seeded from the neighbouring grid point along axis1, certified by the
+  Schur-Cohn test of ``c(r z)``, the companion matrix's eigenvalues where that fails
+  (agreement with ``numpy.linalg.eigvals`` to 1e-11 relative plus LAPACK's own error).
 
 ``c(1)`` and ``c(-1)`` are evaluated through the factors (a factor ``z - 1`` gives an
 exact zero), so a loop with an integrator is reported marginal, not stable, at ``K = 0``.
 
 Numerical caveats: at a point within rounding of a stability boundary the verdict may go
 either way; for degree >= 3 the verdict (Schur-Cohn) and ``spectral_radius < 1``
-(eigenvalues) may then disagree.  Points with a multiple root carry the usual
-``sqrt(eps)`` error in ``spectral_radius``.
+(radius) may then disagree.  Points with a multiple root carry the usual
+``sqrt(eps)`` error in ``spectral_radius`` (``eps^(1/m)`` for an m-fold root).
 
 The grid is processed in chunks of whole rows of ``axis0``; the single-process run and
 the Dask run (``scheduler=``) use the same chunks and the same kernel, so on one machine
@@ -354,12 +357,10 @@ def _schur(poly: _Poly, shape: tuple) -> tuple[np.ndarray, np.ndarray]:
         q = a[:k] - gam * a[k:0:-1]
         denom = np.where(ok, q[0], 1.0)
         a = q / denom
-    pts = int(np.prod(shape)) if shape else 1
-    comp = np.zeros((pts, n, n))
-    comp[:, 0, :] = -np.stack(c[1:]).reshape(n, pts).T
-    idx = np.arange(n - 1)
-    comp[:, idx + 1, idx] = 1.0
-    radius = np.abs(np.linalg.eigvals(comp)).max(axis=-1).reshape(shape)
+    from .spectral_radius import spectral_radius_rows
+    coeffs = np.stack([np.broadcast_to(x, shape) for x in c])
+    rows = coeffs.reshape((n + 1, 1, -1) if len(shape) < 2 else (n + 1, shape[0], -1))
+    radius = spectral_radius_rows(rows).reshape(shape)
     return ok, radius
 
 

@@ -72,6 +72,12 @@ def run_lanes(P, mode, ref, n_steps, table, table_ds, out, decimate, init, logco
     branch = np.zeros(W)
     uc = np.zeros(W)
     can_head = 0
+    n_log = 0
+    logc = np.empty(N_COLUMNS, dtype=np.int64)     # logc[j]: the column logged in out[:, j]
+    for c in range(N_COLUMNS):
+        if logcol[c] >= 0:
+            logc[logcol[c]] = c
+            n_log += 1
     for b in range(W):
         i0 = init[min(b, B - 1)]
         S[Y * W + b] = i0[0]
@@ -120,8 +126,43 @@ def run_lanes(P, mode, ref, n_steps, table, table_ds, out, decimate, init, logco
             S[ON_A * W + b] = 1.0 if circuit > 0.0 else 0.0
             S[ON_B * W + b] = 1.0 if circuit < 0.0 else 0.0
             if log and b < B:
-                _log(out[b], logcol, r, t, S, b, y_ref[b], y_meas, branch[b], uc[b], v_ref, v_meas, u_vel[b],
-                     meas_a, meas_b, p, table, table_ds)
+                for c in range(n_log):
+                    col = logc[c]
+                    if col == 0:
+                        x = t
+                    elif col == 1:
+                        x = S[IREF * W + b]
+                    elif col == 2:
+                        x = meas_a - meas_b
+                    elif col == 3:
+                        x = S[XA0 * W + b] - S[XB0 * W + b]
+                    elif col == 4:
+                        x = S[SPOOL * W + b]
+                    elif col == 5:
+                        x = y_ref[b]
+                    elif col == 6:
+                        x = S[Y * W + b]
+                    elif col == 7:
+                        x = y_meas
+                    elif col == 8:
+                        x = branch[b]
+                    elif col == 9:
+                        x = uc[b]
+                    elif col == 10:
+                        x = v_ref
+                    elif col == 11:
+                        x = v_meas
+                    elif col == 12:
+                        x = S[V * W + b]
+                    elif col == 13:
+                        x = u_vel[b]
+                    elif col == 14:
+                        x = S[DIST * W + b]
+                    elif col == 15:
+                        x = p[L.TERRAIN_SCALE] * vehicle.terrain_load(table, table_ds, S[DIST * W + b])
+                    else:
+                        x = float(valve.region_of(S[SPOOL * W + b], p))
+                    out[b, c, r] = x
         # ---- the fine steps, one vectorised pass per stage
         for j in range(n_sub):
             ts = t + j * h
@@ -136,45 +177,6 @@ def run_lanes(P, mode, ref, n_steps, table, table_ds, out, decimate, init, logco
                 # a zero scale gives d = +-0 exactly (the table is finite): skip the look-up
                 S[DLOAD * W + b] = sc * vehicle.terrain_load(table, table_ds, S[DIST * W + b]) if sc != 0.0 else 0.0
             _vehicle(S, Q, h)
-
-
-@njit
-def _log(o, logcol, r, t, S, b, y_ref, y_meas, branch, uc, v_ref, v_meas, u_vel, meas_a, meas_b, p, table, ds):
-    """One sample of the logged columns (those with ``logcol >= 0``) of lane ``b``."""
-    if logcol[0] >= 0:
-        o[logcol[0], r] = t
-    if logcol[1] >= 0:
-        o[logcol[1], r] = S[IREF * W + b]
-    if logcol[2] >= 0:
-        o[logcol[2], r] = meas_a - meas_b
-    if logcol[3] >= 0:
-        o[logcol[3], r] = S[XA0 * W + b] - S[XB0 * W + b]
-    if logcol[4] >= 0:
-        o[logcol[4], r] = S[SPOOL * W + b]
-    if logcol[5] >= 0:
-        o[logcol[5], r] = y_ref
-    if logcol[6] >= 0:
-        o[logcol[6], r] = S[Y * W + b]
-    if logcol[7] >= 0:
-        o[logcol[7], r] = y_meas
-    if logcol[8] >= 0:
-        o[logcol[8], r] = branch
-    if logcol[9] >= 0:
-        o[logcol[9], r] = uc
-    if logcol[10] >= 0:
-        o[logcol[10], r] = v_ref
-    if logcol[11] >= 0:
-        o[logcol[11], r] = v_meas
-    if logcol[12] >= 0:
-        o[logcol[12], r] = S[V * W + b]
-    if logcol[13] >= 0:
-        o[logcol[13], r] = u_vel
-    if logcol[14] >= 0:
-        o[logcol[14], r] = S[DIST * W + b]
-    if logcol[15] >= 0:
-        o[logcol[15], r] = p[L.TERRAIN_SCALE] * vehicle.terrain_load(table, ds, S[DIST * W + b])
-    if logcol[16] >= 0:
-        o[logcol[16], r] = valve.region_of(S[SPOOL * W + b], p)
 
 
 @njit_simd
@@ -231,21 +233,23 @@ def _cylinder_linear(S, Q, h):
         yb = S[Y * W + b]
         iat, ibt = Q[(L.I_AT) * W + b], Q[(L.I_BT) * W + b]
         r = Q[(L.R3A) * W + b] if yb > 0.0 else Q[(L.R3B) * W + b]
-        ra = r * (iat - s) / (iat - Q[(L.I_AT_MIN) * W + b])
-        rb = r * (ibt + s) / (ibt - Q[(L.I_BT_MIN) * W + b])
         in_a = s >= 0.0 and s < iat
         in_b = s > -ibt and s < 0.0
-        rt = ra if in_a else (rb if in_b else 0.0)
+        # one division for whichever side applies (the other side's value is never used)
+        num = r * (iat - s) if in_a else r * (ibt + s)
+        den = iat - Q[(L.I_AT_MIN) * W + b] if in_a else ibt - Q[(L.I_BT_MIN) * W + b]
+        rt = num / den if (in_a or in_b) else 0.0
         S[RATE * W + b] = rt
-        # valve.region1_speed
+        # valve.region1_speed: load / ps is the same quotient on both sides, one sqrt for the side used
         iap, ibp = Q[(L.I_AP) * W + b], Q[(L.I_BP) * W + b]
         load = Q[(L.P_SPRING) * W + b] * yb / Q[(L.STROKE) * W + b]
-        ps = Q[(L.P_SUPPLY) * W + b]
-        drop_a = 1.0 - load / ps
-        drop_b = 1.0 + load / ps
-        spd_a = Q[(L.G_A) * W + b] * (s - iap) * math.sqrt(0.0 if 0.0 > drop_a else drop_a)
-        spd_b = -Q[(L.G_B) * W + b] * (-s - ibp) * math.sqrt(0.0 if 0.0 > drop_b else drop_b)
-        spd = spd_a if s >= iap else (spd_b if s <= -ibp else 0.0)
+        q = load / Q[(L.P_SUPPLY) * W + b]
+        side_a = s >= iap
+        drop = 1.0 - q if side_a else 1.0 + q
+        root = math.sqrt(0.0 if 0.0 > drop else drop)
+        spd_a = Q[(L.G_A) * W + b] * (s - iap) * root
+        spd_b = -Q[(L.G_B) * W + b] * (-s - ibp) * root
+        spd = spd_a if side_a else (spd_b if s <= -ibp else 0.0)
         y_lin = yb + spd * h
         S[Y * W + b] = yb if rt > 0.0 else y_lin
 
