@@ -125,6 +125,41 @@ def test_auto_kernel_choice_and_bad_arguments(params):
         cascade.run_rows(mixed, "velocity", ref, kernel="lanes")
 
 
+_NO_NUMBA = """
+import sys
+sys.modules["numba"] = None
+import numpy as np
+from windrower_verify.config import default_params
+from windrower_verify.sim import cascade, layout, vehicle
+from windrower_verify.sim._jit import HAVE_NUMBA
+assert not HAVE_NUMBA
+p = default_params()
+rows = layout.param_rows([p] * 2)
+rows[:, layout.TERRAIN_SCALE] = [0.0, 0.7]
+table, ds = vehicle.terrain_table(p)
+ref = np.full(12, 7.0)
+kw = dict(table=table, table_ds=ds, init=np.array([3.0, 2.0]))
+a = cascade.run_rows(rows, "velocity", ref, kernel="per-run", **kw)
+b = cascade.run_rows(rows, "velocity", ref, kernel="lanes", **kw)
+c = cascade.run_rows(rows, "velocity", ref, **kw)
+assert np.array_equal(a.data, b.data) and np.array_equal(a.data, c.data)
+print("ok")
+"""
+
+
+def test_plain_python_fallback_without_numba():
+    """Without numba both kernels run as plain Python and still agree bit for bit."""
+    import os
+    import subprocess
+    import sys
+    env = dict(os.environ)
+    src = str(__import__("pathlib").Path(cascade.__file__).resolve().parents[2])
+    env["PYTHONPATH"] = src + os.pathsep + env.get("PYTHONPATH", "")
+    out = subprocess.run([sys.executable, "-c", _NO_NUMBA], capture_output=True, text=True, env=env, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "ok"
+
+
 @pytest.mark.skipif(not HAVE_NUMBA, reason="the plain-Python fallback is exercised without numba")
 def test_lanes_kernel_is_compiled():
     from windrower_verify.sim import lanes

@@ -23,6 +23,11 @@ try:  # pragma: no cover - exercised by whichever environment runs the tests
         instead of raising, so a loop with divisions has no exit branch and can vectorise."""
         return _numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
 
+    def njit_simd_inline(fn):
+        """As :func:`njit_simd`, inlined into its callers by numba (constant arguments of the
+        caller then become constants of the inlined body)."""
+        return _numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")(fn)
+
     prange = _numba.prange
 except ImportError:  # pragma: no cover
     HAVE_NUMBA = False
@@ -32,4 +37,5 @@ except ImportError:  # pragma: no cover
 
     njit_parallel = njit
     njit_simd = njit
+    njit_simd_inline = njit
     prange = range

@@ -32,7 +32,7 @@ import numpy as np
 
 from . import current_pi, cylinder, switching, valve, vehicle, velocity_pid
 from . import layout as L
-from ._jit import njit, njit_simd
+from ._jit import njit, njit_simd, njit_simd_inline
 
 CAN_BUF = 17        # = cascade.CAN_BUF
 N_COLUMNS = 17      # = len(cascade.COLUMNS)
@@ -40,8 +40,10 @@ N_COLUMNS = 17      # = len(cascade.COLUMNS)
 #: known distance apart and the stage loops need no run-time alias checks to vectorise.
 W = 32
 # rows of the fine-step state block S[row * W + lane]
-XA0, XA1, XA2, XB0, XB1, XB2, SPOOL, Y, V, VF, DIST, RATE, UA, UB, ON_A, ON_B, IREF, DLOAD = range(18)
-N_S = 18
+XA0, XA1, XA2, XB0, XB1, XB2, SPOOL, Y, V, VF, DIST, RATE, UA, UB, ON_A, ON_B, IREF = range(17)
+# terrain look-up of the fine step: x = dist/ds, its fraction, inside flag, the two table indices and values
+TX, TF, TIN, TK0, TK1, T0, T1 = range(17, 24)
+N_S = 24
 
 
 @njit
@@ -87,6 +89,11 @@ def run_lanes(P, mode, ref, n_steps, table, table_ds, out, decimate, init, logco
         u_vel[b] = i0[0] / Pp[b, L.UNIT_MM]
         for j in range(CAN_BUF):
             can[b, j] = u_vel[b]
+    # with every terrain scale 0, d = 0 * (a finite load) = +-0 and 1 - d = 1: no look-up needed
+    terrain = False
+    for b in range(W):
+        if Q[L.TERRAIN_SCALE * W + b] != 0.0:
+            terrain = True
     for k in range(n_steps):
         t = k * tc
         # ---- controllers and logging (per run, the per-run step functions)
@@ -164,65 +171,119 @@ def run_lanes(P, mode, ref, n_steps, table, table_ds, out, decimate, init, logco
                         x = float(valve.region_of(S[SPOOL * W + b], p))
                     out[b, c, r] = x
         # ---- the fine steps, one vectorised pass per stage
+        last = table.shape[0] - 1
+        idle_a = _idle(S, XA0, ON_A)
+        idle_b = _idle(S, XB0, ON_B)
         for j in range(n_sub):
             ts = t + j * h
-            _electrical_spool(S, Q, ts)
-            _cylinder_linear(S, Q, h)
-            # scalar per lane: exp of the region-3 return where needed, the terrain load
-            for b in range(W):
-                rate = S[RATE * W + b]
-                if rate > 0.0:
-                    S[Y * W + b] = S[Y * W + b] * math.exp(-rate * h)
-                sc = Q[L.TERRAIN_SCALE * W + b]
-                # a zero scale gives d = +-0 exactly (the table is finite): skip the look-up
-                S[DLOAD * W + b] = sc * vehicle.terrain_load(table, table_ds, S[DIST * W + b]) if sc != 0.0 else 0.0
-            _vehicle(S, Q, h)
+            if not idle_a:
+                _circuit_a(S, Q, ts)
+            if not idle_b:
+                _circuit_b(S, Q, ts)
+            moving = _spool(S, Q)
+            if moving:
+                _cylinder_linear(S, Q, h)
+                for b in range(W):        # the region-3 return: scalar exp, only where needed
+                    rate = S[RATE * W + b]
+                    if rate > 0.0:
+                        S[Y * W + b] = S[Y * W + b] * math.exp(-rate * h)
+            else:
+                _blocked(S)
+            if terrain:
+                _terrain_index(S, table_ds, last)
+                for b in range(W):        # the gather of the terrain table (scalar)
+                    S[T0 * W + b] = table[int(S[TK0 * W + b])]
+                    S[T1 * W + b] = table[int(S[TK1 * W + b])]
+            _vehicle(S, Q, h, table[0], table[last])
 
 
 @njit_simd
-def _electrical_spool(S, Q, ts):
-    """PWM + dither -> both solenoid circuits (exact) -> spool lag; IDEAL_CURRENT runs take i_ref."""
+def _circuit_a(S, Q, ts):
     for b in range(W):
-        # current_pi.dither / pwm_output
+        _circuit_lane(S, Q, ts, b, XA0, UA, ON_A)
+
+
+@njit_simd
+def _circuit_b(S, Q, ts):
+    for b in range(W):
+        _circuit_lane(S, Q, ts, b, XB0, UB, ON_B)
+
+
+@njit_simd_inline
+def _circuit_lane(S, Q, ts, b, X, U, ON):
+    """PWM + dither -> one solenoid circuit [i, f1, f2] in rows X, X+1, X+2 of lane b
+    (current_pi.pwm_output, current_pi.electrical_step: exact per fine step, duty held).
+    Called with constant rows, so that the caller's loop sees fixed offsets."""
+    if True:
         amp = Q[(L.DITHER_U) * W + b]
         ph = ts * Q[(L.DITHER_F) * W + b] - math.floor(ts * Q[(L.DITHER_F) * W + b])
         dth = amp if ph < 0.5 else -amp
         dth = 0.0 if amp == 0.0 else dth
         umin = Q[(L.UMIN_I) * W + b]
         umax = Q[(L.UMAX_I) * W + b]
-        va = S[UA * W + b] + dth
-        va = umin if va < umin else (umax if va > umax else va)
-        va = va if S[ON_A * W + b] != 0.0 else 0.0
-        vb = S[UB * W + b] + dth
-        vb = umin if vb < umin else (umax if vb > umax else vb)
-        vb = vb if S[ON_B * W + b] != 0.0 else 0.0
-        # current_pi.electrical_step, circuit A then B
-        p0, p1, p2 = Q[(L.EL_PHI + 0) * W + b], Q[(L.EL_PHI + 1) * W + b], Q[(L.EL_PHI + 2) * W + b]
-        p3, p4, p5 = Q[(L.EL_PHI + 3) * W + b], Q[(L.EL_PHI + 4) * W + b], Q[(L.EL_PHI + 5) * W + b]
-        p6, p7, p8 = Q[(L.EL_PHI + 6) * W + b], Q[(L.EL_PHI + 7) * W + b], Q[(L.EL_PHI + 8) * W + b]
-        g0, g1, g2 = Q[(L.EL_GAM + 0) * W + b], Q[(L.EL_GAM + 1) * W + b], Q[(L.EL_GAM + 2) * W + b]
-        i0, f10, f20 = S[XA0 * W + b], S[XA1 * W + b], S[XA2 * W + b]
-        n0 = p0 * i0 + p1 * f10 + p2 * f20 + g0 * va
-        n1 = p3 * i0 + p4 * f10 + p5 * f20 + g1 * va
-        n2 = p6 * i0 + p7 * f10 + p8 * f20 + g2 * va
-        flush = va == 0.0 and abs(n0) < 1e-30 and abs(n1) < 1e-30 and abs(n2) < 1e-30
-        n0 = 0.0 if flush else n0
-        S[XA0 * W + b] = n0
-        S[XA1 * W + b] = 0.0 if flush else n1
-        S[XA2 * W + b] = 0.0 if flush else n2
-        i0, f10, f20 = S[XB0 * W + b], S[XB1 * W + b], S[XB2 * W + b]
-        m0 = p0 * i0 + p1 * f10 + p2 * f20 + g0 * vb
-        m1 = p3 * i0 + p4 * f10 + p5 * f20 + g1 * vb
-        m2 = p6 * i0 + p7 * f10 + p8 * f20 + g2 * vb
-        flush = vb == 0.0 and abs(m0) < 1e-30 and abs(m1) < 1e-30 and abs(m2) < 1e-30
-        m0 = 0.0 if flush else m0
-        S[XB0 * W + b] = m0
-        S[XB1 * W + b] = 0.0 if flush else m1
-        S[XB2 * W + b] = 0.0 if flush else m2
-        # valve.spool_step
-        i_net = n0 - m0
+        v = S[U * W + b] + dth
+        v = umin if v < umin else (umax if v > umax else v)
+        v = v if S[ON * W + b] != 0.0 else 0.0
+        i0, f10, f20 = S[X * W + b], S[(X + 1) * W + b], S[(X + 2) * W + b]
+        n0 = Q[(L.EL_PHI + 0) * W + b] * i0 + Q[(L.EL_PHI + 1) * W + b] * f10 + Q[(L.EL_PHI + 2) * W + b] * f20 \
+            + Q[(L.EL_GAM + 0) * W + b] * v
+        n1 = Q[(L.EL_PHI + 3) * W + b] * i0 + Q[(L.EL_PHI + 4) * W + b] * f10 + Q[(L.EL_PHI + 5) * W + b] * f20 \
+            + Q[(L.EL_GAM + 1) * W + b] * v
+        n2 = Q[(L.EL_PHI + 6) * W + b] * i0 + Q[(L.EL_PHI + 7) * W + b] * f10 + Q[(L.EL_PHI + 8) * W + b] * f20 \
+            + Q[(L.EL_GAM + 2) * W + b] * v
+        flush = v == 0.0 and abs(n0) < 1e-30 and abs(n1) < 1e-30 and abs(n2) < 1e-30
+        S[X * W + b] = 0.0 if flush else n0
+        S[(X + 1) * W + b] = 0.0 if flush else n1
+        S[(X + 2) * W + b] = 0.0 if flush else n2
+
+
+@njit_simd
+def _spool(S, Q):
+    """valve.spool_step on the net current; IDEAL_CURRENT runs take i_ref.  Returns the number
+    of lanes whose spool is outside the blocked regions 2A / 2B (valve.region_of)."""
+    moving = 0
+    for b in range(W):
+        i_net = S[XA0 * W + b] - S[XB0 * W + b]
         s_new = i_net + (S[SPOOL * W + b] - i_net) * Q[(L.SPOOL_DECAY) * W + b]
-        S[SPOOL * W + b] = S[IREF * W + b] if Q[(L.IDEAL_CURRENT) * W + b] != 0.0 else s_new
+        s = S[IREF * W + b] if Q[(L.IDEAL_CURRENT) * W + b] != 0.0 else s_new
+        S[SPOOL * W + b] = s
+        blocked = (s >= Q[(L.I_AT) * W + b] and s < Q[(L.I_AP) * W + b]) or \
+            (s > -Q[(L.I_BP) * W + b] and s <= -Q[(L.I_BT) * W + b])
+        moving += 0 if blocked else 1
+    return moving
+
+
+@njit_simd
+def _blocked(S):
+    """cylinder_step with every lane in region 2: rate 0 and y + 0 h (= y + 0.0, as there)."""
+    for b in range(W):
+        S[RATE * W + b] = 0.0
+        S[Y * W + b] = S[Y * W + b] + 0.0
+
+
+@njit_simd
+def _terrain_index(S, ds, last):
+    """vehicle.terrain_load's index arithmetic at the travelled distance (the gather follows)."""
+    for b in range(W):
+        x = S[DIST * W + b] / ds
+        fx = math.floor(x)
+        inside = x > 0.0 and fx < last
+        S[TX * W + b] = x
+        S[TF * W + b] = x - fx
+        S[TIN * W + b] = 1.0 if inside else 0.0
+        S[TK0 * W + b] = fx if inside else 0.0
+        S[TK1 * W + b] = fx + 1.0 if inside else 0.0
+
+
+@njit
+def _idle(S, X, ON):
+    """True when no lane drives the circuit and its state is exactly 0 in every lane: a fine
+    step then maps it to 0 again (Phi 0 + Gamma 0), so it can be skipped for the period."""
+    for b in range(W):
+        if S[ON * W + b] != 0.0 or S[X * W + b] != 0.0 or S[(X + 1) * W + b] != 0.0 \
+                or S[(X + 2) * W + b] != 0.0:
+            return False
+    return True
 
 
 @njit_simd
@@ -255,14 +316,18 @@ def _cylinder_linear(S, Q, h):
 
 
 @njit_simd
-def _vehicle(S, Q, h):
-    """Stroke limits, drivetrain (terrain load d in S[DLOAD]), speed sensor, travelled distance."""
+def _vehicle(S, Q, h, first, final):
+    """Stroke limits, terrain load (vehicle.terrain_load from the gathered T0, T1), drivetrain,
+    speed sensor, travelled distance."""
     for b in range(W):
         yb = S[Y * W + b]
         st = Q[L.STROKE * W + b]
         yb = st if yb > st else (-st if yb < -st else yb)
         S[Y * W + b] = yb
-        d = S[DLOAD * W + b]
+        f = S[TF * W + b]
+        mid = S[T0 * W + b] * (1.0 - f) + S[T1 * W + b] * f
+        load = first if S[TX * W + b] <= 0.0 else (mid if S[TIN * W + b] != 0.0 else final)
+        d = Q[L.TERRAIN_SCALE * W + b] * load
         target = Q[L.KV * W + b] * yb * (1.0 - d)
         vb = target + (S[V * W + b] - target) * Q[L.DRIVE_DECAY * W + b]
         S[V * W + b] = vb
