@@ -3,9 +3,14 @@
 ``bench()`` returns
   sim_realtime_factor      one 120 s field-path run (closed loop, calibrated terrain), one process
   batch_sim_seconds_per_s  a Monte-Carlo batch of 64 field-path runs with the region-1 gains
-                           perturbed, simulated seconds of all runs per wall second
+                           perturbed, simulated seconds of all runs per wall second (the
+                           default kernel: lanes, two groups of 32 runs, one per thread)
+  batch_lanes_speedup_vs_per_run
+                           the same batch on the per-run kernel (one run per thread) over the
+                           lanes kernel, wall-time ratio measured in the same run; both give
+                           the same bits (checked here too: batch_kernels_identical)
 Compilation (numba, cached), the terrain calibration and building the batch's parameter rows
-are done before timing; the batch runs one member per thread (numba prange).
+are done before timing.
 """
 
 from __future__ import annotations
@@ -48,11 +53,18 @@ def bench(batch: int = 64) -> dict:
     rows = layout.param_rows(members)
     rows[:, layout.TERRAIN_SCALE] = scale
     table, ds = vehicle.terrain_table(params)
-    many = lambda: cascade.run_rows(rows, "velocity", ref, table=table, table_ds=ds, decimate=10)
-    many()
-    t_many = _best(many, 2)
+    def many(kernel="auto"):
+        return cascade.run_rows(rows, "velocity", ref, table=table, table_ds=ds, decimate=10, kernel=kernel)
+
+    same = np.array_equal(many().data, many("per-run").data)
+    t_many, t_per_run = float("inf"), float("inf")
+    for _ in range(2):           # interleaved: both kernels see the same load
+        t_many = min(t_many, _best(many, 1))
+        t_per_run = min(t_per_run, _best(lambda: many("per-run"), 1))
     return {"sim_realtime_factor": duration / t_one,
             "batch_sim_seconds_per_s": batch * duration / t_many,
+            "batch_lanes_speedup_vs_per_run": t_per_run / t_many,
+            "batch_kernels_identical": bool(same),
             "batch_size": batch, "numba": HAVE_NUMBA}
 
 
