@@ -43,7 +43,9 @@ W = 32
 XA0, XA1, XA2, XB0, XB1, XB2, SPOOL, Y, V, VF, DIST, RATE, UA, UB, ON_A, ON_B, IREF = range(17)
 # terrain look-up of the fine step: x = dist/ds, its fraction, inside flag, the two table indices and values
 TX, TF, TIN, TK0, TK1, T0, T1 = range(17, 24)
-N_S = 24
+# measured currents (Gf outputs) and the current PI state (current_pi.S_U, S_E, S_CIRCUIT)
+MA, MB, CU, CE, CC = range(24, 29)
+N_S = 29
 
 
 @njit
@@ -65,7 +67,6 @@ def run_lanes(P, mode, ref, n_steps, table, table_ds, out, decimate, init, logco
     n_vel = int(P[0, L.N_VEL])
     h = P[0, L.H]
     tc = P[0, L.TC]
-    s_cur = np.zeros((W, current_pi.N_STATE))
     s_cyl = np.zeros((W, switching.N_STATE))
     s_vel = np.zeros((W, velocity_pid.N_STATE))
     can = np.zeros((W, CAN_BUF))
@@ -102,10 +103,11 @@ def run_lanes(P, mode, ref, n_steps, table, table_ds, out, decimate, init, logco
             can_head = (can_head + 1) % CAN_BUF
         log = k % decimate == 0
         r = k // decimate
+        _measure(S, Q)
         for b in range(W):
             p = Pp[b]
-            meas_a = p[L.EL_MEAS] * S[XA0 * W + b] + p[L.EL_MEAS + 1] * S[XA1 * W + b] + p[L.EL_MEAS + 2] * S[XA2 * W + b]
-            meas_b = p[L.EL_MEAS] * S[XB0 * W + b] + p[L.EL_MEAS + 1] * S[XB1 * W + b] + p[L.EL_MEAS + 2] * S[XB2 * W + b]
+            meas_a = S[MA * W + b]
+            meas_b = S[MB * W + b]
             y_meas = cylinder.measure_position(S[Y * W + b], p)
             v_meas = S[VF * W + b]
             v_ref = 0.0
@@ -125,13 +127,6 @@ def run_lanes(P, mode, ref, n_steps, table, table_ds, out, decimate, init, logco
                     uc[b] = u
             else:
                 S[IREF * W + b] = ref[k]
-            if p[L.IDEAL_CURRENT] == 0.0:
-                ua, ub = current_pi.current_pi_step(s_cur[b], p, S[IREF * W + b], meas_a, meas_b)
-                S[UA * W + b] = ua
-                S[UB * W + b] = ub
-            circuit = s_cur[b, current_pi.S_CIRCUIT]
-            S[ON_A * W + b] = 1.0 if circuit > 0.0 else 0.0
-            S[ON_B * W + b] = 1.0 if circuit < 0.0 else 0.0
             if log and b < B:
                 for c in range(n_log):
                     col = logc[c]
@@ -170,6 +165,7 @@ def run_lanes(P, mode, ref, n_steps, table, table_ds, out, decimate, init, logco
                     else:
                         x = float(valve.region_of(S[SPOOL * W + b], p))
                     out[b, c, r] = x
+        _current_pi(S, Q)           # 100 Hz current PI of every lane (after the logging: as _run_one)
         # ---- the fine steps, one vectorised pass per stage
         last = table.shape[0] - 1
         idle_a = _idle(S, XA0, ON_A)
@@ -195,6 +191,46 @@ def run_lanes(P, mode, ref, n_steps, table, table_ds, out, decimate, init, logco
                     S[T0 * W + b] = table[int(S[TK0 * W + b])]
                     S[T1 * W + b] = table[int(S[TK1 * W + b])]
             _vehicle(S, Q, h, table[0], table[last])
+
+
+@njit_simd
+def _measure(S, Q):
+    """current_pi.measured_current of both return lines, every lane."""
+    for b in range(W):
+        m0, m1, m2 = Q[(L.EL_MEAS) * W + b], Q[(L.EL_MEAS + 1) * W + b], Q[(L.EL_MEAS + 2) * W + b]
+        S[MA * W + b] = m0 * S[XA0 * W + b] + m1 * S[XA1 * W + b] + m2 * S[XA2 * W + b]
+        S[MB * W + b] = m0 * S[XB0 * W + b] + m1 * S[XB1 * W + b] + m2 * S[XB2 * W + b]
+
+
+@njit_simd
+def _current_pi(S, Q):
+    """current_pi.current_pi_step of every lane as selects (lanes with IDEAL_CURRENT keep their
+    state: the per-run kernel does not call the PI for them), then the drivers' on flags."""
+    for b in range(W):
+        i_ref = S[IREF * W + b]
+        c = 1.0 if i_ref > 0.0 else (-1.0 if i_ref < 0.0 else 0.0)       # circuit_of
+        # every load unconditional (a load under a condition keeps the loop from vectorising)
+        cu, ce, cc0 = S[CU * W + b], S[CE * W + b], S[CC * W + b]
+        ma, mb = S[MA * W + b], S[MB * W + b]
+        changed = c != cc0
+        su = 0.0 if changed else cu
+        se = 0.0 if changed else ce
+        meas = ma if c > 0.0 else mb
+        e = abs(i_ref) - meas
+        u = su + Q[(L.KPI) * W + b] * (e - Q[(L.ZERO_I) * W + b] * se)
+        umin, umax = Q[(L.UMIN_I) * W + b], Q[(L.UMAX_I) * W + b]
+        u = umin if u < umin else (umax if u > umax else u)
+        active = c != 0.0
+        # a lane with IDEAL_CURRENT never runs the PI: its state and duties stay at their initial 0
+        run = Q[(L.IDEAL_CURRENT) * W + b] == 0.0
+        S[CU * W + b] = (u if active else su) if run else 0.0
+        S[CE * W + b] = (e if active else se) if run else 0.0
+        S[CC * W + b] = c if run else 0.0
+        S[UA * W + b] = (u if c > 0.0 else 0.0) if run else 0.0
+        S[UB * W + b] = (u if c < 0.0 else 0.0) if run else 0.0
+        cc = S[CC * W + b]
+        S[ON_A * W + b] = 1.0 if cc > 0.0 else 0.0
+        S[ON_B * W + b] = 1.0 if cc < 0.0 else 0.0
 
 
 @njit_simd
@@ -245,7 +281,8 @@ def _spool(S, Q):
     for b in range(W):
         i_net = S[XA0 * W + b] - S[XB0 * W + b]
         s_new = i_net + (S[SPOOL * W + b] - i_net) * Q[(L.SPOOL_DECAY) * W + b]
-        s = S[IREF * W + b] if Q[(L.IDEAL_CURRENT) * W + b] != 0.0 else s_new
+        i_ref = S[IREF * W + b]
+        s = i_ref if Q[(L.IDEAL_CURRENT) * W + b] != 0.0 else s_new
         S[SPOOL * W + b] = s
         blocked = (s >= Q[(L.I_AT) * W + b] and s < Q[(L.I_AP) * W + b]) or \
             (s > -Q[(L.I_BP) * W + b] and s <= -Q[(L.I_BT) * W + b])
@@ -293,12 +330,14 @@ def _cylinder_linear(S, Q, h):
         s = S[SPOOL * W + b]
         yb = S[Y * W + b]
         iat, ibt = Q[(L.I_AT) * W + b], Q[(L.I_BT) * W + b]
-        r = Q[(L.R3A) * W + b] if yb > 0.0 else Q[(L.R3B) * W + b]
+        r3a, r3b = Q[(L.R3A) * W + b], Q[(L.R3B) * W + b]
+        iatmin, ibtmin = Q[(L.I_AT_MIN) * W + b], Q[(L.I_BT_MIN) * W + b]
+        r = r3a if yb > 0.0 else r3b
         in_a = s >= 0.0 and s < iat
         in_b = s > -ibt and s < 0.0
         # one division for whichever side applies (the other side's value is never used)
         num = r * (iat - s) if in_a else r * (ibt + s)
-        den = iat - Q[(L.I_AT_MIN) * W + b] if in_a else ibt - Q[(L.I_BT_MIN) * W + b]
+        den = iat - iatmin if in_a else ibt - ibtmin
         rt = num / den if (in_a or in_b) else 0.0
         S[RATE * W + b] = rt
         # valve.region1_speed: load / ps is the same quotient on both sides, one sqrt for the side used
