@@ -12,7 +12,8 @@ Public API (imported lazily, so ``import windrower_verify.sim`` stays cheap)::
     sim_claims(params)              computed verdicts of the simulation claims
 
 Blocks (fixed-rate step functions with explicit state, C-like): current_pi, deadzone,
-switching, velocity_pid (controllers); valve, cylinder, vehicle (plant); cascade (rates).
+switching, velocity_pid (controllers); valve, cylinder, vehicle (plant); cascade (rates);
+lanes (the batch kernel with the run axis innermost, bit-identical to cascade's per-run kernel).
 """
 
 from __future__ import annotations

@@ -10,6 +10,11 @@ time grid.  Per 100 Hz period k (t = k Tc)::
     fine step  PWM + dither -> solenoids + filters (exact) -> spool -> valve -> cylinder
                -> drivetrain + sensor (exact) -> travelled distance
 
+Two kernels step that grid with the same arithmetic and give the same bits: the per-run
+kernel (:func:`_run_one`, one run after another, one run per thread) and the lanes kernel
+(:mod:`.lanes`: groups of 32 runs stepped together with the run axis innermost, each stage
+one vectorised loop), which :func:`run_rows` uses from ``LANES_MIN_BATCH`` runs on.
+
 Modes (what the reference drives): ``current`` (i_ref, A), ``cylinder`` (y_ref, mm,
 velocity loop open: the drivetrain still runs), ``velocity`` (v_ref, km/h).
 """
