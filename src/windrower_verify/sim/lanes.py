@@ -3,10 +3,13 @@
 :func:`windrower_verify.sim.cascade._run_one` steps one run at a time: every fine step
 walks the whole plant of one run, so nothing vectorises and every branch (valve region,
 duty limits, dither half-period, idle circuit) is a mispredictable jump.  Here a group of
-runs is stepped together: per fine step one loop over the runs for each stage, with the
-state of all runs in ``(B,)`` arrays and the parameters in a transposed ``(N_PARAMS, B)``
-block, every branch written as a select, so that LLVM vectorises the stages (AVX2 /
-AVX-512: 4 or 8 runs per instruction).  The one operation that does not vectorise
+:data:`W` runs (padded with copies of the last run) is stepped together: per fine step one
+loop over the runs for each stage, with the state in a flat block ``S[row * W + lane]`` and
+the parameters in ``Q[field * W + lane]`` (``W`` a compile-time constant, so the rows are a
+known distance apart and no run-time alias checks are needed), every branch written as a
+select and every load unconditional, so that LLVM vectorises the stages (4 runs per AVX2
+instruction).  Divisions follow numpy's error model (``inf``, not an exception, for a
+division by zero, which the validated configuration domain excludes).  The one operation that does not vectorise
 without Intel's SVML, ``exp`` of the region-3 return, runs in a separate scalar loop over
 the runs whose spool is in region 3.
 
@@ -16,9 +19,15 @@ double precision without fast-math (no reassociation, no fused multiply-add cont
 and ``sqrt``, ``floor`` and division are correctly rounded in vector and scalar form
 alike, so each run's trajectory is the per-run kernel's **bit for bit**, whatever its
 position in the batch and whatever else is in the batch (``tests/test_sim_lanes.py``
-checks every scenario and a Monte-Carlo batch for exact equality).  The controllers (100 Hz
-current PI, 20 Hz cylinder and velocity modules) run once per base period per run and
-call the per-run step functions themselves.
+checks every scenario and a Monte-Carlo batch for exact equality).  The measured currents
+and the 100 Hz current PI are vectorised passes as well (:mod:`.current_pi`'s arithmetic as
+selects); the 20 Hz cylinder and velocity modules, the position sensor and the logging run
+once per base period per run and call the per-run step functions themselves.
+
+Work skipped where it provably changes nothing: a solenoid circuit that no lane drives and
+whose state is exactly 0 in every lane (a fine step maps 0 to 0), the cylinder stage when
+every lane's spool is in a blocked region (rate 0, ``y + 0``), the terrain look-up when
+every terrain scale is 0 (``1 - 0 * load = 1`` for the finite table).
 
 Without numba (:mod:`._jit`) this module runs as plain Python and is much slower than the
 per-run kernel; :func:`windrower_verify.sim.cascade.run_rows` then uses the per-run kernel.
@@ -30,7 +39,7 @@ import math
 
 import numpy as np
 
-from . import current_pi, cylinder, switching, valve, vehicle, velocity_pid
+from . import cylinder, switching, valve, vehicle, velocity_pid
 from . import layout as L
 from ._jit import njit, njit_simd, njit_simd_inline
 
@@ -204,8 +213,8 @@ def _measure(S, Q):
 
 @njit_simd
 def _current_pi(S, Q):
-    """current_pi.current_pi_step of every lane as selects (lanes with IDEAL_CURRENT keep their
-    state: the per-run kernel does not call the PI for them), then the drivers' on flags."""
+    """current_pi.current_pi_step of every lane as selects (a lane with IDEAL_CURRENT keeps its
+    zero state: the per-run kernel never calls the PI for it), then the drivers' on flags."""
     for b in range(W):
         i_ref = S[IREF * W + b]
         c = 1.0 if i_ref > 0.0 else (-1.0 if i_ref < 0.0 else 0.0)       # circuit_of
