@@ -31,7 +31,10 @@ either way; for degree >= 3 the verdict (Schur-Cohn) and ``spectral_radius < 1``
 
 The grid is processed in chunks of whole rows of ``axis0``; the single-process run and
 the Dask run (``scheduler=``) use the same chunks and the same kernel, so on one machine
-their results are identical bit for bit.  On a cluster of different machines the
+their results are identical bit for bit.  (The spectral radius of a point is refined from
+its neighbour along axis1, or along axis0 for a one-key map, within a chunk; for a
+one-key map a different ``chunk_points`` can therefore change the last bits of
+``spectral_radius``, never the verdict.)  On a cluster of different machines the
 transcendental functions (``exp``) of another numpy build may differ in the last bit.
 """
 
