@@ -18,6 +18,16 @@ try:  # pragma: no cover - exercised by whichever environment runs the tests
     def njit_parallel(fn):
         return _numba.njit(cache=True, nogil=True, parallel=True)(fn)
 
+    def njit_simd(fn):
+        """As :func:`njit` with numpy's error model: a float division by zero gives inf/nan
+        instead of raising, so a loop with divisions has no exit branch and can vectorise."""
+        return _numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
+
+    def njit_simd_inline(fn):
+        """As :func:`njit_simd`, inlined into its callers by numba (constant arguments of the
+        caller then become constants of the inlined body)."""
+        return _numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")(fn)
+
     prange = _numba.prange
 except ImportError:  # pragma: no cover
     HAVE_NUMBA = False
@@ -26,4 +36,6 @@ except ImportError:  # pragma: no cover
         return fn
 
     njit_parallel = njit
+    njit_simd = njit
+    njit_simd_inline = njit
     prange = range
