@@ -51,6 +51,8 @@ def _add_loop_options(p: argparse.ArgumentParser) -> None:
 def build_parser() -> argparse.ArgumentParser:
     ap = _Parser(prog="windrower-verify",
                  description="Stability and design verification of the Foster et al. (2005) windrower cascade controller.")
+    from . import __version__
+    ap.add_argument("--version", action="version", version=f"windrower-verify {__version__}")
     sub = ap.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
 
