@@ -15,9 +15,12 @@ CLAIMS = {"CUR-SIM-VS-EXP", "CYL-SWITCHING", "CYL-TRACKING", "VEL-SIM", "VEL-FIE
           "DZ-EQ6", "DZ-EQ7", "DZ-EQ8"}
 
 
-@pytest.mark.slow
-def test_validate_entries_computed():
-    entries = validation.validate(default_params())
+def test_validate_entries_computed(shipped_results):
+    """The validation entries of the session's results document (validation.validate, once);
+    the record type is frozen and serialises to the contract's keys."""
+    with pytest.raises(AttributeError):
+        validation.ValidationEntry("x", "a", "s", True, "n", True).agrees = False
+    entries = shipped_results["validation"]
     assert len(entries) >= 6
     ids = [e["id"] for e in entries]
     assert len(set(ids)) == len(ids)

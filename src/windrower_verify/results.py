@@ -117,7 +117,7 @@ ROBUSTNESS_SEED = 0
 def validation(params: Params) -> list:
     """Analysis predictions checked by running the reference implementation."""
     from .validation import validate
-    return validate(params)
+    return [e.to_dict() for e in validate(params)]
 
 
 SCOPES = ("full", "gate")

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
+from dataclasses import dataclass
 
 import control as ct
 import numpy as np
@@ -124,9 +125,31 @@ def _runs_for(params: Params) -> _Runs:
 PAPER_COMPARISONS = frozenset({"VEL-STEP-POLES", "VEL-GV-ID", "VEL-FIELD-SIM"})
 
 
-def _entry(id_, analysis, simulation, agrees, note) -> dict:
-    return {"id": id_, "analysis": analysis, "simulation": simulation, "agrees": bool(agrees), "note": note,
-            "gating": id_ not in PAPER_COMPARISONS}
+@dataclass(frozen=True)
+class ValidationEntry:
+    """One prediction of the analyses checked on the reference implementation.
+
+    ``gating`` is False for the entries whose other side is the paper's identified model or
+    experiment (:data:`PAPER_COMPARISONS`): findings about the paper, reported, not gated."""
+
+    id: str
+    analysis: str
+    simulation: str
+    agrees: bool
+    note: str
+    gating: bool
+
+    def __getitem__(self, name: str):
+        return self.to_dict()[name]
+
+    def to_dict(self) -> dict:
+        return {"id": self.id, "analysis": self.analysis, "simulation": self.simulation, "agrees": self.agrees,
+                "note": self.note, "gating": self.gating}
+
+
+def _entry(id_, analysis, simulation, agrees, note) -> ValidationEntry:
+    return ValidationEntry(str(id_), str(analysis), str(simulation), bool(agrees), str(note),
+                           id_ not in PAPER_COMPARISONS)
 
 
 # --------------------------------------------------------------------------- current loop
@@ -155,7 +178,7 @@ def _converges(e: np.ndarray, tol: float) -> bool:
     return bool(np.all(np.isfinite(tail)) and np.max(tail) < tol)
 
 
-def current_entries(runs: _Runs) -> list[dict]:
+def current_entries(runs: _Runs) -> list[ValidationEntry]:
     params = runs.params
     out = []
     lin = loops.current_loop(params, with_filter=False)
@@ -235,7 +258,7 @@ def _cyl_runs(params: Params, kcps, step: float, duration: float, ideal: bool, l
     return r
 
 
-def cylinder_entries(runs: _Runs) -> list[dict]:
+def cylinder_entries(runs: _Runs) -> list[ValidationEntry]:
     params = runs.params
     out = []
     loopA = loops.cylinder_loop(params, 1, "A")
@@ -443,7 +466,7 @@ def identification(runs: _Runs) -> dict:
     return runs.get("identification", go)
 
 
-def velocity_entries(runs: _Runs) -> list[dict]:
+def velocity_entries(runs: _Runs) -> list[ValidationEntry]:
     params = runs.params
     out = []
     m = velocity_step_metrics(runs)
@@ -511,8 +534,8 @@ def field_sensitivity(runs: _Runs) -> list[tuple[float, float]]:
 
 # --------------------------------------------------------------------------- public
 
-def validate(params: Params) -> list[dict]:
-    """The validation list (id, analysis, simulation, agrees, note), every entry computed."""
+def validate(params: Params) -> list[ValidationEntry]:
+    """The validation entries (id, analysis, simulation, agrees, note, gating), every one computed."""
     runs = _runs_for(params)
     out = current_entries(runs) + cylinder_entries(runs)
     sw = switching_metrics(runs)
