@@ -1,4 +1,11 @@
-"""Exact stability intervals (sympy) against independent numerics, and textbook systems."""
+"""Stability gain intervals (exact_range.py) against independent numerics, and textbook systems.
+
+The independent check is python-control's loop model (models/, a separate derivation):
+numpy roots of c(z, K) = den_L(z) + K num_L(z) on a dense K grid and bisection on the
+spectral radius.
+"""
+
+import math
 
 import control as ct
 import numpy as np
@@ -7,6 +14,7 @@ import sympy as sp
 
 from windrower_verify.analysis import exact_range as er
 from windrower_verify.analysis.rootlocus import model_for
+
 
 def same_roots(a, b, atol):
     """Multisets of roots equal within atol (greedy nearest matching)."""
@@ -25,12 +33,81 @@ LOOPS = ["current", "current.with_filter", "cylinder.branch1.A", "cylinder.branc
          "cylinder.branch3.B", "cylinder.branch4.A", "velocity", "velocity.with_delay"]
 
 
+# --------------------------------------------------------------------------- independent numerics
+
+def _numeric_char(params, name):
+    """(den, num) of 1 + K L(z) from the python-control model, descending floats."""
+    L = ct.tf(model_for(params, name).open_loop(1.0))
+    return np.asarray(L.num[0][0], float), np.asarray(L.den[0][0], float)
+
+
+def _rho_fn(params, name):
+    num, den = _numeric_char(params, name)
+
+    def rho(k):
+        c = np.polyadd(den, k * num)
+        return float(np.max(np.abs(np.roots(c))))
+    return rho
+
+
+def _bisect_boundary(rho, a, b, steps=60):
+    """A gain in [a, b] where rho(k) - 1 changes sign (rho(a) < 1 <= rho(b) or reverse)."""
+    sa = rho(a) < 1
+    for _ in range(steps):
+        m = 0.5 * (a + b)
+        if (rho(m) < 1) == sa:
+            a = m
+        else:
+            b = m
+    return 0.5 * (a + b)
+
+
+def check_against_scan(params, name, gi, n=401):
+    """Scan K on a grid around the interval: the grid's stable run through the configured
+    gain must be the reported interval, its ends (by bisection) the reported bounds."""
+    rho = _rho_fn(params, name)
+    k0 = float(params.get_path(gi.gain_key))
+    pts = [b.value for b in gi.boundaries] + [k0]
+    span = 2.5 * max(abs(x) for x in pts) + 1e-3
+    ks = np.linspace(-span, span, n)
+    stable = np.array([rho(k) < 1 for k in ks])
+    if gi.empty:
+        assert gi.unstable_at_every_gain and not gi.stable_intervals
+        # the grid may graze the circle within rounding: demand a clear margin
+        assert all(rho(k) > 1 - 1e-9 for k in ks), name
+        assert not any(gi.contains(k) for k in ks)
+        return
+    inside = np.array([gi.contains(k) for k in ks])
+    near = lambda k: any(abs(k - b) <= 1e-6 * max(1.0, abs(b)) + 2 * span / n for b in pts)  # noqa: E731
+    in_any = lambda k: any((lo is None or lo < k) and (hi is None or k < hi)  # noqa: E731
+                           for lo, hi in gi.stable_intervals)
+    for k, s, i in zip(ks, stable, inside):
+        if near(k):
+            continue
+        assert s == in_any(k), (name, k, s)
+        if i:
+            assert s, (name, k)
+    for b, inward in ((gi.lower, +1), (gi.upper, -1)):
+        if b is None:
+            continue
+        eps = 1e-6 * max(1.0, abs(b))
+        if b == 0:
+            assert rho(inward * eps) < 1, (name, b)
+            continue
+        assert rho(b + inward * eps) < 1, (name, b)
+        if rho(b - inward * eps) > 1:
+            kb = _bisect_boundary(rho, b + inward * eps, b - inward * eps)
+            assert math.isclose(kb, b, rel_tol=1e-8, abs_tol=1e-12), (name, kb, b)
+
+
+# --------------------------------------------------------------------------- the shipped design
+
 @pytest.mark.parametrize("name", LOOPS)
 def test_bound_is_a_numeric_sign_change(params, name):
     """Largest pole magnitude < 1 just inside each bound and > 1 just outside."""
     gi = er.gain_interval(params, name)
     m = model_for(params, name)
-    rho = lambda k: np.max(np.abs(m.char_poles(k)))
+    rho = lambda k: np.max(np.abs(m.char_poles(k)))  # noqa: E731
     assert gi.contains(m.gain) and rho(m.gain) < 1
     for b, inward in ((gi.lower, +1), (gi.upper, -1)):
         if b is None:
@@ -41,6 +118,7 @@ def test_bound_is_a_numeric_sign_change(params, name):
             assert rho(eps) < 1 and rho(-eps) > 1
         else:
             assert rho(b + inward * eps) < 1 < rho(b - inward * eps), (name, b)
+    check_against_scan(params, name, gi)
 
 
 @pytest.mark.parametrize("name", LOOPS)
@@ -55,13 +133,36 @@ def test_exact_char_poly_matches_python_control(params, name):
     assert same_roots(roots, pc, 1e-6), name
 
 
+def test_shipped_numbers_and_methods(params):
+    cur = er.gain_interval(params, "current")
+    assert cur.lower == 0 and cur.lower_exact == "0" and cur.methods == ("exact-rational", "exact-closed-form")
+    assert cur.upper_exact == "10000/(181*tanh(5/2))"
+    assert math.isclose(cur.upper, float(sp.N(sp.sympify(cur.upper_exact), 30)), rel_tol=1e-15)
+    assert math.isclose(cur.upper, 55.998, rel_tol=1e-4)
+    cyl = er.gain_interval(params, "cylinder.branch1.A")
+    assert cyl.methods == ("exact-rational", "exact-rational") and cyl.upper_exact == "4500000/5569"
+    fil = er.gain_interval(params, "current.with_filter")
+    assert fil.methods[1] == "certified-interval" and math.isclose(fil.upper, 44.151, rel_tol=1e-4)
+    # the certified text is an enclosure of the bound
+    lo, hi = _ball_ends(fil.upper_exact)
+    assert lo <= fil.upper <= hi and hi - lo < 1e-20
+    vel = er.gain_interval(params, "velocity")
+    assert vel.upper_exact == "1/(102*tanh(1/34))"
+    for gi in (cur, cyl, fil, vel):
+        assert not gi.empty and not gi.unstable_at_every_gain and not gi.budget_exceeded
+
+
+def _ball_ends(text):
+    mid, rad = text.strip("[]").split("+/-")
+    return float(mid) - float(rad), float(mid) + float(rad)
+
+
 def test_current_bound_closed_form(params):
     # 0 < Kpi < 2 (1 + a) / (0.724 Kc (1 - a)), a = e^-5: the Jury condition c(-1) > 0
     gi = er.gain_interval(params, "current")
     a = np.exp(-5)
     assert np.isclose(gi.upper, 2 * (1 + a) / (0.724 * 0.05 * (1 - a)), rtol=1e-12)
     assert gi.lower == 0
-    assert np.isclose(float(sp.sympify(gi.upper_exact)), gi.upper, rtol=1e-14)
 
 
 def test_cylinder_bound_closed_form(params):
@@ -71,41 +172,172 @@ def test_cylinder_bound_closed_form(params):
     assert gi.upper_exact == str(sp.Rational(2.25) / (sp.Rational("0.05569") * sp.Rational("0.05")))
 
 
-# --- textbook systems with known answers (the machinery apart from the windrower) ---
+# --------------------------------------------------------------------------- the reported failures
 
-def _interval_for(den, num, k0):
-    cp = er.CharPoly("textbook", "k", sp.expand(den), sp.expand(num))
-    return er._interval_cached(cp, k0)
+def test_full_precision_time_constant_is_fast_and_right(params):
+    p = params.with_overrides({"velocity.time_constant": 2.0662404681453306})
+    for name in ("velocity", "velocity.with_delay"):
+        gi = er.gain_interval(p, name)
+        assert gi.contains(p.velocity.kp) and not gi.budget_exceeded
+        check_against_scan(p, name, gi)
+    assert er.gain_interval(p, "velocity").methods[1] == "exact-closed-form"
 
+
+@pytest.mark.parametrize("samples", [6.6, 7.4, 10.0, 20.0])
+def test_long_fractional_and_whole_delays(params, samples):
+    p = params.with_overrides({"velocity.delay": samples * params.velocity.sample_time})
+    gi = er.gain_interval(p, "velocity.with_delay")
+    assert not gi.budget_exceeded
+    check_against_scan(p, "velocity.with_delay", gi)
+
+
+def test_no_derivative_with_fractional_delay(params):
+    """tau_d = 0 makes z a common factor of D and N (the old nroots crashed here)."""
+    p = params.with_overrides({"velocity.tau_d": 0.0, "velocity.delay": 0.17})
+    for name in ("velocity", "velocity.with_delay"):
+        gi = er.gain_interval(p, name)
+        assert not gi.empty
+        check_against_scan(p, name, gi)
+
+
+def test_unstable_at_every_gain_is_empty(params):
+    p = params.with_overrides({"cylinder.branch2.pole": 1.0, "cylinder.branch2.zero": -0.5})
+    for name in ("cylinder.branch2.A", "cylinder.branch2.B"):
+        gi = er.gain_interval(p, name)
+        assert gi.empty and gi.unstable_at_every_gain and gi.stable_intervals == ()
+        assert gi.lower is None and gi.upper is None and gi.methods == (None, None)
+        assert not gi.contains(p.cylinder.branch2.kcp) and not gi.contains(0.0) and not gi.contains(-1e3)
+        check_against_scan(p, name, gi)
+    # a non-empty interval is not flagged
+    gi = er.gain_interval(params, "cylinder.branch2.A")
+    assert not gi.empty and not gi.unstable_at_every_gain
+
+
+# --------------------------------------------------------------------------- random configurations
+
+def _random_overrides(rng, loop):
+    u = lambda a, b: float(rng.uniform(a, b))  # noqa: E731
+    tc = u(0.002, 0.02)
+    o = {"current.sample_time": tc, "sim.fine_step": tc / 4,
+         "cylinder.sample_time": tc * int(rng.integers(1, 11)), "velocity.sample_time": tc * int(rng.integers(1, 11))}
+    o["sim.vehicle.can_delay"] = o["velocity.sample_time"]
+    if loop.startswith("current"):
+        o.update({"current.kpi": u(1, 40), "current.zero": u(-0.9, 0.9), "current.plant_gain": u(0.02, 0.1),
+                  "current.solenoid_pole": u(200, 900)})
+        if loop == "current.with_filter":
+            o["current.filter_num"] = [u(20, 80), u(2e4, 6e4)]
+            o["current.filter_den"] = [1.0, u(500, 1000), u(3e4, 6e4)]
+    elif loop.startswith("cylinder"):
+        b = loop.split(".")[1]
+        zc = u(-0.9, 0.9)
+        o.update({"cylinder.plant.ka1": u(0.02, 0.1), "cylinder.plant.kb1": u(0.02, 0.12),
+                  f"cylinder.{b}.kcp": u(1, 60), f"cylinder.{b}.zero": zc, f"cylinder.{b}.pole": u(zc + 0.01, 0.995)})
+    else:
+        o.update({"velocity.kp": u(0.02, 0.4), "velocity.tau_i": u(0.3, 3), "velocity.tau_d": u(0, 0.8),
+                  "velocity.plant_gain": u(2, 10), "velocity.time_constant": u(0.3, 3)})
+        if loop == "velocity.with_delay":
+            frac = u(0.05, 0.95) if rng.random() < 0.6 else 0.0
+            o["velocity.delay"] = o["velocity.sample_time"] * (int(rng.integers(0, 21)) + frac)
+    return o
+
+
+RANDOM_LOOPS = ["current", "current.with_filter", "cylinder.branch1.A", "cylinder.branch3.B", "velocity",
+                "velocity.with_delay"]
+
+
+@pytest.mark.parametrize("name", RANDOM_LOOPS)
+def test_random_full_precision_configurations(params, name):
+    rng = np.random.default_rng(sum(map(ord, name)))
+    for _ in range(3):
+        p = params.with_overrides(_random_overrides(rng, name))
+        gi = er.gain_interval(p, name)
+        assert not gi.budget_exceeded
+        assert all(b.method in er.METHODS for b in gi.boundaries)
+        check_against_scan(p, name, gi)
+
+
+def test_budget_fallback_is_reported(params):
+    """With no time at all the exact forms are skipped and the bounds stay certified."""
+    p = params.with_overrides({"velocity.time_constant": 1.2345678901234567})
+    er._interval_cached.cache_clear()
+    gi = er.gain_interval(p, "velocity", budget_s=0.0)
+    assert gi.budget_exceeded and gi.methods[1] == "certified-interval"
+    ref = er.gain_interval(p, "velocity")
+    assert not ref.budget_exceeded and ref.methods[1] == "exact-closed-form"
+    assert math.isclose(gi.upper, ref.upper, rel_tol=1e-15)
+
+
+# --------------------------------------------------------------------------- textbook systems (interval_of)
 
 def test_textbook_integrator_with_unit_delay():
     # 1 + K/(z(z-1)) : z^2 - z + K, stable for 0 < K < 1 (|a0| < 1)
-    gi = _interval_for(er.z * (er.z - 1), sp.Integer(1), 0.5)
-    assert gi.lower == 0 and np.isclose(gi.upper, 1.0) and gi.upper_exact == "1"
+    gi = er.interval_of([1, -1, 0], [1], 0.5)
+    assert gi.lower == 0 and gi.upper == 1.0 and gi.upper_exact == "1"
+    assert gi.methods == ("exact-rational", "exact-rational")
+    assert gi.boundary_kinds == ("z=1", "complex pair on |z| = 1")
 
 
 def test_textbook_first_order():
     # z - 0.5 + K: stable for -0.5 < K < 1.5
-    gi = _interval_for(er.z - sp.Rational(1, 2), sp.Integer(1), 0.0)
-    assert np.isclose(gi.lower, -0.5) and np.isclose(gi.upper, 1.5)
+    gi = er.interval_of([1, -0.5], [1], 0.0)
+    assert gi.lower == -0.5 and gi.upper == 1.5
+    assert gi.boundary_kinds == ("z=1", "z=-1")
+
+
+@pytest.mark.parametrize("num, expected", [([1], (-0.5, 0.5)), ([1, 0], (-0.5, 2.5))])
+def test_textbook_jury_degree_two(num, expected):
+    """z^2 - z + 0.5 + K N(z); Jury: |a0| < 1, 1 + a1 + a0 > 0, 1 - a1 + a0 > 0.
+    N = 1: a0 = 0.5 + K, a1 = -1 -> -0.5 < K < 0.5.  N = z: a1 = K - 1 -> -0.5 < K < 2.5."""
+    gi = er.interval_of([1, -1, 0.5], num, 0.0)
+    assert (gi.lower, gi.upper) == expected
+
+
+def test_textbook_algebraic_bound():
+    """z^3 + K (z + 1): Schur-Cohn for a monic cubic, complex pair on the circle where
+    1 - a0^2 - a1 + a0 a2 = 0 -> 1 - K^2 - K = 0, K = (sqrt 5 - 1)/2; z = 1 at K = -1/2."""
+    gi = er.interval_of([1, 0, 0, 0], [1, 1], 0.0)
+    assert gi.lower == -0.5
+    assert math.isclose(gi.upper, (math.sqrt(5) - 1) / 2, rel_tol=1e-15)
+    assert gi.methods == ("exact-rational", "exact-algebraic")
+    assert gi.upper_exact.startswith("root of K**2 + K - 1 = 0 in [")
 
 
 def test_textbook_triple_pole_gain_margin_8():
     """1/(s+1)^3 has gain margin 8: the continuous Routh bound, checked through the
-    bilinear machinery at a tiny sample time (Tustin keeps the j-axis crossing)."""
-    s = sp.symbols("s")
+    machinery at a tiny sample time (Tustin keeps the j-axis crossing)."""
     T = sp.Rational(1, 1000)
-    # Tustin s = 2/T (z-1)/(z+1): (s+1)^3 + K = 0  ->  polynomial in z
-    den = sp.expand(((2 / T) * (er.z - 1) + (er.z + 1)) ** 3)
-    num = sp.expand((er.z + 1) ** 3)
-    gi = _interval_for(den, num, 1.0)
-    assert np.isclose(gi.upper, 8.0, rtol=1e-9) and np.isclose(gi.lower, -1.0, rtol=1e-9)
+    zz = sp.Symbol("zz")
+    den = sp.Poly(sp.expand(((2 / T) * (zz - 1) + (zz + 1)) ** 3), zz).all_coeffs()
+    num = sp.Poly(sp.expand((zz + 1) ** 3), zz).all_coeffs()
+    gi = er.interval_of(den, num, 1.0)
+    assert math.isclose(gi.upper, 8.0, rel_tol=1e-12) and math.isclose(gi.lower, -1.0, rel_tol=1e-12)
     gm, *_ = ct.stability_margins(ct.tf([1], [1, 3, 3, 1]))
     assert np.isclose(gm, 8.0)
 
 
-def test_hurwitz_matrix_known_cubic():
-    # a3 s^3 + a2 s^2 + a1 s + a0: Delta_2 = a2 a1 - a3 a0
-    a3, a2, a1, a0 = sp.symbols("a3 a2 a1 a0")
-    H = er.hurwitz_matrix([a3, a2, a1, a0])
-    assert sp.expand(H[:2, :2].det() - (a2 * a1 - a3 * a0)) == 0
+def test_textbook_never_stable_reciprocal_roots():
+    """z^2 + K z + 1: the roots' product is 1, so never both inside: empty at every K."""
+    gi = er.interval_of([1, 0, 1], [1, 0], 0.0)
+    assert gi.empty and gi.unstable_at_every_gain and not gi.contains(0.0)
+
+
+def test_textbook_common_root_on_the_circle():
+    """D and N share z = 1: a root on the circle at every gain."""
+    gi = er.interval_of([1, -1.5, 0.5], [1, -1], 0.1)
+    assert gi.empty and gi.unstable_at_every_gain
+
+
+def test_textbook_transcendental_coefficients_are_certified():
+    """(z - 1)(z - a) + K (1 - a)(z + 1/4), a = e^-5 (the current loop's shape): z = 1 at
+    K = 0, z = -1 at 2 (1 + a) = K (1 - a) 3/4, K = 8/(3 tanh(5/2)) ~ 2.68."""
+    a = sp.exp(-5)
+    gi = er.interval_of([1, -(1 + a), a], [1 - a, (1 - a) / 4], 0.5)
+    assert gi.lower == 0 and math.isclose(gi.upper, 8 / (3 * math.tanh(2.5)), rel_tol=1e-15)
+    assert gi.methods == ("exact-rational", "exact-closed-form") and gi.upper_exact == "8/(3*tanh(5/2))"
+    # at K = 4 the roots are a real reciprocal pair: no root on the circle, no boundary
+    assert [b.kind for b in gi.boundaries] == ["z=1", "z=-1"]
+
+
+def test_configured_gain_unstable_reports_first_interval_above_zero():
+    gi = er.interval_of([1, -1, 0], [1], 3.0)
+    assert (gi.lower, gi.upper) == (0.0, 1.0) and not gi.contains(3.0) and not gi.empty

@@ -1,32 +1,97 @@
-"""Exact stability gain intervals with sympy.
+"""Stability gain intervals, exact where cheap and certified otherwise.
 
 For each loop the characteristic polynomial ``c(z, K) = D(z) + K N(z)`` is derived
 here symbolically, independently of the python-control models (the tests cross-check
 the two): printed decimals become exact rationals (0.276 -> 69/250) and ZOH poles stay
-as ``exp(...)``.  Stability is decided by the bilinear map ``z = (1 + w)/(1 - w)`` and
-Routh-Hurwitz: with ``P(w) = (1 - w)^n c((1 + w)/(1 - w))`` the loop is Schur stable iff
-``P`` is Hurwitz.  A root can only reach the unit circle where ``a_0(K) = 0`` (z = 1),
-``a_n(K) = 0`` (z = -1) or the Hurwitz minor ``Delta_{n-1}(K) = 0`` (a complex pair on
-the circle, Orlando's formula).  The real roots of those polynomials in ``K`` split the
-gain axis into intervals of constant stability; each interval is classified at an
-interior point, and the interval holding the configured gain is the result.  Bounds are
-exact sympy expressions where the defining factor has degree <= 2 in ``K`` and a
-``CRootOf``-style description (the polynomial and its 30-digit root) otherwise.
+as ``exp(...)`` atoms.  :func:`interval_of` does the same for any ``D`` and ``N``.
+
+Boundaries
+----------
+A root can only cross the unit circle at a gain where ``c(z, K)`` has a root on it:
+
+* ``z = 1``:  ``D(1) + K N(1) = 0`` and ``z = -1``: ``D(-1) + K N(-1) = 0`` (linear in K);
+* a complex pair ``z = exp(+-i theta)``, ``0 < theta < pi``: ``D(z) = -K N(z)`` with K
+  real, i.e. ``Im(D(z) conj N(z)) = 0``.  With ``x = cos(theta)`` this is
+  ``sin(theta) G(x) = 0`` for a polynomial ``G`` of degree < max(deg D, deg N)
+  (Chebyshev U), and then ``K = -P(x)/Q(x)`` with ``P = Re(D conj N)``,
+  ``Q = |N|^2`` (Chebyshev T).  Every real root of ``G`` in (-1, 1) with ``Q != 0`` is a
+  gain at which a root lies exactly on the circle, so no boundary is spurious;
+* the leading coefficient ``d_n + K n_n = 0`` (a root leaves through infinity; only
+  when ``deg N = deg D``).
+
+Between consecutive boundaries the stability is constant; each gap is classified at
+one rational gain inside it by the Schur-Cohn-Jury recursion.  The boundary gains are
+themselves never stable (a root is on the circle).
+
+Arithmetic and ``method``
+-------------------------
+* All coefficients rational (no ``exp`` atoms): flint ``fmpq_poly`` throughout.  The
+  real roots of ``G`` are isolated by ``fmpz_poly.complex_roots`` on its irreducible
+  factors (certified; real roots have exactly zero imaginary part), a boundary
+  ``K = -P(x)/Q(x)`` gets its minimal polynomial exactly (characteristic polynomial of
+  multiplication by ``-P/Q`` in ``Q[x]/(f)``), and the Schur-Cohn test runs on
+  rationals.  ``method`` is ``"exact-rational"`` (the bound is a rational number) or
+  ``"exact-algebraic"`` (``exact`` text ``"root of M(K) in [lo, hi]"``: the minimal
+  polynomial with integer coefficients and a rational isolating interval).
+* Coefficients with ``exp`` (or ``sqrt``) atoms (every ZOH loop): the atoms are
+  evaluated as arb balls; ``G``, ``P``, ``Q`` have ball coefficients; the roots of ``G``
+  are isolated with ``acb_poly.roots`` and each real one is certified by a sign change
+  of ``G`` across its enclosure; the Schur-Cohn test is run in ball arithmetic and only
+  a decided comparison is accepted.  Undecided steps are repeated at doubled precision
+  (128 to 4096 bits).  The bounds at ``z = +-1`` keep an exact closed form (``"exact-
+  closed-form"``, e.g. ``10000/(181*tanh(5/2))``) when the expression is small
+  (at most ``CLOSED_FORM_MAX_OPS`` operations); every other bound is
+  ``"certified-interval"``: its ``exact`` text is an arb ball ``[mid +/- rad]`` that
+  provably contains it.  A bound that is exactly 0 (an integrator: ``D(1) = 0``
+  symbolically) is ``"exact-rational"``.
+
+The path is chosen by the structure of the problem (rational or not, size of the
+closed form, degree ``ALGEBRAIC_MAX_DEGREE`` of an algebraic bound), so the output does
+not depend on the machine.  ``budget_s`` (default ``EXACT_BUDGET_S`` seconds per loop)
+is only a safety net: when it is exceeded, the remaining exact forms are skipped, the
+affected bounds are reported as ``"certified-interval"`` and ``budget_exceeded`` is
+True.  The certified path itself is bounded (at most six precision levels).
+
+The empty stable set
+--------------------
+A loop unstable at every gain has ``empty = True`` and ``unstable_at_every_gain =
+True``, ``stable_intervals = ()``, ``lower = upper = None`` and ``contains(k)`` False
+for every ``k``.  Otherwise ``lower`` / ``upper`` None means an unbounded side of a
+non-empty interval.  When the configured gain is unstable but some gain is stable, the
+reported interval is the first stable interval above 0 (or the last one below it),
+and ``contains(gain)`` is False.
+
+Numerical caveats: a certified bound is an enclosure, not a number; two boundaries
+closer than the 4096-bit resolution are merged (noted in ``note``).  Python floats in
+the inputs are read as the decimal they print (``repr``), as the configuration does.
 """
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
+from fractions import Fraction
 from functools import lru_cache
 
-import mpmath
-import numpy as np
+import flint
 import sympy as sp
+from flint import acb, acb_poly, arb, arb_poly, fmpq, fmpq_mat, fmpq_poly, fmpz_poly
 
 from ..config import Params
 from ..models.plants import delay_samples
 
 z, w, K = sp.symbols("z w K")
+
+#: Default wall-clock safety net per loop (seconds), see the module docstring.
+EXACT_BUDGET_S = 4.0
+#: Largest closed form (sympy operation count) kept as an exact bound.
+CLOSED_FORM_MAX_OPS = 40
+#: Largest degree of a boundary's minimal polynomial computed exactly.
+ALGEBRAIC_MAX_DEGREE = 24
+#: Working precisions (bits) of the certified path.
+PRECISIONS = (128, 256, 512, 1024, 2048, 4096)
+
+METHODS = ("exact-rational", "exact-algebraic", "exact-closed-form", "certified-interval")
 
 
 def R(x: float) -> sp.Rational:
@@ -43,7 +108,8 @@ class CharPoly:
     den: sp.Expr
     num: sp.Expr
     note: str = ""
-    exact: bool = True  # False: coefficients carried as 50-digit floats (too costly symbolically)
+    exact: bool = True  # False: den/num shown with 60-digit float coefficients (see recipe)
+    recipe: tuple | None = None  # exact data the certified machinery evaluates instead of den/num
 
     def expr(self) -> sp.Expr:
         return sp.expand(self.den + K * self.num)
@@ -57,7 +123,30 @@ class CharPoly:
 
 
 @dataclass(frozen=True)
+class Boundary:
+    """One boundary gain of the stable set.
+
+    ``value`` is the nearest float; ``exact`` the exact text (a rational, a closed form,
+    ``"root of M(K) in [lo, hi]"``) or, for ``"certified-interval"``, an arb ball that
+    contains the boundary; ``kind`` where the root meets the circle.
+    """
+
+    value: float
+    kind: str
+    method: str
+    exact: str
+
+
+@dataclass(frozen=True)
 class GainInterval:
+    """The stable gain interval holding the configured gain (see the module docstring).
+
+    ``lower``/``upper`` None: unbounded side, unless ``empty`` (no stable gain at all).
+    ``methods``: (lower, upper) method, one of ``METHODS`` or None for an unbounded
+    side.  ``stable_intervals``: every stable open interval, floats, None = unbounded.
+    ``boundaries``: every boundary gain found, ascending.
+    """
+
     name: str
     gain_key: str
     lower: float | None
@@ -67,10 +156,18 @@ class GainInterval:
     stable_intervals: tuple = field(default_factory=tuple)  # ((lo, hi), ...) floats, None = unbounded
     boundary_kinds: tuple = field(default_factory=tuple)    # ("z=1", "complex pair") per bound
     char_poly: str = ""
+    empty: bool = False
+    unstable_at_every_gain: bool = False
+    methods: tuple = (None, None)
+    budget_exceeded: bool = False
+    boundaries: tuple = field(default_factory=tuple)
+    note: str = ""
 
     def contains(self, k: float) -> bool:
-        lo = -mpmath.inf if self.lower is None else self.lower
-        hi = mpmath.inf if self.upper is None else self.upper
+        if self.empty:
+            return False
+        lo = float("-inf") if self.lower is None else self.lower
+        hi = float("inf") if self.upper is None else self.upper
         return lo < k < hi
 
 
@@ -84,25 +181,32 @@ def zoh_first_order(gain: sp.Expr, tau: sp.Expr, T: sp.Expr) -> tuple[sp.Expr, s
 
 def zoh_rational(num_s: list, den_s: list, T: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
     """Exact ZOH of a strictly proper G(s) with simple non-zero poles:
-    G(z) = (z - 1)/z * Z{G(s)/s}, Z{r/(s - p)} = r z/(z - e^{pT})."""
+    G(z) = (z - 1)/z * Z{G(s)/s}, Z{r/(s - p)} = r z/(z - e^{pT}).
+
+    The poles are sympy's radicals, the residues are left unsimplified (exact but
+    possibly long expressions; they are evaluated in ball arithmetic downstream)."""
     s = sp.symbols("s")
     N = sum(sp.nsimplify(c) * s ** i for i, c in enumerate(reversed(num_s)))
     D = sum(sp.nsimplify(c) * s ** i for i, c in enumerate(reversed(den_s)))
     poles = sp.roots(sp.Poly(D, s))
     if sum(poles.values()) != sp.degree(D, s) or any(m > 1 for m in poles.values()) or 0 in poles:
         raise ValueError("zoh_rational needs simple non-zero poles")
-    dD = sp.diff(D * s, s)
-    terms = [(sp.simplify(N.subs(s, 0) / dD.subs(s, 0)), sp.Integer(1))]
-    for p in poles:
-        terms.append((sp.simplify(N.subs(s, p) / dD.subs(s, p)), sp.exp(p * T)))
+    dD = sp.Poly(sp.expand(D * s), s).diff(s)
+    Np = sp.Poly(N, s)
+    const = Np.eval(0) / dD.eval(0)
+    terms = [(Np.eval(p) / dD.eval(p), sp.exp(p * T)) for p in sorted(poles, key=sp.default_sort_key)]
     # (z - 1)/z * sum r z/(z - q) = r0 + sum_{q != 1} r (z - 1)/(z - q)
-    const = terms[0][0]
-    dens = [z - q for _, q in terms[1:]]
+    dens = [z - q for _, q in terms]
     den = sp.Mul(*dens)
     num = const * den
-    for i, (r, q) in enumerate(terms[1:]):
+    for i, (r, q) in enumerate(terms):
         others = sp.Mul(*[d for j, d in enumerate(dens) if j != i])
         num += r * (z - 1) * others
+    # the z^m coefficient is r0 + sum r = the residue sum of G(s)/s, exactly 0 for a strictly
+    # proper G; unsimplified radicals would only carry it as a numerically zero expression
+    num = sp.Poly(sp.expand(num), z)
+    m = len(dens)
+    num = sum(c * z ** i for (i,), c in num.terms() if i < m)
     return sp.expand(num), sp.expand(den)
 
 
@@ -117,15 +221,68 @@ def current_char(params: Params, *, with_filter: bool = False) -> CharPoly:
         return CharPoly("current", "current.kpi", sp.expand(cden * pden), sp.expand(cnum * pnum),
                         "(z - 1)(z - a) + Kpi g (z - zero), a = exp(-500 T), g = Kc (1 - a)")
     # the filter acts on the continuous coil current: the loop plant is ZOH(Gs Gf)
-    gs_num = [R(c.plant_gain) * R(c.solenoid_pole)]
-    num_s = sp.Poly(sp.expand(gs_num[0] * sum(R(x) * sp.Symbol("s") ** i
-                                              for i, x in enumerate(reversed(c.filter_num)))), sp.Symbol("s"))
-    den_s = sp.Poly(sp.expand((sp.Symbol("s") + R(c.solenoid_pole)) * sum(
-        R(x) * sp.Symbol("s") ** i for i, x in enumerate(reversed(c.filter_den)))), sp.Symbol("s"))
-    fnum, fden = zoh_rational(num_s.all_coeffs(), den_s.all_coeffs(), T)
-    fnum, fden = (sp.N(e, 60) for e in (fnum, fden))
-    return CharPoly("current.with_filter", "current.kpi", sp.expand(cden * fden),
-                    sp.expand(cnum * fnum), "loop plant ZOH(Gs Gf): filter on the measurement").numeric()
+    s = sp.Symbol("s")
+    num_s = sp.Poly(sp.expand(R(c.plant_gain) * R(c.solenoid_pole) * sum(
+        R(x) * s ** i for i, x in enumerate(reversed(c.filter_num)))), s)
+    den_s = sp.Poly(sp.expand((s + R(c.solenoid_pole)) * sum(
+        R(x) * s ** i for i, x in enumerate(reversed(c.filter_den)))), s)
+    recipe = ("zoh", tuple(num_s.all_coeffs()), tuple(den_s.all_coeffs()), T, R(c.zero))
+    with flint.ctx.workprec(256):
+        fden, fnum = _zoh_balls(recipe[1], recipe[2], T)
+        ev = lambda cs: sum(sp.Float(str(x.mid().str(60, radius=False)), 60) * z ** i  # noqa: E731
+                            for i, x in enumerate(cs))
+        fden_e, fnum_e = ev(fden), ev(fnum)
+    return CharPoly("current.with_filter", "current.kpi", sp.expand(cden * fden_e), sp.expand(cnum * fnum_e),
+                    "loop plant ZOH(Gs Gf): filter on the measurement (shown to 60 digits; the interval "
+                    "uses the exact ZOH in ball arithmetic)", False, recipe)
+
+
+def _zoh_balls(num_s: tuple, den_s: tuple, T: sp.Rational) -> tuple[list, list]:
+    """Certified ball coefficients (ascending, at flint.ctx.prec) of the exact ZOH
+    G(z) = fnum/fden of a strictly proper G(s) = num_s/den_s (descending rationals) with
+    simple non-zero poles: fden = prod (z - e^{p T}),
+    fnum = r0 fden + sum_j r_j (z - 1) prod_{i != j} (z - e^{p_i T}), whose z^m term
+    (r0 + sum r_j, the residue sum of G(s)/s) is exactly 0 and dropped."""
+    fq = lambda cs: fmpq_poly([fmpq(int(sp.Rational(x).p), int(sp.Rational(x).q)) for x in reversed(cs)])  # noqa: E731
+    Ns, Ds = fq(num_s), fq(den_s)
+    if Ns.degree() >= Ds.degree():
+        raise ValueError("the ZOH needs a strictly proper G(s)")
+    Dz = fmpz_poly([int(x) for x in (Ds * Ds.denom()).coeffs()])
+    roots = Dz.complex_roots()
+    if any(m > 1 for _, m in roots) or Ds.coeffs()[0] == 0:
+        raise ValueError("the ZOH needs simple non-zero poles")
+    sD = Ds * fmpq_poly([0, 1])
+    dsD = sD.derivative()
+    ap = lambda p: acb_poly([acb(c) for c in p.coeffs()])  # noqa: E731
+    Na, dsDa = ap(Ns), ap(dsD)
+    Ta = acb(fmpq(int(T.p), int(T.q)))
+    r0 = Na(acb(0)) / dsDa(acb(0))
+    ps = [r for r, _ in roots]
+    qs = [(p * Ta).exp() for p in ps]
+    rs = [Na(p) / dsDa(p) for p in ps]
+    lin = [acb_poly([-q, acb(1)]) for q in qs]
+    den = acb_poly([acb(1)])
+    for f in lin:
+        den *= f
+    num = den * r0
+    for j, r in enumerate(rs):
+        term = acb_poly([acb(-1), acb(1)]) * r
+        for i, f in enumerate(lin):
+            if i != j:
+                term *= f
+        num += term
+    m = len(qs)
+    dc = [c.real for c in den.coeffs()]
+    nc = [c.real for c in num.coeffs()][:m]
+    return dc, nc
+
+
+def _recipe_factors(recipe: tuple) -> tuple[list, list]:
+    kind, num_s, den_s, T, zero = recipe
+    m = len(den_s) - 1
+    dfac = [_SymFactor([-1, 1]), _BallFactor(lambda: _zoh_balls(num_s, den_s, T)[0], m)]
+    nfac = [_SymFactor([-zero, 1]), _BallFactor(lambda: _zoh_balls(num_s, den_s, T)[1], m - 1)]
+    return dfac, nfac
 
 
 def cylinder_char(params: Params, branch: int, side: str) -> CharPoly:
@@ -165,7 +322,7 @@ def velocity_char(params: Params, *, delay: str = "none") -> CharPoly:
     gnum = R(v.plant_gain) * ((1 - e1) * z + (e1 - a))
     gden = z ** (d + 1) * (z - a)
     return CharPoly("velocity.with_delay", "velocity.kp", sp.expand(cden * gden), sp.expand(cnum * gnum),
-                    f"delay = {d} + {float(fr):.6g} samples (modified z-transform)").numeric()
+                    f"delay = {d} + {float(fr):.6g} samples (modified z-transform)")
 
 
 def char_for(params: Params, name: str) -> CharPoly:
@@ -186,180 +343,785 @@ def char_for(params: Params, name: str) -> CharPoly:
     raise KeyError(name)
 
 
-# --------------------------------------------------------------------------- Routh-Hurwitz
+# --------------------------------------------------------------------------- balls
 
-def bilinear(cz: sp.Expr) -> list[sp.Expr]:
-    """Coefficients a_n..a_0 (descending in w) of (1 - w)^n c((1 + w)/(1 - w))."""
-    cpoly = sp.Poly(cz, z)
-    n = cpoly.degree()
-    Pw = sp.Integer(0)
-    for (i,), ci in cpoly.terms():  # sum c_i (1 + w)^i (1 - w)^(n - i)
-        Pw += ci * sp.expand((1 + w) ** i * (1 - w) ** (n - i))
-    poly = sp.Poly(sp.expand(Pw), w)
-    coeffs = poly.all_coeffs()
-    return [sp.Integer(0)] * (n + 1 - len(coeffs)) + coeffs
+class _Undecided(Exception):
+    """A ball computation could not decide at the current precision."""
 
 
-def hurwitz_matrix(c: list) -> sp.Matrix:
-    """Hurwitz matrix of a polynomial with descending coefficients c[0] = a_n .. c[n] = a_0."""
-    n = len(c) - 1
-    H = sp.zeros(n, n)
-    for i in range(n):
-        for j in range(n):
-            idx = 2 * j - i + 1
-            if 0 <= idx <= n:
-                H[i, j] = c[idx]
-    return H
-
-
-def _real_roots_in_K(expr: sp.Expr) -> list[tuple[float, str, int]]:
-    """Real roots of a polynomial in K: (value, exact string, degree of its factor)."""
-    expr = sp.expand(expr)
-    if expr.free_symbols - {K}:
-        raise ValueError(f"unexpected symbols {expr.free_symbols}")
-    if not expr.has(K):
-        return []
-    poly = sp.Poly(expr, K)
-    out = []
-    if poly.degree() <= 2:
-        for r in sp.solve(poly.as_expr(), K):
-            val = complex(sp.N(r, 40))
-            if abs(val.imag) < 1e-25 * max(1.0, abs(val.real)):
-                out.append((float(val.real), sp.sstr(sp.simplify(r)), poly.degree()))
+def _acb_of(e: sp.Expr) -> acb:
+    """Ball enclosure of a real or complex sympy constant (at flint.ctx.prec)."""
+    if e.is_Integer:
+        return acb(int(e))
+    if e.is_Rational:
+        return acb(fmpq(int(e.p), int(e.q)))
+    if e.is_Float:
+        sign, man, ex, _ = e._mpf_
+        v = fmpq(int(man)) * (fmpq(2) ** ex if ex >= 0 else fmpq(1, 2 ** (-ex)))
+        return acb(-v if sign else v)
+    if e is sp.I:
+        return acb(0, 1)
+    if e is sp.pi:
+        return acb.pi()
+    if e is sp.E:
+        return acb(1).exp()
+    if isinstance(e, sp.Add):
+        out = acb(0)
+        for a in e.args:
+            out += _acb_of(a)
         return out
-    numeric = sp.Poly([sp.N(c, 60) for c in poly.all_coeffs()], K)
-    for r in numeric.nroots(n=30, maxsteps=200):
-        r = complex(r)
-        if abs(r.imag) < 1e-20 * max(1.0, abs(r.real)):
-            out.append((r.real, f"real root near {sp.N(r.real, 30)} of the degree-{poly.degree()} polynomial in K: "
-                        f"{sp.sstr(poly.as_expr())} = 0", poly.degree()))
+    if isinstance(e, sp.Mul):
+        out = acb(1)
+        for a in e.args:
+            out *= _acb_of(a)
+        return out
+    if isinstance(e, sp.Pow):
+        b, p = e.args
+        if p.is_Integer:
+            return _acb_of(b) ** int(p)
+        if p == sp.Rational(1, 2):
+            return _acb_of(b).sqrt()
+        if p == sp.Rational(-1, 2):
+            return 1 / _acb_of(b).sqrt()
+        return _acb_of(b) ** _acb_of(p)
+    fn = {sp.exp: acb.exp, sp.tanh: acb.tanh, sp.cosh: acb.cosh, sp.sinh: acb.sinh,
+          sp.cos: acb.cos, sp.sin: acb.sin, sp.log: acb.log, sp.coth: lambda x: 1 / x.tanh()}
+    for f, g in fn.items():
+        if isinstance(e, f):
+            return g(_acb_of(e.args[0]))
+    raise ValueError(f"cannot evaluate {e!r} in ball arithmetic")
+
+
+def _arb_of(e: sp.Expr) -> arb:
+    """Ball enclosure of a real sympy constant."""
+    v = _acb_of(e)
+    if not v.imag.contains(0):
+        raise ValueError(f"{e} is not real")
+    return v.real
+
+
+def _frac(x: arb) -> Fraction:
+    """An exact arb point (a midpoint or endpoint) as a Fraction."""
+    m, e = x.mid().man_exp()
+    m, e = int(m), int(e)
+    return Fraction(m * 2 ** e) if e >= 0 else Fraction(m, 2 ** (-e))
+
+
+def _ends(x: arb) -> tuple[Fraction, Fraction]:
+    return _frac(x.lower()), _frac(x.upper())
+
+
+def _sign(x: arb) -> int:
+    """+1 / -1 when certain, else raise _Undecided."""
+    if x > 0:
+        return 1
+    if x < 0:
+        return -1
+    raise _Undecided
+
+
+def _ball_text(x: arb) -> str:
+    return x.str(30, radius=True)
+
+
+# --------------------------------------------------------------------------- polynomial pieces
+
+def _cheb(kind: str, m: int) -> list[int]:
+    """Integer coefficients (ascending) of T_m or U_m."""
+    p = fmpz_poly.chebyshev_t(m) if kind == "T" else fmpz_poly.chebyshev_u(m)
+    return [int(c) for c in p.coeffs()]
+
+
+def _circle_polys(d: list, n: list, zero, add, mul, scal):
+    """Ascending coefficient lists of G, P, Q in x = cos(theta) (see the module docstring).
+
+    ``d``, ``n`` ascending coefficients of D and N; ``zero``, ``add``, ``mul`` and
+    ``scal`` (integer times element) give the arithmetic of the coefficient type."""
+    dn = max(len(d), len(n))
+    s = {}
+    for j, dj in enumerate(d):
+        for k, nk in enumerate(n):
+            s[j - k] = add(s.get(j - k, zero), mul(dj, nk))
+    t = {}
+    for i, ni in enumerate(n):
+        for k, nk in enumerate(n):
+            if i >= k:
+                t[i - k] = add(t.get(i - k, zero), mul(ni, nk))
+    G = [zero] * max(dn, 1)
+    P = [zero] * (dn + 1)
+    Q = [zero] * (len(n) + 1)
+    P[0] = s.get(0, zero)
+    Q[0] = t.get(0, zero)
+    for m in range(1, dn + 1):
+        sm, smm = s.get(m, zero), s.get(-m, zero)
+        diff = add(sm, scal(-1, smm))
+        tot = add(sm, smm)
+        for i, c in enumerate(_cheb("U", m - 1)):
+            if c:
+                G[i] = add(G[i], scal(c, diff))
+        for i, c in enumerate(_cheb("T", m)):
+            if c:
+                P[i] = add(P[i], scal(c, tot))
+        if m in t:
+            for i, c in enumerate(_cheb("T", m)):
+                if c:
+                    Q[i] = add(Q[i], scal(2 * c, t[m]))
+    return G, P, Q
+
+
+def _schur_stable(desc: list, is_zero_ok: bool = False):
+    """Schur-Cohn-Jury on descending coefficients (Fraction/fmpq exact, or arb balls).
+
+    True iff every root is strictly inside the unit circle; raises _Undecided when a
+    ball comparison cannot be decided."""
+    a = list(desc)
+    while len(a) > 1:
+        an, a0 = a[0], a[-1]
+        diff = abs(an) - abs(a0)
+        if isinstance(diff, arb):
+            if not (diff > 0 or diff < 0):
+                raise _Undecided
+        if not diff > 0:
+            return False
+        rev = a[::-1]
+        a = [an * x - a0 * y for x, y in zip(a, rev)][:-1]
+    return True
+
+
+def _simple_between(lo: Fraction | None, hi: Fraction | None) -> Fraction:
+    """A short rational strictly inside (lo, hi) (either side may be unbounded)."""
+    if lo is None and hi is None:
+        return Fraction(0)
+    if lo is None:
+        return Fraction(int(hi - max(1, abs(hi))) - 1)
+    if hi is None:
+        return Fraction(int(lo + max(1, abs(lo))) + 1)
+    mid = (lo + hi) / 2
+    den = 1
+    while True:
+        q = mid.limit_denominator(den)
+        if lo < q < hi:
+            return q
+        den *= 16
+
+
+# --------------------------------------------------------------------------- candidates
+
+@dataclass
+class _Cand:
+    lo: Fraction            # enclosure (lo == hi: exact rational)
+    hi: Fraction
+    value: float
+    kind: str
+    method: str
+    exact: str
+    key: tuple | None = None  # identity for exact equality (rational / algebraic)
+
+
+def _rat_cand(q: Fraction, kind: str) -> _Cand:
+    return _Cand(q, q, float(q), kind, "exact-rational", str(sp.Rational(q.numerator, q.denominator)),
+                 ("q", q))
+
+
+def _ball_cand(b: arb, kind: str) -> _Cand:
+    lo, hi = _ends(b)
+    return _Cand(lo, hi, float(b.mid()), kind, "certified-interval", _ball_text(b))
+
+
+def _poly_text(coeffs_asc: list[int]) -> str:
+    return sp.sstr(sp.Poly(list(reversed([sp.Integer(c) for c in coeffs_asc])), K).as_expr())
+
+
+class _SymFactor:
+    """A polynomial factor with exact sympy coefficients (ascending)."""
+
+    def __init__(self, coeffs):
+        c = [sp.sympify(x) for x in coeffs]
+        while len(c) > 1 and c[-1] == 0:
+            c.pop()
+        self.c = c
+        self.rational = all(x.is_Rational for x in c)
+        self._balls: dict = {}
+
+    def balls(self) -> list:
+        p = flint.ctx.prec
+        if p not in self._balls:
+            self._balls[p] = [_arb_of(x) for x in self.c]
+        return self._balls[p]
+
+    def fracs(self) -> fmpq_poly:
+        return fmpq_poly([fmpq(int(x.p), int(x.q)) for x in self.c])
+
+    def at(self, pt: int):
+        return ("sym", sp.expand(sum(x * pt ** i for i, x in enumerate(self.c))))
+
+    def lead(self):
+        return ("sym", self.c[-1])
+
+    @property
+    def degree(self) -> int:
+        return len(self.c) - 1 if any(x != 0 for x in self.c) else -1
+
+
+class _BallFactor:
+    """A polynomial factor known as certified balls at any precision: ``fn()`` returns
+    the ascending arb coefficients at ``flint.ctx.prec``."""
+
+    rational = False
+
+    def __init__(self, fn, degree: int):
+        self.fn = fn
+        self._deg = degree
+        self._balls: dict = {}
+
+    def balls(self) -> list:
+        p = flint.ctx.prec
+        if p not in self._balls:
+            self._balls[p] = list(self.fn())
+        return self._balls[p]
+
+    def at(self, pt: int):
+        return ("ball", sum((c * pt ** i for i, c in enumerate(self.balls())), arb(0)))
+
+    def lead(self):
+        return ("ball", self.balls()[-1])
+
+    @property
+    def degree(self) -> int:
+        return self._deg
+
+
+def _combine(vals: list):
+    """Product of factor values: ("zero", None) if a symbolic factor vanishes exactly,
+    ("sym", expr) when every factor is symbolic, else ("ball", arb)."""
+    if any(k == "sym" and v == 0 for k, v in vals):
+        return ("zero", None)
+    if all(k == "sym" for k, v in vals):
+        return ("sym", sp.Mul(*[v for _, v in vals]))
+    out = arb(1)
+    for k, v in vals:
+        out *= _arb_of(v) if k == "sym" else v
+    return ("ball", out)
+
+
+def _closed_form(e: sp.Expr) -> str | None:
+    """A short exact form of a constant in one exponential ``a = exp(-x)``, or None.
+
+    Only expressions whose ``exp`` atoms all have the argument ``+-x`` are handled: the
+    atom becomes a symbol, the rational function in it is cancelled over QQ (one
+    variable: cheap and bounded), ``(1 + a)/(1 - a)`` is written ``1/tanh(x/2)``.  Never
+    calls sympy's general ``simplify`` (which can run for minutes on several
+    incommensurate exponentials)."""
+    atoms = e.atoms(sp.exp)
+    args = {a.args[0] for a in atoms}
+    if not args or sp.count_ops(e) > 4 * CLOSED_FORM_MAX_OPS:
+        return None
+    x = next(iter(args))
+    if any(sp.expand(y - x) != 0 and sp.expand(y + x) != 0 for y in args):
+        return None
+    if _arb_of(x) < 0:
+        x = -x
+    elif not _arb_of(x) > 0:
+        return None
+    a = sp.Dummy("a")
+    es = e.xreplace({sp.exp(-x): a, sp.exp(x): 1 / a})
+    if es.has(sp.exp):
+        return None
+    r = sp.factor(sp.cancel(sp.together(es)))
+    for shape, make in (((1 + a) / (1 - a), lambda q: q / sp.tanh(x / 2)),
+                        ((1 - a) / (1 + a), lambda q: q * sp.tanh(x / 2))):
+        q = sp.cancel(r / shape)
+        if not q.has(a):
+            out = make(q)
+            break
+    else:
+        out = r.xreplace({a: sp.exp(-x)})
+    return sp.sstr(out) if sp.count_ops(out) <= CLOSED_FORM_MAX_OPS else None
+
+
+def _poly_mul_asc(a: list, b: list, zero) -> list:
+    out = [zero] * (len(a) + len(b) - 1)
+    for i, x in enumerate(a):
+        for j, y in enumerate(b):
+            out[i + j] = out[i + j] + x * y
     return out
 
 
-def _schur_stable_at(cz: sp.Expr, k: float) -> bool:
-    """Schur stability at one gain strictly inside a candidate interval: double-precision
-    roots when every root is clearly off the unit circle, 40-digit roots otherwise."""
-    coeffs = [complex(sp.N(c, 40)) for c in sp.Poly(cz.subs(K, sp.Float(k, 40)), z).all_coeffs()]
-    r = np.abs(np.roots(np.array(coeffs, dtype=complex)))
-    if len(r) and np.min(np.abs(r - 1.0)) > 1e-6:
-        return bool(np.max(r) < 1.0)
-    with mpmath.workdps(40):
-        roots = mpmath.polyroots(coeffs, maxsteps=200, extraprec=80)
-    return max(abs(complex(r)) for r in roots) < 1 - 1e-12
+class _Problem:
+    """c(z, K) = D(z) + K N(z), D and N given as products of factors."""
+
+    def __init__(self, dfac: list, nfac: list, budget_s: float):
+        self.dfac, self.nfac = dfac, nfac
+        self.rational = all(f.rational for f in dfac + nfac)
+        self.deg_d = sum(f.degree for f in dfac) if all(f.degree >= 0 for f in dfac) else -1
+        self.deg_n = sum(f.degree for f in nfac) if all(f.degree >= 0 for f in nfac) else -1
+        self.deadline = time.monotonic() + budget_s
+        self.budget_exceeded = False
+        self.notes: list[str] = []
+        self._minpoly_cache: dict = {}
+        self._closed: dict = {}
+
+    def over_budget(self) -> bool:
+        if time.monotonic() > self.deadline:
+            self.budget_exceeded = True
+        return self.budget_exceeded
+
+    # ---- numbers at a precision
+    def balls(self):
+        def prod(fs):
+            out = [arb(1)]
+            for f in fs:
+                out = _poly_mul_asc(out, f.balls(), arb(0))
+            return out
+        d, n = (prod(self.dfac) if self.deg_d >= 0 else [arb(0)]), (prod(self.nfac) if self.deg_n >= 0 else [arb(0)])
+        return d, n
+
+    def fracs(self):
+        def prod(fs):
+            out = fmpq_poly([1])
+            for f in fs:
+                out *= f.fracs()
+            return [Fraction(int(c.p), int(c.q)) for c in out.coeffs()] or [Fraction(0)]
+        return prod(self.dfac), prod(self.nfac)
+
+    # ---- linear boundaries (z = 1, z = -1, leading coefficient)
+    def linear(self) -> tuple[list[_Cand], bool]:
+        """Boundaries linear in K; second item True when a root sits on the circle for
+        every K (D and N both vanish at z = 1 or z = -1)."""
+        out, always = [], False
+        deg = max(self.deg_d, self.deg_n)
+        zero = ("zero", None)
+        lead_d = _combine([f.lead() for f in self.dfac]) if self.deg_d == deg else zero
+        lead_n = _combine([f.lead() for f in self.nfac]) if self.deg_n == deg else zero
+        at = lambda fs, pt: _combine([f.at(pt) for f in fs]) if fs else ("sym", sp.Integer(1))  # noqa: E731
+        specs = [("z=1", at(self.dfac, 1), at(self.nfac, 1)),
+                 ("z=-1", at(self.dfac, -1), at(self.nfac, -1)),
+                 ("leading coefficient 0 (root at infinity)", lead_d, lead_n)]
+        for kind, (dk, dv), (nk, nv) in specs:
+            if dk == "sym":
+                dv = sp.expand(dv)
+                dk = "zero" if dv == 0 else dk
+            if nk == "sym":
+                nv = sp.expand(nv)
+                nk = "zero" if nv == 0 else nk
+            if nk == "zero":
+                if dk == "zero" and not kind.startswith("leading"):
+                    always = True
+                continue
+            if dk == "zero":
+                out.append(_rat_cand(Fraction(0), kind))
+                continue
+            if dk == "sym" and nk == "sym" and dv.is_Rational and nv.is_Rational:
+                out.append(_rat_cand(-Fraction(int(dv.p), int(dv.q)) / Fraction(int(nv.p), int(nv.q)), kind))
+                continue
+            if dk == "ball" or nk == "ball":
+                db = dv if dk == "ball" else _arb_of(dv)
+                nb = nv if nk == "ball" else _arb_of(nv)
+                if nb.contains(0):
+                    raise _Undecided
+                out.append(_ball_cand(-db / nb, kind))
+                continue
+            ratio = -dv / nv
+            ball = _arb_of(ratio)
+            if kind not in self._closed:
+                self._closed[kind] = None if self.over_budget() else _closed_form(ratio)
+            text = self._closed[kind]
+            c = _ball_cand(ball, kind)
+            if text is not None:
+                c.method, c.exact = "exact-closed-form", text
+            out.append(c)
+        return out, always
+
+    # ---- complex-pair boundaries, exact
+    def pairs_exact(self) -> tuple[list[_Cand], bool]:
+        d, n = self.fracs()
+        zero = Fraction(0)
+        G, P, Q = _circle_polys(d, n, zero, lambda a, b: a + b, lambda a, b: a * b, lambda c, a: c * a)
+        qp = lambda c: fmpq_poly([fmpq(x.numerator, x.denominator) for x in c])  # noqa: E731
+        G, P, Q = qp(G), qp(P), qp(Q)
+        if G.is_zero():
+            H = P.derivative() * Q - P * Q.derivative()
+            if H.is_zero():
+                return [], False
+            return self._exact_roots_to_cands(H, P, Q, "root on |z| = 1 (extreme of K(theta))")
+        return self._exact_roots_to_cands(G, P, Q, "complex pair on |z| = 1")
+
+    def _exact_roots_to_cands(self, G: fmpq_poly, P, Q, kind: str) -> tuple[list[_Cand], bool]:
+        out, always = [], False
+        num = fmpz_poly([int(c) for c in (G * G.denom()).coeffs()]) if G.degree() >= 0 else None
+        _, facs = num.factor()
+        for f, _mult in facs:
+            fq = fmpq_poly([fmpq(int(c)) for c in f.coeffs()])
+            if fq.degree() < 1:
+                continue
+            roots = [r for r, _ in f.complex_roots() if r.imag.is_zero()]
+            if not roots:
+                continue
+            # f divides Q: N vanishes on the circle at these theta (if f | P too, D does)
+            if (Q % fq).is_zero():
+                if (P % fq).is_zero() and any(r.real > -1 and r.real < 1 for r in roots):
+                    always = True
+                continue
+            for r in roots:
+                x = r.real
+                if not (x > -1 and x < 1):
+                    if x.contains(1) or x.contains(-1):  # only an exact +-1 (linear f) remains
+                        if fq.degree() == 1:
+                            continue
+                        raise _Undecided
+                    continue
+                out.append(self._exact_value(fq, P, Q, r.real, kind))
+        return out, always
+
+    def _exact_value(self, f: fmpq_poly, P, Q, x: arb, kind: str) -> _Cand:
+        """The boundary K = -P(x)/Q(x) at the root x of the irreducible f."""
+        kball = -arb_poly([arb(c) for c in P.coeffs()])(x) / arb_poly([arb(c) for c in Q.coeffs()])(x)
+        if f.degree() == 1:
+            c0, c1 = f.coeffs()
+            xr = -Fraction(int(c0.p), int(c0.q)) / Fraction(int(c1.p), int(c1.q))
+            pv = sum((Fraction(int(c.p), int(c.q)) * xr ** i for i, c in enumerate(P.coeffs())), Fraction(0))
+            qv = sum((Fraction(int(c.p), int(c.q)) * xr ** i for i, c in enumerate(Q.coeffs())), Fraction(0))
+            return _rat_cand(-pv / qv, kind)
+        if f.degree() > ALGEBRAIC_MAX_DEGREE or self.over_budget():
+            c = _ball_cand(kball, kind)
+            if f.degree() <= ALGEBRAIC_MAX_DEGREE:
+                self.notes.append("time budget exceeded before an exact algebraic bound")
+            return c
+        mp = self._minpoly(f, P, Q)
+        mz = fmpz_poly([int(c) for c in (mp * mp.denom()).coeffs()])
+        if mz.degree() == 1:
+            c0, c1 = (int(c) for c in mz.coeffs())
+            return _rat_cand(Fraction(-c0, c1), kind)
+        hits = [r.real for r, _ in mz.complex_roots() if r.imag.is_zero() and r.real.overlaps(kball)]
+        if len(hits) != 1:
+            raise _Undecided
+        lo, hi = _ends(hits[0])
+        coeffs = [int(c) for c in mz.coeffs()]
+        key = ("alg", tuple(coeffs), float(hits[0].mid()))
+        return _Cand(lo, hi, float(hits[0].mid()), kind, "exact-algebraic",
+                     f"root of {_poly_text(coeffs)} = 0 in [{lo}, {hi}]", key)
+
+    def _minpoly(self, f: fmpq_poly, P, Q) -> fmpq_poly:
+        key = (str(f), str(P), str(Q))
+        if key in self._minpoly_cache:
+            return self._minpoly_cache[key]
+        g, s, _t = Q.xgcd(f)
+        inv = s / g.coeffs()[0]
+        alpha = (-(P % f) * inv) % f
+        deg = f.degree()
+        M = fmpq_mat(deg, deg)
+        cur = fmpq_poly([1])
+        for j in range(deg):
+            col = (alpha * cur) % f
+            cs = col.coeffs()
+            for i in range(deg):
+                M[i, j] = cs[i] if i < len(cs) else 0
+            cur = (cur * fmpq_poly([0, 1])) % f
+        cp = fmpq_poly(M.charpoly().coeffs())
+        _, facs = cp.factor()
+        mp = facs[0][0]
+        self._minpoly_cache[key] = mp
+        return mp
+
+    # ---- complex-pair boundaries, balls
+    def pairs_balls(self, final: bool) -> tuple[list[_Cand], bool]:
+        d, n = self.balls()
+        G, P, Q = _circle_polys(d, n, arb(0), lambda a, b: a + b, lambda a, b: a * b, lambda c, a: c * a)
+        G = _trim_balls(G)
+        if G is None:
+            if not final:
+                raise _Undecided  # every coefficient of G contains 0: retry at higher precision
+            self.notes.append("Im(D conj N) vanishes on |z| = 1 within the precision")
+            Pp, Qp = arb_poly(P), arb_poly(Q)
+            H = _trim_balls((Pp.derivative() * Qp - Pp * Qp.derivative()).coeffs())
+            if H is None:
+                return [], False
+            return self._ball_roots_to_cands(H, P, Q, "root on |z| = 1 (extreme of K(theta))", final)
+        return self._ball_roots_to_cands(G, P, Q, "complex pair on |z| = 1", final)
+
+    def _ball_roots_to_cands(self, G: list, P: list, Q: list, kind: str, final: bool):
+        Gp, Pp, Qp = arb_poly(G), arb_poly(P), arb_poly(Q)
+        if len(G) <= 1:
+            return [], False
+        try:
+            roots = acb_poly(G).roots()
+        except ValueError:
+            if not final:
+                raise _Undecided
+            return self._subdivision_cands(Gp, Pp, Qp, kind), False
+        out = []
+        for r in roots:
+            if not r.imag.contains(0):
+                continue
+            x = r.real
+            if x < -1 or x > 1:
+                continue
+            lo, hi = x.lower(), x.upper()
+            try:
+                sl, sh = _sign(Gp(lo)), _sign(Gp(hi))
+            except _Undecided:
+                if not final:
+                    raise
+                self.notes.append("a complex-pair boundary kept without a certified sign change")
+                sl = sh = None
+            if sl is not None and sl == sh:
+                if not final:
+                    raise _Undecided  # a non-real root whose ball still touches the axis
+                continue
+            if sl is not None:
+                lo, hi = _bisect(Gp, lo, hi, sl)
+            xb = arb(lo).union(arb(hi))
+            if xb < -1 or xb > 1:
+                continue
+            if xb.contains(1) or xb.contains(-1):
+                if not final:
+                    raise _Undecided
+                continue  # at z = +-1: the linear boundaries cover it
+            qv = Qp(xb)
+            if qv.contains(0):
+                if not final:
+                    raise _Undecided
+                continue
+            out.append(_ball_cand(-Pp(xb) / qv, kind))
+        return out, False
+
+    def _subdivision_cands(self, Gp, Pp, Qp, kind: str) -> list[_Cand]:
+        """Fallback at the last precision: every box of [-1, 1] where G may vanish, to
+        depth 40 (at most 4096 boxes kept); runs of adjacent boxes give one boundary
+        enclosure each.  Spurious boundaries only shorten the reported interval."""
+        self.notes.append("complex-pair boundaries by subdivision (G not isolated at the working precision)")
+        level = [(Fraction(-1), Fraction(1))]
+        for _depth in range(40):
+            nxt = []
+            for a, b in level:
+                m = (a + b) / 2
+                for u, v in ((a, m), (m, b)):
+                    iv = arb(fmpq(u.numerator, u.denominator)).union(arb(fmpq(v.numerator, v.denominator)))
+                    if Gp(iv).contains(0):
+                        nxt.append((u, v))
+            level = nxt
+            if not level or len(level) > 4096:
+                break
+        runs: list[list[Fraction]] = []
+        for a, b in level:
+            if runs and runs[-1][1] == a:
+                runs[-1][1] = b
+            else:
+                runs.append([a, b])
+        out = []
+        for a, b in runs:
+            iv = arb(fmpq(a.numerator, a.denominator)).union(arb(fmpq(b.numerator, b.denominator)))
+            qv = Qp(iv)
+            if not qv.contains(0):
+                out.append(_ball_cand(-Pp(iv) / qv, kind))
+        return out
 
 
-def _boundary_polys(cz: sp.Expr) -> tuple[int, sp.Expr, sp.Expr, sp.Expr | None]:
-    """(n, a_0(K), a_n(K), Delta_{n-1}(K)) of the bilinear-mapped polynomial.
+def _bisect(Gp, lo: arb, hi: arb, slo: int) -> tuple[arb, arb]:
+    """Shrink [lo, hi] (exact points, sign(G(lo)) = slo != sign(G(hi))) by bisection
+    until its width is ~2^-(prec - 8) relative or a sign is undecided."""
+    tol = arb(2) ** (-(flint.ctx.prec - 8))
+    for _ in range(flint.ctx.prec):
+        width = hi - lo
+        if width < tol * (1 + abs(lo)):
+            break
+        mid = ((lo + hi) / 2).mid()
+        try:
+            sm = _sign(Gp(mid))
+        except _Undecided:
+            break
+        if sm == slo:
+            lo = mid
+        else:
+            hi = mid
+    return lo, hi
 
-    The exp(...) atoms of an exact polynomial are replaced by plain symbols so that the
-    expansion and the Hurwitz determinant run in a polynomial ring over QQ (sympy
-    DomainMatrix), which is exact and far cheaper than expression-level expansion; the
-    atoms are put back afterwards.  Float (50-digit) polynomials take the same route
-    over RR's polynomial ring via expressions.
+
+def _trim_balls(c: list):
+    """Drop trailing coefficients that are exactly zero; None when every coefficient
+    contains 0 (the polynomial cannot be told from zero)."""
+    c = list(c)
+    while c and c[-1].is_zero():
+        c.pop()
+    if not c or all(x.contains(0) for x in c):
+        return None
+    return c
+
+
+# --------------------------------------------------------------------------- the interval
+
+def _separate(cands: list[_Cand], final: bool, notes: list) -> list[_Cand]:
+    """Sorted, with coincident exact boundaries merged; overlapping enclosures of
+    different boundaries are refined (raise) or, at the last precision, merged."""
+    rank = {m: i for i, m in enumerate(METHODS)}
+    cands = sorted(cands, key=lambda c: (c.lo, c.hi, rank[c.method]))
+    out: list[_Cand] = []
+    for c in cands:
+        if out and c.lo <= out[-1].hi:
+            prev = out[-1]
+            same = prev.key is not None and prev.key == c.key
+            if not same and prev.lo == prev.hi and c.lo == c.hi:
+                same = prev.lo == c.lo
+            if not same:
+                exact_pair = prev.key is not None and c.key is not None
+                if not final and not exact_pair:
+                    raise _Undecided
+                if exact_pair and not final:
+                    raise _Undecided
+                notes.append(f"boundaries near {prev.value:.17g} merged at the working precision")
+            keep = prev if rank[prev.method] <= rank[c.method] else c
+            keep = _Cand(min(prev.lo, c.lo), max(prev.hi, c.hi), keep.value,
+                         keep.kind if keep.kind == c.kind == prev.kind else prev.kind if keep is prev else c.kind,
+                         keep.method, keep.exact, keep.key)
+            if keep.lo != keep.hi and keep.method in ("exact-rational",):
+                keep.method = "certified-interval"
+            out[-1] = keep
+        else:
+            out.append(c)
+    return out
+
+
+def _stable_at(prob: _Problem, k: Fraction):
+    if prob.rational:
+        d, n = prob.fracs()
+        deg = max(len(d), len(n))
+        c = [(d[i] if i < len(d) else 0) + k * (n[i] if i < len(n) else 0) for i in range(deg)]
+        while len(c) > 1 and c[-1] == 0:
+            c.pop()
+        return _schur_stable([fmpq(x.numerator, x.denominator) for x in reversed(c)])
+    d, n = prob.balls()
+    kb = arb(fmpq(k.numerator, k.denominator))
+    deg = max(len(d), len(n))
+    c = [(d[i] if i < len(d) else arb(0)) + kb * (n[i] if i < len(n) else arb(0)) for i in range(deg)]
+    while len(c) > 1 and c[-1].is_zero():
+        c.pop()
+    if c[-1].contains(0):
+        raise _Undecided
+    return _schur_stable(list(reversed(c)))
+
+
+def _attempt(prob: _Problem, final: bool):
+    lin, always = prob.linear()
+    if prob.rational:
+        pairs, always2 = prob.pairs_exact()
+    else:
+        pairs, always2 = prob.pairs_balls(final)
+    cands = _separate(lin + pairs, final, prob.notes)
+    if always or always2:
+        return cands, [], True
+    edges = [None] + cands + [None]
+    verdicts = []
+    for a, b in zip(edges[:-1], edges[1:]):
+        k = _simple_between(None if a is None else a.hi, None if b is None else b.lo)
+        try:
+            st = _stable_at(prob, k)
+        except _Undecided:
+            if not final:
+                raise
+            prob.notes.append(f"stability at K = {k} undecided at the working precision (taken as unstable)")
+            st = False
+        verdicts.append((a, b, st))
+    return cands, verdicts, False
+
+
+def _solve(dfac: list, nfac: list, k0: float, budget_s: float, name: str, gain_key: str,
+           char_text: str) -> GainInterval:
+    prob = _Problem(dfac, nfac, budget_s)
+    res = None
+    for i, p in enumerate(PRECISIONS):
+        with flint.ctx.workprec(p):
+            try:
+                res = _attempt(prob, i == len(PRECISIONS) - 1)
+                break
+            except _Undecided:
+                if i == len(PRECISIONS) - 1:
+                    raise
+    cands, verdicts, always = res
+    bounds = tuple(Boundary(c.value, c.kind, c.method, c.exact) for c in cands)
+    stable = [(a, b) for a, b, st in verdicts if st]
+    ivs = tuple((None if a is None else a.value, None if b is None else b.value) for a, b in stable)
+    note = "; ".join(dict.fromkeys(prob.notes))
+    if always:
+        note = "; ".join(filter(None, [note, "D and N share a root on the unit circle: a root on |z| = 1 at every gain"]))
+    if not stable:
+        return GainInterval(name, gain_key, None, None, None, None, (), (None, None), char_text,
+                            empty=True, unstable_at_every_gain=True, methods=(None, None),
+                            budget_exceeded=prob.budget_exceeded, boundaries=bounds, note=note)
+    k0f = Fraction(repr(float(k0)))
+    chosen = None
+    for a, b in stable:
+        if (a is None or a.hi < k0f) and (b is None or k0f < b.lo):
+            chosen = (a, b)
+    if chosen is None:
+        above = [(a, b) for a, b in stable if b is None or b.lo > 0]
+        chosen = above[0] if above else stable[-1]
+    a, b = chosen
+    return GainInterval(
+        name, gain_key,
+        None if a is None else a.value, None if b is None else b.value,
+        None if a is None else a.exact, None if b is None else b.exact,
+        ivs, (None if a is None else a.kind, None if b is None else b.kind), char_text,
+        empty=False, unstable_at_every_gain=False,
+        methods=(None if a is None else a.method, None if b is None else b.method),
+        budget_exceeded=prob.budget_exceeded, boundaries=bounds, note=note)
+
+
+def _coeffs_asc(e: sp.Expr) -> tuple:
+    e = sp.expand(e)
+    if e == 0:
+        return (sp.Integer(0),)
+    poly = sp.Poly(e, z)
+    return tuple(reversed(poly.all_coeffs()))
+
+
+@lru_cache(maxsize=512)
+def _interval_cached(cp: CharPoly, k0: float, budget_s: float = EXACT_BUDGET_S) -> GainInterval:
+    if cp.recipe is not None:
+        dfac, nfac = _recipe_factors(cp.recipe)
+    else:
+        dfac, nfac = [_SymFactor(_coeffs_asc(cp.den))], [_SymFactor(_coeffs_asc(cp.num))]
+    return _solve(dfac, nfac, k0, budget_s, cp.name, cp.gain_key, sp.sstr(cp.expr()))
+
+
+def interval_of(den, num, k0: float = 0.0, *, budget_s: float = EXACT_BUDGET_S, name: str = "polynomial",
+                gain_key: str = "K") -> GainInterval:
+    """The stable interval of ``K`` holding ``k0`` for ``c(z, K) = den(z) + K num(z)``.
+
+    Parameters
+    ----------
+    den, num : sequence
+        Coefficients in z, highest power first (numpy's convention).  Entries: int,
+        Fraction, sympy numbers or constant expressions (``exp``, ``sqrt``, ...), or
+        float (read as the decimal it prints: 0.1 -> 1/10).
+    k0 : float
+        The gain whose interval is reported.
+    budget_s : float
+        Wall-clock safety net (see the module docstring).
+
+    Returns
+    -------
+    GainInterval
+        See the module docstring for the empty set and the ``method`` of each bound.
     """
-    atoms = sorted(cz.atoms(sp.exp), key=sp.default_sort_key)
-    syms = [sp.Symbol(f"_e{i}") for i in range(len(atoms))]
-    czs = cz.xreplace(dict(zip(atoms, syms)))
-    back = dict(zip(syms, atoms))
-    if czs.atoms(sp.Float):
-        coeffs = bilinear(czs)
-        n = len(coeffs) - 1
-        delta = None
-        if n >= 2:
-            delta = sp.expand(hurwitz_matrix(coeffs)[: n - 1, : n - 1].det(method="berkowitz"))
-        return n, coeffs[-1], coeffs[0], delta
-    from sympy.polys.matrices import DomainMatrix
-    ring = sp.QQ[(K, *syms)]
-    cpoly = sp.Poly(czs, z)
-    n = cpoly.degree()
-    Pw = sp.Poly(0, w, domain=ring)
-    for (i,), ci in cpoly.terms():
-        Pw += sp.Poly(sp.expand((1 + w) ** i * (1 - w) ** (n - i)), w, domain=ring) * sp.Poly(ci, w, domain=ring)
-    coeffs = Pw.all_coeffs()
-    coeffs = [ring.zero] * (n + 1 - len(coeffs)) + [ring.convert(c) for c in coeffs]
-    to_expr = lambda c: ring.to_sympy(c).xreplace(back)  # noqa: E731
-    delta = None
-    if n >= 2:
-        rows = [[ring.zero] * (n - 1) for _ in range(n - 1)]
-        for i in range(n - 1):
-            for j in range(n - 1):
-                idx = 2 * j - i + 1
-                if 0 <= idx <= n:
-                    rows[i][j] = coeffs[idx]
-        delta = to_expr(DomainMatrix(rows, (n - 1, n - 1), ring).det())
-    return n, to_expr(coeffs[-1]), to_expr(coeffs[0]), delta
+    def conv(c):
+        if isinstance(c, Fraction):
+            return sp.Rational(c.numerator, c.denominator)
+        if isinstance(c, float):
+            return R(c)
+        return sp.sympify(c)
+    d = tuple(conv(c) for c in reversed(list(den)))
+    n = tuple(conv(c) for c in reversed(list(num)))
+    txt = sp.sstr(sp.expand(sum(c * z ** i for i, c in enumerate(d)) + K * sum(c * z ** i for i, c in enumerate(n))))
+    return _solve_cached(d, n, float(k0), float(budget_s), name, gain_key, txt)
 
 
 @lru_cache(maxsize=256)
-def _interval_cached(cp: CharPoly, k0: float) -> GainInterval:
-    cz = cp.expr()
-    n, a0, an, delta = _boundary_polys(cz)
-    cands: dict[float, tuple[str, str]] = {}
-    found = [("z=1", r) for r in _real_roots_in_K(a0)]
-    found += [("z=-1", r) for r in _real_roots_in_K(an)]
-    if delta is not None:
-        found += [("complex pair on |z| = 1", r) for r in _real_roots_in_K(delta)]
-    for kind, (val, txt, _) in found:
-        if not cp.exact and abs(val) < 1e-30:  # 50-digit arithmetic: a root at 0 within rounding
-            val, txt = 0.0, "0 (within 50-digit rounding)"
-        cands.setdefault(val, (txt, kind))
-    pts = sorted(cands)
-    # merge numerically coincident candidates
-    merged: list[float] = []
-    for p in pts:
-        if not merged or abs(p - merged[-1]) > 1e-9 * max(1.0, abs(p)):
-            merged.append(p)
-    edges = [None] + merged + [None]
-    intervals = []
-    for lo, hi in zip(edges[:-1], edges[1:]):
-        if lo is None and hi is None:
-            mid = 0.0
-        elif lo is None:
-            mid = hi - max(1.0, abs(hi))
-        elif hi is None:
-            mid = lo + max(1.0, abs(lo))
-        else:
-            mid = 0.5 * (lo + hi)
-        if _schur_stable_at(cz, mid):
-            intervals.append((lo, hi))
-    # join adjacent stable intervals (a candidate that is not a real crossing)
-    joined: list[list] = []
-    for lo, hi in intervals:
-        if joined and joined[-1][1] is not None and lo is not None and joined[-1][1] == lo and not _crosses(cz, lo):
-            joined[-1][1] = hi
-        else:
-            joined.append([lo, hi])
-    chosen = None
-    for lo, hi in joined:
-        if (lo is None or lo < k0) and (hi is None or k0 < hi):
-            chosen = (lo, hi)
-    if chosen is None:  # configured gain unstable: report the first stable interval above 0
-        above = [iv for iv in joined if iv[1] is None or iv[1] > 0]
-        chosen = tuple(above[0]) if above else (None, None)
-    lo, hi = chosen
-
-    def describe(v):
-        if v is None:
-            return None, None
-        key = min(cands, key=lambda c: abs(c - v))
-        return cands[key]
-
-    (lo_txt, lo_kind), (hi_txt, hi_kind) = (describe(lo) if lo is not None else (None, None)), \
-        (describe(hi) if hi is not None else (None, None))
-    return GainInterval(cp.name, cp.gain_key, lo, hi, lo_txt, hi_txt,
-                        tuple((a, b) for a, b in joined), (lo_kind, hi_kind), sp.sstr(cz))
+def _solve_cached(d, n, k0, budget_s, name, gain_key, txt):
+    return _solve([_SymFactor(d)], [_SymFactor(n)], k0, budget_s, name, gain_key, txt)
 
 
-def _crosses(cz: sp.Expr, k: float) -> bool:
-    """True when the roots really touch |z| = 1 at k (not a spurious candidate)."""
-    coeffs = [complex(sp.N(c, 40)) for c in sp.Poly(cz.subs(K, sp.Float(k, 40)), z).all_coeffs()]
-    with mpmath.workdps(40):
-        roots = mpmath.polyroots(coeffs, maxsteps=200, extraprec=80)
-    return any(abs(abs(complex(r)) - 1) < 1e-8 for r in roots)
-
-
-def gain_interval(params: Params, name: str) -> GainInterval:
+def gain_interval(params: Params, name: str, *, budget_s: float = EXACT_BUDGET_S) -> GainInterval:
     """The stable interval of the loop's scalar gain that holds the configured gain."""
     cp = char_for(params, name)
     k0 = float(params.get_path(cp.gain_key))
-    return _interval_cached(cp, k0)
+    return _interval_cached(cp, k0, float(budget_s))
