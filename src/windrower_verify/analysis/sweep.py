@@ -628,10 +628,13 @@ def exact_bounds(params: Params, result: SweepResult, interval_fn=None, *, sampl
 
     1-D sweep of the gain key: the interval object itself.  2-D sweep with the gain on
     one axis: ``{label: (x, y)}`` curves of the lower and upper bound along the other axis,
-    one exact interval per sampled value of the other axis (``samples`` values; default 41,
-    and 0 for the delay loops, whose exact intervals take seconds each); with
-    ``samples=0`` the interval at the design point, drawn as marks on the design's line.
-    Otherwise (the gain not swept) None.
+    one interval per sampled value of the other axis (``samples`` values, default 41);
+    with ``samples=0`` the interval at the design point, drawn as marks on the design's
+    line.  Otherwise (the gain not swept) None.
+
+    Only bounds that came within the interval function's time budget are drawn: an
+    interval with ``budget_exceeded`` True (or ``empty``: no stable gain) leaves a gap
+    (NaN) in the curves, and is not returned for a 1-D sweep.
     """
     if interval_fn is None:
         from . import exact_range
@@ -644,7 +647,10 @@ def exact_bounds(params: Params, result: SweepResult, interval_fn=None, *, sampl
         n_args = 1
 
     def call(p: Params):
-        return interval_fn(p, result.loop) if n_args >= 2 else interval_fn(loop_model(p, result.loop))
+        iv = interval_fn(p, result.loop) if n_args >= 2 else interval_fn(loop_model(p, result.loop))
+        if getattr(iv, "budget_exceeded", False) or getattr(iv, "empty", False):
+            return None
+        return iv
 
     gk = result.gain_key
     if gk not in result.names:
@@ -652,7 +658,7 @@ def exact_bounds(params: Params, result: SweepResult, interval_fn=None, *, sampl
     if result.axis1 is None:
         return call(params)
     if samples is None:
-        samples = 0 if result.loop.startswith("velocity.with_delay") else 41
+        samples = 41
     if samples <= 0:
         return call(params)
     gi = result.names.index(gk)
@@ -662,8 +668,8 @@ def exact_bounds(params: Params, result: SweepResult, interval_fn=None, *, sampl
     lows, highs = [], []
     for x in vals:
         iv = call(_override(params, {other_key: float(x)}))
-        lows.append(np.nan if iv.lower is None else float(iv.lower))
-        highs.append(np.nan if iv.upper is None else float(iv.upper))
+        lows.append(np.nan if iv is None or iv.lower is None else float(iv.lower))
+        highs.append(np.nan if iv is None or iv.upper is None else float(iv.upper))
     lows, highs = np.array(lows), np.array(highs)
     curves = {}
     for label, g in (("exact lower bound", lows), ("exact upper bound", highs)):
