@@ -131,8 +131,90 @@ def test_unstable_mode_is_infeasible():
 
 def test_solver_failure_is_inconclusive(params, monkeypatch):
     monkeypatch.setattr(lmi, "SOLVER", "NO_SUCH_SOLVER")
+    monkeypatch.setattr(lmi, "FALLBACK_SOLVER", "NO_SUCH_SOLVER_EITHER")
     res = lmi.analyze_lmi(params, simulate=False, variants=False)
     assert res["status"] == "inconclusive" and res["certificate_verified"] is False
+    assert [a["status"] for a in res["solver"]["attempts"]] == ["error: SolverError"] * 4
+
+
+def _starved(monkeypatch, iters=3):
+    """Clarabel limited to a few iterations: an inaccurate first answer (user_limit)."""
+    opts = dict(lmi.SOLVER_OPTIONS)
+    opts["CLARABEL"] = {"max_iter": iters}
+    monkeypatch.setattr(lmi, "SOLVER_OPTIONS", opts)
+
+
+def test_inaccurate_first_solve_is_retried_with_the_second_solver(params, monkeypatch):
+    _starved(monkeypatch)
+    modes = lmi.merge_identical(lmi.cylinder_modes(params)[0])
+    res = lmi.common_lyapunov(modes, decay=False)
+    att = res["solver"]["attempts"]
+    assert att[0] == {"solver": "CLARABEL", "problem": "as built", "status": "user_limit"}
+    assert att[1]["problem"] == "rescaled" and att[1]["status"] != "optimal"
+    assert att[-1]["solver"] == "SCS" and att[-1]["status"] == "optimal"
+    assert res["status"] == "feasible" and res["certificate_verified"] is True   # proved exactly, from SCS's P
+    assert res["solver"]["name"] == "SCS"
+
+
+def test_rescaled_problem_gives_the_same_verdict(params):
+    """The balanced problem (D^-1 A D, trace n) decides like the original one."""
+    modes = lmi.merge_identical(lmi.cylinder_modes(params, "direct")[0])
+    info = [lmi.classify(m)["kind"] for m in modes]
+    stable = [m for m, k in zip(modes, info) if k == "stable"]
+    marginal = [m for m, k in zip(modes, info) if k == "marginal"]
+    mdata = [lmi._marginal_data(m) for m in marginal]
+    (_, _, plain), (_, _, scaled), *_ = lmi._attempts(stable, marginal, mdata, modes[0].n, parametric=False)
+    assert not np.allclose(scaled.scale, 1.0)   # the 3-state modes are not balanced as built
+    s1, t1, _ = plain.solve(1.0)
+    s2, t2, _ = scaled.solve(1.0)
+    assert s1 == s2 == "optimal" and t1 < 0 and t2 < 0
+
+
+def _direct_negative_group(params):
+    """3x3 modes: the single-memory ("direct") realisation of the loop negative control,
+    setpoint group r > 0 (every mode Schur stable or marginal)."""
+    bad = params.with_overrides(lmi.LOOP_NEGATIVE_OVERRIDES)
+    modes = lmi.merge_identical(lmi.cylinder_modes(bad, "direct")[0])
+    return [m for m in modes if "r>0" in m.group]
+
+
+def test_inaccurate_3x3_decided_by_the_second_solver(params, monkeypatch):
+    _starved(monkeypatch)
+    modes = _direct_negative_group(params)
+    assert modes[0].n == 3
+    res = lmi.common_lyapunov(modes, decay=False)
+    att = res["solver"]["attempts"]
+    assert att[0]["status"] == "user_limit" and att[-1]["solver"] == "SCS" and att[-1]["status"] == "optimal"
+    assert res["status"] == "infeasible" and res["decided_by"] == "solver margin" and res["solver"]["t_opt"] < 0
+
+
+def test_inaccurate_3x3_decided_by_the_exact_negative_control(params, monkeypatch):
+    """No solver reaches an accurate answer: the exactly proved destabilising product
+    (spectral radius > 1) makes the result infeasible, not inconclusive."""
+    _starved(monkeypatch)
+    monkeypatch.setattr(lmi, "FALLBACK_SOLVER", "NO_SUCH_SOLVER")
+    modes = _direct_negative_group(params)
+    res = lmi.common_lyapunov(modes, decay=False)
+    assert all(a["status"] != "optimal" for a in res["solver"]["attempts"])
+    assert res["status"] == "infeasible" and res["decided_by"] == "exact negative control"
+    seq = res["negative_control"]
+    assert seq["proved_exact"] and seq["spectral_radius_product"] > 1
+    # the proof itself, independently: the rational product's spectral radius exceeds 1
+    prod = ex.product_growth([m.exact() for m in modes], seq["sequence_index"])
+    assert ex.spectral_radius_at_least(prod, Fraction(seq["proved_bound"])) and Fraction(seq["proved_bound"]) > 1
+    # without the negative control the same solves are inconclusive
+    res2 = lmi.common_lyapunov(modes, decay=False, negative_control=False)
+    assert res2["status"] == "inconclusive"
+
+
+def test_negative_control_does_not_flip_a_stable_set(params, monkeypatch):
+    """The shipped modes have no destabilising product: with every solver failing they
+    stay inconclusive."""
+    _starved(monkeypatch)
+    monkeypatch.setattr(lmi, "FALLBACK_SOLVER", "NO_SUCH_SOLVER")
+    modes = lmi.merge_identical(lmi.cylinder_modes(params)[0])
+    res = lmi.common_lyapunov(modes, decay=False)
+    assert res["status"] == "inconclusive" and "decided_by" not in res
 
 
 def test_deterministic_json(params):

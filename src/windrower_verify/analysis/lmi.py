@@ -55,6 +55,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import warnings
 from dataclasses import dataclass, field
 from fractions import Fraction
 
@@ -64,6 +65,9 @@ from ..config import Params
 from . import certify as ex
 
 SOLVER = "CLARABEL"
+FALLBACK_SOLVER = "SCS"    # tried when SOLVER does not reach an accurate "optimal"
+#: keyword options per solver (cvxpy names); SCS is run to tight tolerances
+SOLVER_OPTIONS = {"CLARABEL": {}, "SCS": {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iters": 20000}}
 MARGIN_TOL = 1e-9          # solver margin t below this is not a certificate
 BISECTION_STEPS = 12
 DECAY_SLACK = 0.05         # certified rho^2 = rho*^2 + slack (1 - rho*^2)
@@ -249,19 +253,25 @@ def classify(mode: Mode) -> dict:
 # --------------------------------------------------------------------------- the LMI
 
 class _CommonLyapunov:
-    """max t  s.t.  P >= t I, trace P = 1, rho2 P - A'PA >= t I (stable),
-    Q'PV = 0 and W'(P - A'PA)W >= t I (marginal).  rho2 is a cvxpy Parameter (DPP)."""
+    """max t  s.t.  P >= t I, trace P = tr, rho2 P - A'PA >= t I (stable),
+    Q'PV = 0 and W'(P - A'PA)W >= t I (marginal).  rho2 is a cvxpy Parameter (DPP).
 
-    def __init__(self, stable: list, marginal: list, n: int, parametric: bool = True):
+    ``tr`` (default 1) is the trace normalisation; a rescaled problem uses the
+    similarity-balanced matrices D^-1 A D (D diagonal, powers of two) and tr = n, whose
+    certificate maps back as P = D^-1 P' D^-1 (see ``scale``)."""
+
+    def __init__(self, stable: list, marginal: list, n: int, parametric: bool = True,
+                 trace: float = 1.0, scale: np.ndarray | None = None):
         import cvxpy as cp
         self.cp = cp
         self.P = cp.Variable((n, n), symmetric=True)
         self.t = cp.Variable()
         self.parametric = parametric
+        self.scale = scale
         self.rho2 = cp.Parameter(nonneg=True, value=1.0) if parametric else 1.0
         I = np.eye(n)
         P, t = self.P, self.t
-        cons = [P >> t * I, cp.trace(P) == 1]  # trace normalisation: t < 0 means no P
+        cons = [P >> t * I, cp.trace(P) == trace]  # trace normalisation: t < 0 means no P
         for a in stable:
             m = self.rho2 * P - a.T @ P @ a
             cons.append(0.5 * (m + m.T) >> t * I)
@@ -275,22 +285,69 @@ class _CommonLyapunov:
                 cons.append(0.5 * (mw + mw.T) >> t * np.eye(k))
         self.prob = cp.Problem(cp.Maximize(t), cons)
         self.solves = 0
+        self.solver = SOLVER
 
-    def solve(self, rho2: float) -> tuple[str, float | None, np.ndarray | None]:
+    def solve(self, rho2: float, solver: str | None = None) -> tuple[str, float | None, np.ndarray | None]:
         if self.parametric:
             self.rho2.value = rho2
         elif rho2 != 1.0:
             raise ValueError("a non-parametric problem is solved at rho^2 = 1 only")
+        name = solver or self.solver
         try:
-            self.prob.solve(solver=SOLVER)
+            with warnings.catch_warnings():  # an inaccurate status is handled (retried), not warned about
+                warnings.simplefilter("ignore", UserWarning)
+                self.prob.solve(solver=name, **SOLVER_OPTIONS.get(name, {}))
         except Exception as err:  # solver failure is inconclusive, never a pass
             self.solves += 1
             return f"error: {type(err).__name__}", None, None
         self.solves += 1
         st = self.prob.status
-        if st != "optimal":
+        if st != "optimal" or self.t.value is None or self.P.value is None:
             return st, None, None
-        return st, float(self.t.value), np.array(self.P.value)
+        p = np.array(self.P.value)
+        if self.scale is not None:
+            p = p / np.outer(self.scale, self.scale)
+            p = p / np.trace(p)
+        return st, float(self.t.value), p
+
+
+def _balance(mats: list) -> np.ndarray:
+    """Diagonal similarity (powers of two) balancing the sum of |A_i| (scipy)."""
+    from scipy.linalg import matrix_balance
+    m = sum(np.abs(a) for a in mats)
+    _, (d, _perm) = matrix_balance(m + np.eye(m.shape[0]), permute=False, separate=True)
+    return np.asarray(d, dtype=float)
+
+
+def _scaled_mode(m: Mode, d: np.ndarray) -> Mode:
+    """The mode under x = D x': A' = D^-1 A D (exact: D holds powers of two)."""
+    dd = [ex.frac(float(v)) for v in d]
+    a = [[m.A[i][j] * dd[j] / dd[i] for j in range(m.n)] for i in range(m.n)]
+    return Mode(m.name, tuple(tuple(r) for r in a), m.branch, m.regions, m.group, m.gain)
+
+
+def _attempts(stable: list, marginal: list, mdata: list, n: int, parametric: bool):
+    """The problems tried in order until one is solved accurately: SOLVER, SOLVER on the
+    rescaled problem, FALLBACK_SOLVER, FALLBACK_SOLVER rescaled."""
+    def build(scale):
+        if scale is None:
+            st, mg = stable, list(zip(marginal, mdata))
+            trace = 1.0
+        else:
+            st = [_scaled_mode(m, scale) for m in stable]
+            sm = [_scaled_mode(m, scale) for m in marginal]
+            mg = list(zip(sm, [_marginal_data(m) for m in sm]))
+            trace = float(n)
+        return _CommonLyapunov([m.float() for m in st], [(m.float(), d[3], d[4], d[5]) for m, d in mg], n,
+                               parametric=parametric, trace=trace, scale=scale)
+    mats = [m.float() for m in stable + marginal]
+    scale = _balance(mats) if mats else np.ones(n)
+    plain, scaled = build(None), build(scale)
+    out = []
+    for solver in dict.fromkeys([SOLVER, FALLBACK_SOLVER]):
+        for prob, label in ((plain, "as built"), (scaled, "rescaled")):
+            out.append((solver, label, prob))
+    return out
 
 
 def _marginal_data(mode: Mode):
@@ -299,14 +356,23 @@ def _marginal_data(mode: Mode):
     return v, q, w, f(v, mode.n), f(q, mode.n), f(w, mode.n)
 
 
-def common_lyapunov(modes: list, *, dt: float | None = None, decay: bool = True) -> dict:
+def common_lyapunov(modes: list, *, dt: float | None = None, decay: bool = True,
+                    negative_control: bool = True) -> dict:
     """Common quadratic Lyapunov function for ``modes`` with exact verification.
 
     Returns status ("feasible" | "infeasible" | "inconclusive"), certificate_verified,
-    certificate, margin, contraction (certified rho), decay_rate (-ln rho / dt), solver,
-    exact check items.  "infeasible": the solver's best margin t is < -MARGIN_TOL (no
-    common P exists with that margin; a destabilising sequence, if found elsewhere, proves
-    that no common P of any kind exists).
+    certificate, margin, contraction (certified rho), decay_rate (-ln rho / dt), solver
+    (with ``attempts``: every solver/problem tried and its status), exact check items,
+    and ``decided_by`` for an infeasible result.
+
+    Solving: SOLVER on the problem as built; when its status is not an accurate
+    "optimal" (optimal_inaccurate, user_limit, an error, ...), SOLVER on the rescaled
+    problem (similarity-balanced modes, trace normalisation n), then FALLBACK_SOLVER on
+    both.  "infeasible": a mode is not Schur stable, or the accurate solver's best margin
+    t is < -MARGIN_TOL ("solver margin"), or (with ``negative_control``, when the result
+    would otherwise be inconclusive) a periodic switching product is proved exactly to
+    have spectral radius > 1 ("exact negative control"), which rules out every common
+    quadratic Lyapunov function.  Otherwise no accurate answer is "inconclusive".
     """
     info = [classify(m) for m in modes]
     stable = [m for m, c in zip(modes, info) if c["kind"] == "stable"]
@@ -321,30 +387,57 @@ def common_lyapunov(modes: list, *, dt: float | None = None, decay: bool = True)
         out["status"] = "infeasible"
         out["reason"] = "a mode is not Schur stable by itself"
         return out
+    res = _common_lyapunov_solved(modes, stable, marginal, out, dt=dt, decay=decay)
+    if res["status"] == "inconclusive" and negative_control:
+        seq = destabilising_sequence(modes)
+        if seq and seq["proved_exact"]:
+            res["status"] = "infeasible"
+            res["decided_by"] = "exact negative control"
+            res["reason"] = ((res.get("reason") + "; ") if res.get("reason") else "") + (
+                f"decided by the exact negative control: the switching product {seq['sequence']} has spectral "
+                f"radius {seq['spectral_radius_product']:.6g} > 1 (proved >= {seq['proved_bound']} exactly), so "
+                "no common quadratic Lyapunov function exists")
+            res["negative_control"] = seq
+    return res
+
+
+def _common_lyapunov_solved(modes: list, stable: list, marginal: list, out: dict, *, dt, decay) -> dict:
     n = modes[0].n
     mdata = [_marginal_data(m) for m in marginal]
-    prob = _CommonLyapunov([m.float() for m in stable],
-                           [(m.float(), d[3], d[4], d[5]) for m, d in zip(marginal, mdata)], n,
-                           parametric=bool(decay and stable))
-    st, t1, p1 = prob.solve(1.0)
-    out["solver"].update(status=st, t_opt=t1)
+    attempts = _attempts(stable, marginal, mdata, n, parametric=bool(decay and stable))
+    tried = []
+    prob = None
+    st, t1, p1 = "not solved", None, None
+    for solver, label, cand in attempts:
+        st, t1, p1 = cand.solve(1.0, solver)
+        tried.append({"solver": solver, "problem": label, "status": st})
+        if st == "optimal":
+            prob = cand
+            prob.solver = solver
+            break
+    solves = sum(c.solves for c in {id(c): c for _s, _l, c in attempts}.values())
+    out["solver"].update(status=st, t_opt=t1, attempts=tried,
+                         name=prob.solver if prob is not None else SOLVER)
     try:
-        import cvxpy
         import clarabel
-        out["solver"].update(cvxpy=cvxpy.__version__, clarabel=clarabel.__version__)
+        import cvxpy
+        import scs
+        out["solver"].update(cvxpy=cvxpy.__version__, clarabel=clarabel.__version__, scs=scs.__version__)
     except Exception:  # pragma: no cover
         pass
-    if st != "optimal":
-        out["solver"]["solves"] = prob.solves
-        out["reason"] = f"solver status {st!r} at rho = 1"
+    if prob is None:
+        out["solver"]["solves"] = solves
+        out["reason"] = ("no accurate solver answer at rho = 1 ("
+                         + ", ".join(f"{a['solver']} {a['problem']}: {a['status']}" for a in tried) + ")")
         return out
     if t1 < -MARGIN_TOL:
         out["status"] = "infeasible"
-        out["solver"]["solves"] = prob.solves
+        out["decided_by"] = "solver margin"
+        out["solver"]["solves"] = solves
         out["reason"] = f"best common-P margin t = {t1:.3e} < 0"
         return out
     if t1 <= MARGIN_TOL:
-        out["solver"]["solves"] = prob.solves
+        out["solver"]["solves"] = solves
         out["reason"] = f"common-P margin t = {t1:.3e} within the solver tolerance"
         return out
     # ---- decay rate: bisection on rho for the asymptotically stable modes
@@ -365,7 +458,7 @@ def common_lyapunov(modes: list, *, dt: float | None = None, decay: bool = True)
     s, tc, pc = prob.solve(rho2c) if rho2c != 1.0 else (st, t1, p1)
     if s != "optimal" or tc is None or tc <= MARGIN_TOL:  # fall back to the rho = 1 certificate
         rho2c, tc, pc = 1.0, t1, p1
-    out["solver"].update(solves=prob.solves, t_certificate=tc)
+    out["solver"].update(solves=sum(c.solves for c in {id(c): c for _s, _l, c in attempts}.values()), t_certificate=tc)
     # ---- numeric re-check of the float certificate
     num = {"P_min_eig": float(np.linalg.eigvalsh(0.5 * (pc + pc.T)).min())}
     num["stable_min_eig"] = min((float(np.linalg.eigvalsh(pc - m.float().T @ pc @ m.float()).min())
@@ -552,13 +645,19 @@ def _dwell_feasible(stable: list, pairs: list, N: int):
         e = Ps[i] - aN.T @ Ps[j] @ aN
         cons.append(0.5 * (e + e.T) >> t * I)
     prob = cp.Problem(cp.Maximize(t), cons)
-    try:
-        prob.solve(solver=SOLVER)
-    except Exception:
-        return "error", None, None
-    if prob.status != "optimal":
-        return prob.status, None, None
-    return "optimal", float(t.value), [np.array(P.value) for P in Ps]
+    status = "error"
+    for name in dict.fromkeys([SOLVER, FALLBACK_SOLVER]):
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)
+                prob.solve(solver=name, **SOLVER_OPTIONS.get(name, {}))
+        except Exception:
+            status = "error"
+            continue
+        status = prob.status
+        if status == "optimal" and t.value is not None:
+            return "optimal", float(t.value), [np.array(P.value) for P in Ps]
+    return status, None, None
 
 
 def dwell_time(modes: list, dt: float | None = None, n_max: int = DWELL_MAX) -> dict:
@@ -655,7 +754,8 @@ def per_group(modes: list, dt: float | None) -> dict:
         out[g] = {"modes": [m.name for m in mg], "status": r["status"],
                   "certificate_verified": r["certificate_verified"], "margin": r["margin"],
                   "t_opt": r["solver"]["t_opt"], "solver_status": r["solver"]["status"],
-                  "P_exact": (r["certificate"] or {}).get("P_exact"), "reason": r.get("reason")}
+                  "P_exact": (r["certificate"] or {}).get("P_exact"), "reason": r.get("reason"),
+                  "decided_by": r.get("decided_by")}
     return out
 
 
@@ -671,6 +771,7 @@ def realisation_variant(params: Params, realisation: str) -> dict:
     return {"realisation": REALISATIONS[realisation], "states": states, "modes": len(modes),
             "joint_status": joint["status"], "joint_certificate_verified": joint["certificate_verified"],
             "joint_t_opt": joint["solver"]["t_opt"], "joint_reason": joint.get("reason"),
+            "joint_decided_by": joint.get("decided_by"),
             "per_group": {g: {k: v for k, v in r.items() if k != "P_exact"} for g, r in groups.items()},
             "all_groups_verified": bool(groups) and all(r["certificate_verified"] for r in groups.values()),
             "destabilising_sequence": seq}
@@ -746,7 +847,7 @@ def max_certified_uncertainty(params: Params, key: str = "cylinder.plant.ka1_rel
     found is then verified exactly (the upper end is a solver estimate, not a proof)."""
     def ok(val: float) -> bool:
         modes = merge_identical(cylinder_modes(params.with_overrides({key: val}))[0])
-        r = common_lyapunov(modes, decay=False)
+        r = common_lyapunov(modes, decay=False, negative_control=False)
         return r["status"] == "feasible"
     lo = 0.0
     if not ok(lo):
