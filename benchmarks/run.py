@@ -9,7 +9,7 @@ under ``"skipped"`` in the JSON); the exit code is then 1.
 
 The contract keys (shared/spec/interface.md): sweep_points_per_s,
 sweep_ratio_vs_python_control, sim_realtime_factor, batch_sim_seconds_per_s,
-lmi_exact_s, gate_over_import.
+lmi_exact_s, gate_over_import, exact_interval_worst_s.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 CONTRACT_KEYS = ("sweep_points_per_s", "sweep_ratio_vs_python_control", "sim_realtime_factor",
-                 "batch_sim_seconds_per_s", "lmi_exact_s", "gate_over_import")
+                 "batch_sim_seconds_per_s", "lmi_exact_s", "gate_over_import", "exact_interval_worst_s")
 
 
 def _load(path: Path):
