@@ -200,6 +200,22 @@ def test_no_derivative_with_fractional_delay(params):
         check_against_scan(p, name, gi)
 
 
+def test_root_isolation_when_acb_roots_gives_up(params):
+    """A 14.45-sample delay whose boundary polynomial G defeats acb_poly.roots (simple
+    roots, but no convergence): the midpoint polynomial's exact isolation plus certified
+    enclosures take over, with nothing left unproved."""
+    o = {"current.sample_time": 0.015505939684741498, "sim.fine_step": 0.0038764849211853744,
+         "cylinder.sample_time": 0.0775296984237075, "velocity.sample_time": 0.09303563810844899,
+         "sim.vehicle.can_delay": 0.09303563810844899, "velocity.kp": 4.0755535644133545,
+         "velocity.tau_i": 2.5321761919803247, "velocity.tau_d": 0.6407209367859166,
+         "velocity.plant_gain": 4.661948229001264, "velocity.time_constant": 1.2187613975438214,
+         "velocity.delay": 1.3444519441380463}
+    p = params.with_overrides(o)
+    gi = er.gain_interval(p, "velocity.with_delay")
+    assert gi.note == "" and not gi.empty and not gi.contains(p.velocity.kp)  # the configured Kp is unstable
+    check_against_scan(p, "velocity.with_delay", gi)
+
+
 def test_unstable_at_every_gain_is_empty(params):
     p = params.with_overrides({"cylinder.branch2.pole": 1.0, "cylinder.branch2.zero": -0.5})
     for name in ("cylinder.branch2.A", "cylinder.branch2.B"):
@@ -259,7 +275,7 @@ def test_random_full_precision_configurations(params, name):
 def test_budget_fallback_is_reported(params):
     """With no time at all the exact forms are skipped and the bounds stay certified."""
     p = params.with_overrides({"velocity.time_constant": 1.2345678901234567})
-    er._interval_cached.cache_clear()
+    er.cache_clear()
     gi = er.gain_interval(p, "velocity", budget_s=0.0)
     assert gi.budget_exceeded and gi.methods[1] == "certified-interval"
     ref = er.gain_interval(p, "velocity")

@@ -71,7 +71,6 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from fractions import Fraction
-from functools import lru_cache
 
 import flint
 import sympy as sp
@@ -660,6 +659,7 @@ class _Problem:
         self.notes: list[str] = []
         self._minpoly_cache: dict = {}
         self._closed: dict = {}
+        self.undecided = False  # a fallback at the last precision left something unproved
 
     def over_budget(self) -> bool:
         if time.monotonic() > self.deadline:
@@ -846,9 +846,13 @@ class _Problem:
         try:
             roots = acb_poly(G).roots()
         except ValueError:
-            if not final:
-                raise _Undecided
-            return self._subdivision_cands(Gp, Pp, Qp, kind), False
+            try:
+                roots = _isolate_real_by_midpoint(G, Gp)
+            except _Undecided:
+                if not final:
+                    raise
+                self.undecided = True
+                return self._subdivision_cands(Gp, Pp, Qp, kind), False
         out = []
         for r in roots:
             if not r.imag.contains(0):
@@ -915,6 +919,77 @@ class _Problem:
             if not qv.contains(0):
                 out.append(_ball_cand(-Pp(iv) / qv, kind))
         return out
+
+
+def _isolate_real_by_midpoint(G: list, Gp) -> list:
+    """Certified enclosures of every real root in [-1, 1] of the ball polynomial G, as
+    acb balls on the real axis, when ``acb_poly.roots`` gives up.
+
+    The midpoint polynomial (exact rationals) is isolated by ``fmpz_poly.complex_roots``;
+    around each of its real roots an interval I is certified to hold exactly one root of
+    every polynomial in the ball (a sign change of G at its ends, 0 not in G'(I)); the
+    rest of [-1, 1] is certified root-free by subdivision with the mean-value form
+    G(m) + G'(J)(J - m).  Raises _Undecided when any step cannot be decided."""
+    q = [_frac(g.mid()) for g in G]
+    while q and q[-1] == 0:
+        q.pop()
+    fq = fmpq_poly([fmpq(x.numerator, x.denominator) for x in q])
+    if fq.degree() < 1:
+        raise _Undecided
+    fz = fmpz_poly([int(c) for c in (fq * fq.denom()).coeffs()])
+    dGp = Gp.derivative()
+    found = []
+    for r, mult in fz.complex_roots():
+        if not r.imag.is_zero():
+            continue
+        if mult > 1:
+            raise _Undecided
+        x = r.real
+        if x.upper() < -1 - arb(2) ** -20 or x.lower() > 1 + arb(2) ** -20:
+            continue
+        delta = max(4 * x.rad(), arb(2) ** (-(3 * flint.ctx.prec) // 4))
+        for _ in range(10):
+            lo, hi = (x.mid() - delta).mid(), (x.mid() + delta).mid()
+            try:
+                if _sign(Gp(lo)) != _sign(Gp(hi)):
+                    break
+            except _Undecided:
+                pass
+            delta *= 256
+        else:
+            raise _Undecided
+        if dGp(arb(lo).union(arb(hi))).contains(0):
+            raise _Undecided
+        found.append((lo, hi))
+    found.sort(key=lambda t: float(t[0]))
+    edges = [arb(-1)] + [e for lo, hi in found for e in (lo, hi)] + [arb(1)]
+    budget = [4000]
+    for a, b in zip(edges[::2], edges[1::2]):
+        if a < b:
+            _certify_root_free(Gp, dGp, a, b, budget)
+        elif not (a <= b):  # overlapping root intervals or one outside [-1, 1]
+            if not (a.overlaps(arb(-1)) or b.overlaps(arb(1))):
+                raise _Undecided
+    return [acb(arb(lo).union(arb(hi))) for lo, hi in found]
+
+
+def _certify_root_free(Gp, dGp, a: arb, b: arb, budget: list) -> None:
+    """0 is not in G([a, b]): subdivision, each piece [m - r, m + r] proved root-free by
+    the Taylor expansion at its centre, |G(m)| > sum_k>=1 |G^(k)(m)/k!| r^k (no
+    cancellation from the power basis); raise _Undecided if the budget runs out."""
+    stack = [(a, b)]
+    while stack:
+        u, v = stack.pop()
+        budget[0] -= 1
+        if budget[0] < 0:
+            raise _Undecided
+        m = ((u + v) / 2).mid()
+        r = (v - u) / 2
+        t = Gp(arb_poly([m, arb(1)])).coeffs()
+        tail = sum((abs(c) * r ** k for k, c in enumerate(t) if k >= 1), arb(0))
+        if abs(t[0]) - tail > 0:
+            continue
+        stack += [(u, m), (m, v)]
 
 
 def _bisect(Gp, lo: arb, hi: arb, slo: int) -> tuple[arb, arb]:
@@ -1019,6 +1094,7 @@ def _attempt(prob: _Problem, final: bool):
             if not final:
                 raise
             prob.notes.append(f"stability at K = {k} undecided at the working precision (taken as unstable)")
+            prob.undecided = True
             st = False
         verdicts.append((a, b, st))
     return cands, verdicts, False
@@ -1045,7 +1121,7 @@ def _solve(dfac: list, nfac: list, k0: float, budget_s: float, name: str, gain_k
         note = "; ".join(filter(None, [note, "D and N share a root on the unit circle: a root on |z| = 1 at every gain"]))
     if not stable:
         return GainInterval(name, gain_key, None, None, None, None, (), (None, None), char_text,
-                            empty=True, unstable_at_every_gain=True, methods=(None, None),
+                            empty=True, unstable_at_every_gain=not prob.undecided, methods=(None, None),
                             budget_exceeded=prob.budget_exceeded, boundaries=bounds, note=note)
     k0f = Fraction(repr(float(k0)))
     chosen = None
@@ -1074,13 +1150,32 @@ def _coeffs_asc(e: sp.Expr) -> tuple:
     return tuple(reversed(poly.all_coeffs()))
 
 
-@lru_cache(maxsize=512)
+_CACHE: dict = {}
+_CACHE_SIZE = 512
+
+
 def _interval_cached(cp: CharPoly, k0: float, budget_s: float = EXACT_BUDGET_S) -> GainInterval:
+    """Memoised interval of a characteristic polynomial; a result that ran out of its
+    time budget is not kept (a later call may finish within it)."""
+    key = (cp, k0, budget_s)
+    if key in _CACHE:
+        return _CACHE[key]
     if cp.recipe is not None:
         dfac, nfac = _recipe_factors(cp.recipe)
     else:
         dfac, nfac = [_SymFactor(_coeffs_asc(cp.den))], [_SymFactor(_coeffs_asc(cp.num))]
-    return _solve(dfac, nfac, k0, budget_s, cp.name, cp.gain_key, sp.sstr(cp.expr()))
+    out = _solve(dfac, nfac, k0, budget_s, cp.name, cp.gain_key, sp.sstr(cp.expr()))
+    if not out.budget_exceeded:
+        if len(_CACHE) >= _CACHE_SIZE:
+            _CACHE.pop(next(iter(_CACHE)))
+        _CACHE[key] = out
+    return out
+
+
+def cache_clear() -> None:
+    """Forget every memoised interval."""
+    _CACHE.clear()
+    _solve_cached.cache_clear()
 
 
 def interval_of(den, num, k0: float = 0.0, *, budget_s: float = EXACT_BUDGET_S, name: str = "polynomial",
@@ -1115,9 +1210,20 @@ def interval_of(den, num, k0: float = 0.0, *, budget_s: float = EXACT_BUDGET_S, 
     return _solve_cached(d, n, float(k0), float(budget_s), name, gain_key, txt)
 
 
-@lru_cache(maxsize=256)
 def _solve_cached(d, n, k0, budget_s, name, gain_key, txt):
-    return _solve([_SymFactor(d)], [_SymFactor(n)], k0, budget_s, name, gain_key, txt)
+    key = (d, n, k0, budget_s, name, gain_key)
+    if key in _SOLVE_CACHE:
+        return _SOLVE_CACHE[key]
+    out = _solve([_SymFactor(d)], [_SymFactor(n)], k0, budget_s, name, gain_key, txt)
+    if not out.budget_exceeded:
+        if len(_SOLVE_CACHE) >= _CACHE_SIZE:
+            _SOLVE_CACHE.pop(next(iter(_SOLVE_CACHE)))
+        _SOLVE_CACHE[key] = out
+    return out
+
+
+_SOLVE_CACHE: dict = {}
+_solve_cached.cache_clear = _SOLVE_CACHE.clear  # type: ignore[attr-defined]
 
 
 def gain_interval(params: Params, name: str, *, budget_s: float = EXACT_BUDGET_S) -> GainInterval:
