@@ -55,8 +55,10 @@ True.  The certified path itself is bounded (at most six precision levels).
 The empty stable set
 --------------------
 A loop unstable at every gain has ``empty = True`` and ``unstable_at_every_gain =
-True``, ``stable_intervals = ()``, ``lower = upper = None`` and ``contains(k)`` False
-for every ``k``.  Otherwise ``lower`` / ``upper`` None means an unbounded side of a
+True``, ``stable_intervals = ()``, ``lower = upper = None``, ``methods = (None, None)``
+and ``contains(k)`` False for every ``k``.  (``empty`` with ``unstable_at_every_gain``
+False would mean that no stable gain was proved but some classification stayed
+undecided at the last precision; ``note`` then says so.  No such case is known.)  Otherwise ``lower`` / ``upper`` None means an unbounded side of a
 non-empty interval.  When the configured gain is unstable but some gain is stable, the
 reported interval is the first stable interval above 0 (or the last one below it),
 and ``contains(gain)`` is False.
@@ -484,6 +486,8 @@ def _schur_stable(desc: list, is_zero_ok: bool = False):
             return False
         rev = a[::-1]
         a = [an * x - a0 * y for x, y in zip(a, rev)][:-1]
+        lead = a[0]
+        a = [x / lead for x in a]  # keeps exact coefficients from doubling in size each step
     return True
 
 
