@@ -224,9 +224,12 @@ def test_unstable_at_every_gain_is_empty(params):
         assert gi.lower is None and gi.upper is None and gi.methods == (None, None)
         assert not gi.contains(p.cylinder.branch2.kcp) and not gi.contains(0.0) and not gi.contains(-1e3)
         check_against_scan(p, name, gi)
+    d = er.gain_interval(p, "cylinder.branch2.A").as_dict()
+    assert d["gain_interval_empty"] and d["unstable_at_every_gain"] and d["stable_intervals"] == []
     # a non-empty interval is not flagged
     gi = er.gain_interval(params, "cylinder.branch2.A")
     assert not gi.empty and not gi.unstable_at_every_gain
+    assert gi.as_dict()["gain_interval_methods"] == ["exact-rational", "exact-rational"]
 
 
 # --------------------------------------------------------------------------- random configurations

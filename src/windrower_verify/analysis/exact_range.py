@@ -35,7 +35,9 @@ Arithmetic and ``method``
   polynomial with integer coefficients and a rational isolating interval).
 * Coefficients with ``exp`` (or ``sqrt``) atoms (every ZOH loop): the atoms are
   evaluated as arb balls; ``G``, ``P``, ``Q`` have ball coefficients; the roots of ``G``
-  are isolated with ``acb_poly.roots`` and each real one is certified by a sign change
+  are isolated with ``acb_poly.roots`` (or, when it does not converge, by exact
+  isolation of the midpoint polynomial with certified enclosures for the whole ball and
+  a certified root-free rest of [-1, 1]) and each real one is certified by a sign change
   of ``G`` across its enclosure; the Schur-Cohn test is run in ball arithmetic and only
   a decided comparison is accepted.  Undecided steps are repeated at doubled precision
   (128 to 4096 bits).  The bounds at ``z = +-1`` keep an exact closed form (``"exact-
@@ -165,11 +167,26 @@ class GainInterval:
     note: str = ""
 
     def contains(self, k: float) -> bool:
+        """k strictly inside the interval (False for every k when ``empty``)."""
         if self.empty:
             return False
         lo = float("-inf") if self.lower is None else self.lower
         hi = float("inf") if self.upper is None else self.upper
         return lo < k < hi
+
+    def as_dict(self) -> dict:
+        """JSON-ready fields (floats, strings, None, bools, lists)."""
+        return {"gain_interval": [self.lower, self.upper],
+                "gain_interval_exact": [self.lower_exact, self.upper_exact],
+                "gain_interval_methods": list(self.methods),
+                "gain_interval_boundaries": list(self.boundary_kinds),
+                "gain_interval_empty": self.empty,
+                "unstable_at_every_gain": self.unstable_at_every_gain,
+                "stable_intervals": [list(iv) for iv in self.stable_intervals],
+                "exact_budget_exceeded": self.budget_exceeded,
+                "boundaries": [{"value": b.value, "kind": b.kind, "method": b.method, "exact": b.exact}
+                               for b in self.boundaries],
+                "note": self.note}
 
 
 # --------------------------------------------------------------------------- exact ZOH
@@ -470,7 +487,7 @@ def _circle_polys(d: list, n: list, zero, add, mul, scal):
     return G, P, Q
 
 
-def _schur_stable(desc: list, is_zero_ok: bool = False):
+def _schur_stable(desc: list):
     """Schur-Cohn-Jury on descending coefficients (Fraction/fmpq exact, or arb balls).
 
     True iff every root is strictly inside the unit circle; raises _Undecided when a
