@@ -70,9 +70,14 @@ class LoopResult:
             "gain_key": self.gain_key,
             "gain": self.gain,
             "dt": self.dt,
-            "gain_interval": [lo, hi],
-            "gain_interval_exact": [gi.lower_exact, gi.upper_exact],
+            # an empty stable set is written as an explicitly empty interval, never [null, null]
+            # (which means unbounded on both sides)
+            "gain_interval": [] if gi.empty else [lo, hi],
+            "gain_interval_exact": [] if gi.empty else [gi.lower_exact, gi.upper_exact],
+            "gain_interval_methods": [] if gi.empty else list(gi.methods),
             "gain_interval_boundaries": list(gi.boundary_kinds),
+            "unstable_at_every_gain": bool(gi.unstable_at_every_gain or gi.empty),
+            "exact_budget_exceeded": bool(gi.budget_exceeded),
             "gain_scaling": GAIN_SCALING[self.name.split(".")[0]],
             "stable_intervals": [[a, b] for a, b in gi.stable_intervals],
             "characteristic_polynomial": gi.char_poly,
@@ -90,9 +95,6 @@ class LoopResult:
             "gain_in_interval": bool(self.gain_in_interval),
             "variants": {k: v.to_dict() for k, v in self.variants.items()},
         }
-        for extra in ("unstable_at_every_gain", "method"):
-            if hasattr(gi, extra):
-                out[f"gain_interval_{extra}" if extra == "method" else extra] = getattr(gi, extra)
         if self.robust is not None:
             out["robust"] = self.robust.to_dict()
         if self.regions:
@@ -131,14 +133,19 @@ def worst_region(branch: int, regions: Mapping[str, LoopResult]) -> LoopResult:
     and margins, the longest settling time."""
     objs = list(regions.values())
     worst = max(objs, key=lambda o: (not math.isfinite(o.spectral_radius), o.spectral_radius))
-    los = [o.interval.lower for o in objs]
-    his = [o.interval.upper for o in objs]
+    nonempty = [o for o in objs if not o.interval.empty] or objs
+    los = [o.interval.lower for o in nonempty]
+    his = [o.interval.upper for o in nonempty]
     lo = max(los) if all(x is not None for x in los) else None
     hi_vals = [x for x in his if x is not None]
     hi = min(hi_vals) if hi_vals else None
     lo_exact = next((o.interval.lower_exact for o in objs if o.interval.lower == lo), None)
     hi_exact = next((o.interval.upper_exact for o in objs if o.interval.upper == hi), None)
-    gi = replace(worst.interval, lower=lo, upper=hi, lower_exact=lo_exact, upper_exact=hi_exact)
+    empty = any(o.interval.empty for o in objs) or (lo is not None and hi is not None and lo >= hi)
+    gi = replace(worst.interval, lower=lo, upper=hi, lower_exact=lo_exact, upper_exact=hi_exact, empty=empty,
+                 unstable_at_every_gain=empty,
+                 methods=(next((o.interval.methods[0] for o in objs if o.interval.lower == lo), None),
+                          next((o.interval.methods[1] for o in objs if o.interval.upper == hi), None)))
     damping = [o.damping_ratio for o in objs if _finite(o.damping_ratio)]
     settling = [o.settling_time_5pct for o in objs if _finite(o.settling_time_5pct) or o.settling_time_5pct == math.inf]
     gms = [o.margins.gain_margin for o in objs if _finite(o.margins.gain_margin)]

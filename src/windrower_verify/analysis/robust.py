@@ -104,7 +104,7 @@ def _unit_char(params: Params, entry: catalogue.LoopEntry) -> tuple[np.ndarray, 
 
 
 def _upper_scan(params: Params, entry: catalogue.LoopEntry, key: str, thetas: np.ndarray, k_bottom: float,
-                k_top: float, fixed: Mapping[str, float]) -> np.ndarray:
+                k_top: float, fixed: Mapping[str, float], k0: float) -> np.ndarray:
     """The upper stability bound in K at each theta: the first gain of a grid of GAIN_POINTS
     from ``k_bottom`` to ``k_top``, above the configured gain, at which the batched
     eigenvalues of ``D + K N``'s companion matrices leave the unit disc."""
@@ -131,6 +131,11 @@ def robust_interval(params: Params, entry: catalogue.LoopEntry,
     bx = box(params, entry)
     k0 = float(params.get_path(entry.gain_key))
     nominal = nominal or _interval(params, entry, {})
+    if nominal.empty:
+        return RobustInterval(entry.gain_key, None, None, None, None, {}, "the nominal plant is unstable at every "
+                              "gain: the robust set is empty", {k: (float(a), float(b)) for k, (a, b) in bx.items()},
+                              True)
+    k_ref = _reference_gain(nominal, k0)
     if not bx:
         return RobustInterval(entry.gain_key, nominal.lower, nominal.upper, nominal.lower_exact,
                               nominal.upper_exact, {}, "no declared uncertainty: the nominal exact interval",
@@ -149,15 +154,15 @@ def robust_interval(params: Params, entry: catalogue.LoopEntry,
             raise NotImplementedError("more than one non-scaling uncertain parameter")
         (key, (lo, hi)), = other.items()
         thetas = np.linspace(lo, hi, GRID)
-        top = (nominal.upper if nominal.upper is not None else 10 * max(k0, 1e-12)) * 2.0
-        ups = _upper_scan(params, entry, key, thetas, 0.0, top, hi_vertex)
+        top = (nominal.upper if nominal.upper is not None else 10 * max(k_ref, 1e-12)) * 2.0
+        ups = _upper_scan(params, entry, key, thetas, 0.0, top, hi_vertex, k_ref)
         i = int(np.argmin(ups))
         theta = float(thetas[i])
-        if math.isfinite(ups[i]):
+        if math.isfinite(ups[i]) and ups[i] > k_ref:
             # second level: the neighbourhood of the worst grid point, gains near its bound
             fine = np.linspace(thetas[max(i - 1, 0)], thetas[min(i + 1, GRID - 1)], GRID)
             k_lo = max(0.0, ups[i] * (1 - 4.0 / GAIN_POINTS * top / ups[i]))
-            ups2 = _upper_scan(params, entry, key, fine, k_lo, min(top, ups[i] * 1.01), hi_vertex)
+            ups2 = _upper_scan(params, entry, key, fine, k_lo, min(top, ups[i] * 1.01), hi_vertex, k_ref)
             j = int(np.argmin(ups2))
             if ups2[j] <= ups[i]:
                 theta = float(fine[j])
@@ -192,13 +197,27 @@ def robust_interval(params: Params, entry: catalogue.LoopEntry,
                           {k: (float(a), float(b)) for k, (a, b) in sorted(bx.items())}, bool(empty), gm, pm, pm_at)
 
 
+def _reference_gain(gi, k0: float) -> float:
+    """A gain inside the nominal interval: the configured one when it is inside, else the
+    interval's midpoint (or a point beyond its finite end)."""
+    if gi.contains(k0):
+        return k0
+    lo, hi = gi.lower, gi.upper
+    if lo is not None and hi is not None:
+        return 0.5 * (lo + hi)
+    if lo is not None:
+        return lo + max(1.0, abs(lo))
+    if hi is not None:
+        return hi - max(1.0, abs(hi))
+    return 0.0
+
+
 def _is_empty(gi) -> bool:
-    return bool(getattr(gi, "unstable_at_every_gain", False) or getattr(gi, "empty", False)
-                or (not gi.stable_intervals and gi.lower is None and gi.upper is None and False))
+    return bool(gi.unstable_at_every_gain or gi.empty)
 
 
 def _margins_at(params: Params, entry, points: Sequence[Mapping[str, float]], upper, k0: float):
-    gm = (upper / k0) if (upper is not None and k0 > 0) else None
+    gm = (upper / k0) if (upper is not None and k0 > 0 and math.isfinite(k0)) else None
     pm, at = None, {}
     seen = set()
     for pt in points:
@@ -208,9 +227,12 @@ def _margins_at(params: Params, entry, points: Sequence[Mapping[str, float]], up
         seen.add(key)
         p = params.with_overrides(dict(pt)) if pt else params
         model = entry.loop_model(p)
-        if float(np.max(np.abs(model.poles()))) >= 1:
+        try:
+            if float(np.max(np.abs(model.poles()))) >= 1:
+                return gm, None, dict(pt)
+            m = pa.margins(model)
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError):
             return gm, None, dict(pt)
-        m = pa.margins(model)
         if m.phase_margin_deg is not None and math.isfinite(m.phase_margin_deg) and (pm is None or m.phase_margin_deg < pm):
             pm, at = float(m.phase_margin_deg), dict(pt)
     return gm, pm, at

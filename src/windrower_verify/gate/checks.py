@@ -66,6 +66,11 @@ def _stability_check(loop_id: str, L: Mapping, blame: Blame) -> Check:
     flag = L.get("stable")
     sym = _symbol(gk or "K")
     cid = f"stability.{loop_id}"
+    if L.get("unstable_at_every_gain") is True or (isinstance(itv, (list, tuple)) and len(itv) == 0):
+        rho = _num(L.get("spectral_radius"))
+        return Check(cid, FAIL, f"{_what(loop_id)} is unstable at every gain {sym}: its stable set is empty "
+                     f"(configured {gk} = {_val(gain)}" + (f", spectral radius {fmt(rho)}" if rho is not None else "")
+                     + "); change the other keys of the loop, not the gain", gain, [], key, line)
     if not isinstance(itv, (list, tuple)) or len(itv) != 2 or _num(gain) is None or not isinstance(flag, bool):
         return Check(cid, INCONCLUSIVE, f"{_what(loop_id)}: the results document does not report "
                      f"gain, gain_interval and stable (found gain={gain!r}, gain_interval={itv!r}, "
