@@ -1,0 +1,1 @@
+"""Falsification of the paper's requirements on the reference cascade (placeholder)."""

@@ -1,0 +1,201 @@
+"""The experiments a requirement is monitored on, run through the compiled cascade.
+
+Each experiment is one run of :func:`windrower_verify.sim.cascade.run_batch`:
+
+==============  ========  ==========================================================  ============
+experiment      mode      reference (100 Hz)                                          monitored
+==============  ========  ==========================================================  ============
+speed-step      velocity  ``from`` (km/h) from t = 0, ``to`` from ``step_time``;      20 Hz, from
+                          no terrain load (Fig. 15 is undisturbed)                    the step
+cylinder-step   cylinder  ``from`` (mm) from t = 0, ``to`` from ``step_time``          20 Hz, from
+                                                                                      the step
+current-step    current   ``from`` (A, signed) from t = 0, ``to`` from ``step_time``   100 Hz, from
+                                                                                      the step
+field           velocity  ``sim.terrain.reference_speed`` for ``sim.terrain.duration``,  20 Hz, from
+                          terrain at the point's scale                                ``settle_time``
+==============  ========  ==========================================================  ============
+
+Points whose runs share the reference and the terrain table (everything but the
+parameter row) are stepped together as one batch; the parameter rows differ per point.
+The cascade takes one reference per batch, so points that differ in their setpoints run
+as batches of one (the same compiled loop).  Each run ends two monitor samples after the
+last window of its requirements so that ``next`` and bounded operators see whole windows.
+"""
+
+from __future__ import annotations
+
+from types import MappingProxyType
+from typing import Sequence
+
+import numpy as np
+
+from ..config import ConfigError, Params
+
+__all__ = ["windows", "run_points", "Run", "CSV_COLUMNS", "MODE"]
+
+MODE = {"speed-step": "velocity", "cylinder-step": "cylinder", "current-step": "current", "field": "velocity"}
+CSV_COLUMNS = {
+    "speed-step": ("t", "v_ref", "v", "v_true", "u_vel", "y_ref", "y", "branch", "i_ref", "i"),
+    "cylinder-step": ("t", "y_ref", "y", "y_meas", "branch", "uc", "i_ref", "i", "region"),
+    "current-step": ("t", "i_ref", "i", "i_true", "spool"),
+    "field": ("t", "v_ref", "v", "v_true", "u_vel", "y_ref", "y", "branch", "i_ref", "dist", "disturbance"),
+}
+_PAD = 2            # monitor samples after the last window
+SS_WINDOW = 2.0     # s, the steady-state window at the end of the speed-step hold (as the Monte-Carlo campaign)
+CHG = 1000.0        # magnitude of the branch-change flag signal
+
+
+def _f(params: Params, key: str) -> float:
+    try:
+        return float(params.get_path(key))
+    except (KeyError, AttributeError, TypeError, ValueError):
+        raise ConfigError("missing or not a number (the shipped falsify.toml defines it)", file="falsify.toml",
+                          key=key) from None
+
+
+def _grid(x: float, period: float, up: bool = False) -> float:
+    """``x`` on the monitor's sample grid (rtamt needs bounds that are multiples of the period)."""
+    k = x / period
+    k = np.ceil(k - 1e-9) if up else np.round(k)
+    return round(float(k) * period, 9)
+
+
+def windows(params: Params, experiment: str) -> dict:
+    """The fixed windows (s, from the start of the monitored trace, on the monitor's sample
+    grid: a start is rounded up, an end to the nearest sample) and the monitor period."""
+    tc, tv, tcyl = float(params.current.sample_time), float(params.velocity.sample_time), float(params.cylinder.sample_time)
+    if experiment == "speed-step":
+        hold = _f(params, "falsify.speed_step.hold")
+        if not hold > SS_WINDOW:
+            raise ConfigError(f"expected a hold > {SS_WINDOW:g} s (the steady-state window)", file="falsify.toml",
+                              key="falsify.speed_step.hold")
+        return {"period": tv, "hold": _grid(hold, tv), "ss_from": _grid(hold - SS_WINDOW, tv)}
+    if experiment == "cylinder-step":
+        hold, settle, skip = (_f(params, f"falsify.cylinder_step.{k}") for k in ("hold", "settle", "skip"))
+        if not 0 <= skip < hold or not 0 <= settle < hold:
+            raise ConfigError("expected 0 <= settle < hold and 0 <= skip < hold", file="falsify.toml",
+                              key="falsify.cylinder_step.settle")
+        return {"period": tcyl, "hold": _grid(hold, tcyl), "settle": _grid(settle, tcyl, up=True),
+                "skip": _grid(skip, tcyl, up=True)}
+    if experiment == "current-step":
+        hold = _f(params, "falsify.current_step.hold")
+        settle = float(params.specs.current_settling_time) * (1.0 + float(params.specs.settling_tolerance))
+        if not hold > settle:
+            raise ConfigError(f"expected a hold > the settling time {settle:g} s", file="falsify.toml",
+                              key="falsify.current_step.hold")
+        return {"period": tc, "hold": _grid(hold, tc), "settle": _grid(settle, tc, up=True)}
+    if experiment == "field":
+        tr = params.sim.terrain
+        w = _f(params, "falsify.field_excursion")
+        length = float(tr.duration) - float(tr.settle_time)
+        if not 0 < w < length:
+            raise ConfigError(f"expected 0 < excursion < {length:g} s (the monitored field run)", file="falsify.toml",
+                              key="falsify.field_excursion")
+        return {"period": tv, "span": _grid(length - w, tv), "excursion": _grid(w, tv, up=True),
+                "length": _grid(length, tv)}
+    raise ValueError(experiment)
+
+
+class Run:
+    """One point's run: the monitored trace (``trace``, sampled every ``period``) and the
+    full 100 Hz columns of the experiment (``columns``)."""
+
+    __slots__ = ("trace", "columns", "period")
+
+    def __init__(self, trace, columns, period):
+        self.trace, self.columns, self.period = trace, columns, period
+
+
+def _reference(params: Params, experiment: str, sc: dict, win: dict) -> tuple[np.ndarray, int, int, int]:
+    """(reference, first monitored 100 Hz step, decimation, monitored samples)."""
+    tc = float(params.current.sample_time)
+    period = win["period"]
+    dec = int(round(period / tc))
+    if experiment == "field":
+        tr = params.sim.terrain
+        k0 = int(round(float(tr.settle_time) / tc))
+        m = int(round(win["length"] / period)) + 1
+        n = k0 + (m - 1) * dec + 1
+        return np.full(n, float(tr.reference_speed)), k0, dec, m
+    k0 = int(round(sc["step_time"] / tc))
+    m = int(round(win["hold"] / period)) + 1 + _PAD
+    n = k0 + (m - 1) * dec + 1
+    ref = np.full(n, float(sc["from"]))
+    ref[k0:] = float(sc["to"])
+    return ref, k0, dec, m
+
+
+def _trace(params: Params, experiment: str, sc: dict, cols: dict, k0: int, dec: int, m: int) -> dict:
+    idx = k0 + np.arange(m) * dec
+    one = np.ones(m)
+    if experiment in ("speed-step", "field"):
+        v, vr = cols["v"][idx], cols["v_ref"][idx]
+        tr = {"v": v, "v_ref": vr}
+        if experiment == "speed-step":
+            from ..sim import validation
+            step = float(sc["to"]) - float(sc["from"])
+            to = abs(float(sc["to"]))
+            ss = max(validation.SS_TOL_VELOCITY,
+                     float(params.sim.vehicle.speed_per_mm) * float(params.sim.cylinder.position_resolution) / to) * to
+            tr.update(dir=one * (1.0 if step >= 0 else -1.0),
+                      overshoot_allowed=one * float(params.specs.velocity_overshoot) * abs(step),
+                      ss_allowed=one * ss)
+        else:
+            t_ = params.sim.terrain
+            tr["field_band"] = one * (float(t_.closed_loop_error) + float(t_.error_tolerance)) * float(t_.reference_speed)
+        return tr
+    if experiment == "cylinder-step":
+        y = cols["y"][idx]
+        br = cols["branch"][idx]
+        prev_br = cols["branch"][np.maximum(idx - dec, 0)]
+        dy = np.zeros(m)
+        dy[:-1] = np.diff(y)
+        chg = np.where((br != prev_br) & (prev_br != 0) & (br != 0), CHG, -CHG)
+        valve = params.cylinder.valve
+        return {"y": y, "y_ref": cols["y_ref"][idx], "i_ref": cols["i_ref"][idx], "dy": dy, "chg": chg,
+                "res": one * float(params.sim.cylinder.position_resolution),
+                "i_on": one * min(float(valve.i_at), float(valve.i_bt))}
+    if experiment == "current-step":
+        step = float(sc["to"]) - float(sc["from"])
+        return {"i": cols["i"][idx], "i_ref": cols["i_ref"][idx], "cur_band": one * 0.05 * abs(step)}
+    raise ValueError(experiment)
+
+
+def run_points(base: Params, experiment: str, points: Sequence[dict], *, full: bool = False) -> list[Run]:
+    """Run decoded points (:func:`windrower_verify.falsify.space.decode`) of one experiment.
+
+    ``full``: keep the 100 Hz columns of :data:`CSV_COLUMNS` (for the CSV and figures).
+    """
+    from ..sim import cascade
+    win = windows(base, experiment)
+    mode = MODE[experiment]
+    prepared = []
+    for pt in points:
+        try:
+            p = base.with_overrides(pt["overrides"]) if pt["overrides"] else base
+        except ConfigError as exc:
+            raise ConfigError(f"a point of the search leaves the configuration's domain: {exc.reason}",
+                              file="falsify.toml", key=exc.key) from None
+        sc = pt["scenario"]
+        ref, k0, dec, m = _reference(p, experiment, sc, win)
+        terrain = tuple((k, tuple(v)) for k, v in sorted(pt["overrides"].items()) if k.startswith("sim.terrain."))
+        prepared.append((p, sc, ref, k0, dec, m, (ref.tobytes(), terrain)))
+    groups: dict = {}
+    for j, item in enumerate(prepared):
+        groups.setdefault(item[-1], []).append(j)
+    runs: list = [None] * len(points)
+    keep = CSV_COLUMNS[experiment] if full else None
+    for members in groups.values():
+        ps = [prepared[j][0] for j in members]
+        ref = prepared[members[0]][2]
+        scale = [float(prepared[j][1].get("terrain_scale", 0.0)) for j in members]
+        r = cascade.run_batch(ps, mode, ref, terrain_scale=scale)
+        for b, j in enumerate(members):
+            p, sc, _, k0, dec, m, _ = prepared[j]
+            cols = {name: r[name][b] for name in ("v", "v_ref", "y", "y_ref", "branch", "i_ref", "i")}
+            trace = _trace(p, experiment, sc, cols, k0, dec, m)
+            columns = None
+            if keep:
+                columns = {"t": r.t.copy(), **{c: np.array(r[c][b]) for c in keep if c != "t"}}
+            runs[j] = Run(MappingProxyType(trace), columns, win["period"])
+    return runs

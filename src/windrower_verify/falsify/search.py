@@ -1,0 +1,337 @@
+"""Directed search for requirement violations: CMA-ES against uniform random sampling.
+
+For one requirement the search minimises its normalised robustness
+(:func:`windrower_verify.falsify.requirements.robustness`) over the unit cube of its
+experiment's search space (:mod:`windrower_verify.falsify.space`):
+
+* CMA-ES (``cma``), started at the centre of the cube with step ``falsify.sigma0``,
+  bounded to the cube, seeded with ``seed + 1`` (``cma`` reads seed 0 as "from the
+  clock"); a run that stops before the budget restarts from the centre with twice the
+  population and the next seed.  Every generation is evaluated as one call of the
+  compiled cascade (one batch per shared reference, see :mod:`.experiments`), or as
+  chunks on Dask when a scheduler is given.
+* The baseline: ``budget`` uniform points, ``numpy.random.default_rng(seed).random``,
+  one row per simulation.  Points do not depend on the requirement, so the requirements
+  of one experiment share the baseline's simulations (each is monitored on all of them).
+
+The budget counts simulations; the last CMA-ES generation is cut to the budget (and not
+told to the optimiser).  A requirement is falsified when a simulation has robustness
+< 0; robustness exactly 0 (on the boundary) is not a violation and makes the check
+inconclusive.  Results are the same with or without Dask: each point's run is
+independent and deterministic.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from ..config import ConfigError, Params, config_hash
+from . import experiments as E
+from . import requirements as R
+from . import space as S
+
+__all__ = ["SearchResult", "falsify", "falsification_section", "falsify_checks", "config_overrides",
+           "CHUNK", "DIVERGED"]
+
+CHUNK = 64            # baseline points per evaluation call
+DIVERGED = -1.0e6     # the fitness CMA-ES is told for a diverged run (robustness -inf)
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    """One method's search on one requirement (robustness per simulation, in order)."""
+
+    method: str
+    robustness: tuple[float, ...]
+    points: tuple[tuple[float, ...], ...]   # unit-cube points, one per simulation
+
+    @property
+    def min_index(self) -> int:
+        r = np.asarray(self.robustness)
+        return int(np.argmin(np.where(np.isnan(r), np.inf, r)))
+
+    @property
+    def min_robustness(self) -> float:
+        return float(self.robustness[self.min_index])
+
+    @property
+    def falsified(self) -> bool:
+        return self.min_robustness < 0.0
+
+    @property
+    def simulations_to_violation(self) -> int | None:
+        for k, r in enumerate(self.robustness):
+            if r < 0.0:
+                return k + 1
+        return None
+
+
+# --------------------------------------------------------------------------- evaluation
+
+class _Context:
+    """Everything an evaluation needs, as plain data (shipped to Dask workers once)."""
+
+    def __init__(self, params: Params, experiment: str, terrain_scale: float | None):
+        self.config = params.to_dict()
+        self.experiment = experiment
+        self.terrain_scale = terrain_scale
+
+    def as_dict(self) -> dict:
+        return {"config": self.config, "experiment": self.experiment, "terrain_scale": self.terrain_scale}
+
+
+def _evaluate(shared: dict, U: np.ndarray, req_ids: tuple[str, ...]) -> dict:
+    """Robustness of each requirement at each row of ``U`` (one simulation per row)."""
+    params = Params(shared["config"])
+    exp = shared["experiment"]
+    space = S.search_space(params, exp)
+    pts = [S.decode(params, space, u, shared["terrain_scale"]) for u in np.atleast_2d(U)]
+    runs = E.run_points(params, exp, pts)
+    win = E.windows(params, exp)
+    by_id = {r.id: r for r in R.load_requirements()}
+    return {rid: np.array([R.robustness(by_id[rid], run.trace, run.period, win) for run in runs])
+            for rid in req_ids}
+
+
+class _Evaluator:
+    def __init__(self, ctx: _Context, client=None, n_workers: int = 1):
+        self.shared = ctx.as_dict()
+        self.client = client
+        self.n_workers = max(1, n_workers)
+        self._remote = None
+
+    def __call__(self, U: np.ndarray, req_ids: tuple[str, ...]) -> dict:
+        U = np.atleast_2d(np.asarray(U, dtype=float))
+        if self.client is None:
+            return _evaluate(self.shared, U, req_ids)
+        from ..scaleout import run_chunks
+        k = min(self.n_workers, len(U))
+        parts = np.array_split(np.arange(len(U)), k)
+        out = run_chunks(self.client, _evaluate, [(U[p], req_ids) for p in parts if len(p)], broadcast=self.shared)
+        return {rid: np.concatenate([o[rid] for o in out]) for rid in req_ids}
+
+
+def _cma_search(evaluate: _Evaluator, req_id: str, dim: int, budget: int, seed: int, sigma0: float,
+                popsize: int) -> SearchResult:
+    import cma
+    rob: list[float] = []
+    pts: list[tuple[float, ...]] = []
+    restart = 0
+    pop = popsize if popsize > 0 else 4 + int(3 * math.log(dim))
+    while len(rob) < budget:
+        opts = {"bounds": [0.0, 1.0], "seed": seed + 1 + restart, "popsize": pop, "verbose": -9,
+                "verb_log": 0, "verb_disp": 0, "tolfun": 1e-9, "tolx": 1e-9}
+        es = cma.CMAEvolutionStrategy([0.5] * dim, sigma0, opts)
+        while len(rob) < budget and not es.stop():
+            X = np.clip(np.asarray(es.ask(), dtype=float), 0.0, 1.0)
+            take = min(len(X), budget - len(rob))
+            r = evaluate(X[:take], (req_id,))[req_id]
+            rob.extend(float(x) for x in r)
+            pts.extend(tuple(float(v) for v in x) for x in X[:take])
+            if take < len(X):
+                break
+            es.tell(list(X), [DIVERGED if not math.isfinite(x) else float(x) for x in r])
+        restart += 1
+        pop *= 2
+    return SearchResult("cma-es", tuple(rob), tuple(pts))
+
+
+def _random_points(seed: int, budget: int, dim: int) -> np.ndarray:
+    return np.random.default_rng(seed).random((budget, dim))
+
+
+def _random_search(evaluate: _Evaluator, req_ids: tuple[str, ...], dim: int, budget: int,
+                   seed: int) -> dict[str, SearchResult]:
+    U = _random_points(seed, budget, dim)
+    parts = [evaluate(U[a:a + CHUNK], req_ids) for a in range(0, budget, CHUNK)]
+    pts = tuple(tuple(float(v) for v in u) for u in U)
+    return {rid: SearchResult("random", tuple(float(x) for p in parts for x in p[rid]), pts) for rid in req_ids}
+
+
+# --------------------------------------------------------------------------- the campaign
+
+def _check_int(name: str, value, lo: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer, float)) or \
+            (isinstance(value, float) and not value.is_integer()):
+        raise ConfigError(f"expected a whole number, found {value!r}", file=name)
+    v = int(value)
+    if v < lo:
+        raise ConfigError(f"expected a whole number >= {lo}, found {value!r}", file=name)
+    return v
+
+
+def _client(scheduler):
+    """(client, n_workers, close) for a scheduler address, 'local' or a Client; None: in process."""
+    if scheduler is None:
+        return None, 1, lambda: None
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError as exc:  # pragma: no cover - optional dependency
+        raise ConfigError(f"the Dask scheduler needs the optional dependency dask[distributed] ({exc})",
+                          file="--scheduler") from None
+    import os
+    from ..scaleout import ADDRESS_PREFIXES
+    if not isinstance(scheduler, str):
+        return scheduler, max(1, len(scheduler.scheduler_info().get("workers", {}))), lambda: None
+    if scheduler == "local":
+        cluster = LocalCluster(n_workers=max(1, min(os.cpu_count() or 1, 4)), threads_per_worker=1,
+                               processes=True, dashboard_address=None)
+        client = Client(cluster)
+
+        def close():
+            client.close()
+            cluster.close()
+    elif scheduler.startswith(ADDRESS_PREFIXES):
+        client = Client(scheduler)
+        close = client.close
+    else:
+        raise ConfigError(f"expected 'local' or an address like 'tcp://host:8786', found {scheduler!r}",
+                          file="--scheduler")
+    return client, max(1, len(client.scheduler_info().get("workers", {}))), close
+
+
+def config_overrides(params: Params) -> dict:
+    """Every key whose value differs from the shipped design (so that a file replays anywhere)."""
+    from ..config import default_params
+
+    def flat(d, prefix=""):
+        out = {}
+        for k, v in d.items():
+            key = f"{prefix}.{k}" if prefix else k
+            out.update(flat(v, key) if isinstance(v, dict) else {key: v})
+        return out
+    a, b = flat(params.to_dict()), flat(default_params().to_dict())
+    return {k: v for k, v in sorted(a.items()) if b.get(k) != v}
+
+
+def falsify(params: Params, reqs: Sequence[R.Requirement], budget: int, seed: int = 0,
+            scheduler=None) -> dict:
+    """Search every requirement of ``reqs``; returns ``{req_id: {"cma": SearchResult,
+    "random": SearchResult, "space": SearchSpace, "terrain_scale": float | None}}``."""
+    budget = _check_int("--budget", budget, 1)
+    seed = _check_int("--seed", seed, 0)
+    sigma0 = float(params.falsify.sigma0)
+    if not 0.0 < sigma0 <= 1.0:
+        raise ConfigError(f"expected 0 < sigma0 <= 1, found {sigma0!r}", file="falsify.toml", key="falsify.sigma0")
+    popsize = _check_int("falsify.popsize", params.falsify.popsize, 0)
+    by_exp: dict[str, list] = {}
+    for r in reqs:
+        by_exp.setdefault(r.experiment, []).append(r)
+    spaces = {e: S.search_space(params, e) for e in by_exp}
+    for e in by_exp:
+        E.windows(params, e)       # configuration errors before any simulation
+    terrain = None
+    if "field" in by_exp:
+        from ..sim import scenarios
+        terrain = float(scenarios.calibrate_terrain(params)["scale"])
+    client, n_workers, close = _client(scheduler)
+    out = {}
+    try:
+        for e, rs in by_exp.items():
+            ev = _Evaluator(_Context(params, e, terrain if e == "field" else None), client, n_workers)
+            dim = len(spaces[e].dims)
+            rand = _random_search(ev, tuple(r.id for r in rs), dim, budget, seed)
+            for r in rs:
+                out[r.id] = {"cma": _cma_search(ev, r.id, dim, budget, seed, sigma0, popsize),
+                             "random": rand[r.id], "space": spaces[e],
+                             "terrain_scale": terrain if e == "field" else None}
+    finally:
+        close()
+    return {r.id: out[r.id] for r in reqs}
+
+
+def _num(x: float):
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _point(params: Params, space: S.SearchSpace, u, robustness: float, terrain) -> dict:
+    d = S.decode(params, space, np.asarray(u), terrain)
+    return {"experiment": space.experiment, "unit_point": [float(x) for x in u], "values": d["values"],
+            "overrides": d["overrides"], "scenario": d["scenario"], "robustness": _num(robustness)}
+
+
+def _figures(res: SearchResult) -> dict:
+    return {"falsified": res.falsified, "min_robustness": _num(res.min_robustness),
+            "simulations_to_violation": res.simulations_to_violation, "simulations": len(res.robustness)}
+
+
+def section_from(params: Params, found: dict, budget: int, seed: int) -> dict:
+    """The JSON-ready section of :func:`falsification_section` from :func:`falsify`'s result."""
+    by_id = {r.id: r for r in R.load_requirements()}
+    base = config_overrides(params)
+    out = {}
+    for rid, f in found.items():
+        req, cma_r, rnd = by_id[rid], f["cma"], f["random"]
+        closest = _point(params, f["space"], cma_r.points[cma_r.min_index], cma_r.min_robustness, f["terrain_scale"])
+        closest["config_overrides"] = base
+        closest["config_hash"] = config_hash(params)
+        entry = {**_figures(cma_r), "counterexample": closest if cma_r.falsified else None, "closest": closest,
+                 "random": _figures(rnd), "budget": budget, "seed": seed, "method": "cma-es",
+                 "section": req.section, "sentence": req.sentence, "formula": req.formula,
+                 "reading": req.reading, "experiment": req.experiment,
+                 "robustness_unit": f"multiples of {req.scale!r}" if isinstance(req.scale, str) else
+                                    f"multiples of {req.scale:g}",
+                 "space": f["space"].to_dict(),
+                 "history": {"cma-es": [_num(x) for x in cma_r.robustness],
+                             "random": [_num(x) for x in rnd.robustness]}}
+        out[rid] = entry
+    return out
+
+
+def falsification_section(params: Params, reqs, budget: int, seed: int, scheduler=None) -> dict:
+    """The results document's ``falsification`` section: one entry per requirement.
+
+    Parameters
+    ----------
+    params : Params
+    reqs : sequence of requirement ids or :class:`~.requirements.Requirement` (empty or None: all)
+    budget : int
+        Simulations per requirement and method.
+    seed : int
+    scheduler : None, "local", an address or a ``distributed.Client``
+
+    Returns
+    -------
+    dict
+        ``{REQ: {"falsified", "min_robustness", "simulations_to_violation", "counterexample",
+        "random": {"falsified", "min_robustness", "simulations_to_violation", ...}, ...}}``;
+        ``counterexample`` is None unless falsified (``closest`` always holds the point of
+        least robustness), and replays with ``windrower-verify simulate --replay``.
+        Robustness is in multiples of the requirement's tolerance; null for a diverged run.
+    """
+    if not reqs:
+        rs = R.load_requirements()
+    else:
+        ids = [r.id if isinstance(r, R.Requirement) else str(r) for r in reqs]
+        rs = R.select(ids)
+    found = falsify(params, rs, budget, seed, scheduler)
+    return section_from(params, found, budget, seed)
+
+
+def falsify_checks(section: dict, replay_file: str | None = None) -> list[tuple[str, str, str]]:
+    """Gate checks ``("falsify.REQ", status, detail)``: ``fail`` on a counterexample (naming
+    ``replay_file``, the JSON written by :func:`write_counterexamples`), ``inconclusive``
+    on robustness exactly 0 or a missing figure, ``pass`` when the search found none."""
+    out = []
+    for rid in section:
+        e = section[rid]
+        rob = e.get("min_robustness")
+        budget = e.get("budget")
+        if e.get("falsified"):
+            where = f"; replay: windrower-verify simulate --replay {replay_file}" if replay_file else ""
+            out.append((f"falsify.{rid}", "fail",
+                        f"counterexample after {e.get('simulations_to_violation')} of {budget} simulations, "
+                        f"robustness {rob if rob is None else format(rob, '.4g')}{where}"))
+        elif rob is None or rob == 0.0:
+            out.append((f"falsify.{rid}", "inconclusive",
+                        f"minimum robustness {rob} after {budget} simulations (on the boundary or not computed)"))
+        else:
+            out.append((f"falsify.{rid}", "pass",
+                        f"no violation in {budget} simulations; minimum robustness {rob:.4g} "
+                        f"(random sampling: {e['random']['min_robustness']})"))
+    return out
