@@ -88,6 +88,19 @@ def build_parser() -> argparse.ArgumentParser:
     _add_config(p)
     p.add_argument("--out", metavar="FILE.csv", help="CSV of the run (t, signals; units in the README)")
     p.add_argument("--plot", metavar="FILE.png", help="paper-style figure (.png or .svg)")
+    p.add_argument("--replay", metavar="FILE.json", help="replay the counterexamples of `falsify --out FILE.json`")
+
+    p = sub.add_parser("falsify", help="search the reference cascade for violations of the paper's requirements (STL)")
+    p.add_argument("requirements", nargs="*", metavar="REQ", help="requirement ids (see --list)")
+    p.add_argument("--all", action="store_true", help="every requirement")
+    p.add_argument("--list", action="store_true", help="name the requirements and exit")
+    _add_config(p)
+    p.add_argument("--budget", type=int, default=None, help="simulations per requirement (default: falsify.budget)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--out", metavar="FILE.json", help="the counterexamples (replay with simulate --replay)")
+    p.add_argument("--plot", metavar="FIG", help="least robustness against simulations (.png or .svg)")
+    p.add_argument("--scheduler", metavar="ADDR", default=None,
+                   help="run on Dask: 'local' (a LocalCluster) or a scheduler address tcp://host:8786")
 
     p = sub.add_parser("montecarlo", help="Monte-Carlo robustness of the reference implementation")
     _add_config(p)
@@ -238,6 +251,11 @@ def cmd_report(args) -> int:
 def cmd_simulate(args) -> int:
     from . import sim
 
+    if args.replay:
+        from .falsify import cmd_replay
+        if args.scenario or args.list:
+            raise UsageError("simulate: --replay takes no scenario name")
+        return cmd_replay(args.replay, args.out, args.plot)
     if args.list:
         width = max(len(n) for n in sim.SCENARIOS)
         for name, what in sim.SCENARIOS.items():
@@ -272,6 +290,14 @@ def cmd_montecarlo(args) -> int:
     return run_campaign(_params(args), args.runs, args.seed, args.out, args.plot, args.scheduler)
 
 
+def cmd_falsify(args) -> int:
+    from .falsify import cmd_falsify as run_falsify, cmd_list
+    if args.list:
+        return cmd_list()
+    return run_falsify(_params(args), args.requirements, all_=args.all, budget=args.budget, seed=args.seed,
+                       out=args.out, plot=args.plot, scheduler=args.scheduler)
+
+
 def cmd_sweep(args) -> int:
     from .analysis.rootlocus import loop_name
     from .analysis.sweep import cmd_sweep as run_sweep
@@ -299,7 +325,7 @@ def _progress():
 
 COMMANDS = {"analyze": cmd_analyze, "claims": cmd_claims, "rlocus": cmd_rlocus, "simulate": cmd_simulate,
             "gate": cmd_gate, "report": cmd_report, "montecarlo": cmd_montecarlo,
-            "sweep": cmd_sweep}
+            "sweep": cmd_sweep, "falsify": cmd_falsify}
 
 
 def main(argv: list[str] | None = None) -> int:

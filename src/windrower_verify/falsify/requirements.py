@@ -131,7 +131,7 @@ def select(ids: Sequence[str] = (), all_: bool = False,
     for i in ids:
         if i not in by_id:
             raise ConfigError(f"unknown requirement {i!r}" + did_you_mean(i, by_id)
-                              + f"; known: {', '.join(by_id)}", file=REQUIREMENTS_FILE, key=i)
+                              + f"; known: {', '.join(by_id)}", file="falsify", key=i)
         if by_id[i] not in out:
             out.append(by_id[i])
     return tuple(out)

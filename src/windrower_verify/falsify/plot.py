@@ -1,0 +1,97 @@
+"""Figures of a falsification: the search's progress and a replayed counterexample.
+
+Drawing only: the figures read the section of :func:`.search.section_from` or a
+:class:`.replay.Replay`; ``.png`` or ``.svg`` by suffix, deterministic bytes.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..config import ConfigError
+
+__all__ = ["plot_search", "plot_replay", "check_figure_path"]
+
+_SIGNALS = {"speed-step": (("v_ref", "k--", "speed setpoint"), ("v", "k-", "speed (filtered)"), "km/h"),
+            "field": (("v_ref", "k--", "speed setpoint"), ("v", "k-", "speed (filtered)"), "km/h"),
+            "cylinder-step": (("y_ref", "k--", "cylinder setpoint"), ("y", "k-", "cylinder position"), "mm"),
+            "current-step": (("i_ref", "k--", "current setpoint"), ("i", "k-", "current measured (filtered)"), "A")}
+
+
+def check_figure_path(path, source: str = "--plot") -> Path:
+    path = Path(path)
+    if path.suffix.lower() not in (".png", ".svg"):
+        raise ConfigError(f"expected a figure file ending in .png or .svg, found {str(path)!r}", file=source)
+    return path
+
+
+def _save(fig, path: Path) -> None:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    FigureCanvasAgg(fig)
+    if path.suffix.lower() == ".svg":
+        fig.savefig(path, format="svg", metadata={"Date": None})
+    else:
+        fig.savefig(path, format="png", dpi=120, metadata={"Software": None})
+
+
+def _running_min(xs) -> np.ndarray:
+    a = np.array([-np.inf if x is None else float(x) for x in xs])
+    return np.minimum.accumulate(a) if a.size else a
+
+
+def plot_search(section: dict, path) -> Path:
+    """Least robustness so far against simulations, CMA-ES and random, one panel per requirement."""
+    import matplotlib
+    from matplotlib.figure import Figure
+    path = check_figure_path(path)
+    ids = list(section)
+    with matplotlib.rc_context({"svg.hashsalt": "windrower-verify", "font.size": 8, "path.simplify": False}):
+        fig = Figure(figsize=(7.0, 1.9 * len(ids) + 0.6))
+        for k, rid in enumerate(ids):
+            e = section[rid]
+            ax = fig.add_subplot(len(ids), 1, k + 1)
+            for name, style, label in (("cma-es", "k-", "CMA-ES"), ("random", "0.55", "uniform random")):
+                y = _running_min(e["history"][name])
+                x = np.arange(1, y.size + 1)
+                ax.step(x, np.maximum(y, -10.0), style, where="post", lw=1.0, label=label)
+            ax.axhline(0.0, color="k", ls=":", lw=0.8)
+            ax.set_ylabel("least robustness")
+            verdict = (f"falsified after {e['simulations_to_violation']} simulations" if e["falsified"]
+                       else f"not falsified in {e['budget']}")
+            ax.set_title(f"{rid} (Sec. {e['section']}): {verdict}; random: "
+                         + (f"after {e['random']['simulations_to_violation']}" if e["random"]["falsified"]
+                            else "none"), fontsize=8)
+            ax.grid(True, lw=0.3, color="0.85")
+            ax.legend(loc="upper right", fontsize=6.5)
+        fig.axes[-1].set_xlabel("simulations")
+        fig.tight_layout()
+        _save(fig, path)
+    return path
+
+
+def plot_replay(rep, experiment: str, path) -> Path:
+    """The replayed run: setpoint and response (the monitored part shaded)."""
+    import matplotlib
+    from matplotlib.figure import Figure
+    path = check_figure_path(path)
+    ref, sig, unit = _SIGNALS[experiment]
+    c = rep.columns
+    t = np.asarray(c["t"])
+    with matplotlib.rc_context({"svg.hashsalt": "windrower-verify", "font.size": 8, "path.simplify": False}):
+        fig = Figure(figsize=(6.4, 3.6))
+        ax = fig.add_subplot(1, 1, 1)
+        for name, style, label in (ref, sig):
+            ax.plot(t, c[name], style, lw=0.9, label=label)
+        n = len(next(iter(rep.trace.values())))
+        t_end = t[-1]
+        ax.axvspan(t_end - (n - 1) * rep.period, t_end, color="0.92", zorder=0, label="monitored")
+        ax.set_xlabel("Time (s)")
+        ax.set_ylabel(unit)
+        ax.set_title(f"{rep.requirement}: replayed {rep.which}, robustness {rep.robustness:.4g}", fontsize=8)
+        ax.grid(True, lw=0.3, color="0.85")
+        ax.legend(loc="best", fontsize=6.5)
+        fig.tight_layout()
+        _save(fig, path)
+    return path
