@@ -1,0 +1,259 @@
+"""Falsification: STL monitors on hand-made traces, the search space, the search, replay, CLI."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from windrower_verify.cli import main
+from windrower_verify.config import ConfigError, default_params
+from windrower_verify.falsify import requirements as R
+from windrower_verify.falsify import search, space
+from windrower_verify.falsify.replay import read_counterexamples, replay, write_counterexamples
+
+REQS = {r.id: r for r in R.load_requirements()}
+
+
+def _rob(rid, trace, period, windows):
+    return R.robustness(REQS[rid], {k: np.asarray(v, float) for k, v in trace.items()}, period, windows)
+
+
+def _const(x, n):
+    return np.full(n, float(x))
+
+
+# --------------------------------------------------------------------------- monitors (hand-made traces)
+
+def test_every_issue_requirement_is_there_with_its_section():
+    want = {"VEL-OVERSHOOT": "3.3", "VEL-SSE": "3.3", "CYL-TRACK": "3.2", "CYL-SMOOTH": "3.2",
+            "CYL-CHATTER": "2.4", "CUR-SETTLE": "2.3", "VEL-FIELD-BAND": "3.3"}
+    assert {k: REQS[k].section for k in want} == want
+    for r in REQS.values():
+        assert len(r.sentence) > 20
+
+
+@pytest.mark.parametrize("peak,direction,expected", [
+    (10.5, 1.0, (0.3 - 0.5) / 0.3),     # overshoot 0.5 km/h against 3 % of a 10 km/h step
+    (10.15, 1.0, (0.3 - 0.15) / 0.3),   # met with half the tolerance to spare
+    (9.9, -1.0, (0.3 - 0.1) / 0.3),     # a step down overshoots below the setpoint
+])
+def test_overshoot_monitor(peak, direction, expected):
+    n = 25                                   # 1.2 s at 20 Hz
+    v = np.full(n, 10.0)
+    v[8] = peak
+    tr = {"v": v, "v_ref": _const(10, n), "dir": _const(direction, n), "overshoot_allowed": _const(0.3, n),
+          "ss_allowed": _const(0.03, n)}
+    assert _rob("VEL-OVERSHOOT", tr, 0.05, {"hold": 1.0, "ss_from": 0.5}) == pytest.approx(expected, abs=1e-12)
+
+
+def test_steady_state_monitor_looks_at_its_window_only():
+    n = 25
+    v = np.full(n, 10.0)
+    v[4] = 11.0                              # t = 0.2 s: before the window, ignored
+    v[14] = 10.02                            # t = 0.7 s: inside [0.5, 1.0]
+    tr = {"v": v, "v_ref": _const(10, n), "dir": _const(1, n), "overshoot_allowed": _const(0.3, n),
+          "ss_allowed": _const(0.03, n)}
+    assert _rob("VEL-SSE", tr, 0.05, {"hold": 1.0, "ss_from": 0.5}) == pytest.approx(1 / 3, abs=1e-9)
+    v[20] = 9.9                              # 0.1 km/h off: violated by 0.07 / 0.03
+    assert _rob("VEL-SSE", tr, 0.05, {"hold": 1.0, "ss_from": 0.5}) == pytest.approx(-0.07 / 0.03, abs=1e-9)
+
+
+def _cyl(y, y_ref, i_ref, chg, n):
+    dy = np.zeros(n)
+    dy[:-1] = np.diff(y)
+    return {"y": y, "y_ref": y_ref, "i_ref": i_ref, "dy": dy, "chg": chg, "res": _const(0.05, n),
+            "i_on": _const(0.35, n)}
+
+
+CYL_WIN = {"hold": 1.0, "settle": 0.5, "skip": 0.1}
+
+
+def test_cylinder_tracking_monitor():
+    n = 25
+    y = np.full(n, 5.0)
+    y[4] = 8.0                                # before settling: ignored
+    y[14] = 6.5                               # 1.5 mm off once settled
+    tr = _cyl(y, _const(5, n), _const(0.4, n), _const(-1000, n), n)
+    assert _rob("CYL-TRACK", tr, 0.05, CYL_WIN) == pytest.approx(-0.5, abs=1e-12)
+    y[14] = 5.25
+    assert _rob("CYL-TRACK", _cyl(y, _const(5, n), _const(0.4, n), _const(-1000, n), n), 0.05, CYL_WIN) == \
+        pytest.approx(0.75, abs=1e-12)
+
+
+def test_smoothness_monitor_flags_a_jump_at_a_branch_change_only():
+    n = 25
+    y = np.cumsum(np.full(n, 0.1))
+    y[9:] += 0.4                              # the increment from sample 8 to 9 is 0.5 mm, 0.1 on either side
+    chg = _const(-1000, n)
+    no_change = _rob("CYL-SMOOTH", _cyl(y, _const(0, n), _const(0, n), chg, n), 0.05, CYL_WIN)
+    assert no_change == pytest.approx(1000 / 0.05)     # vacuous: no branch change
+    chg[8] = 1000.0                           # a branch change at sample 8
+    rob = _rob("CYL-SMOOTH", _cyl(y, _const(0, n), _const(0, n), chg, n), 0.05, CYL_WIN)
+    assert rob == pytest.approx((0.05 - 0.4) / 0.05, abs=1e-9)
+    y2 = np.cumsum(np.full(n, 0.1))           # the same change without the jump
+    rob2 = _rob("CYL-SMOOTH", _cyl(y2, _const(0, n), _const(0, n), chg, n), 0.05, CYL_WIN)
+    assert rob2 == pytest.approx(1.0, abs=1e-9)
+
+
+def test_chatter_monitor():
+    n = 25
+    i_ref = np.full(n, 0.5)
+    one_side = _rob("CYL-CHATTER", _cyl(_const(5, n), _const(5, n), i_ref, _const(-1000, n), n), 0.05, CYL_WIN)
+    assert one_side == pytest.approx(0.85 / 0.35, abs=1e-12)
+    i_ref[15] = -0.5                          # solenoid B while holding: both sides driven
+    both = _rob("CYL-CHATTER", _cyl(_const(5, n), _const(5, n), i_ref, _const(-1000, n), n), 0.05, CYL_WIN)
+    assert both == pytest.approx(-0.15 / 0.35, abs=1e-12)
+
+
+def test_current_settling_monitor():
+    n = 23
+    i = np.full(n, 0.8)
+    i[2] = 0.3                                # t = 0.02 s: before the settling time
+    i[5] = 0.86                               # t = 0.05 s: 0.06 A off, band 5 % of a 1 A step
+    tr = {"i": i, "i_ref": _const(0.8, n), "cur_band": _const(0.05, n)}
+    assert _rob("CUR-SETTLE", tr, 0.01, {"hold": 0.2, "settle": 0.04}) == pytest.approx(-0.2, abs=1e-9)
+
+
+@pytest.mark.parametrize("width,expected", [(6, -0.6), (2, 1.0)])
+def test_field_band_monitor_tolerates_short_excursions(width, expected):
+    n = 31                                    # 1.5 s at 20 Hz; span 1.0 s + excursion 0.2 s
+    v = np.full(n, 10.0)
+    v[5:5 + width] = 10.8                     # outside the 0.5 km/h band for `width` samples
+    tr = {"v": v, "v_ref": _const(10, n), "field_band": _const(0.5, n)}
+    assert _rob("VEL-FIELD-BAND", tr, 0.05, {"span": 1.0, "excursion": 0.2}) == pytest.approx(expected, abs=1e-9)
+
+
+def test_diverged_trace_is_a_violation():
+    n = 25
+    v = np.full(n, 10.0)
+    v[3] = np.nan
+    tr = {"v": v, "v_ref": _const(10, n), "dir": _const(1, n), "overshoot_allowed": _const(0.3, n),
+          "ss_allowed": _const(0.03, n)}
+    assert _rob("VEL-OVERSHOOT", tr, 0.05, {"hold": 1.0, "ss_from": 0.5}) == -np.inf
+
+
+def test_requirement_file_errors_name_line_and_key():
+    with pytest.raises(ConfigError, match=r"req.toml:1: key 'X.formula': missing 'formula'"):
+        R.parse_requirements('[X]\nsection = "1"\nsentence = "s"\nexperiment = "field"\nscale = 1\nreading = "r"\n',
+                             "req.toml")
+    with pytest.raises(ConfigError, match=r"did you mean 'field'"):
+        R.parse_requirements('[X]\nsection = "1"\nsentence = "s"\nexperiment = "feld"\nformula = "a"\n'
+                             'scale = 1\nreading = "r"\n', "req.toml")
+    with pytest.raises(ConfigError, match="did you mean 'VEL-SSE'"):
+        R.select(["VEL-SEE"])
+
+
+# --------------------------------------------------------------------------- search space
+
+def test_centre_of_the_key_columns_is_the_configured_plant():
+    p = default_params()
+    sp = space.search_space(p, "speed-step")
+    u = np.full(len(sp.dims), 0.5)
+    d = space.decode(p, sp, u)
+    assert d["overrides"]["cylinder.plant.ka1"] == p.cylinder.plant.ka1
+    assert d["overrides"]["sim.vehicle.can_delay"] == p.sim.vehicle.can_delay
+    lo = space.decode(p, sp, np.zeros(len(sp.dims)))
+    assert lo["overrides"]["cylinder.plant.ka1"] == pytest.approx(p.cylinder.plant.ka1 * (1 - 0.2))
+    assert lo["values"]["delay"] == pytest.approx(-p.velocity.delay * p.velocity.delay_rel_uncertainty)
+    # a step down from the lowest speed is reflected upwards
+    assert lo["scenario"]["to"] > lo["scenario"]["from"]
+
+
+def test_bad_search_space_is_a_config_error():
+    p = default_params().with_overrides({"falsify.space.v_from.low": 20.0})
+    with pytest.raises(ConfigError, match="falsify.space.v_from.high"):
+        space.search_space(p, "speed-step")
+
+
+# --------------------------------------------------------------------------- search, replay, checks
+
+@pytest.fixture(scope="module")
+def small_section():
+    p = default_params()
+    return search.falsification_section(p, ["CYL-TRACK"], 14, 0)
+
+
+def test_search_reports_the_contract_keys(small_section):
+    e = small_section["CYL-TRACK"]
+    for k in ("falsified", "min_robustness", "simulations_to_violation", "counterexample", "random"):
+        assert k in e
+    for k in ("falsified", "min_robustness", "simulations_to_violation"):
+        assert k in e["random"]
+    assert len(e["history"]["cma-es"]) == 14 and len(e["history"]["random"]) == 14
+    assert e["min_robustness"] == min(e["history"]["cma-es"])
+    if e["falsified"]:
+        assert e["history"]["cma-es"][e["simulations_to_violation"] - 1] < 0
+        assert all(x >= 0 for x in e["history"]["cma-es"][:e["simulations_to_violation"] - 1])
+
+
+def test_closest_point_replays_to_1e9(small_section, tmp_path):
+    path = write_counterexamples(small_section, tmp_path / "cex.json", budget=14, seed=0)
+    entries = read_counterexamples(path)
+    rep = replay(entries["CYL-TRACK"], "CYL-TRACK")
+    assert rep.config_hash_matches
+    assert abs(rep.robustness - small_section["CYL-TRACK"]["min_robustness"]) <= 1e-9
+    assert rep.agrees
+    # a tampered file does not replay: exit 1
+    doc = json.loads(path.read_text())
+    e = doc["requirements"]["CYL-TRACK"]
+    pt = e["counterexample"] or e["closest"]
+    pt["robustness"] += 1e-6
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(doc))
+    assert main(["simulate", "--replay", str(bad)]) == 1
+    assert main(["simulate", "--replay", str(path), "--out", str(tmp_path / "r.csv")]) == 0
+    head = (tmp_path / "r.csv").read_text().splitlines()[0]
+    assert head.startswith("t,y_ref,y")
+
+
+def _entry(falsified, rob, first):
+    return {"falsified": falsified, "min_robustness": rob, "simulations_to_violation": first, "budget": 50,
+            "random": {"falsified": False, "min_robustness": 0.5, "simulations_to_violation": None}}
+
+
+def test_gate_checks_fail_pass_inconclusive():
+    sec = {"A": _entry(True, -0.2, 7), "B": _entry(False, 0.4, None), "C": _entry(False, 0.0, None),
+           "D": _entry(True, None, 1)}
+    checks = search.falsify_checks(sec, replay_file="cex.json")
+    assert [(c[0], c[1]) for c in checks] == [("falsify.A", "fail"), ("falsify.B", "pass"),
+                                               ("falsify.C", "inconclusive"), ("falsify.D", "fail")]
+    assert "simulate --replay cex.json" in checks[0][2]
+
+
+def test_search_result_figures():
+    r = search.SearchResult("x", (0.5, 0.2, -0.1, -0.3, 0.1), ((0.0,),) * 5)
+    assert r.falsified and r.simulations_to_violation == 3 and r.min_robustness == -0.3 and r.min_index == 3
+    r = search.SearchResult("x", (0.5, 0.2), ((0.0,),) * 2)
+    assert not r.falsified and r.simulations_to_violation is None
+
+
+# --------------------------------------------------------------------------- CLI
+
+def test_cli_list_prints_ids_first(capsys):
+    assert main(["falsify", "--list"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [ln.split()[0] for ln in lines] == list(REQS)
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["falsify", "VEL-SEE", "--budget", "3", "--out", "x.json"], "did you mean 'VEL-SSE'"),
+    (["falsify", "--all", "--budget", "0", "--out", "x.json"], "--budget"),
+    (["falsify", "--all", "--budget", "3", "--out", "x.txt"], "--out"),
+    (["falsify", "--budget", "3", "--out", "x.json"], "--all"),
+    (["falsify", "--all", "--budget", "3", "--out", "x.json", "--set", "falsify.sigma0=2.0"], "sigma0"),
+    (["simulate", "--replay", "missing.json"], "missing.json: file not found"),
+])
+def test_cli_errors_exit_2(argv, message, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+
+
+def test_replay_of_a_foreign_json_exits_2(tmp_path, capsys):
+    f = tmp_path / "x.json"
+    f.write_text('{"schema": "other"}')
+    assert main(["simulate", "--replay", str(f)]) == 2
+    assert "schema" in capsys.readouterr().err
