@@ -9,7 +9,8 @@ under ``"skipped"`` in the JSON); the exit code is then 1.
 
 The contract keys (shared/spec/interface.md): sweep_points_per_s,
 sweep_ratio_vs_python_control, sim_realtime_factor, batch_sim_seconds_per_s,
-lmi_exact_s, gate_over_import, montecarlo_sim_seconds_per_s, sweep_points_per_s_delay.
+lmi_exact_s, gate_over_import, montecarlo_sim_seconds_per_s, sweep_points_per_s_delay,
+falsify_speedup_vs_random.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 CONTRACT_KEYS = ("sweep_points_per_s", "sweep_ratio_vs_python_control", "sim_realtime_factor",
                  "batch_sim_seconds_per_s", "lmi_exact_s", "gate_over_import",
-                 "montecarlo_sim_seconds_per_s", "sweep_points_per_s_delay")
+                 "montecarlo_sim_seconds_per_s", "sweep_points_per_s_delay", "falsify_speedup_vs_random")
 
 
 def _load(path: Path):

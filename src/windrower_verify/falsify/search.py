@@ -35,6 +35,7 @@ from . import requirements as R
 from . import space as S
 
 __all__ = ["SearchResult", "falsify", "falsification_section", "falsify_checks", "config_overrides",
+           "simulations_to_first_violation",
            "CHUNK", "DIVERGED"]
 
 CHUNK = 64            # baseline points per evaluation call
@@ -116,7 +117,7 @@ class _Evaluator:
 
 
 def _cma_search(evaluate: _Evaluator, req_id: str, dim: int, budget: int, seed: int, sigma0: float,
-                popsize: int) -> SearchResult:
+                popsize: int, stop_at_violation: bool = False) -> SearchResult:
     import cma
     rob: list[float] = []
     pts: list[tuple[float, ...]] = []
@@ -132,9 +133,11 @@ def _cma_search(evaluate: _Evaluator, req_id: str, dim: int, budget: int, seed: 
             r = evaluate(X[:take], (req_id,))[req_id]
             rob.extend(float(x) for x in r)
             pts.extend(tuple(float(v) for v in x) for x in X[:take])
-            if take < len(X):
+            if take < len(X) or (stop_at_violation and min(r) < 0.0):
                 break
             es.tell(list(X), [DIVERGED if not math.isfinite(x) else float(x) for x in r])
+        if stop_at_violation and rob and min(rob) < 0.0:
+            break
         restart += 1
         pop *= 2
     return SearchResult("cma-es", tuple(rob), tuple(pts))
@@ -145,9 +148,14 @@ def _random_points(seed: int, budget: int, dim: int) -> np.ndarray:
 
 
 def _random_search(evaluate: _Evaluator, req_ids: tuple[str, ...], dim: int, budget: int,
-                   seed: int) -> dict[str, SearchResult]:
+                   seed: int, stop_at_violation: bool = False) -> dict[str, SearchResult]:
     U = _random_points(seed, budget, dim)
-    parts = [evaluate(U[a:a + CHUNK], req_ids) for a in range(0, budget, CHUNK)]
+    parts = []
+    for a in range(0, budget, CHUNK):
+        parts.append(evaluate(U[a:a + CHUNK], req_ids))
+        if stop_at_violation and all(np.min(parts[-1][r]) < 0.0 for r in req_ids):
+            break
+    U = U[:sum(len(p[req_ids[0]]) for p in parts)]
     pts = tuple(tuple(float(v) for v in u) for u in U)
     return {rid: SearchResult("random", tuple(float(x) for p in parts for x in p[rid]), pts) for rid in req_ids}
 
@@ -242,6 +250,27 @@ def falsify(params: Params, reqs: Sequence[R.Requirement], budget: int, seed: in
     finally:
         close()
     return {r.id: out[r.id] for r in reqs}
+
+
+def simulations_to_first_violation(params: Params, req_id: str, budget: int, seed: int,
+                                   method: str = "cma-es") -> int | None:
+    """Simulations the method needs to the first violation of ``req_id`` (None: none within
+    ``budget``); the search stops there (the benchmark's figure)."""
+    (req,) = R.select([req_id])
+    sp = S.search_space(params, req.experiment)
+    terrain = None
+    if req.experiment == "field":
+        from ..sim import scenarios
+        terrain = float(scenarios.calibrate_terrain(params)["scale"])
+    ev = _Evaluator(_Context(params, req.experiment, terrain))
+    if method == "cma-es":
+        res = _cma_search(ev, req.id, len(sp.dims), budget, seed, float(params.falsify.sigma0),
+                          int(params.falsify.popsize), stop_at_violation=True)
+    elif method == "random":
+        res = _random_search(ev, (req.id,), len(sp.dims), budget, seed, stop_at_violation=True)[req.id]
+    else:
+        raise ValueError(f"method must be 'cma-es' or 'random', not {method!r}")
+    return res.simulations_to_violation
 
 
 def _num(x: float):

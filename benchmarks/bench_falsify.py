@@ -1,0 +1,68 @@
+"""Falsifier against uniform random sampling: simulations to the first violation.
+
+``bench()`` returns
+  falsify_speedup_vs_random        on the rare requirement (CYL-SMOOTH): median over the
+                                   seeds of (random's simulations to the first violation) /
+                                   (CMA-ES's), each search stopped at its first violation
+                                   within BUDGET simulations; a search without a violation
+                                   counts as BUDGET (censored, so a ratio with a censored
+                                   random search is a lower bound and one with a censored
+                                   CMA-ES search an upper bound)
+  falsify_speedup.REQ              the same median for every benchmarked requirement
+  falsify_first_violation.REQ      {"cma-es": [...], "random": [...]} per seed (null: none)
+  falsify_random_violation_rate.REQ  fraction of RATE_SAMPLES uniform points that violate
+                                   (how rare the violations are under random sampling)
+  falsify_bench_budget, falsify_bench_seeds
+
+The machine is slow and shared: BUDGET = 300 simulations per search, seeds 0-9, three
+requirements (CYL-TRACK: violations common; VEL-SSE and CYL-SMOOTH: rare), and
+RATE_SAMPLES = 1000 points for the rates; about 3-5 minutes on 2 cores.
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+import sys
+
+import numpy as np
+
+from windrower_verify.config import default_params
+from windrower_verify.falsify import requirements as R
+from windrower_verify.falsify import search
+
+BUDGET = 300
+SEEDS = tuple(range(10))
+REQUIREMENTS = ("CYL-TRACK", "VEL-SSE", "CYL-SMOOTH")
+RARE = "CYL-SMOOTH"
+RATE_SAMPLES = 1000
+RATE_SEED = 12345
+
+
+def _rate(params, rid: str) -> float:
+    (req,) = R.select([rid])
+    sp = search.S.search_space(params, req.experiment)
+    ev = search._Evaluator(search._Context(params, req.experiment, None))
+    U = np.random.default_rng(RATE_SEED).random((RATE_SAMPLES, len(sp.dims)))
+    r = np.concatenate([ev(U[a:a + search.CHUNK], (rid,))[rid] for a in range(0, RATE_SAMPLES, search.CHUNK)])
+    return float(np.mean(r < 0.0))
+
+
+def bench(budget: int = BUDGET, seeds=SEEDS, reqs=REQUIREMENTS) -> dict:
+    params = default_params()
+    out: dict = {"falsify_bench_budget": budget, "falsify_bench_seeds": len(seeds)}
+    for rid in reqs:
+        firsts = {m: [search.simulations_to_first_violation(params, rid, budget, s, m) for s in seeds]
+                  for m in ("cma-es", "random")}
+        ratios = [(r if r is not None else budget) / (c if c is not None else budget)
+                  for c, r in zip(firsts["cma-es"], firsts["random"])]
+        out[f"falsify_speedup.{rid}"] = statistics.median(ratios)
+        out[f"falsify_first_violation.{rid}"] = firsts
+        out[f"falsify_random_violation_rate.{rid}"] = _rate(params, rid)
+    out["falsify_speedup_vs_random"] = out[f"falsify_speedup.{RARE}"]
+    return out
+
+
+if __name__ == "__main__":
+    json.dump(bench(), sys.stdout, indent=1, sort_keys=True)
+    print()
