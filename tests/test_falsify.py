@@ -257,3 +257,17 @@ def test_replay_of_a_foreign_json_exits_2(tmp_path, capsys):
     f.write_text('{"schema": "other"}')
     assert main(["simulate", "--replay", str(f)]) == 2
     assert "schema" in capsys.readouterr().err
+
+
+def test_dask_gives_the_same_search():
+    distributed = pytest.importorskip("distributed")
+    here = search.falsification_section(default_params(), ["CYL-TRACK"], 5, 3)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        there = search.falsification_section(default_params(), ["CYL-TRACK"], 5, 3, scheduler=client)
+    assert there == here
+
+
+def test_bad_scheduler_is_a_config_error():
+    with pytest.raises(ConfigError, match="scheduler"):
+        search.falsification_section(default_params(), ["CYL-TRACK"], 2, 0, scheduler="nowhere")

@@ -109,10 +109,12 @@ class _Evaluator:
         U = np.atleast_2d(np.asarray(U, dtype=float))
         if self.client is None:
             return _evaluate(self.shared, U, req_ids)
-        from ..scaleout import run_chunks
+        if self._remote is None:   # the configuration goes to every worker once per search
+            (self._remote,) = self.client.scatter([self.shared], broadcast=True, hash=False)
         k = min(self.n_workers, len(U))
-        parts = np.array_split(np.arange(len(U)), k)
-        out = run_chunks(self.client, _evaluate, [(U[p], req_ids) for p in parts if len(p)], broadcast=self.shared)
+        parts = [p for p in np.array_split(np.arange(len(U)), k) if len(p)]
+        futures = [self.client.submit(_evaluate, self._remote, U[p], req_ids, pure=False) for p in parts]
+        out = self.client.gather(futures)      # in the order of the parts
         return {rid: np.concatenate([o[rid] for o in out]) for rid in req_ids}
 
 
