@@ -171,7 +171,7 @@ def test_bad_search_space_is_a_config_error():
 
 @pytest.fixture(scope="module")
 def small_section():
-    p = default_params()
+    p = default_params().with_overrides({"falsify.warmup": 4})     # 4 uniform points, then CMA-ES
     return search.falsification_section(p, ["CYL-TRACK"], 14, 0)
 
 
@@ -190,6 +190,7 @@ def test_search_reports_the_contract_keys(small_section):
 
 def test_closest_point_replays_to_1e9(small_section, tmp_path):
     path = write_counterexamples(small_section, tmp_path / "cex.json", budget=14, seed=0)
+    assert small_section["CYL-TRACK"]["closest"]["config_overrides"] == {"falsify.warmup": 4.0}
     entries = read_counterexamples(path)
     rep = replay(entries["CYL-TRACK"], "CYL-TRACK")
     assert rep.config_hash_matches
@@ -261,10 +262,11 @@ def test_replay_of_a_foreign_json_exits_2(tmp_path, capsys):
 
 def test_dask_gives_the_same_search():
     distributed = pytest.importorskip("distributed")
-    here = search.falsification_section(default_params(), ["CYL-TRACK"], 5, 3)
+    p = default_params().with_overrides({"falsify.warmup": 2})
+    here = search.falsification_section(p, ["CYL-TRACK"], 5, 3)
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
                                   dashboard_address=None) as cluster, distributed.Client(cluster) as client:
-        there = search.falsification_section(default_params(), ["CYL-TRACK"], 5, 3, scheduler=client)
+        there = search.falsification_section(p, ["CYL-TRACK"], 5, 3, scheduler=client)
     assert there == here
 
 

@@ -4,10 +4,11 @@ For one requirement the search minimises its normalised robustness
 (:func:`windrower_verify.falsify.requirements.robustness`) over the unit cube of its
 experiment's search space (:mod:`windrower_verify.falsify.space`):
 
-* CMA-ES (``cma``), started at the centre of the cube with step ``falsify.sigma0``,
-  bounded to the cube, seeded with ``seed + 1`` (``cma`` reads seed 0 as "from the
-  clock"); a run that stops before the budget restarts from the centre with twice the
-  population and the next seed.  Every generation is evaluated as one call of the
+* the falsifier: ``falsify.warmup`` uniform points (``default_rng([seed, 1])``, a stream
+  apart from the baseline's), then CMA-ES (``cma``) started at the best of them with step
+  ``falsify.sigma0``, bounded to the cube, seeded with ``seed + 1`` (``cma`` reads seed 0
+  as "from the clock"); a run that stops before the budget restarts at the best point so
+  far with the same step and the next seed.  Every generation is evaluated as one call of the
   compiled cascade (one batch per shared reference, see :mod:`.experiments`), or as
   chunks on Dask when a scheduler is given.
 * The baseline: ``budget`` uniform points, ``numpy.random.default_rng(seed).random``,
@@ -119,29 +120,41 @@ class _Evaluator:
 
 
 def _cma_search(evaluate: _Evaluator, req_id: str, dim: int, budget: int, seed: int, sigma0: float,
-                popsize: int, stop_at_violation: bool = False) -> SearchResult:
+                popsize: int, stop_at_violation: bool = False, warmup: int = 0,
+                restart_sigma: float | None = None) -> SearchResult:
     import cma
     rob: list[float] = []
     pts: list[tuple[float, ...]] = []
+
+    def done() -> bool:
+        return len(rob) >= budget or (stop_at_violation and bool(rob) and min(rob) < 0.0)
+
+    if warmup > 0:
+        U = np.random.default_rng([seed, 1]).random((min(warmup, budget), dim))
+        r = evaluate(U, (req_id,))[req_id]
+        rob.extend(float(x) for x in r)
+        pts.extend(tuple(float(v) for v in u) for u in U)
     restart = 0
     pop = popsize if popsize > 0 else 4 + int(3 * math.log(dim))
-    while len(rob) < budget:
+    while not done():
+        if rob:
+            best = int(np.argmin(np.where(np.isnan(rob), np.inf, rob)))
+            x0, sig = list(pts[best]), (restart_sigma or sigma0)
+        else:
+            x0, sig = [0.5] * dim, sigma0
         opts = {"bounds": [0.0, 1.0], "seed": seed + 1 + restart, "popsize": pop, "verbose": -9,
                 "verb_log": 0, "verb_disp": 0, "tolfun": 1e-9, "tolx": 1e-9}
-        es = cma.CMAEvolutionStrategy([0.5] * dim, sigma0, opts)
-        while len(rob) < budget and not es.stop():
+        es = cma.CMAEvolutionStrategy(x0, sig, opts)
+        while not done() and not es.stop():
             X = np.clip(np.asarray(es.ask(), dtype=float), 0.0, 1.0)
             take = min(len(X), budget - len(rob))
             r = evaluate(X[:take], (req_id,))[req_id]
             rob.extend(float(x) for x in r)
             pts.extend(tuple(float(v) for v in x) for x in X[:take])
-            if take < len(X) or (stop_at_violation and min(r) < 0.0):
+            if take < len(X) or done():
                 break
             es.tell(list(X), [DIVERGED if not math.isfinite(x) else float(x) for x in r])
-        if stop_at_violation and rob and min(rob) < 0.0:
-            break
         restart += 1
-        pop *= 2
     return SearchResult("cma-es", tuple(rob), tuple(pts))
 
 
@@ -228,6 +241,7 @@ def falsify(params: Params, reqs: Sequence[R.Requirement], budget: int, seed: in
     if not 0.0 < sigma0 <= 1.0:
         raise ConfigError(f"expected 0 < sigma0 <= 1, found {sigma0!r}", file="falsify.toml", key="falsify.sigma0")
     popsize = _check_int("falsify.popsize", params.falsify.popsize, 0)
+    warmup = _check_int("falsify.warmup", params.falsify.warmup, 0)
     by_exp: dict[str, list] = {}
     for r in reqs:
         by_exp.setdefault(r.experiment, []).append(r)
@@ -246,7 +260,8 @@ def falsify(params: Params, reqs: Sequence[R.Requirement], budget: int, seed: in
             dim = len(spaces[e].dims)
             rand = _random_search(ev, tuple(r.id for r in rs), dim, budget, seed)
             for r in rs:
-                out[r.id] = {"cma": _cma_search(ev, r.id, dim, budget, seed, sigma0, popsize),
+                out[r.id] = {"cma": _cma_search(ev, r.id, dim, budget, seed, sigma0, popsize, warmup=warmup,
+                                                restart_sigma=sigma0),
                              "random": rand[r.id], "space": spaces[e],
                              "terrain_scale": terrain if e == "field" else None}
     finally:
@@ -266,8 +281,9 @@ def simulations_to_first_violation(params: Params, req_id: str, budget: int, see
         terrain = float(scenarios.calibrate_terrain(params)["scale"])
     ev = _Evaluator(_Context(params, req.experiment, terrain))
     if method == "cma-es":
-        res = _cma_search(ev, req.id, len(sp.dims), budget, seed, float(params.falsify.sigma0),
-                          int(params.falsify.popsize), stop_at_violation=True)
+        sigma0 = float(params.falsify.sigma0)
+        res = _cma_search(ev, req.id, len(sp.dims), budget, seed, sigma0, int(params.falsify.popsize),
+                          stop_at_violation=True, warmup=int(params.falsify.warmup), restart_sigma=sigma0)
     elif method == "random":
         res = _random_search(ev, (req.id,), len(sp.dims), budget, seed, stop_at_violation=True)[req.id]
     else:
@@ -302,7 +318,8 @@ def section_from(params: Params, found: dict, budget: int, seed: int) -> dict:
         closest["config_overrides"] = base
         closest["config_hash"] = config_hash(params)
         entry = {**_figures(cma_r), "counterexample": closest if cma_r.falsified else None, "closest": closest,
-                 "random": _figures(rnd), "budget": budget, "seed": seed, "method": "cma-es",
+                 "random": _figures(rnd), "budget": budget, "seed": seed,
+                 "method": f"{int(params.falsify.warmup)} uniform points, then CMA-ES from the best",
                  "section": req.section, "sentence": req.sentence, "formula": req.formula,
                  "reading": req.reading, "experiment": req.experiment,
                  "robustness_unit": f"multiples of {req.scale!r}" if isinstance(req.scale, str) else
