@@ -64,7 +64,7 @@ def _cyl(y, y_ref, i_ref, chg, n):
     dy = np.zeros(n)
     dy[:-1] = np.diff(y)
     return {"y": y, "y_ref": y_ref, "i_ref": i_ref, "dy": dy, "chg": chg, "res": _const(0.05, n),
-            "i_on": _const(0.35, n)}
+            "i_on": _const(0.35, n), "track_band": _const(1.0, n)}
 
 
 CYL_WIN = {"hold": 1.0, "settle": 0.5, "skip": 0.1}
@@ -155,6 +155,12 @@ def test_centre_of_the_key_columns_is_the_configured_plant():
     assert d["overrides"]["cylinder.plant.ka1"] == p.cylinder.plant.ka1
     assert d["overrides"]["sim.vehicle.can_delay"] == p.sim.vehicle.can_delay
     lo = space.decode(p, sp, np.zeros(len(sp.dims)))
+    field = space.search_space(p, "field")
+    ts = next(d for d in field.dims if d.name == "terrain_scale")
+    assert (ts.low, ts.high) == (1 - p.montecarlo.terrain_scale_rel_uncertainty, 1 + p.montecarlo.terrain_scale_rel_uncertainty)
+    cur = space.search_space(p, "current-step")
+    assert {d.range_key for d in cur.dims if d.key} == {"current.plant_gain_rel_uncertainty",
+                                                        "current.solenoid_pole_rel_uncertainty"}
     assert lo["overrides"]["cylinder.plant.ka1"] == pytest.approx(p.cylinder.plant.ka1 * (1 - 0.2))
     assert lo["values"]["delay"] == pytest.approx(-p.velocity.delay * p.velocity.delay_rel_uncertainty)
     # a step down from the lowest speed is reflected upwards

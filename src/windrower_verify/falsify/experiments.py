@@ -132,10 +132,9 @@ def _trace(params: Params, experiment: str, sc: dict, cols: dict, k0: int, dec: 
         v, vr = cols["v"][idx], cols["v_ref"][idx]
         tr = {"v": v, "v_ref": vr}
         if experiment == "speed-step":
-            from ..sim import validation
             step = float(sc["to"]) - float(sc["from"])
             to = abs(float(sc["to"]))
-            ss = max(validation.SS_TOL_VELOCITY,
+            ss = max(float(params.specs.velocity_steady_state_error),
                      float(params.sim.vehicle.speed_per_mm) * float(params.sim.cylinder.position_resolution) / to) * to
             tr.update(dir=one * (1.0 if step >= 0 else -1.0),
                       overshoot_allowed=one * float(params.specs.velocity_overshoot) * abs(step),
@@ -153,6 +152,7 @@ def _trace(params: Params, experiment: str, sc: dict, cols: dict, k0: int, dec: 
         chg = np.where((br != prev_br) & (prev_br != 0) & (br != 0), CHG, -CHG)
         valve = params.cylinder.valve
         return {"y": y, "y_ref": cols["y_ref"][idx], "i_ref": cols["i_ref"][idx], "dy": dy, "chg": chg,
+                "track_band": one * float(params.specs.cylinder_tracking_mm),
                 "res": one * float(params.sim.cylinder.position_resolution),
                 "i_on": one * min(float(valve.i_at), float(valve.i_bt))}
     if experiment == "current-step":

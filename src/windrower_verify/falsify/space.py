@@ -8,7 +8,8 @@ experiment run.  Two kinds of quantity:
   ``value = nominal (1 + r (2u - 1))``; the velocity delay is a shift
   ``d = delay r (2u - 1)`` realised as whole CAN samples plus the speed sensor's lag,
   the rule of the Monte-Carlo campaign (``analysis.montecarlo``);
-* a scenario input with absolute bounds (``low`` + ``high``): ``low + u (high - low)``.
+* a scenario input with absolute bounds (``low`` + ``high``), or a factor within
+  ``1 -/+`` a declared fraction (``relative_to`` alone): ``low + u (high - low)``.
 
 ``u = 0.5`` in every configuration column reproduces the configured plant exactly.
 """
@@ -109,6 +110,12 @@ def search_space(params: Params, experiment: str) -> SearchSpace:
             else:
                 lo, hi = sorted((nominal * (1 - rel), nominal * (1 + rel)))
             dims.append(Dim(name, lo, hi, unit, key, nominal, rel, rk))
+        elif "relative_to" in entry:
+            rk = str(entry["relative_to"])
+            rel = _num(params, rk)
+            if not 0.0 <= rel < 1.0:
+                raise ConfigError(f"expected a fraction in [0, 1), found {rel!r}", file=_SOURCE, key=rk)
+            dims.append(Dim(name, 1.0 - rel, 1.0 + rel, unit, None, 1.0, rel, rk))
         else:
             lo, hi = _num(params, f"{base}.low"), _num(params, f"{base}.high")
             if not lo <= hi:
