@@ -1,7 +1,8 @@
 """Falsifier against uniform random sampling: simulations to the first violation.
 
 ``bench()`` returns
-  falsify_speedup_vs_random        on the rare requirement (CYL-SMOOTH): median over the
+  falsify_speedup_vs_random        on the rare requirement (CYL-SMOOTH, no violation in 1000
+                                   uniform points): median over the
                                    seeds of (random's simulations to the first violation) /
                                    (CMA-ES's), each search stopped at its first violation
                                    within BUDGET simulations; a search without a violation
@@ -10,6 +11,7 @@
                                    CMA-ES search an upper bound)
   falsify_speedup.REQ              the same median for every benchmarked requirement
   falsify_first_violation.REQ      {"cma-es": [...], "random": [...]} per seed (null: none)
+  falsify_found_within_budget.REQ  seeds (of 10) on which each method found a violation
   falsify_random_violation_rate.REQ  fraction of RATE_SAMPLES uniform points that violate
                                    (how rare the violations are under random sampling)
   falsify_bench_budget, falsify_bench_seeds
@@ -58,6 +60,7 @@ def bench(budget: int = BUDGET, seeds=SEEDS, reqs=REQUIREMENTS) -> dict:
                   for c, r in zip(firsts["cma-es"], firsts["random"])]
         out[f"falsify_speedup.{rid}"] = statistics.median(ratios)
         out[f"falsify_first_violation.{rid}"] = firsts
+        out[f"falsify_found_within_budget.{rid}"] = {m: sum(1 for x in v if x is not None) for m, v in firsts.items()}
         out[f"falsify_random_violation_rate.{rid}"] = _rate(params, rid)
     out["falsify_speedup_vs_random"] = out[f"falsify_speedup.{RARE}"]
     return out
