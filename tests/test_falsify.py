@@ -26,7 +26,7 @@ def _const(x, n):
 
 # --------------------------------------------------------------------------- monitors (hand-made traces)
 
-def test_every_issue_requirement_is_there_with_its_section():
+def test_every_requirement_of_the_paper_is_there_with_its_section():
     want = {"VEL-OVERSHOOT": "3.3", "VEL-SSE": "3.3", "CYL-TRACK": "3.2", "CYL-SMOOTH": "3.2",
             "CYL-CHATTER": "2.4", "CUR-SETTLE": "2.3", "VEL-FIELD-BAND": "3.3"}
     assert {k: REQS[k].section for k in want} == want

@@ -57,7 +57,7 @@ def plot_search(section: dict, path) -> Path:
                 x = np.arange(1, y.size + 1)
                 ax.step(x, np.maximum(y, -10.0), style, where="post", lw=1.0, label=label)
             ax.axhline(0.0, color="k", ls=":", lw=0.8)
-            ax.set_ylabel("least robustness")
+            ax.set_ylabel("least robustness\n(clipped at -10)")
             verdict = (f"falsified after {e['simulations_to_violation']} simulations" if e["falsified"]
                        else f"not falsified in {e['budget']}")
             ax.set_title(f"{rid} (Sec. {e['section']}): {verdict}; random: "
