@@ -17,6 +17,9 @@ field           velocity  ``sim.terrain.reference_speed`` for ``sim.terrain.dura
 
 Points whose runs share the reference and the terrain table (everything but the
 parameter row) are stepped together as one batch; the parameter rows differ per point.
+A monitored trace starts at the first instant of its controller's sample grid at or
+after the step (time 0 of the formulas) and takes the samples the controller takes, so
+that the sampling phase of the monitor does not depend on the step's timing.
 The cascade takes one reference per batch, so points that differ in their setpoints run
 as batches of one (the same compiled loop).  Each run ends two monitor samples after the
 last window of its requirements so that ``next`` and bounded operators see whole windows.
@@ -117,11 +120,14 @@ def _reference(params: Params, experiment: str, sc: dict, win: dict) -> tuple[np
         m = int(round(win["length"] / period)) + 1
         n = k0 + (m - 1) * dec + 1
         return np.full(n, float(tr.reference_speed)), k0, dec, m
-    k0 = int(round(sc["step_time"] / tc))
+    # the first controller instant at or after the step: the monitor samples where the
+    # controller samples (k a multiple of the decimation), whatever the step's phase
+    k0 = -(-int(round(sc["step_time"] / tc)) // dec) * dec
+    k_step = int(round(sc["step_time"] / tc))
     m = int(round(win["hold"] / period)) + 1 + _PAD
     n = k0 + (m - 1) * dec + 1
     ref = np.full(n, float(sc["from"]))
-    ref[k0:] = float(sc["to"])
+    ref[k_step:] = float(sc["to"])
     return ref, k0, dec, m
 
 
