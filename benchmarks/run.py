@@ -27,7 +27,7 @@ HERE = Path(__file__).resolve().parent
 CONTRACT_KEYS = ("sweep_points_per_s", "sweep_ratio_vs_python_control", "sim_realtime_factor",
                  "batch_sim_seconds_per_s", "lmi_exact_s", "gate_over_import",
                  "montecarlo_sim_seconds_per_s", "sweep_points_per_s_delay", "exact_interval_worst_s",
-                 "analyze_over_import", "report_over_import")
+                 "analyze_over_import", "report_over_import", "falsify_speedup_vs_random")
 
 
 def _load(path: Path):
