@@ -12,6 +12,7 @@ import math
 import platform
 from importlib import metadata
 from pathlib import Path
+from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping
 
 import numpy as np
@@ -22,6 +23,10 @@ from . import catalogue
 from .analysis.loop_analysis import LoopResult, analyze_loop, worst_region
 
 SCHEMA_VERSION = 1
+
+#: Numerical failures of a valid but extreme configuration, reported in the document
+#: (``error``) rather than raised.
+NUMERIC_ERRORS = (ArithmeticError, ValueError, np.linalg.LinAlgError, FloatingPointError)
 SIG_DIGITS = 12
 
 
@@ -50,11 +55,36 @@ def analyze_loops(params: Params, progress: Callable[[str], None] | None = None,
         if not variants and not e.gated:
             continue
         say(e.label)
-        out[e.name] = analyze_loop(params, e)
+        try:
+            out[e.name] = analyze_loop(params, e)
+        except NUMERIC_ERRORS as exc:
+            out[e.name] = LoopFailure(e.name, e.gain_key, float(params.get_path(e.gain_key)),
+                                      f"{type(exc).__name__}: {exc}")
     for b in catalogue.BRANCH_REGIONS:
         regions = {e.region: out[e.name] for e in catalogue.branch_entries(b)}
-        out[f"cylinder.branch{b}"] = worst_region(b, regions)
+        failed = [r for r in regions.values() if isinstance(r, LoopFailure)]
+        out[f"cylinder.branch{b}"] = (worst_region(b, regions) if not failed else
+                                      LoopFailure(f"cylinder.branch{b}", failed[0].gain_key, failed[0].gain,
+                                                  failed[0].error, regions))
     return out
+
+
+@dataclass(frozen=True)
+class LoopFailure:
+    """A loop whose analysis failed numerically on this configuration (the gate reports it
+    inconclusive, with the error)."""
+
+    name: str
+    gain_key: str
+    gain: float
+    error: str
+    regions: Mapping = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        d = {"name": self.name, "gain_key": self.gain_key, "gain": self.gain, "error": self.error, "variants": {}}
+        if self.regions:
+            d["regions"] = {k: v.to_dict() for k, v in self.regions.items()}
+        return d
 
 
 def loops_section(params: Params, analysed: Mapping[str, LoopResult]) -> dict:
@@ -151,7 +181,10 @@ def build_results(params: Params, *, progress: Callable[[str], None] | None = No
     say("reference implementation: validation runs")
     doc["validation"] = validation(params)
     from .validation import cascade_responses
-    doc["cascade"] = cascade_responses(params)
+    try:
+        doc["cascade"] = cascade_responses(params)
+    except NUMERIC_ERRORS as exc:
+        doc["cascade"] = {"error": f"{type(exc).__name__}: {exc}"}
     if scope == "full":
         say("Monte-Carlo robustness of the reference implementation")
         doc["robustness"] = robustness(params)

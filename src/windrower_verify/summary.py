@@ -20,28 +20,38 @@ def _pole(p):
 
 
 def _loop_rows(doc: dict):
-    L = doc["loops"]
-    yield "current", L["current"]
-    yield "current (+ filter Gf)", L["current"]["variants"]["with_filter"]
-    for n, br in sorted(L["cylinder"]["branches"].items()):
-        for reg, obj in sorted(br["regions"].items()):
-            yield f"cylinder br{n} {reg}", obj
-    if "eq5_as_printed" in L["cylinder"]["branches"]["1"].get("variants", {}):
-        yield "cylinder br1 1A (Eq.5 sign as printed)", L["cylinder"]["branches"]["1"]["variants"]["eq5_as_printed"]
-    yield "velocity", L["velocity"]
-    yield "velocity (+ delay)", L["velocity"]["with_delay"]
+    """(label, loop object) of every catalogue loop the document carries, in catalogue order."""
+    from . import catalogue
+    for e in catalogue.entries():
+        o = e.find(doc)
+        if o is not None:
+            yield e.label + ("" if e.model == "paper" else f" [{e.model}]"), o
+
+
+def _interval(itv) -> str:
+    if not isinstance(itv, (list, tuple)):
+        return "n/a"
+    if len(itv) == 0:
+        return "empty"
+    lo, hi = itv
+    return f"{_f(lo) if lo is not None else '-inf'} < K < {_f(hi)}"
 
 
 def format_loops(doc: dict) -> str:
-    head = f"{'loop':40} {'gain':>14} {'stable interval':>22} {'dominant pole':>18} {'zeta':>7} {'ts5%':>8} {'GM dB':>7} {'PM deg':>7}  stable"
+    head = (f"{'loop':44} {'gain':>14} {'stable interval':>22} {'robust interval':>22} {'dominant pole':>18} "
+            f"{'zeta':>7} {'ts5%':>8} {'GM dB':>7} {'PM deg':>7}  stable")
     lines = [head, "-" * len(head)]
     for label, o in _loop_rows(doc):
-        lo, hi = o["gain_interval"]
-        iv = f"{_f(lo)} < K < {_f(hi)}"
         gain = f"{o['gain_key'].split('.')[-1]}={_f(o['gain'])}"
+        if o.get("error"):
+            lines.append(f"{label:44} {gain:>14}  not analysed: {o['error']}")
+            continue
+        rob = (o.get("robust") or {}).get("gain_interval")
         m = o["margins"]
-        lines.append(f"{label:40} {gain:>14} {iv:>22} {_pole(o['dominant_pole']):>18} {_f(o['damping_ratio'], 3):>7} "
-                     f"{_f(o['settling_time_5pct'], 3):>8} {_f(m['gain_margin_db'], 3):>7} {_f(m['phase_margin_deg'], 3):>7}  "
+        lines.append(f"{label:44} {gain:>14} {_interval(o['gain_interval']):>22} "
+                     f"{(_interval(rob) if rob is not None else '-'):>22} {_pole(o['dominant_pole']):>18} "
+                     f"{_f(o['damping_ratio'], 3):>7} {_f(o['settling_time_5pct'], 3):>8} "
+                     f"{_f(m['gain_margin_db'], 3):>7} {_f(m['phase_margin_deg'], 3):>7}  "
                      f"{'yes' if o['stable'] else 'NO'}")
     return "\n".join(lines) + "\n"
 

@@ -272,8 +272,10 @@ def _region3(params: Params, side: str) -> dict:
            + f"; over a sample with uc held, {contraction}. So |y| decreases monotonically toward the neutral "
            f"(not toward the setpoint r) while the valve stays in 3{side}. About the setpoint the region is "
            f"the integrator with the state-dependent gain KA3|y| in (0, {float(k3max):g}] 1/s: branch {n}'s "
-           f"Kcp = {float(b.kcp):g} is {'inside' if lin_ok else 'outside'} the exact interval "
-           f"({itv3['gain_interval_exact'][0]}, {itv3['gain_interval_exact'][1]}) at the largest gain.")
+           f"Kcp = {float(b.kcp):g} is {'inside' if lin_ok else 'outside'} "
+           + ("the exact interval (" + ", ".join(itv3["gain_interval_exact"]) + ")" if not itv3["empty"]
+              else "every interval: the loop is unstable at every Kcp")
+           + " at the largest gain.")
     return {"verdict": verdict, "argument": arg, "branch": n, "conditions": cond,
             "lyapunov_function": "V = y**2/2",
             "dV_dt": reading[0], "dV_dt_sign": reading[1], "reading": reading_text,

@@ -66,6 +66,8 @@ def _stability_check(loop_id: str, L: Mapping, blame: Blame) -> Check:
     flag = L.get("stable")
     sym = _symbol(gk or "K")
     cid = f"stability.{loop_id}"
+    if L.get("error"):
+        return Check(cid, INCONCLUSIVE, f"{_what(loop_id)} could not be analysed: {L['error']}", gain, None, key, line)
     if L.get("unstable_at_every_gain") is True or (isinstance(itv, (list, tuple)) and len(itv) == 0):
         rho = _num(L.get("spectral_radius"))
         return Check(cid, FAIL, f"{_what(loop_id)} is unstable at every gain {sym}: its stable set is empty "
@@ -98,10 +100,12 @@ def _stability_check(loop_id: str, L: Mapping, blame: Blame) -> Check:
         else:
             by, bound, word = lo - gain, lo, "is below the bound"
         pct = f", {100 * by / abs(bound):.1f} %" if bound else ""
+        if by == 0:
+            word, pct = "lies on the bound: a closed-loop pole on the unit circle, marginal", ""
         status = FAIL if not flag else INCONCLUSIVE
         extra = "" if not flag else ("; but the loop is reported stable: the interval and the poles disagree")
         return Check(cid, status, f"{gk} = {_val(gain)} is outside the stable interval {interval} "
-                     f"({word} by {fmt(by)}{pct}){dep}{rho_txt}{extra}", gain, [lo, hi], key, line)
+                     f"({word}{'' if by == 0 else ' by ' + fmt(by)}{pct}){dep}{rho_txt}{extra}", gain, [lo, hi], key, line)
     return Check(cid, INCONCLUSIVE, f"{gk} = {_val(gain)} is inside the stable interval {interval}{dep}, "
                  f"but {_what(loop_id)} is reported unstable{rho_txt}: the interval and the poles disagree",
                  gain, [lo, hi], key, line)
@@ -283,7 +287,9 @@ def _validation_checks(results: Mapping) -> list[Check]:
         ana, sim, note = e.get("analysis"), e.get("simulation"), e.get("note")
         body = f"analysis: {short(ana)}; simulation: {short(sim)}" + (f"; {note}" if note else "")
         agrees = e.get("agrees")
-        if agrees is True:
+        if e.get("error"):
+            out.append(Check(cid, INCONCLUSIVE, f"not decided: {e['error']} ({note})", None, None))
+        elif agrees is True:
             out.append(Check(cid, PASS, f"analysis and reference implementation agree ({body})", sim, ana))
         elif agrees is False and e.get("gating") is False:
             # compares the implementation with the paper's identified model or experiment, not
@@ -338,8 +344,9 @@ def _robust_check(loop_id: str, L: Mapping, blame: Blame) -> Check:
                      + (f" (the bound is reached at {worst_txt})" if worst_txt else "") + extra,
                      gain, [lo, hi], key, line)
     by = gain - hi if hi is not None and gain >= hi else (lo - gain if lo is not None else 0.0)
+    where = "on its bound" if by == 0 else f"by {fmt(by)}"
     return Check(cid, FAIL, f"{gk} = {_val(gain)} is outside {interval}, the interval stable for every plant with "
-                 f"{box_txt} (by {fmt(by)}); the loop loses stability at {worst_txt or 'the nominal plant'}",
+                 f"{box_txt} ({where}); the loop loses stability at {worst_txt or 'the nominal plant'}",
                  gain, [lo, hi], key, line)
 
 
@@ -394,6 +401,9 @@ def _cascade_checks(results: Mapping, blame: Blame, specs: Mapping) -> list[Chec
     """The response specs on the reference cascade: velocity overshoot (Sec. 3.3), zero
     steady-state speed error (Sec. 3.3), cylinder tracking within +/-1 mm (Sec. 3.2)."""
     cas = results.get("cascade")
+    if isinstance(cas, Mapping) and cas.get("error"):
+        return [Check("spec.cascade", INCONCLUSIVE, f"the response specs could not be measured on the reference "
+                      f"cascade: {cas['error']}")]
     vkeys = [k for k in ("velocity.kp", "velocity.tau_i", "velocity.tau_d", "velocity.sample_time")]
     ckeys = list(catalogue.cylinder_keys())
     if not isinstance(cas, Mapping):

@@ -93,6 +93,8 @@ def _symbol(gain_key: str | None) -> str:
 
 
 def interval_text(itv, gain_key: str | None) -> str:
+    if isinstance(itv, (list, tuple)) and len(itv) == 0:
+        return "empty: unstable at every gain"
     if not isinstance(itv, (list, tuple)) or len(itv) != 2:
         return "—"
     s = _symbol(gain_key)

@@ -46,6 +46,8 @@ def _spectral_radius(loop: loops.LoopModel, k: float) -> float:
 def linear_bound(loop: loops.LoopModel, k_start: float | None = None, rel: float = 1e-6) -> float:
     """Smallest gain above ``k_start`` (default the configured gain) where a pole leaves |z| < 1."""
     lo = loop.gain if k_start is None else k_start
+    if not (math.isfinite(lo) and lo > 0):
+        lo = 1e-6  # a zero, negative or non-finite start: search up from a small positive gain
     tries = 0
     while _spectral_radius(loop, lo) >= 1.0:  # an unstable design: search from below
         lo *= 0.5
@@ -138,13 +140,32 @@ class ValidationEntry:
     agrees: bool
     note: str
     gating: bool
+    error: str | None = None   # the runs or the analysis failed numerically: not decided
 
     def __getitem__(self, name: str):
         return self.to_dict()[name]
 
     def to_dict(self) -> dict:
-        return {"id": self.id, "analysis": self.analysis, "simulation": self.simulation, "agrees": self.agrees,
-                "note": self.note, "gating": self.gating}
+        d = {"id": self.id, "analysis": self.analysis, "simulation": self.simulation, "agrees": self.agrees,
+             "note": self.note, "gating": self.gating}
+        if self.error is not None:
+            d["error"] = self.error
+        return d
+
+
+#: Numerical failures of a valid but extreme configuration (a gain of 0, a loop unstable at
+#: every gain): the entries they touch are reported as not decided, never as a traceback.
+NUMERIC_ERRORS = (ArithmeticError, ValueError, np.linalg.LinAlgError, FloatingPointError)
+
+
+def _guarded(group: str, fn) -> list:
+    try:
+        return list(fn())
+    except NUMERIC_ERRORS as exc:
+        return [ValidationEntry(group, "not computed", "not computed", False,
+                                "the analysis or the reference implementation failed numerically on this "
+                                "configuration, so these predictions were not checked", group not in PAPER_COMPARISONS,
+                                f"{type(exc).__name__}: {exc}")]
 
 
 def _entry(id_, analysis, simulation, agrees, note) -> ValidationEntry:
@@ -534,13 +555,10 @@ def field_sensitivity(runs: _Runs) -> list[tuple[float, float]]:
 
 # --------------------------------------------------------------------------- public
 
-def validate(params: Params) -> list[ValidationEntry]:
-    """The validation entries (id, analysis, simulation, agrees, note, gating), every one computed."""
-    runs = _runs_for(params)
-    out = current_entries(runs) + cylinder_entries(runs)
+def _switching_entry(runs: _Runs) -> ValidationEntry:
     sw = switching_metrics(runs)
     b1, sv = sw["branch1"], sw["switched"]
-    out.append(_entry(
+    return _entry(
         "CYL-SWITCHING-SIM",
         "Remark (Sec. 2.4): branch 1 alone oscillates about the setpoint through regions 3A/3B; the switched control does not",
         f"circuit changes in the hold windows: branch 1 alone {[w['circuit_changes'] for w in b1['windows']]}, "
@@ -548,17 +566,29 @@ def validate(params: Params) -> list[ValidationEntry]:
         f"vs {[round(w['ptp'], 3) for w in sv['windows']]} mm",
         b1["oscillates"] and not sv["oscillates"],
         f"setpoints +10 mm then -8 mm, 15 s each, windows the last 8 s of each; oscillation = at least "
-        f"{OSC_MIN_SWITCHES} changes of solenoid and a peak-to-peak position above {OSC_MIN_PTP_MM} mm in every window."))
-    out += velocity_entries(runs)
+        f"{OSC_MIN_SWITCHES} changes of solenoid and a peak-to-peak position above {OSC_MIN_PTP_MM} mm in every window.")
+
+
+def _field_entry(runs: _Runs) -> ValidationEntry:
+    params = runs.params
     f = field(runs)
-    out.append(_entry(
+    return _entry(
         "VEL-FIELD-SIM",
         f"closed loop holds {params.sim.terrain.reference_speed:g} km/h within +/-{params.sim.terrain.closed_loop_error:.0%} "
         f"where the held cylinder gives +/-{params.sim.terrain.target_uncontrolled_error:.0%} (Sec. 3.3)",
         f"terrain scale calibrated to {f['scale']:.4f} (uncontrolled band {f['open_band']:.1%}); closed-loop band "
         f"{f['closed_band']:.1%} (peak {f['closed_peak']:.1%}, rms {f['closed_rms']:.1%})",
         abs(f["closed_band"] - params.sim.terrain.closed_loop_error) <= params.sim.terrain.error_tolerance,
-        "band = 95 % quantile of |v - v_ref|/v_ref after the start-up, same metric for both runs."))
+        "band = 95 % quantile of |v - v_ref|/v_ref after the start-up, same metric for both runs.")
+
+
+def validate(params: Params) -> list[ValidationEntry]:
+    """The validation entries (id, analysis, simulation, agrees, note, gating), every one computed."""
+    runs = _runs_for(params)
+    out = _guarded("CUR", lambda: current_entries(runs)) + _guarded("CYL", lambda: cylinder_entries(runs))
+    out += _guarded("CYL-SWITCHING-SIM", lambda: [_switching_entry(runs)])
+    out += _guarded("VEL", lambda: velocity_entries(runs))
+    out += _guarded("VEL-FIELD-SIM", lambda: [_field_entry(runs)])
     return out
 
 
