@@ -1,4 +1,4 @@
-"""Whole-process gate time against a process that only imports the gate's dependencies.
+"""Whole-process command times against processes that only import the commands' dependencies.
 
 gate_over_import   median wall time of ``windrower-verify gate`` on the shipped design
                    (a fresh interpreter each time: ``python -m windrower_verify.cli gate``),
@@ -9,6 +9,9 @@ gate_over_import   median wall time of ``windrower-verify gate`` on the shipped 
                    the same machine.  The issue's target is at most 1.5.
 gate_s             median wall time of the gate process, s
 gate_import_s      median wall time of the import-only process, s
+analyze_over_import, report_over_import
+                   the same for ``windrower-verify analyze`` and ``windrower-verify report``
+                   (WV_BENCH_ANALYZE_REPS repetitions, default 2); goals at most 3 and 4
 """
 
 from __future__ import annotations
@@ -24,11 +27,13 @@ from pathlib import Path
 
 REPS = int(os.environ.get("WV_BENCH_GATE_REPS", "5"))
 
-_GATE = r"""
+#: A whole command in a fresh interpreter; argv[1] (optional): where to list its modules,
+#: argv[2:]: the command line.
+_COMMAND = r"""
 import sys
 from windrower_verify import cli
-code = cli.main(["gate"])
-if len(sys.argv) > 1:
+code = cli.main(sys.argv[2:])
+if sys.argv[1] != "-":
     with open(sys.argv[1], "w") as f:
         f.write("\n".join(sorted(m for m in sys.modules if m != "__main__")))
 sys.exit(code)
@@ -63,16 +68,30 @@ def _run(code: str, *args: str) -> tuple[float, int]:
     return dt, p.returncode
 
 
-def bench() -> dict:
+def ratio(argv: list[str], reps: int = REPS) -> tuple[float, float, float]:
+    """(command / import-only, command s, import s): medians, the two kinds of process
+    alternating side by side."""
     with tempfile.TemporaryDirectory() as tmp:
         mods = str(Path(tmp) / "modules.txt")
-        _run(_GATE, mods)  # warm the file caches; record the gate's modules
-        gate, imp = [], []
-        for _ in range(REPS):
-            gate.append(_run(_GATE)[0])
+        _run(_COMMAND, mods, *argv)  # warm the file caches; record the command's modules
+        cmd, imp = [], []
+        for _ in range(reps):
+            cmd.append(_run(_COMMAND, "-", *argv)[0])
             imp.append(_run(_IMPORT, mods)[0])
-    g, i = statistics.median(gate), statistics.median(imp)
-    return {"gate_over_import": g / i, "gate_s": g, "gate_import_s": i}
+    c, i = statistics.median(cmd), statistics.median(imp)
+    return c / i, c, i
+
+
+def bench() -> dict:
+    g, gs, gi = ratio(["gate"])
+    out = {"gate_over_import": g, "gate_s": gs, "gate_import_s": gi}
+    reps = int(os.environ.get("WV_BENCH_ANALYZE_REPS", "2"))
+    a, as_, ai = ratio(["analyze"], reps)
+    out.update({"analyze_over_import": a, "analyze_s": as_, "analyze_import_s": ai})
+    with tempfile.TemporaryDirectory() as tmp:
+        r, rs, ri = ratio(["report", "--out", str(Path(tmp) / "report")], reps)
+    out.update({"report_over_import": r, "report_s": rs, "report_import_s": ri})
+    return out
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -28,10 +28,23 @@ __all__ = ["decide", "ledger", "external_verdicts", "LedgerContext", "DECIDERS",
 def external_verdicts(params: Params, *, regions: Mapping | None = None, lmi: Mapping | None = None) -> dict:
     """The verdicts decided from the per-region analysis, the certificate and the reference
     implementation (:data:`EXTERNAL`)."""
+    import numpy as np
+
     from .regions import stability_claims
     from .simulation import sim_claims
-    out = dict(stability_claims(params, regions, lmi))
-    out.update(sim_claims(params))
+    out = {}
+    for module, ids, fn in (("regions", ("CYL-REGION-2", "CYL-REGION-3", "CYL-OTHER-BRANCHES"),
+                             lambda: stability_claims(params, regions, lmi)),
+                            ("simulation", tuple(k for k, v in EXTERNAL.items() if v in ("simulation", "deadzone")),
+                             lambda: sim_claims(params))):
+        try:
+            out.update(fn())
+        except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
+            printed_of = {c.id: c.printed for c in load_claims()}
+            for cid in ids:
+                out[cid] = Verdict(NOT_CHECKABLE, printed_of[cid], "not computed",
+                                   f"the {module} deciders failed numerically on this configuration "
+                                   f"({type(exc).__name__}: {exc})")
     return out
 
 

@@ -307,8 +307,13 @@ def d_cyl_thresholds(ctx: LedgerContext) -> Verdict:
     rows = []
     for n, d in ((2, cy.delta2), (3, cy.delta2), (4, cy.delta3)):
         b = cy[f"branch{n}"]
+        if b.pole == 1:
+            rows.append(f"branch {n}: the compensator integrates (pole at z = 1), so |uc| < {d:g} holds at steady "
+                        "state only for e = 0")
+            continue
         dc = b.kcp * (1 - b.zero) / (1 - b.pole)
-        rows.append(f"branch {n}: |uc| < {d:g} holds at steady state for |e| < {d / dc:.3f} mm (DC gain {dc:.1f})")
+        rows.append(f"branch {n}: |uc| < {d:g} holds at steady state for |e| < {d / dc:.3f} mm (DC gain {dc:.1f})"
+                    if dc else f"branch {n}: zero DC gain")
     note = ("Configured thresholds equal the printed ones. What they imply with the configured compensators: "
             + "; ".join(rows) + f"; branch 1 hands over at |e| = {cy.delta1:g} mm. The control deadbands lock the "
             "cylinder well inside the +/-1 mm tracking of CYL-TRACKING.")
@@ -470,7 +475,14 @@ def ledger(params: Params, external: dict | None = None) -> list[dict]:
         raise RuntimeError("claims without a verdict: " + ", ".join(
             f"{m} (decided by {EXTERNAL.get(m, 'no module')})" for m in missing))
     for c in claims:
-        v = ext[c.id] if c.id in ext else DECIDERS[c.id](ctx)
+        if c.id in ext:
+            v = ext[c.id]
+        else:
+            try:
+                v = DECIDERS[c.id](ctx)
+            except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
+                v = Verdict(NOT_CHECKABLE, c.printed, "not computed",
+                            f"the decider failed numerically on this configuration ({type(exc).__name__}: {exc})")
         out.append({"id": c.id, "source": c.source, "kind": c.kind, "printed": c.printed,
                     "verdict": v.verdict, "paper": v.paper, "computed": v.computed, "note": v.note})
     return out
