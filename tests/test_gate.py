@@ -671,3 +671,20 @@ def test_precommit_entry_point(tmp_path, capsys, monkeypatch):
     f.write_text("[current]\nkpi = 'x'\n")
     assert cli.gate_files([str(f)]) == 2
     assert cli.gate_files([]) == 2
+
+
+def test_falsification_checks_fail_on_a_counterexample(shipped_results, params):
+    """``gate --falsify-budget N`` puts a falsification section in the document; each
+    requirement gives one falsify.REQ check, failing on a counterexample and naming the replay."""
+    doc = copy.deepcopy(shipped_results)
+    base = {"budget": 10, "random": {"min_robustness": 0.5}, "simulations_to_violation": None}
+    doc["falsification"] = {"VEL-SSE": {**base, "falsified": True, "min_robustness": -0.2,
+                                        "simulations_to_violation": 3},
+                            "CYL-CHATTER": {**base, "falsified": False, "min_robustness": 1.9}}
+    ids = _by_id(G.run_gate(params, results=doc, replay_file="cex.json"))
+    assert ids["falsify.VEL-SSE"].status == "fail" and "simulate --replay cex.json" in ids["falsify.VEL-SSE"].detail
+    assert ids["falsify.CYL-CHATTER"].status == "pass"
+    doc["falsification"] = {}
+    assert _by_id(G.run_gate(params, results=doc))["falsify"].status == "fail"
+    del doc["falsification"]
+    assert not any(c.id.startswith("falsify") for c in G.run_gate(params, results=doc).checks)

@@ -77,6 +77,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--junit", metavar="PATH", help="write JUnit XML, one testcase per check")
     p.add_argument("--summary", metavar="PATH", help="write a Markdown summary (also appended to $GITHUB_STEP_SUMMARY)")
     p.add_argument("--json", metavar="PATH", help="write the results document with its checks")
+    p.add_argument("--falsify-budget", metavar="N", type=int, default=None,
+                   help="also search the reference cascade for violations of each requirement of "
+                        "spec/requirements.toml (N simulations each, seed 0): one falsify.REQ check each, "
+                        "failing on a counterexample; the counterexamples go to falsify-counterexamples.json "
+                        "beside --json (or in the current directory)")
 
     p = sub.add_parser("report", help="the stability report: index.html, report.md, results.json, figures/")
     _add_config(p)
@@ -197,7 +202,17 @@ def cmd_gate(args) -> int:
     # without a baseline the gate needs only what it checks (no claims ledger, no per-region
     # arguments, no LMI side studies); with one, every number for drift
     results = build_results(params, scope="full" if baseline is not None else "gate")
-    res = run_gate(params, results=results, config_path=file, baseline=baseline)
+    budget = getattr(args, "falsify_budget", None)
+    replay_file = None
+    if budget is not None:
+        if budget < 1:
+            raise UsageError(f"gate: --falsify-budget must be a positive number of simulations, found {budget}")
+        from .falsify import falsification_section
+        from .falsify.replay import write_counterexamples
+        results["falsification"] = falsification_section(params, [], budget, 0)
+        replay_file = str(Path(getattr(args, "json", None) or "x").resolve().parent / "falsify-counterexamples.json")
+        write_counterexamples(results["falsification"], replay_file, budget=budget, seed=0)
+    res = run_gate(params, results=results, config_path=file, baseline=baseline, replay_file=replay_file)
     elapsed = time.perf_counter() - t0
     print_table(res)
     if getattr(args, "junit", None):

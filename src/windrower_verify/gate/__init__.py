@@ -17,7 +17,7 @@ from typing import Mapping
 
 from ..config import Params
 from .blame import Blame
-from .checks import (gated_loops, mark_derived, _cascade_checks, _lmi_check, _margin_check, _robust_check,
+from .checks import (gated_loops, mark_derived, _falsify_checks, _cascade_checks, _lmi_check, _margin_check, _robust_check,
                      _robust_margin_check, _spec_checks, _stability_check, _validation_checks)
 from .drift import DRIFT_TOLERANCES, _drift_checks, load_baseline, reported_numbers
 from .records import FAIL, INCONCLUSIVE, INFO, PASS, Check, GateResult, fmt
@@ -29,7 +29,7 @@ __all__ = ["Check", "GateResult", "run_gate", "load_baseline", "DRIFT_TOLERANCES
 
 
 def run_gate(params: Params | None, *, results: Mapping, config_path: str | Path | None = None,
-             baseline: Mapping | str | Path | None = None) -> GateResult:
+             baseline: Mapping | str | Path | None = None, replay_file: str | None = None) -> GateResult:
     """Every gate check over the results document of ``params``.
 
     Parameters
@@ -69,6 +69,7 @@ def run_gate(params: Params | None, *, results: Mapping, config_path: str | Path
     checks.extend(_cascade_checks(results, blame, specs))
     checks.append(_lmi_check(results, blame))
     checks.extend(_validation_checks(results))
+    checks.extend(_falsify_checks(results, replay_file))
     if baseline is not None:
         checks.extend(_drift_checks(results, baseline, blame))
     checks = mark_derived(checks)

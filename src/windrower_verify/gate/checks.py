@@ -495,3 +495,17 @@ def mark_derived(checks: list[Check]) -> list[Check]:
                     c = replace(c, derived_from=sid, detail=c.detail + f" (follows from {sid}: the loop is unstable)")
         out.append(c)
     return out
+
+
+# --------------------------------------------------------------------------- falsification
+
+def _falsify_checks(results: Mapping, replay_file: str | None) -> list[Check]:
+    """``falsify.REQ`` for each requirement searched (``results["falsification"]``, present
+    when the gate ran with ``--falsify-budget``); none otherwise."""
+    sec = results.get("falsification")
+    if sec is None:
+        return []
+    if not isinstance(sec, Mapping) or not sec:
+        return [Check("falsify", FAIL, "the falsification section is empty: no requirement was searched")]
+    from ..falsify import falsify_checks
+    return [Check(cid, status, detail) for cid, status, detail in falsify_checks(dict(sec), replay_file)]
