@@ -35,7 +35,7 @@ def _delay_fallbacks(params, grid) -> float:
     from windrower_verify.analysis import spectral_radius as SR
     from windrower_verify.analysis import sweep as S
     (k0, lo0, hi0, n0), (k1, lo1, hi1, n1) = grid
-    v = dict(S._fixed_values(params, "velocity.with_delay"))
+    v = dict(S.fixed_values(params, "velocity.with_delay"))
     v[k0], v[k1] = np.linspace(lo0, hi0, n0)[:, None], np.linspace(lo1, hi1, n1)[None, :]
     with np.errstate(all="ignore"):
         poly = S.char_coefficients("velocity.with_delay", v)

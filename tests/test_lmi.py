@@ -162,8 +162,8 @@ def test_rescaled_problem_gives_the_same_verdict(params):
     info = [lmi.classify(m)["kind"] for m in modes]
     stable = [m for m, k in zip(modes, info) if k == "stable"]
     marginal = [m for m, k in zip(modes, info) if k == "marginal"]
-    mdata = [lmi._marginal_data(m) for m in marginal]
-    (_, _, plain), (_, _, scaled), *_ = lmi._attempts(stable, marginal, mdata, modes[0].n, parametric=False)
+    mdata = [lmi.marginal_data(m) for m in marginal]
+    (_, _, plain), (_, _, scaled), *_ = lmi.solve_attempts(stable, marginal, mdata, modes[0].n, parametric=False)
     assert not np.allclose(scaled.scale, 1.0)   # the 3-state modes are not balanced as built
     s1, t1, _ = plain.solve(1.0)
     s2, t2, _ = scaled.solve(1.0)

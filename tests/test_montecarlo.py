@@ -73,8 +73,8 @@ def test_configured_ranges_are_used(result, params):
 
 def test_rows_equal_the_validated_config_path(result, params, scale):
     """The fast row builder equals param_row(with_overrides(...)) bit for bit."""
-    spec = mc._spec(params, scale)
-    rows = mc._rows(spec, layout.param_row(params), result.params)
+    spec = mc.campaign_spec(params, scale)
+    rows = mc.campaign_rows(spec, layout.param_row(params), result.params)
     for k in range(0, N, 5):
         p = params.with_overrides(mc.run_overrides(result.params, k))
         assert np.array_equal(rows[k], layout.param_row(p)), k
@@ -193,8 +193,8 @@ def test_nominal_run_is_the_configured_plant(result, params, scale):
     c = scenarios.run_scenario(params, "velocity-step").columns
     (t0, v1), (t1, _) = scenarios.VELOCITY_SCHEDULE[:2]
     w = (c["t"] >= t0) & (c["t"] < t1)
-    assert nom["metrics"]["overshoot"] == pytest.approx(validation._overshoot(c["v"][w], 0.0, v1), abs=1e-12)
-    assert nom["metrics"]["settling_time"] == pytest.approx(validation._settling(c["t"][w] - t0, c["v"][w], 0.0, v1),
+    assert nom["metrics"]["overshoot"] == pytest.approx(validation.step_overshoot(c["v"][w], 0.0, v1), abs=1e-12)
+    assert nom["metrics"]["settling_time"] == pytest.approx(validation.band_settling_time(c["t"][w] - t0, c["v"][w], 0.0, v1),
                                                             abs=1e-9)
 
 
@@ -210,13 +210,13 @@ def test_step_metrics_match_validation_helpers():
     t = np.arange(0, 10, 0.01)
     v = np.stack([np.where(t < 1, 0.0, 11.3 * (1 - np.exp(-(t - 1) / 0.5) * np.cos(3 * (t - 1)))),
                   np.where(t < 1, 0.0, 11.3 * (1 - np.exp(-(t - 1) / 0.8)))])
-    m = mc._step_metrics(t, v, {"t0": 1.0, "t1": 10.0, "v": 11.3})
+    m = mc.batch_step_metrics(t, v, {"t0": 1.0, "t1": 10.0, "v": 11.3})
     w = t >= 1.0
     for b in range(2):
-        assert m["overshoot"][b] == pytest.approx(validation._overshoot(v[b][w], 0.0, 11.3), abs=1e-12)
-        assert m["settling_time"][b] == pytest.approx(validation._settling(t[w] - 1.0, v[b][w], 0.0, 11.3), abs=1e-9)
+        assert m["overshoot"][b] == pytest.approx(validation.step_overshoot(v[b][w], 0.0, 11.3), abs=1e-12)
+        assert m["settling_time"][b] == pytest.approx(validation.band_settling_time(t[w] - 1.0, v[b][w], 0.0, 11.3), abs=1e-9)
     never = np.where(t < 1, 0.0, 5.0)[None, :]
-    assert mc._step_metrics(t, never, {"t0": 1.0, "t1": 10.0, "v": 11.3})["settling_time"][0] == np.inf
+    assert mc.batch_step_metrics(t, never, {"t0": 1.0, "t1": 10.0, "v": 11.3})["settling_time"][0] == np.inf
 
 
 # --------------------------------------------------------------------------- output

@@ -2,6 +2,11 @@
 
 Each row cites where the paper prints it.  The values are computed from the shipped
 design under the readings documented in paper.toml and the claims ledger.
+
+Two rows are **calibration rows**, not reproductions: the loop gains the paper does not print
+are inferred from them (current.plant_gain from 0 < Kpi < 56, cylinder.plant.ka1 from
+0 < Kcp < 808), so they hold by construction and check only that the inference is still in
+place.  Every other row is a reproduction: a printed number predicted from the inference.
 """
 
 import math
@@ -47,7 +52,12 @@ TABLE = [
 ]
 
 
-@pytest.mark.parametrize("section,quote,quantity,text", TABLE, ids=[r[1][:50] for r in TABLE])
+#: Printed statements the unprinted plant gains were inferred from (see the module docstring).
+CALIBRATION = {"The system is stable when 0 < Kpi < 56", "The system is stable when 0 < Kcp < 808"}
+
+
+@pytest.mark.parametrize("section,quote,quantity,text", TABLE,
+                         ids=[("calibration: " if r[1] in CALIBRATION else "reproduction: ") + r[1][:50] for r in TABLE])
 def test_printed_number(params, section, quote, quantity, text):
     p = printed(text)
     value = quantity(params)

@@ -48,9 +48,9 @@ def test_cylinder_switching_decider_can_fail():
         "cylinder.plant.ka3": 1e-7, "sim.valve.spool_time_constant": 0.0,
         "sim.current.measurement_filter": False, "sim.current.dither_amplitude": 0.0,
         "sim.cylinder.position_resolution": 0.0})
-    m = validation.switching_metrics(validation._Runs(p))
+    m = validation.switching_metrics(validation.Runs(p))
     assert not m["branch1"]["oscillates"]
-    nominal = validation.switching_metrics(validation._Runs(default_params()))
+    nominal = validation.switching_metrics(validation.Runs(default_params()))
     assert nominal["branch1"]["oscillates"] and not nominal["switched"]["oscillates"]
 
 
@@ -63,13 +63,13 @@ def test_linear_bound_textbook():
 
 def test_helpers_can_fail():
     t = np.arange(100) * 0.01
-    assert validation._converges(np.exp(-t * 10), 1e-3)
-    assert not validation._converges(np.exp(t), 1e-3)
+    assert validation.converges(np.exp(-t * 10), 1e-3)
+    assert not validation.converges(np.exp(t), 1e-3)
     y = 1 - np.exp(-t * 20)
-    assert validation._overshoot(y, 0, 1) == 0.0
-    assert validation._overshoot(np.r_[y, 1.2], 0, 1) == pytest.approx(0.2)
-    assert validation._settling(t, y, 0, 1) == pytest.approx(0.15, abs=0.011)
-    assert math.isinf(validation._settling(t, np.zeros(100), 0, 1))
+    assert validation.step_overshoot(y, 0, 1) == 0.0
+    assert validation.step_overshoot(np.r_[y, 1.2], 0, 1) == pytest.approx(0.2)
+    assert validation.band_settling_time(t, y, 0, 1) == pytest.approx(0.15, abs=0.011)
+    assert math.isinf(validation.band_settling_time(t, np.zeros(100), 0, 1))
 
 
 def test_identification_helpers():

@@ -17,6 +17,8 @@ import math
 import numpy as np
 import pytest
 
+from windrower_verify.progress import progress_enabled
+
 from windrower_verify.analysis import sweep as S
 from windrower_verify.config import ConfigError, default_params
 
@@ -30,7 +32,7 @@ def _point_params(params, result, idx):
     ov = {result.names[0]: float(result.axis0[idx[0]])}
     if result.axis1 is not None:
         ov[result.names[1]] = float(result.axis1[idx[1]])
-    return S._override(params, ov)
+    return S.override(params, ov)
 
 
 def _per_point(params, result):
@@ -146,7 +148,7 @@ def test_2d_map_brackets_the_jury_bound_on_every_line(params, loop, other):
     gk = S.gain_key(loop)
     k_hi = 1.3 * _jury_interval(S.loop_model(params, loop))[1]
     r = S.sweep(params, loop, [other, (gk, -0.05 * k_hi, k_hi, 301)])
-    rows = [_jury_interval(S.loop_model(S._override(params, {other[0]: float(x)}), loop)) for x in r.axis0]
+    rows = [_jury_interval(S.loop_model(S.override(params, {other[0]: float(x)}), loop)) for x in r.axis0]
     assert _check_against(r, rows, r.axis1) >= len(r.axis0) // 2
     # and along the other direction: each fixed-gain line, point by point
     r2 = S.sweep(params, loop, [(gk, -0.05 * k_hi, k_hi, 41), other])
@@ -211,7 +213,7 @@ def test_exact_bounds_curves_follow_the_map(params):
 def test_delay_degree_and_whole_samples(params):
     """20 Hz, 0.15 s = 3 whole samples: z (z - 1) z^3 (z - p) + ...: degree 6; a fractional
     delay adds one stored input (degree 7); rounding to samples keeps degree 6."""
-    v = S._fixed_values(params, "velocity.with_delay")
+    v = S.fixed_values(params, "velocity.with_delay")
     assert S.char_coefficients("velocity.with_delay", v).degree == 6
     v["velocity.delay"] = 0.16
     assert S.char_coefficients("velocity.with_delay", v).degree == 7
@@ -226,7 +228,7 @@ def test_loop_keys_follow_the_models(params):
         for key in S.loop_keys(loop):
             assert key in known_keys()
             x = float(params.get_path(key))
-            moved = S._override(params, {key: x * (0.5 if key.endswith('delay') else 0.9) if x else 0.05})
+            moved = S.override(params, {key: x * (0.5 if key.endswith('delay') else 0.9) if x else 0.05})
             assert np.abs(S.loop_model(moved, loop).poles()).max() != base, (loop, key)
 
 
@@ -310,11 +312,11 @@ def test_cmd_sweep_bad_suffixes(params, tmp_path):
 
 def test_progress_off_in_ci_and_without_terminal(monkeypatch):
     monkeypatch.setenv("CI", "true")
-    assert not S._progress_enabled(None, 1000)
+    assert not progress_enabled(None, 1000)
     monkeypatch.delenv("CI")
     monkeypatch.setattr("sys.stderr", io.StringIO())
-    assert not S._progress_enabled(None, 1000)
-    assert S._progress_enabled(True, 10)
+    assert not progress_enabled(None, 1000)
+    assert progress_enabled(True, 10)
 
 
 def test_chunking_does_not_change_results(params):

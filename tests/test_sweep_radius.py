@@ -61,7 +61,7 @@ def test_delay_loop_map_across_the_stability_boundary():
     grids = [("velocity.kp", 0.01, 3.0, 120), ("velocity.tau_d", 0.0, 1.0, 90)]
     res = S.sweep(params, "velocity.with_delay", grids)
     assert res.stable.any() and (~res.stable).any()          # the boundary is inside the grid
-    spec = {"loop": "velocity.with_delay", "names": res.names, "fixed": S._fixed_values(params, res.loop)}
+    spec = {"loop": "velocity.with_delay", "names": res.names, "fixed": S.fixed_values(params, res.loop)}
     v = dict(spec["fixed"])
     v[res.names[0]], v[res.names[1]] = res.axis0[:, None], res.axis1[None, :]
     with np.errstate(all="ignore"):

@@ -326,7 +326,7 @@ def _scaled_mode(m: Mode, d: np.ndarray) -> Mode:
     return Mode(m.name, tuple(tuple(r) for r in a), m.branch, m.regions, m.group, m.gain)
 
 
-def _attempts(stable: list, marginal: list, mdata: list, n: int, parametric: bool):
+def solve_attempts(stable: list, marginal: list, mdata: list, n: int, parametric: bool):
     """The problems tried in order until one is solved accurately: SOLVER, SOLVER on the
     rescaled problem, FALLBACK_SOLVER, FALLBACK_SOLVER rescaled."""
     def build(scale):
@@ -336,7 +336,7 @@ def _attempts(stable: list, marginal: list, mdata: list, n: int, parametric: boo
         else:
             st = [_scaled_mode(m, scale) for m in stable]
             sm = [_scaled_mode(m, scale) for m in marginal]
-            mg = list(zip(sm, [_marginal_data(m) for m in sm]))
+            mg = list(zip(sm, [marginal_data(m) for m in sm]))
             trace = float(n)
         return _CommonLyapunov([m.float() for m in st], [(m.float(), d[3], d[4], d[5]) for m, d in mg], n,
                                parametric=parametric, trace=trace, scale=scale)
@@ -350,7 +350,7 @@ def _attempts(stable: list, marginal: list, mdata: list, n: int, parametric: boo
     return out
 
 
-def _marginal_data(mode: Mode):
+def marginal_data(mode: Mode):
     v, q, w = ex.marginal_constraints(mode.exact())
     f = lambda m, n: np.array(ex.to_float(m)) if m else np.zeros((n, 0))
     return v, q, w, f(v, mode.n), f(q, mode.n), f(w, mode.n)
@@ -403,8 +403,8 @@ def common_lyapunov(modes: list, *, dt: float | None = None, decay: bool = True,
 
 def _common_lyapunov_solved(modes: list, stable: list, marginal: list, out: dict, *, dt, decay) -> dict:
     n = modes[0].n
-    mdata = [_marginal_data(m) for m in marginal]
-    attempts = _attempts(stable, marginal, mdata, n, parametric=bool(decay and stable))
+    mdata = [marginal_data(m) for m in marginal]
+    attempts = solve_attempts(stable, marginal, mdata, n, parametric=bool(decay and stable))
     tried = []
     prob = None
     st, t1, p1 = "not solved", None, None

@@ -165,7 +165,7 @@ def _check_ranges(params: Params) -> dict:
     return rel
 
 
-def _spec(params: Params, terrain_scale: float) -> dict:
+def campaign_spec(params: Params, terrain_scale: float) -> dict:
     """Everything a chunk needs, as plain data (shipped to Dask workers)."""
     from ..sim import scenarios
     rel = _check_ranges(params)
@@ -220,7 +220,7 @@ def run_overrides(columns: Mapping[str, np.ndarray], k: int) -> dict:
     return {c: float(columns[c][k]) for c in PARAM_COLUMNS[:-2]}
 
 
-def _rows(spec: dict, base_row: np.ndarray, cols: Mapping[str, np.ndarray]) -> np.ndarray:
+def campaign_rows(spec: dict, base_row: np.ndarray, cols: Mapping[str, np.ndarray]) -> np.ndarray:
     """Parameter rows of the runs: the nominal row with the drawn fields re-derived.
 
     The same arithmetic, in the same order, as :func:`windrower_verify.sim.layout.param_row`
@@ -250,7 +250,7 @@ def _rows(spec: dict, base_row: np.ndarray, cols: Mapping[str, np.ndarray]) -> n
     return rows
 
 
-def _step_metrics(t: np.ndarray, v: np.ndarray, step: dict) -> dict[str, np.ndarray]:
+def batch_step_metrics(t: np.ndarray, v: np.ndarray, step: dict) -> dict[str, np.ndarray]:
     """Overshoot, 5 % settling and steady-state error of ``v[b, :]`` for the step 0 -> step['v'] at t0."""
     t0, t1, val = step["t0"], step["t1"], step["v"]
     w = t >= t0 - 1e-12
@@ -281,7 +281,7 @@ def _run_chunk(spec: dict, seed: int, start: int, count: int, u: np.ndarray | No
     cols.update({"sim.vehicle.can_delay": can, "sim.vehicle.sensor_time_constant": tau,
                  "delay_shift": shift, "terrain_scale": vals["terrain_scale"]})
     cols = {c: np.asarray(cols[c], dtype=float) for c in PARAM_COLUMNS}
-    rows = _rows(spec, layout.param_row(base), cols)
+    rows = campaign_rows(spec, layout.param_row(base), cols)
     tc = spec["tc"]
     # velocity step of Fig. 15: undisturbed, from rest
     st = spec["step"]
@@ -290,7 +290,7 @@ def _run_chunk(spec: dict, seed: int, start: int, count: int, u: np.ndarray | No
     ref[np.arange(n_step) * tc >= st["t0"] - 1e-12] = st["v"]
     rows[:, layout.TERRAIN_SCALE] = 0.0
     rs = cascade.run_rows(rows, "velocity", ref, columns=("t", "v"))
-    metrics = _step_metrics(rs.t, rs["v"], st)
+    metrics = batch_step_metrics(rs.t, rs["v"], st)
     del rs
     # field path, closed loop, each run at its own terrain scale
     fd = spec["field"]
@@ -524,7 +524,7 @@ def campaign(params: Params, n_runs: int | None = None, *, seed: int = 0, schedu
     chunk = _check_int("chunk", chunk, 1)
     if terrain_scale is None:
         terrain_scale = float(scenarios.calibrate_terrain(params)["scale"])
-    spec = _spec(params, float(terrain_scale))
+    spec = campaign_spec(params, float(terrain_scale))
     chunks = [(a, min(n_runs, a + chunk)) for a in range(0, n_runs, chunk)]
     bar = _Bar(_progress_enabled(progress, len(chunks)), len(chunks), "montecarlo")
     try:

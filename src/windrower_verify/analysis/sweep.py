@@ -441,14 +441,14 @@ def _validate_grids(params: Params, loop: str, grids) -> None:
         corners = [c + [(key, float(x))] for c in corners for x in (lo, hi)]
     for c in corners:
         try:
-            _override(params, dict(c))
+            override(params, dict(c))
         except ConfigError as exc:
             where = ", ".join(f"{k} = {x!r}" for k, x in c)
             raise ConfigError(f"grid corner {where} is outside the configuration's domain: {exc.reason}",
                               file="--grid", key=exc.key) from None
 
 
-def _override(params: Params, values: Mapping[str, float]) -> Params:
+def override(params: Params, values: Mapping[str, float]) -> Params:
     """``params`` with ``values`` set, checked by the loader's own domain rules.
 
     The reference implementation's rules (the ``[sim]`` table, e.g. sample times that are
@@ -469,7 +469,7 @@ def _override(params: Params, values: Mapping[str, float]) -> Params:
     return Params(data)
 
 
-def _fixed_values(params: Params, loop: str) -> dict:
+def fixed_values(params: Params, loop: str) -> dict:
     vals = {k: float(params.get_path(k)) for k in loop_keys(loop)}
     if loop == "current.with_filter":
         vals["current.filter_num"] = tuple(float(x) for x in params.current.filter_num)
@@ -531,7 +531,7 @@ def sweep(params: Params, loop: str, grids: Sequence[tuple], *, scheduler=None,
     names, axes = _grid_axes(grids)
     axis0 = axes[0]
     axis1 = axes[1] if len(axes) == 2 else None
-    spec = {"loop": loop, "names": names, "fixed": _fixed_values(params, loop)}
+    spec = {"loop": loop, "names": names, "fixed": fixed_values(params, loop)}
     n1 = 1 if axis1 is None else len(axis1)
     chunks = _chunks(len(axis0), n1, int(chunk_points))
     bar = _Bar(_progress_enabled(progress, len(chunks)), len(chunks), f"sweep {loop}")
@@ -655,7 +655,7 @@ def exact_bounds(params: Params, result: SweepResult, interval_fn=None, *, sampl
     vals = np.unique(np.linspace(other_axis[0], other_axis[-1], min(samples, len(other_axis))))
     lows, highs = [], []
     for x in vals:
-        iv = call(_override(params, {other_key: float(x)}))
+        iv = call(override(params, {other_key: float(x)}))
         lows.append(np.nan if iv is None or iv.lower is None else float(iv.lower))
         highs.append(np.nan if iv is None or iv.upper is None else float(iv.upper))
     lows, highs = np.array(lows), np.array(highs)

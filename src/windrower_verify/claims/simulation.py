@@ -7,7 +7,7 @@ from __future__ import annotations
 from ..config import Params
 from ..models import loops
 from ..validation import (ID_DELAY_SAMPLES, ID_GAIN_TOL, ID_TAU_TOL, OSC_MIN_PTP_MM, SS_TOL_CURRENT,
-                          _Runs, _current_step_runs, _overshoot, _quiet, _runs_for, _step_model, field,
+                          Runs, current_step_runs, step_overshoot, quiet_params, runs_for, model_step, field,
                           field_sensitivity, identification, switching_metrics, tracking_metrics,
                           velocity_step_metrics)
 from .deadzone import deadzone_claims
@@ -22,14 +22,14 @@ def _verdict(ok: bool, interpreted: bool) -> str:
 def sim_claims(params: Params) -> dict:
     """Computed verdicts of CUR-SIM-VS-EXP, CYL-SWITCHING, CYL-TRACKING, VEL-SIM, VEL-FIELD,
     VEL-MODEL, and of the deadzone equations DZ-EQ6/7/8 (:func:`.deadzone.deadzone_claims`)."""
-    runs = _runs_for(params)
+    runs = runs_for(params)
     out = dict(deadzone_claims(params))
     # CUR-SIM-VS-EXP
     n = 60
     res = {}
     for filt in (False, True):
-        i_sim, t = _current_step_runs(params, [params.current.kpi], filt, n, lifted=False, i1=0.5)
-        res[filt] = (_overshoot(i_sim[0], 0, 0.5), float(abs(i_sim[0][-10:] - 0.5).max()))
+        i_sim, t = current_step_runs(params, [params.current.kpi], filt, n, lifted=False, i1=0.5)
+        res[filt] = (step_overshoot(i_sim[0], 0, 0.5), float(abs(i_sim[0][-10:] - 0.5).max()))
     ss_ok = res[False][1] <= SS_TOL_CURRENT and res[True][1] <= SS_TOL_CURRENT
     more = res[True][0] > res[False][0]
     out["CUR-SIM-VS-EXP"] = {
@@ -79,8 +79,8 @@ def sim_claims(params: Params) -> dict:
                  / s0["to"])
     ok = s0["overshoot"] < float(params.specs.velocity_overshoot) and s0["ss"] <= ss_tol
     model = loops.velocity_loop(params, delay="exact")
-    os_model = _overshoot(_step_model(model, 600), 0.0, 1.0)
-    os_quiet = velocity_step_metrics(_Runs(_quiet(params)))["steps"][0]["overshoot"]
+    os_model = step_overshoot(model_step(model, 600), 0.0, 1.0)
+    os_quiet = velocity_step_metrics(Runs(quiet_params(params)))["steps"][0]["overshoot"]
     out["VEL-SIM"] = {
         "verdict": _verdict(ok, True),
         "paper": "Undisturbed simulation without sensor noise: tracks with less than 3% overshoot, zero steady-state error, smooth response.",

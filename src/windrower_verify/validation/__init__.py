@@ -68,18 +68,18 @@ def linear_bound(loop: loops.LoopModel, k_start: float | None = None, rel: float
     return 0.5 * (lo + hi)
 
 
-def _step_model(loop: loops.LoopModel, n: int, k: float | None = None) -> np.ndarray:
+def model_step(loop: loops.LoopModel, n: int, k: float | None = None) -> np.ndarray:
     cl = loop.closed_loop(k)
     t = np.arange(n) * loop.dt
     return np.asarray(ct.step_response(cl, T=t).outputs).squeeze()
 
 
-def _overshoot(y: np.ndarray, y0: float, y1: float) -> float:
+def step_overshoot(y: np.ndarray, y0: float, y1: float) -> float:
     step = y1 - y0
     return float(max(np.max((y - y0) / step) - 1.0, 0.0))
 
 
-def _settling(t: np.ndarray, y: np.ndarray, y0: float, y1: float, band: float = 0.05) -> float:
+def band_settling_time(t: np.ndarray, y: np.ndarray, y0: float, y1: float, band: float = 0.05) -> float:
     err = np.abs((y - y1) / (y1 - y0))
     out = np.nonzero(err > band)[0]
     if len(out) == 0:
@@ -95,7 +95,7 @@ def _pole_settling(poles: np.ndarray, dt: float, band: float = 0.05) -> float:
     return envelope_settling(dominant_pole(np.asarray(poles)), dt, band)
 
 
-class _Runs:
+class Runs:
     """Memo of the runs one call shares."""
 
     def __init__(self, params: Params):
@@ -108,13 +108,13 @@ class _Runs:
         return self.memo[key]
 
 
-_CACHE: "OrderedDict[str, _Runs]" = OrderedDict()
+_CACHE: "OrderedDict[str, Runs]" = OrderedDict()
 
 
-def _runs_for(params: Params) -> _Runs:
+def runs_for(params: Params) -> Runs:
     key = config_hash(params)
     if key not in _CACHE:
-        _CACHE[key] = _Runs(params)
+        _CACHE[key] = Runs(params)
         while len(_CACHE) > 2:
             _CACHE.popitem(last=False)
     return _CACHE[key]
@@ -175,7 +175,7 @@ def _entry(id_, analysis, simulation, agrees, note) -> ValidationEntry:
 
 # --------------------------------------------------------------------------- current loop
 
-def _quiet(params: Params, **extra) -> Params:
+def quiet_params(params: Params, **extra) -> Params:
     over = {"sim.current.dither_amplitude": 0.0}
     over.update(extra)
     return params.with_overrides(over)
@@ -184,33 +184,33 @@ def _quiet(params: Params, **extra) -> Params:
 _LIFT = {"UMAX_I": 1e9, "UMIN_I": -1e9}
 
 
-def _current_step_runs(params: Params, kpis, filt: bool, n: int, i0=0.5, i1=0.55, lifted=True):
+def current_step_runs(params: Params, kpis, filt: bool, n: int, i0=0.5, i1=0.55, lifted=True):
     ref = np.full(n, i1)
     ref[:1] = i1
-    base = _quiet(params, **{"sim.current.measurement_filter": filt})
+    base = quiet_params(params, **{"sim.current.measurement_filter": filt})
     batch = [base.with_overrides({"current.kpi": float(k)}) for k in kpis]
     r = cascade.run_batch(batch, "current", ref, overrides_rows=_LIFT if lifted else None)
     return r["i"], r.t
 
 
-def _converges(e: np.ndarray, tol: float) -> bool:
+def converges(e: np.ndarray, tol: float) -> bool:
     n = len(e)
     tail = np.abs(e[int(0.8 * n):])
     return bool(np.all(np.isfinite(tail)) and np.max(tail) < tol)
 
 
-def current_entries(runs: _Runs) -> list[ValidationEntry]:
+def current_entries(runs: Runs) -> list[ValidationEntry]:
     params = runs.params
     out = []
     lin = loops.current_loop(params, with_filter=False)
     n = 60
     for filt, model, tag in ((False, lin, "CUR-STEP-POLES"), (True, loops.current_loop(params, with_filter=True), "CUR-STEP-FILTER")):
-        i_sim, t = _current_step_runs(params, [params.current.kpi], filt, n, lifted=False, i1=0.5)
+        i_sim, t = current_step_runs(params, [params.current.kpi], filt, n, lifted=False, i1=0.5)
         i_sim = i_sim[0]
-        i_mod = 0.5 * _step_model(model, n)
+        i_mod = 0.5 * model_step(model, n)
         dev = float(np.max(np.abs(i_sim - i_mod)) / 0.5)
-        os_sim, os_mod = _overshoot(i_sim, 0.0, 0.5), _overshoot(i_mod, 0.0, 0.5)
-        ts_sim = _settling(t, i_sim, 0.0, 0.5)
+        os_sim, os_mod = step_overshoot(i_sim, 0.0, 0.5), step_overshoot(i_mod, 0.0, 0.5)
+        ts_sim = band_settling_time(t, i_sim, 0.0, 0.5)
         poles = model.poles()
         pole_txt = ", ".join(f"{z.real:.3f}{z.imag:+.3f}j" for z in poles[np.imag(poles) >= 0])
         what = ("Eq. 3 on ZOH(Gs), filter left out as in Fig. 5" if not filt
@@ -226,9 +226,9 @@ def current_entries(runs: _Runs) -> list[ValidationEntry]:
     b_lin = linear_bound(lin)
     rad_lo = _spectral_radius(lin, (1 - BOUND_MARGIN) * b_lin)
     nb = int(min(max(3.0 * math.log(1e-4) / math.log(rad_lo), 100), 20000))
-    i_b, _ = _current_step_runs(params, [(1 - BOUND_MARGIN) * b_lin, (1 + BOUND_MARGIN) * b_lin], False, nb)
-    conv_lo = _converges(i_b[0] - 0.55, 1e-3 * 0.55)
-    conv_hi = _converges(i_b[1] - 0.55, 1e-3 * 0.55)
+    i_b, _ = current_step_runs(params, [(1 - BOUND_MARGIN) * b_lin, (1 + BOUND_MARGIN) * b_lin], False, nb)
+    conv_lo = converges(i_b[0] - 0.55, 1e-3 * 0.55)
+    conv_hi = converges(i_b[1] - 0.55, 1e-3 * 0.55)
     out.append(_entry(
         "CUR-BOUND",
         f"Eq. 3 on ZOH(Gs) is stable for Kpi < {b_lin:.3f} (bisection on the poles of models.loops.current_loop)",
@@ -257,8 +257,8 @@ def implementation_current_bound(params: Params, guess: float) -> float:
     lo, hi = 0.5 * guess, 1.5 * guess
     for _ in range(14):
         mid = 0.5 * (lo + hi)
-        i_b, _ = _current_step_runs(params, [mid], True, 6000)
-        if _converges(i_b[0] - 0.55, 1e-2 * 0.55):
+        i_b, _ = current_step_runs(params, [mid], True, 6000)
+        if converges(i_b[0] - 0.55, 1e-2 * 0.55):
             lo = mid
         else:
             hi = mid
@@ -279,7 +279,7 @@ def _cyl_runs(params: Params, kcps, step: float, duration: float, ideal: bool, l
     return r
 
 
-def cylinder_entries(runs: _Runs) -> list[ValidationEntry]:
+def cylinder_entries(runs: Runs) -> list[ValidationEntry]:
     params = runs.params
     out = []
     loopA = loops.cylinder_loop(params, 1, "A")
@@ -289,7 +289,7 @@ def cylinder_entries(runs: _Runs) -> list[ValidationEntry]:
     r = _cyl_runs(params, [params.cylinder.branch1.kcp], step, 8.0, ideal=False, linear_plant=False)
     y_sim = r["y"][0][::n_cyl]
     t = r.t[::n_cyl]
-    y_mod = step * _step_model(loopA, len(t))
+    y_mod = step * model_step(loopA, len(t))
     dev = float(np.max(np.abs(y_sim - y_mod)) / step)
     r_id = _cyl_runs(params, [params.cylinder.branch1.kcp], step, 8.0, ideal=True, linear_plant=True)
     dev_id = float(np.max(np.abs(r_id["y"][0][::n_cyl] - y_mod)) / step)
@@ -297,9 +297,9 @@ def cylinder_entries(runs: _Runs) -> list[ValidationEntry]:
     out.append(_entry(
         "CYL-STEP-POLES",
         f"branch 1 in region 1A (Eq. 5 on ZOH(ka1/s)): poles {poles[1].real:.3f}+/-{abs(poles[1].imag):.3f}j, "
-        f"overshoot {_overshoot(y_mod, 0, step):.1%}, 5% settling {_settling(t, y_mod, 0, step):.2f} s",
-        f"10 mm step, switching disabled, full hardware: overshoot {_overshoot(y_sim, 0, step):.1%}, "
-        f"5% settling {_settling(t, y_sim, 0, step):.2f} s, max deviation {dev:.3f} of the step",
+        f"overshoot {step_overshoot(y_mod, 0, step):.1%}, 5% settling {band_settling_time(t, y_mod, 0, step):.2f} s",
+        f"10 mm step, switching disabled, full hardware: overshoot {step_overshoot(y_sim, 0, step):.1%}, "
+        f"5% settling {band_settling_time(t, y_sim, 0, step):.2f} s, max deviation {dev:.3f} of the step",
         dev <= HARDWARE_MATCH_TOL,
         f"tolerance {HARDWARE_MATCH_TOL:g} of the step for the hardware the analysis drops (current loop with filter, "
         f"15 ms spool lag, supply-pressure and spring load, kb1 != ka1 on the overshoot); with ideal actuation and "
@@ -311,7 +311,7 @@ def cylinder_entries(runs: _Runs) -> list[ValidationEntry]:
     small = 0.2  # mm: keeps |uc| = Kcp |e| below uc_max (no saturation) at the bound
     rb = _cyl_runs(params, [(1 - BOUND_MARGIN) * b_lin, (1 + BOUND_MARGIN) * b_lin], small, dur, ideal=True, linear_plant=True)
     e = rb["y"] - small
-    conv_lo, conv_hi = _converges(e[0], 1e-3 * small), _converges(e[1], 1e-3 * small)
+    conv_lo, conv_hi = converges(e[0], 1e-3 * small), converges(e[1], 1e-3 * small)
     out.append(_entry(
         "CYL-BOUND",
         f"region 1 (Eq. 5 on ZOH(ka1/s)) is stable for Kcp < {b_lin:.2f} (poles of models.loops.cylinder_loop)",
@@ -346,7 +346,7 @@ def implementation_cylinder_bound(params: Params, guess: float) -> float:
     kcps = np.linspace(0.05 * guess, 1.4 * guess, 28)
 
     def holds(r, b):
-        return _converges(r["y"][b] - 5.0, CYL_HOLD_BAND_MM)
+        return converges(r["y"][b] - 5.0, CYL_HOLD_BAND_MM)
     r = _cyl_runs(params, kcps, 5.0, 30.0, ideal=False, linear_plant=False)
     ok = [holds(r, b) for b in range(len(kcps))]
     lo = None
@@ -367,7 +367,7 @@ def implementation_cylinder_bound(params: Params, guess: float) -> float:
     return 0.5 * (lo + hi)
 
 
-def switching_runs(runs: _Runs):
+def switching_runs(runs: Runs):
     params = runs.params
     tc = params.current.sample_time
 
@@ -380,7 +380,7 @@ def switching_runs(runs: _Runs):
     return runs.get("switching", go)
 
 
-def switching_metrics(runs: _Runs) -> dict:
+def switching_metrics(runs: Runs) -> dict:
     r, ref = switching_runs(runs)
     params = runs.params
     tc = params.current.sample_time
@@ -401,7 +401,7 @@ def switching_metrics(runs: _Runs) -> dict:
     return res
 
 
-def tracking_metrics(runs: _Runs) -> dict:
+def tracking_metrics(runs: Runs) -> dict:
     res = runs.get("cylinder-steps", lambda: scenarios.run_scenario(runs.params, "cylinder-steps"))
     c = res.columns
     params = runs.params
@@ -437,7 +437,7 @@ def tracking_metrics(runs: _Runs) -> dict:
 
 # --------------------------------------------------------------------------- velocity loop
 
-def velocity_step_metrics(runs: _Runs) -> dict:
+def velocity_step_metrics(runs: Runs) -> dict:
     res = runs.get("velocity-step", lambda: scenarios.run_scenario(runs.params, "velocity-step"))
     c = res.columns
     t, v, vr = c["t"], c["v"], c["v_ref"]
@@ -447,18 +447,18 @@ def velocity_step_metrics(runs: _Runs) -> dict:
     for j, (t0, val) in enumerate(sched):
         t1 = sched[j + 1][0] if j + 1 < len(sched) else float(t[-1]) + 1e-9
         w = (t >= t0) & (t < t1)
-        os_ = _overshoot(v[w], prev, val)
+        os_ = step_overshoot(v[w], prev, val)
         tail = (t >= t1 - 2.0) & (t < t1)
         ss = float(np.max(np.abs(v[tail] - val)) / abs(val))
         steps.append({"from": prev, "to": val, "overshoot": os_, "ss": ss,
-                      "settling": _settling(t[w] - t0, v[w], prev, val)})
+                      "settling": band_settling_time(t[w] - t0, v[w], prev, val)})
         prev = val
     return {"steps": steps, "t": t, "v": v}
 
 
-def identification(runs: _Runs) -> dict:
+def identification(runs: Runs) -> dict:
     def go():
-        params = _quiet(runs.params)
+        params = quiet_params(runs.params)
         tc = params.current.sample_time
         ts = params.velocity.sample_time
         unit = params.velocity.input_unit_mm
@@ -487,7 +487,7 @@ def identification(runs: _Runs) -> dict:
     return runs.get("identification", go)
 
 
-def velocity_entries(runs: _Runs) -> list[ValidationEntry]:
+def velocity_entries(runs: Runs) -> list[ValidationEntry]:
     params = runs.params
     out = []
     m = velocity_step_metrics(runs)
@@ -501,11 +501,11 @@ def velocity_entries(runs: _Runs) -> list[ValidationEntry]:
     n = int(round(60.0 / tc))
     ref = np.full(n, v1)
     ref[int(round(t_step / tc)):] = v1 + dv
-    rs = runs.get("vel-small-step", lambda: cascade.run_batch(_quiet(params), "velocity", ref))
+    rs = runs.get("vel-small-step", lambda: cascade.run_batch(quiet_params(params), "velocity", ref))
     t, v = rs.t, rs["v"][0]
     w = t >= t_step
     vs = v[w][::n_per]
-    vm = v1 + dv * _step_model(model, len(vs))
+    vm = v1 + dv * model_step(model, len(vs))
     dev = float(np.max(np.abs(vs - vm)) / dv)
     ts_ = np.arange(len(vs)) * tv
     poles = model.poles()
@@ -513,9 +513,9 @@ def velocity_entries(runs: _Runs) -> list[ValidationEntry]:
     out.append(_entry(
         "VEL-STEP-POLES",
         f"Eq. 14 on ZOH(Gv) with the delay kept: dominant poles {dom.real:.3f}+/-{abs(dom.imag):.3f}j, "
-        f"overshoot {_overshoot(vm, v1, v1 + dv):.1%}, 5% settling {_settling(ts_, vm, v1, v1 + dv):.2f} s",
-        f"{v1:g} -> {v1 + dv:g} km/h in the cascade: overshoot {_overshoot(vs, v1, v1 + dv):.1%}, "
-        f"5% settling {_settling(ts_, vs, v1, v1 + dv):.2f} s, max deviation {dev:.3f} of the step",
+        f"overshoot {step_overshoot(vm, v1, v1 + dv):.1%}, 5% settling {band_settling_time(ts_, vm, v1, v1 + dv):.2f} s",
+        f"{v1:g} -> {v1 + dv:g} km/h in the cascade: overshoot {step_overshoot(vs, v1, v1 + dv):.1%}, "
+        f"5% settling {band_settling_time(ts_, vs, v1, v1 + dv):.2f} s, max deviation {dev:.3f} of the step",
         dev <= HARDWARE_MATCH_TOL,
         f"tolerance {HARDWARE_MATCH_TOL:g}: the cascade is Gv only approximately (branch switching, deadzones, "
         f"region-3 return). Large steps leave the linear region (the valve's flow limits the cylinder speed): "
@@ -538,11 +538,11 @@ def velocity_entries(runs: _Runs) -> list[ValidationEntry]:
     return out
 
 
-def field(runs: _Runs) -> dict:
+def field(runs: Runs) -> dict:
     return runs.get("field", lambda: scenarios.field_runs(runs.params))
 
 
-def field_sensitivity(runs: _Runs) -> list[tuple[float, float]]:
+def field_sensitivity(runs: Runs) -> list[tuple[float, float]]:
     def go():
         out = []
         for length in (float(runs.params.sim.vehicle.wheelbase), 20.0):
@@ -555,7 +555,7 @@ def field_sensitivity(runs: _Runs) -> list[tuple[float, float]]:
 
 # --------------------------------------------------------------------------- public
 
-def _switching_entry(runs: _Runs) -> ValidationEntry:
+def _switching_entry(runs: Runs) -> ValidationEntry:
     sw = switching_metrics(runs)
     b1, sv = sw["branch1"], sw["switched"]
     return _entry(
@@ -569,7 +569,7 @@ def _switching_entry(runs: _Runs) -> ValidationEntry:
         f"{OSC_MIN_SWITCHES} changes of solenoid and a peak-to-peak position above {OSC_MIN_PTP_MM} mm in every window.")
 
 
-def _field_entry(runs: _Runs) -> ValidationEntry:
+def _field_entry(runs: Runs) -> ValidationEntry:
     params = runs.params
     f = field(runs)
     return _entry(
@@ -584,7 +584,7 @@ def _field_entry(runs: _Runs) -> ValidationEntry:
 
 def validate(params: Params) -> list[ValidationEntry]:
     """The validation entries (id, analysis, simulation, agrees, note, gating), every one computed."""
-    runs = _runs_for(params)
+    runs = runs_for(params)
     out = _guarded("CUR", lambda: current_entries(runs)) + _guarded("CYL", lambda: cylinder_entries(runs))
     out += _guarded("CYL-SWITCHING-SIM", lambda: [_switching_entry(runs)])
     out += _guarded("VEL", lambda: velocity_entries(runs))
@@ -615,7 +615,7 @@ def cascade_responses(params: Params) -> dict:
     A diverging response (not finite, or beyond :data:`DIVERGENCE_FACTOR` times its setpoint)
     is reported as such, with no overshoot or error figure.
     """
-    runs = _runs_for(params)
+    runs = runs_for(params)
     vm = velocity_step_metrics(runs)
     s0 = vm["steps"][0]
     v_div = _diverges(np.asarray(vm["v"]), s0["to"])
