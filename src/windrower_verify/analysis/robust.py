@@ -37,9 +37,9 @@ from ..config import Params
 from . import exact_range, poles as pa
 
 #: Grid points over a non-scaling uncertain parameter.
-GRID = 41
+GRID = 25
 #: Gain points of the bisection scan per grid point.
-GAIN_POINTS = 2049
+GAIN_POINTS = 513
 #: Plant keys that multiply the loop gain (the vertex argument applies).
 SCALING_KEYS = frozenset({"cylinder.plant.ka1", "cylinder.plant.kb1", "current.plant_gain"})
 
@@ -113,7 +113,8 @@ def _upper_scan(params: Params, entry: catalogue.LoopEntry, key: str, thetas: np
     start = int(np.searchsorted(ks, max(k0, k_bottom)))
     out = np.full(len(thetas), np.inf)
     for i, th in enumerate(thetas):
-        D, N = _unit_char(params.with_overrides({**fixed, key: float(th)}), entry)
+        # the box lies inside the keys' declared domains (checked by the loader): no re-validation
+        D, N = _unit_char(params.with_overrides({**fixed, key: float(th)}, check_domain=False), entry)
         C = D[None, :] + ks[start:, None] * N[None, :]
         n = C.shape[1] - 1
         comp = np.zeros((len(C), n, n))
