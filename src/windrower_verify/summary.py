@@ -61,13 +61,15 @@ def format_claims(claims: list, width: int = 110) -> str:
     for c in claims:
         counts[c["verdict"]] = counts.get(c["verdict"], 0) + 1
     out = [f"{'id':20} {'verdict':32} computed", "-" * width]
-    order = {"discrepancy": 0, "reproduced-with-interpretation": 1, "not-checkable": 2, "reproduced": 3}
-    for c in sorted(claims, key=lambda c: (order.get(c["verdict"], 9), claims.index(c))):
-        out.append(f"{c['id']:20} {c['verdict']:32} {c['computed']}"[:width])
+    from .claims.vocabulary import RANK
+    for c in sorted(claims, key=lambda c: (RANK.get(c["verdict"], 9), claims.index(c))):
+        head = textwrap.wrap(f"{c['id']:20} {c['verdict']:32} {c['computed']}", width,
+                             subsequent_indent=" " * 54, drop_whitespace=False) or [""]
+        out.extend(line.rstrip() for line in head)
         for ln in textwrap.wrap(c["note"], width - 6):
             out.append("      " + ln)
     out.append("-" * width)
-    out.append("verdicts: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
+    out.append("verdicts: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items(), key=lambda kv: RANK.get(kv[0], 9))))
     return "\n".join(out) + "\n"
 
 

@@ -29,7 +29,7 @@ TEMPLATES = Path(__file__).resolve().parent / "templates"
 #: Sections of the report, in the paper's order (id, title).
 FIGURE_SECTIONS = ("current", "cylinder", "velocity", "validation", "other")
 
-_VERDICT_ORDER = {"discrepancy": 0, "not-checkable": 1, "reproduced-with-interpretation": 2, "reproduced": 3}
+from ..claims.vocabulary import RANK as _VERDICT_ORDER  # the one order of verdicts, worst first
 
 
 # --------------------------------------------------------------------------- formatting
@@ -155,6 +155,12 @@ _METRICS: tuple = (
     ("configured gain", lambda L: f"{L.get('gain_key', '')} = {num(L.get('gain'), 6)}"),
     ("stable gain interval", lambda L: interval_text(L.get("gain_interval"), L.get("gain_key"))),
     ("exact bounds", lambda L: _exact(L.get("gain_interval_exact"))),
+    ("how the bounds were derived", lambda L: _methods(L.get("gain_interval_methods"))),
+    ("robust interval (every plant of the declared uncertainty)",
+     lambda L: interval_text((L.get("robust") or {}).get("gain_interval"), L.get("gain_key")) if L.get("robust") else "—"),
+    ("robust bound reached at (worst case)", lambda L: _worst(L.get("robust"))),
+    ("uncertainty box", lambda L: _box(L.get("robust"))),
+    ("worst-case gain / phase margin", lambda L: _robust_margins(L.get("robust"))),
     ("closed-loop poles", lambda L: poles_text(L.get("poles"))),
     ("spectral radius", lambda L: num(L.get("spectral_radius"), 6)),
     ("damping ratio (dominant poles)", lambda L: num(L.get("damping_ratio"))),
@@ -168,6 +174,35 @@ _METRICS: tuple = (
     ("sample time, s", lambda L: num(L.get("dt"))),
     ("stable", lambda L: "yes" if L.get("stable") is True else ("NO" if L.get("stable") is False else "—")),
 )
+
+
+def _methods(m) -> str:
+    if not isinstance(m, (list, tuple)) or len(m) != 2:
+        return "—"
+    return f"lower: {m[0] or '—'}; upper: {m[1] or '—'}"
+
+
+def _worst(rob) -> str:
+    if not isinstance(rob, Mapping):
+        return "—"
+    w = rob.get("worst_case") or {}
+    return ", ".join(f"{k} = {num(v, 6)}" for k, v in sorted(w.items())) or "the nominal plant (no declared uncertainty)"
+
+
+def _box(rob) -> str:
+    if not isinstance(rob, Mapping):
+        return "—"
+    b = rob.get("box") or {}
+    return "; ".join(f"{k} in [{num(v[0], 6)}, {num(v[1], 6)}]" for k, v in sorted(b.items())) or "none declared"
+
+
+def _robust_margins(rob) -> str:
+    if not isinstance(rob, Mapping):
+        return "—"
+    m = rob.get("worst_case_margins") or {}
+    gm = m.get("gain_margin_db")
+    pm = m.get("phase_margin_deg")
+    return f"{num(gm) + ' dB' if gm is not None else '—'} / {num(pm) + '°' if pm is not None else '—'}"
 
 
 def _exact(ex) -> str:
