@@ -220,7 +220,14 @@ def test_negative_control_does_not_flip_a_stable_set(params, monkeypatch):
 def test_deterministic_json(params):
     one = lmi.analyze_lmi(params, variants=False)
     two = lmi.analyze_lmi(params, variants=False)
-    assert json.dumps(one, sort_keys=True, allow_nan=False) == json.dumps(two, sort_keys=True, allow_nan=False)
+    assert json.dumps(one.to_dict(), sort_keys=True, allow_nan=False) == json.dumps(two.to_dict(), sort_keys=True,
+                                                                                     allow_nan=False)
+    # a frozen record: the fields consumers read are attributes, the section a read-only mapping
+    assert one.status == one["status"] and one.certificate_verified is one["certificate_verified"]
+    with pytest.raises((AttributeError, TypeError)):
+        one.status = "infeasible"
+    with pytest.raises(TypeError):
+        one.detail["status"] = "infeasible"
 
 
 def test_exact_helpers():

@@ -107,4 +107,11 @@ def test_other_branches_claim_fails_for_the_negative_control(params):
 
 
 def test_deterministic(params, reg):
-    assert json.dumps(regions.analyze_regions(params), sort_keys=True) == json.dumps(reg, sort_keys=True)
+    from windrower_verify.results import dumps
+    assert dumps(regions.analyze_regions(params)) == dumps(reg)
+    r = reg["3A"]
+    assert r.verdict == r["verdict"] and r.argument == r["argument"]
+    with pytest.raises(TypeError):
+        r.detail["verdict"] = "unstable"
+    with pytest.raises(ValueError):
+        regions.RegionResult.of({"verdict": "fine"})

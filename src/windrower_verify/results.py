@@ -126,12 +126,13 @@ def versions() -> dict:
 
 
 def stability_sections(params: Params, *, scope: str = "full") -> tuple[dict, dict, dict]:
-    """(regions, lmi, velocity saturation) of issue 4's analyses; scope "gate" computes the
-    switched-system certificate only (no per-region arguments, simulations or variants)."""
+    """(regions, lmi, velocity saturation) sections: the valve regions, the switched-system
+    certificate and the saturated velocity loop; scope "gate" computes the certificate only
+    (no per-region arguments, simulations or variants)."""
     from .analysis import lmi, regions, saturation
     if scope == "gate":
-        return {}, lmi.analyze_lmi(params, simulate=False, variants=False), {}
-    return (regions.analyze_regions(params), lmi.analyze_lmi(params),
+        return {}, lmi.analyze_lmi(params, simulate=False, variants=False).to_dict(), {}
+    return (regions.analyze_regions(params), lmi.analyze_lmi(params).to_dict(),
             saturation.analyze_velocity_saturation(params))
 
 
@@ -196,11 +197,12 @@ def build_results(params: Params, *, progress: Callable[[str], None] | None = No
     else:
         doc["claims"] = []
     doc["checks"] = []
-    return doc
+    # plain JSON-ready data from here on (the analyses' records serialised, numbers as written)
+    return _clean(doc)
 
 
 def _clean(obj: Any) -> Any:
-    if isinstance(obj, dict):
+    if isinstance(obj, Mapping):
         return {str(k): _clean(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
         return [_clean(v) for v in obj]

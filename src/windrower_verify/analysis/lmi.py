@@ -58,6 +58,8 @@ import math
 import warnings
 from dataclasses import dataclass, field
 from fractions import Fraction
+from types import MappingProxyType
+from typing import Mapping
 
 import numpy as np
 
@@ -777,7 +779,41 @@ def realisation_variant(params: Params, realisation: str) -> dict:
             "destabilising_sequence": seq}
 
 
-def analyze_lmi(params: Params, *, simulate: bool = True, variants: bool = True) -> dict:
+@dataclass(frozen=True)
+class SwitchedResult(Mapping):
+    """The switched-system section as a frozen record: the fields every consumer reads are
+    attributes; the whole section (``detail``, JSON-ready) is also readable as a mapping with
+    the keys documented in :func:`analyze_lmi` (``result["status"]``, ``result.get(...)``)."""
+
+    status: str                        # "feasible" | "infeasible" | "inconclusive"
+    certificate_verified: bool
+    margin: float | None
+    decay_rate: float | None
+    decided_by: str | None
+    destabilising_sequence: Mapping | None
+    all_groups_verified: bool
+    detail: Mapping
+
+    @classmethod
+    def from_section(cls, d: Mapping) -> "SwitchedResult":
+        return cls(str(d.get("status")), bool(d.get("certificate_verified")), d.get("margin"), d.get("decay_rate"),
+                   d.get("decided_by"), d.get("destabilising_sequence"), bool(d.get("all_groups_verified")),
+                   MappingProxyType(dict(d)))
+
+    def __getitem__(self, key: str):
+        return self.detail[key]
+
+    def __iter__(self):
+        return iter(self.detail)
+
+    def __len__(self) -> int:
+        return len(self.detail)
+
+    def to_dict(self) -> dict:
+        return dict(self.detail)
+
+
+def analyze_lmi(params: Params, *, simulate: bool = True, variants: bool = True) -> SwitchedResult:
     """Switched-system Lyapunov analysis of the cylinder loop of ``params`` (JSON-ready).
 
     Keys: status, certificate_verified, certificate {P, P_exact, rho2_exact}, margin,
@@ -805,7 +841,7 @@ def analyze_lmi(params: Params, *, simulate: bool = True, variants: bool = True)
     res["all_groups_verified"] = bool(groups) and all(r["certificate_verified"] for r in groups.values())
     if variants:
         res["variants"] = {name: realisation_variant(params, name) for name in ("observer", "direct")}
-    return res
+    return SwitchedResult.from_section(res)
 
 
 # --------------------------------------------------------------------------- negative controls

@@ -21,6 +21,9 @@ Regions 3A / 3B (Sec. 2.5.3, Eq. 11)
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Mapping
 
 import numpy as np
 import sympy as sp
@@ -299,9 +302,38 @@ def analyze_regions(params: Params) -> dict:
     3A/3B: ``conditions``, ``lyapunov_function``, ``dV_dt``, ``dV_dt_sign``, ``reading``,
     ``literal_eq11``, ``literal_B_substitution``, ``setpoint_loop``.
     """
-    return {"1A": _region1(params, "A"), "1B": _region1(params, "B"),
-            "2A": _region2(params, "A"), "2B": _region2(params, "B"),
-            "3A": _region3(params, "A"), "3B": _region3(params, "B")}
+    return {"1A": RegionResult.of(_region1(params, "A")), "1B": RegionResult.of(_region1(params, "B")),
+            "2A": RegionResult.of(_region2(params, "A")), "2B": RegionResult.of(_region2(params, "B")),
+            "3A": RegionResult.of(_region3(params, "A")), "3B": RegionResult.of(_region3(params, "B"))}
+
+
+#: The verdicts a region can have.
+REGION_VERDICTS = ("stable", "marginally-stable", "unstable", "inconclusive")
+
+
+@dataclass(frozen=True)
+class RegionResult(Mapping):
+    """One valve region's verdict and argument as a frozen record; the region's whole
+    section (``detail``, JSON-ready) is also readable as a mapping (``r["verdict"]``)."""
+
+    verdict: str
+    argument: str
+    detail: Mapping
+
+    @classmethod
+    def of(cls, d: Mapping) -> "RegionResult":
+        if d.get("verdict") not in REGION_VERDICTS:
+            raise ValueError(f"unknown region verdict {d.get('verdict')!r}")
+        return cls(str(d["verdict"]), str(d.get("argument", "")), MappingProxyType(dict(d)))
+
+    def __getitem__(self, key: str):
+        return self.detail[key]
+
+    def __iter__(self):
+        return iter(self.detail)
+
+    def __len__(self) -> int:
+        return len(self.detail)
 
 
 PAPER = {
