@@ -24,23 +24,13 @@ from dataclasses import dataclass
 from functools import lru_cache
 from importlib import resources
 from pathlib import Path
-from typing import Any, Iterator, Mapping
+from typing import Any, Callable, Iterator, Mapping
+
+from . import domains as D
+from .errors import ConfigError, read_input_text
 
 PAPER_FILE = "paper.toml"
 ASSUMPTIONS_TABLE = "assumptions"
-
-
-class ConfigError(ValueError):
-    """A configuration or input error (exit code 2 at the CLI)."""
-
-    def __init__(self, message: str, *, file: str | None = None, line: int | None = None,
-                 key: str | None = None):
-        self.file, self.line, self.key, self.reason = file, line, key, message
-        where = file or "<config>"
-        if line is not None:
-            where += f":{line}"
-        prefix = f"{where}: " + (f"key '{key}': " if key else "")
-        super().__init__(prefix + message)
 
 
 class Params(Mapping[str, Any]):
@@ -112,17 +102,19 @@ class Params(Mapping[str, Any]):
     def with_overrides(self, overrides: Mapping[str, Any], *, check_domain: bool = True) -> "Params":
         """A new tree with dotted keys replaced (used by sweeps, inferences and tests).
 
-        Keys and types are always checked; ``check_domain=False`` skips the cross-key
-        domain rules, for analyses that scan one loop's parameter beyond what the whole
+        Keys, types and each key's own domain are always checked; ``check_domain=False``
+        skips the rules between keys, for analyses that scan one loop's parameter beyond what the whole
         cascade's configuration would accept (e.g. the velocity sample time alone).
         """
         data = self.to_dict()
         flat = _defaults_flat()
+        origins = {}
         for dotted, value in overrides.items():
-            _check_known(dotted, value, flat, source="<override>", line=None)
+            value = _check_known(dotted, value, flat, source="<override>", line=None)
             _assign(data, dotted, value)
+            origins[dotted] = ("<override>", None, 0)
         if check_domain:
-            validate(data, source="<override>", lines={})
+            _check_rules(_flatten(data), origins, source="<override>")
         return Params(data)
 
 
@@ -202,26 +194,68 @@ def assumptions() -> dict[str, str]:
 
 # --------------------------------------------------------------------------- line map
 
-_HEADER = re.compile(r"^\s*\[\s*([^\[\]]+?)\s*\]\s*(#.*)?$")
+_HEADER = re.compile(r"^\s*(\[\[?)\s*([^\[\]]+?)\s*\]\]?\s*(#.*)?$")
 _ASSIGN = re.compile(r"^\s*([A-Za-z0-9_\-\.\"' ]+?)\s*=")
+
+
+def _clean_key(raw: str) -> str:
+    return raw.replace('"', "").replace("'", "").replace(" ", "").replace("\t", "")
+
+
+def key_occurrences(text: str) -> list[tuple[str, int, bool]]:
+    """(dotted key or table name, 1-based line, is a table header) in file order."""
+    out: list[tuple[str, int, bool]] = []
+    table = ""
+    for n, raw in enumerate(text.splitlines(), start=1):
+        m = _HEADER.match(raw)
+        if m:
+            table = _clean_key(m.group(2))
+            if m.group(1) == "[":
+                out.append((table, n, True))
+            continue
+        m = _ASSIGN.match(raw)
+        if m:
+            key = _clean_key(m.group(1))
+            out.append((f"{table}.{key}" if table else key, n, False))
+    return out
 
 
 def key_lines(text: str) -> dict[str, int]:
     """Map dotted keys (and table names) to the 1-based line where they are set."""
     lines: dict[str, int] = {}
-    table = ""
-    for n, raw in enumerate(text.splitlines(), start=1):
-        m = _HEADER.match(raw)
-        if m:
-            table = m.group(1).replace('"', "").replace("'", "").replace(" ", "")
-            lines.setdefault(table, n)
-            continue
-        m = _ASSIGN.match(raw)
-        if m:
-            key = m.group(1).replace('"', "").replace("'", "").replace(" ", "")
-            full = f"{table}.{key}" if table else key
-            lines.setdefault(full, n)
+    for key, n, _ in key_occurrences(text):
+        lines.setdefault(key, n)
     return lines
+
+
+def _line_of(lines: Mapping[str, int | None], dotted: str) -> int | None:
+    """The key's line, or that of the nearest enclosing key or table (an inline table)."""
+    parts = dotted.split(".")
+    for i in range(len(parts), 0, -1):
+        n = lines.get(".".join(parts[:i]))
+        if n is not None:
+            return n
+    return None
+
+
+def _duplicate(text: str) -> tuple[str, int, int] | None:
+    """(key, first line, second line) of the first key or table set twice or overwritten."""
+    seen: dict[str, tuple[int, bool]] = {}
+    prefixes: dict[str, int] = {}            # proper prefixes of the keys seen -> first line
+    for key, n, header in key_occurrences(text):
+        if key in seen:
+            return key, seen[key][0], n
+        parts = key.split(".")
+        for i in range(1, len(parts)):
+            p = ".".join(parts[:i])
+            if p in seen and not seen[p][1]:
+                return p, seen[p][0], n
+        if not header and key in prefixes:
+            return key, prefixes[key], n
+        seen[key] = (n, header)
+        for i in range(1, len(parts)):
+            prefixes.setdefault(".".join(parts[:i]), n)
+    return None
 
 
 # --------------------------------------------------------------------------- checking
@@ -246,34 +280,55 @@ def did_you_mean(key: str, candidates) -> str:
 
 
 def _suggest(key: str, candidates) -> str:
-    close = difflib.get_close_matches(key, list(candidates), n=1, cutoff=0.6)
+    candidates = list(candidates)
+    close = difflib.get_close_matches(key, candidates, n=1, cutoff=0.6)
     if not close:
         leaf = key.rsplit(".", 1)[-1]
         close = [c for c in candidates if c.rsplit(".", 1)[-1] == leaf][:1]
     return f" (did you mean '{close[0]}'?)" if close else ""
 
 
-def _check_known(key: str, value: Any, flat: Mapping[str, Any], *, source: str, line: int | None):
+def _tables(flat: Mapping[str, Any]) -> set[str]:
+    out = set()
+    for k in flat:
+        parts = k.split(".")
+        for i in range(1, len(parts)):
+            out.add(".".join(parts[:i]))
+    return out
+
+
+def _check_known(key: str, value: Any, flat: Mapping[str, Any], *, source: str, line: int | None) -> Any:
+    """The value normalised to the key's domain, or ConfigError naming source, line and key."""
     if key not in flat:
-        tables = {k.rsplit(".", 1)[0] for k in flat}
+        tables = _tables(flat)
         if key in tables:
-            raise ConfigError(f"is a table of the configuration, expected its keys, e.g. '{key}.{next(k for k in sorted(flat) if k.startswith(key + '.')).rsplit('.', 1)[1]}'",
+            example = next(k for k in sorted(flat) if k.startswith(key + ".")).rsplit(".", 1)[1]
+            raise ConfigError(f"is a table of the configuration, expected its keys, e.g. '{key}.{example}'",
                               file=source, line=line, key=key)
         raise ConfigError("unknown key" + _suggest(key, flat), file=source, line=line, key=key)
-    expected = _type_name(flat[key])
-    found = _type_name(value)
+    domain = D.DOMAINS.get(key)
+    if domain is not None:
+        try:
+            return D.check_value(key, value, domain)
+        except ValueError as exc:
+            raise ConfigError(str(exc), file=source, line=line, key=key) from None
+    return _check_undeclared(key, value, flat, source=source, line=line)
+
+
+def _check_undeclared(key: str, value: Any, flat: Mapping[str, Any], *, source: str, line: int | None) -> Any:
+    """A key without a declared domain (a packaging defect the tests catch): its type only."""
+    expected, found = _type_name(flat[key]), _type_name(value)
     if expected != found:
-        raise ConfigError(f"expected a {expected}, found a {found} ({value!r})",
-                          file=source, line=line, key=key)
-    if found == "number" and not math.isfinite(float(value)):
-        raise ConfigError(f"expected a finite number, found {value!r}", file=source, line=line, key=key)
-    if found == "list of numbers":
-        if len(value) == 0:
-            raise ConfigError("expected a non-empty list of numbers, found []", file=source, line=line, key=key)
-        for item in value:
-            if isinstance(item, bool) or not isinstance(item, (int, float)) or not math.isfinite(float(item)):
-                raise ConfigError(f"expected a list of finite numbers, found element {item!r}",
-                                  file=source, line=line, key=key)
+        raise ConfigError(f"expected a {expected}, found a {found}", file=source, line=line, key=key)
+    if found == "number":
+        try:
+            ok = math.isfinite(float(value))
+        except OverflowError:
+            ok = False
+        if not ok:
+            raise ConfigError("expected a finite number", file=source, line=line, key=key)
+        return float(value) if isinstance(value, int) else value
+    return value
 
 
 def _assign(data: dict, dotted: str, value: Any) -> None:
@@ -281,140 +336,272 @@ def _assign(data: dict, dotted: str, value: Any) -> None:
     node = data
     for p in parts[:-1]:
         node = node.setdefault(p, {})
-    node[parts[-1]] = float(value) if isinstance(value, int) and not isinstance(value, bool) else value
+    node[parts[-1]] = list(value) if isinstance(value, tuple) else value
 
 
-def _domain_errors(data: Mapping[str, Any]) -> Iterator[tuple[str, str]]:
-    """(key, message) for every value outside its domain."""
-    flat = _flatten(data)
-    for key, v in flat.items():
-        leaf = key.rsplit(".", 1)[-1]
-        if leaf == "sample_time" and not v > 0:
-            yield key, f"expected a sample time > 0 s, found {v!r}"
-        if leaf in ("time_constant", "solenoid_pole", "plant_gain", "ka1", "kb1", "ka3",
-                    "area_ratio", "stroke", "delta1", "delta2", "delta3", "tau_i") and not v > 0:
-            yield key, f"expected a value > 0, found {v!r}"
-        if leaf in ("delay", "tau_d", "input_unit_mm") and not v >= 0:
-            yield key, f"expected a value >= 0, found {v!r}"
-        if leaf.endswith("rel_uncertainty") and not 0 <= v < 1:
-            yield key, f"expected a fraction in [0, 1), found {v!r}"
-    for n in range(1, 5):
-        b = data["cylinder"][f"branch{n}"]
-        z, p = b["zero"], b["pole"]
-        # Eq. 4: Ccp(z) = Kcp (z + bcp)/(z + acp), -1 <= acp < bcp <= 1, i.e. zero = -bcp,
-        # pole = -acp and so -1 <= zero < pole <= 1.
-        if not (-1 <= z < p <= 1):
-            bad = f"cylinder.branch{n}.zero" if not -1 <= z or z >= p else f"cylinder.branch{n}.pole"
-            yield bad, (f"outside Eq. 4's domain -1 <= acp < bcp <= 1 (zero = -bcp, pole = -acp): "
-                        f"expected -1 <= zero < pole <= 1, found zero = {z!r}, pole = {p!r}")
-    cur = data["current"]
-    if not -1 <= cur["zero"] < 1:
-        yield "current.zero", f"expected a PI zero in [-1, 1) (inside the unit circle), found {cur['zero']!r}"
-    den = cur["filter_den"]
-    if len(den) < len(cur["filter_num"]) or den[0] == 0:
-        yield "current.filter_den", "expected a proper filter (denominator degree >= numerator degree, leading coefficient non-zero)"
-    vel = data["velocity"]
-    for lo, hi in (("u_min", "u_max"), ("ui_min", "ui_max")):
-        if not vel[lo] < vel[hi]:
-            yield f"velocity.{lo}", f"expected velocity.{lo} < velocity.{hi}, found {vel[lo]!r} >= {vel[hi]!r}"
-    valve = data["cylinder"]["valve"]
-    if not valve["uc_min"] < 0 < valve["uc_max"]:
-        yield "cylinder.valve.uc_max", f"expected uc_min < 0 < uc_max, found {valve['uc_min']!r}, {valve['uc_max']!r}"
-    for side in ("a", "b"):
-        t, p, pmax, tmin = (valve[f"i_{side}t"], valve[f"i_{side}p"], valve[f"i_{side}p_max"], valve[f"i_{side}t_min"])
-        if not 0 <= tmin < t < p < pmax:
-            yield f"cylinder.valve.i_{side}p", (f"expected 0 <= i_{side}t_min < i_{side}t < i_{side}p < i_{side}p_max (Fig. 7), "
-                                                f"found {tmin!r}, {t!r}, {p!r}, {pmax!r}")
-    for d in ("delta2", "delta3"):
-        if not data["cylinder"][d] < valve["uc_max"]:
-            yield f"cylinder.{d}", f"expected a control deadband below uc_max = {valve['uc_max']!r}, found {data['cylinder'][d]!r}"
-    try:  # domain rules of the reference implementation's keys (plant.toml), when present
-        from . import sim_rules
-    except ImportError:
-        return
-    yield from sim_rules.domain_errors(data)
+_ORDER = {"file": 0, "--set": 1, "policy": 2}
+
+
+def _where(origin: tuple) -> str:
+    src, line, _ = origin
+    return src if line is None else f"{src}:{line}"
+
+
+def _check_rules(flat: Mapping[str, Any], origins: Mapping[str, tuple], *, source: str) -> None:
+    """Raise ConfigError for the first rule between keys the configuration breaks.
+
+    The error names the key the user set (the latest-applied source first: a policy,
+    then ``--set``, then the file; within one source the rule's own order), with its
+    file and line, and gives the other keys' values and where they come from.
+    """
+    for rule, msg in D.rule_errors(flat):
+        set_keys = [k for k in rule.keys if k in origins]
+        if set_keys:
+            top = max(origins[k][2] for k in set_keys)
+            blame = next(k for k in set_keys if origins[k][2] == top)
+            src, line, _ = origins[blame]
+        else:
+            blame, src, line = rule.keys[0], source, None
+        others = [f"{k} = {_short(flat[k])} ({_where(origins[k]) if k in origins else 'shipped'})"
+                  for k in rule.keys if k != blame]
+        raise ConfigError(msg + (f"; with {', '.join(others)}" if others else ""), file=src, line=line, key=blame)
+
+
+def _short(v: Any) -> str:
+    text = repr(v)
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 def validate(data: Mapping[str, Any], *, source: str, lines: Mapping[str, int]) -> None:
-    for key, message in _domain_errors(data):
-        raise ConfigError(message, file=source, line=lines.get(key), key=key)
+    """Check every declared key's own domain, then the rules between keys.
+
+    ``data`` is a nested configuration (possibly without some tables, e.g. ``sim``; rules
+    over absent keys are skipped).  Errors name ``source`` and the line from ``lines``.
+    """
+    flat = _flatten(data)
+    for key, value in flat.items():
+        d = D.DOMAINS.get(key)
+        if d is not None:
+            try:
+                D.check_value(key, value, d)
+            except ValueError as exc:
+                raise ConfigError(str(exc), file=source, line=_line_of(lines, key), key=key) from None
+    origins = {k: (source, n, 0) for k, n in lines.items() if k in flat}
+    _check_rules(flat, origins, source=source)
 
 
 # --------------------------------------------------------------------------- overrides
 
+_DOTTED = re.compile(r"^[A-Za-z0-9_\-]+(\.[A-Za-z0-9_\-]+)*$")
+_BARE = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-]*$")
+
+
 def parse_override(text: str) -> tuple[str, Any]:
-    """Parse ``KEY=VALUE`` with a TOML value (bare words are taken as strings)."""
+    """Parse ``KEY=VALUE`` with a TOML value (a bare word is taken as a string).
+
+    The key is a dotted name; the value one TOML value on one line (a newline or other
+    control character is an error, never silently cut off).
+    """
+    if not isinstance(text, str):
+        raise ConfigError(f"expected KEY=VALUE text, found {type(text).__name__}", file="--set")
+    shown = text if len(text) <= 80 else text[:77] + "..."
+    if len(text) > D.MAX_OVERRIDE_CHARS:
+        raise ConfigError(f"expected at most {D.MAX_OVERRIDE_CHARS} characters (MAX_OVERRIDE_CHARS), "
+                          f"found {len(text)}", file="--set")
+    bad = next((c for c in text if ord(c) < 32 or ord(c) == 127), None)
+    if bad is not None:
+        raise ConfigError(f"expected KEY=VALUE on one line, found the control character {bad!r} in {shown!r}",
+                          file="--set")
     if "=" not in text:
-        raise ConfigError(f"expected KEY=VALUE, found {text!r}", file="--set")
+        raise ConfigError(f"expected KEY=VALUE, found {shown!r}", file="--set")
     key, raw = text.split("=", 1)
     key, raw = key.strip(), raw.strip()
     if not key:
-        raise ConfigError(f"expected KEY=VALUE with a dotted key, found {text!r}", file="--set")
+        raise ConfigError(f"expected KEY=VALUE with a dotted key, found {shown!r}", file="--set")
+    if not _DOTTED.match(key):
+        raise ConfigError(f"expected a dotted key of letters, digits and '_' (e.g. current.kpi), found {key!r}",
+                          file="--set")
+    if not raw:
+        raise ConfigError("expected a value after '=', found nothing", file="--set", key=key)
     try:
-        value = tomllib.loads(f"v = {raw}")["v"]
+        doc = tomllib.loads(f"v = {raw}")
     except tomllib.TOMLDecodeError:
         if raw.lower() in ("nan", "+nan", "-nan", "inf", "+inf", "-inf"):
-            value = float(raw)
-        else:
-            raise ConfigError(f"expected a TOML value (number, true/false, [list]), found {raw!r}",
-                              file="--set", key=key) from None
-    return key, value
+            return key, float(raw)
+        if _BARE.match(raw) and raw.lower() not in ("true", "false"):
+            return key, raw
+        raise ConfigError(f"expected a TOML value (number, true/false, \"string\", [list]), found {raw[:60]!r}",
+                          file="--set", key=key) from None
+    except RecursionError:
+        raise ConfigError("expected a TOML value, found one nested too deeply", file="--set", key=key) from None
+    except ValueError as exc:  # e.g. an integer beyond Python's digit limit
+        raise ConfigError(f"expected a TOML value, found one that cannot be read ({_first_words(exc)})",
+                          file="--set", key=key) from None
+    if set(doc) != {"v"}:
+        raise ConfigError(f"expected one value, found more text in {raw[:60]!r}", file="--set", key=key)
+    return key, doc["v"]
+
+
+def _first_words(exc: BaseException) -> str:
+    text = str(exc).split(";")[0]
+    return text if len(text) <= 100 else text[:97] + "..."
 
 
 # --------------------------------------------------------------------------- loading
 
-def load_config(path: str | Path | None = None, overrides: list[str] | tuple[str, ...] = ()) -> Params:
-    """The paper's design, a user's file merged over it, then ``KEY=VALUE`` overrides."""
+SPECS_TABLE = "specs"
+_SPECS_REFUSED = ("the gate's thresholds (specs.*) are not read from the file under test or --set; "
+                  "pass them with --policy FILE")
+
+
+def _parse_toml(text: str, source: str) -> dict:
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        dup = _duplicate(text)
+        msg = str(exc)
+        if dup is not None and ("overwrite" in msg or "declare" in msg):
+            key, first, again = dup
+            raise ConfigError(f"set twice (first at line {first}); a key or table may appear once",
+                              file=source, line=again, key=key) from None
+        m = re.search(r"line (\d+)", msg)
+        raise ConfigError(f"malformed TOML: {msg}", file=source, line=int(m.group(1)) if m else None) from None
+    except RecursionError:
+        raise ConfigError("malformed TOML: arrays or inline tables nested too deeply", file=source) from None
+    except ValueError as exc:  # an integer beyond Python's digit limit
+        line = next((n for n, raw in enumerate(text.splitlines(), 1) if re.search(r"\d{4000,}", raw)), None)
+        raise ConfigError(f"a value cannot be read ({_first_words(exc)})", file=source, line=line) from None
+
+
+def _read_toml(path: str | Path, what: str) -> tuple[dict, dict[str, int], str]:
+    source = str(path)
+    text = read_input_text(path, what=what, max_bytes=D.MAX_CONFIG_BYTES)
+    user = _parse_toml(text, source)
+    return user, key_lines(text), source
+
+
+def _walk_user(user: Mapping[str, Any], flat: Mapping[str, Any], *, source: str, lines: Mapping[str, int],
+               refuse: Callable[[str], str | None]) -> list[tuple[str, Any, int | None]]:
+    """[(dotted key, normalised value, line)] of a user's document, in file order.
+
+    Every table must be a table of the configuration (an empty unknown section is an
+    error too) and every value a known key inside its domain.  ``refuse(dotted)`` gives a
+    reason a key or table may not be set here (or None).
+    """
+    tables = _tables(flat)
+    out = []
+    stack = [("", user)]
+    while stack:
+        prefix, node = stack.pop(0)
+        for k, v in node.items():
+            dotted = f"{prefix}.{k}" if prefix else k
+            line = _line_of(lines, dotted)
+            why = refuse(dotted)
+            if why:
+                raise ConfigError(why, file=source, line=line, key=dotted)
+            if isinstance(v, Mapping):
+                if dotted in tables:
+                    stack.append((dotted, v))
+                    continue
+                if dotted in flat:
+                    raise ConfigError(f"is a single value of the configuration ({D.DOMAINS[dotted].describe() if dotted in D.DOMAINS else _type_name(flat[dotted])}), found a table",
+                                      file=source, line=line, key=dotted)
+                raise ConfigError("unknown table" + _suggest(dotted, sorted(tables) or flat), file=source,
+                                  line=line, key=dotted)
+            if dotted in tables:
+                raise ConfigError(f"is a table of the configuration, found a single value ({_short(v)})",
+                                  file=source, line=line, key=dotted)
+            out.append((dotted, _check_known(dotted, v, flat, source=source, line=line), line))
+    return out
+
+
+def load_config(path: str | Path | None = None, overrides: list[str] | tuple[str, ...] = (), *,
+                allow_specs: bool = True, policy: str | Path | None = None) -> Params:
+    """The paper's design, a user's file merged over it, ``KEY=VALUE`` overrides, a policy.
+
+    Parameters
+    ----------
+    path : str or Path, optional
+        A TOML file (partial files allowed).  It must be a regular file; a FIFO, a
+        directory or a device is an error, never a wait.
+    overrides : sequence of str
+        ``KEY=VALUE`` items (``--set``), applied after the file.
+    allow_specs : bool
+        ``False`` (the gate) refuses any ``specs.*`` key in the file or the overrides:
+        the file under test may not relax the thresholds it is checked against.
+    policy : str or Path, optional
+        A policy file (:func:`load_policy`): its ``specs.*`` values are applied last.
+
+    Raises
+    ------
+    ConfigError
+        Naming the file (or ``--set``), the line and the key of the first value outside
+        its domain, and for a rule between keys the key the user set.
+    """
     data = paper_defaults()
     flat = _flatten(data)
-    lines: dict[str, int] = {}
+    origins: dict[str, tuple] = {}
     source = "<paper defaults>"
+
+    def refuse_specs(dotted: str) -> str | None:
+        if not allow_specs and (dotted == SPECS_TABLE or dotted.startswith(SPECS_TABLE + ".")):
+            return _SPECS_REFUSED
+        if dotted == ASSUMPTIONS_TABLE:
+            return "the assumptions table belongs to the shipped design; a user file sets values only"
+        return None
+
     if path is not None:
-        source = str(path)
+        user, lines, source = _read_toml(path, "configuration")
         try:
-            text = Path(path).read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise ConfigError("file not found", file=source) from None
-        except IsADirectoryError:
-            raise ConfigError("is a directory, expected a TOML file", file=source) from None
-        except UnicodeDecodeError as exc:
-            raise ConfigError(f"not UTF-8 text ({exc.reason} at byte {exc.start})", file=source) from None
-        except OSError as exc:
-            raise ConfigError(f"cannot be read ({exc.strerror})", file=source) from None
-        try:
-            user = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            m = re.search(r"line (\d+)", str(exc))
-            raise ConfigError(f"malformed TOML: {exc}", file=source,
-                              line=int(m.group(1)) if m else None) from None
-        lines = key_lines(text)
-        if ASSUMPTIONS_TABLE in user:
-            raise ConfigError("the assumptions table belongs to the shipped design; a user file sets values only",
-                              file=source, line=lines.get(ASSUMPTIONS_TABLE), key=ASSUMPTIONS_TABLE)
-        for key, value in _flatten(user).items():
-            _check_known(key, value, flat, source=source, line=lines.get(key))
+            entries = _walk_user(user, flat, source=source, lines=lines, refuse=refuse_specs)
+        except RecursionError:
+            raise ConfigError("tables nested too deeply", file=source) from None
+        for key, value, line in entries:
             _assign(data, key, value)
-        for key, value in user.items():  # a scalar given where a table is expected
-            if key in {k.split(".")[0] for k in flat} and not isinstance(value, Mapping):
-                raise ConfigError("is a table of the configuration, found a single value",
-                                  file=source, line=lines.get(key), key=key)
+            origins[key] = (source, line, _ORDER["file"])
     for item in overrides:
         key, value = parse_override(item)
-        _check_known(key, value, flat, source="--set", line=None)
+        why = refuse_specs(key)
+        if why:
+            raise ConfigError(why, file="--set", key=key)
+        value = _check_known(key, value, flat, source="--set", line=None)
         _assign(data, key, value)
-        lines[key] = None  # errors from --set name no line
-    try:
-        validate(data, source=source, lines=lines)
-    except ConfigError as exc:
-        if exc.key and lines.get(exc.key, 0) is None:
-            raise ConfigError(exc.reason, file="--set", key=exc.key) from None
-        if overrides and (path is None or exc.line is None):
-            # a rule between keys broken by an override: name the overrides too
-            given = ", ".join(str(o) for o in overrides)
-            raise ConfigError(f"{exc.reason} (with --set {given}: change this key as well, or the override)",
-                              file=source if path is not None else "--set", line=exc.line, key=exc.key) from None
-        raise
+        origins[key] = ("--set", None, _ORDER["--set"])
+    if policy is not None:
+        psrc = str(policy)
+        values, plines = _load_policy_entries(policy)
+        for key, value in values.items():
+            _assign(data, key, value)
+            origins[key] = (psrc, plines.get(key), _ORDER["policy"])
+    _check_rules(_flatten(data), origins, source=source)
     return Params(data)
+
+
+def _load_policy_entries(path: str | Path) -> tuple[dict[str, Any], dict[str, int | None]]:
+    flat = _defaults_flat()
+    user, lines, source = _read_toml(path, "policy")
+
+    def only_specs(dotted: str) -> str | None:
+        top = dotted.split(".", 1)[0]
+        if top != SPECS_TABLE:
+            return (f"a policy file sets only the gate's thresholds (the [{SPECS_TABLE}] table), "
+                    f"found '{dotted}'")
+        return None
+    try:
+        entries = _walk_user(user, flat, source=source, lines=lines, refuse=only_specs)
+    except RecursionError:
+        raise ConfigError("tables nested too deeply", file=source) from None
+    return {k: v for k, v, _ in entries}, {k: n for k, _, n in entries}
+
+
+def load_policy(path: str | Path) -> dict[str, Any]:
+    """The gate's thresholds from a policy file: ``{"specs.x": value}``, each in its domain.
+
+    A policy file may set only ``specs.*`` keys (a ``[specs]`` table); anything else, an
+    unknown key or a value outside its domain is a :class:`ConfigError` naming the file,
+    line and key.
+    """
+    return _load_policy_entries(path)[0]
 
 
 def default_params() -> Params:

@@ -1,0 +1,600 @@
+"""The one declaration of every configuration key's domain, the rules between keys, and the size limits.
+
+Every key of the shipped configuration (``paper.toml``, ``plant.toml``,
+``montecarlo.toml``) has a :class:`Domain` here: its type (real, integer, boolean,
+string choice, list of reals), its unit and its closed or open bounds.  Relations
+between keys are :class:`Rule` objects.  The loader checks a value against its domain
+before anything else runs, and the rules on the merged configuration; a value outside
+gives a :class:`~windrower_verify.config.errors.ConfigError` (exit code 2) naming the
+file, the line and the key.
+
+The bounds are physical (a sample time of a digital controller, a time constant of a
+hydraulic part) and wide: they exist so that a meaningless value (``1e300``, ``1e-300``)
+is refused before work instead of producing a NaN, an overflow, a hang or a memory
+blow-up.  They are not design limits: a value inside a domain may still be an unstable
+design, which the analyses then report.
+
+The size limits (:data:`MAX_GRID_POINTS`, :data:`MAX_DELAY_SAMPLES`,
+:data:`MAX_SIM_STEPS`, ...) bound the work one command may ask for; :func:`check_size`
+raises the error that says the limit.
+
+``python -m windrower_verify.config.domains --markdown`` prints the README's table
+(:func:`domain_table_markdown`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable, Iterator, Mapping
+
+from .errors import ConfigError
+
+# --------------------------------------------------------------------------- limits
+
+#: Most points of one stability map (``sweep --grid``, all axes together).
+MAX_GRID_POINTS = 4_000_000
+#: Most samples of transport delay in a discrete loop model: ``velocity.delay *
+#: (1 + velocity.delay_rel_uncertainty) / velocity.sample_time`` (the loop's order grows
+#: by one per sample; 100 samples is 5 s at the design's 20 Hz).
+MAX_DELAY_SAMPLES = 100
+#: Most fine integration steps of one simulation run (``sim.terrain.duration /
+#: sim.fine_step``; the shipped field run is 240,000).
+MAX_SIM_STEPS = 4_000_000
+#: Most elements of a configuration list (terrain segments, filter coefficients).
+MAX_LIST_LENGTH = 1000
+#: Largest configuration or policy file read, in bytes.
+MAX_CONFIG_BYTES = 1 << 20
+#: Largest baseline results document read, in bytes.
+MAX_BASELINE_BYTES = 64 << 20
+#: Longest ``--set KEY=VALUE`` argument, in characters.
+MAX_OVERRIDE_CHARS = 4096
+
+LIMITS = {"MAX_GRID_POINTS": MAX_GRID_POINTS, "MAX_DELAY_SAMPLES": MAX_DELAY_SAMPLES,
+          "MAX_SIM_STEPS": MAX_SIM_STEPS, "MAX_LIST_LENGTH": MAX_LIST_LENGTH,
+          "MAX_CONFIG_BYTES": MAX_CONFIG_BYTES, "MAX_BASELINE_BYTES": MAX_BASELINE_BYTES,
+          "MAX_OVERRIDE_CHARS": MAX_OVERRIDE_CHARS}
+
+
+def check_size(what: str, n: float, limit: int, *, file: str | None = None, key: str | None = None,
+               line: int | None = None, hint: str = "") -> None:
+    """Raise :class:`ConfigError` when a derived size ``n`` exceeds ``limit``.
+
+    Parameters
+    ----------
+    what : str
+        What is counted, e.g. ``"grid points"``, ``"delay samples"``, ``"simulation steps"``.
+    n : float
+        The size the input asks for (a float is accepted so that a product of large
+        axes can be checked before it is materialised).
+    limit : int
+        One of the module's ``MAX_*`` constants.
+    file, key, line
+        Where the size comes from (e.g. ``file="--grid"``, ``key="current.kpi"``).
+    hint : str
+        How to stay inside, appended to the message.
+
+    Examples
+    --------
+    >>> check_size("grid points", 5e8, MAX_GRID_POINTS, file="--grid", key="current.kpi")
+    Traceback (most recent call last):
+    ...
+    windrower_verify.config.errors.ConfigError: --grid: key 'current.kpi': expected at most 4,000,000 grid points, found 500,000,000 (the limit is MAX_GRID_POINTS)
+    """
+    if not isinstance(n, (int, float)) or isinstance(n, bool) or not math.isfinite(n) or n > limit:
+        name = next((k for k, v in LIMITS.items() if v == limit), None)
+        found = f"{int(n):,}" if isinstance(n, (int, float)) and math.isfinite(n) and abs(n) < 1e18 else f"{n!r}"
+        raise ConfigError(f"expected at most {limit:,} {what}, found {found}"
+                          + (f" (the limit is {name})" if name else "") + (f"; {hint}" if hint else ""),
+                          file=file, key=key, line=line)
+
+
+# --------------------------------------------------------------------------- domains
+
+REAL, INTEGER, BOOLEAN, CHOICE, REAL_LIST = "real", "integer", "boolean", "choice", "list of reals"
+
+
+@dataclass(frozen=True)
+class Domain:
+    """The domain of one key.
+
+    ``lo`` / ``hi`` bound a real or integer (or every element of a list); ``lo_open`` /
+    ``hi_open`` make the bound strict.  ``note`` is added to an error message (e.g. the
+    equation the bound comes from).
+    """
+
+    kind: str
+    unit: str = "-"
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    hi_open: bool = False
+    choices: tuple[str, ...] = ()
+    min_len: int = 1
+    max_len: int = MAX_LIST_LENGTH
+    note: str = ""
+    noun: str = ""               # what the value is, in messages (default from the bounds)
+
+    def interval(self) -> str:
+        """The bounds as text, e.g. ``"(0, 1000]"``; ``""`` for kinds without bounds."""
+        if self.kind in (BOOLEAN, CHOICE):
+            return ""
+        lo = "-inf" if self.lo is None else _g(self.lo)
+        hi = "inf" if self.hi is None else _g(self.hi)
+        return f"{'(' if self.lo_open or self.lo is None else '['}{lo}, {hi}{')' if self.hi_open or self.hi is None else ']'}"
+
+    def describe(self) -> str:
+        """The domain in words for the README (type and bounds)."""
+        if self.kind == BOOLEAN:
+            return "boolean"
+        if self.kind == CHOICE:
+            return "one of " + ", ".join(f'`"{c}"`' for c in self.choices)
+        if self.kind == REAL_LIST:
+            return f"list of {self.min_len} to {self.max_len} reals, each in {self.interval()}"
+        return f"{self.kind} in {self.interval()}"
+
+    def contains(self, x: float) -> bool:
+        lo_ok = self.lo is None or (x > self.lo if self.lo_open else x >= self.lo)
+        hi_ok = self.hi is None or (x < self.hi if self.hi_open else x <= self.hi)
+        return lo_ok and hi_ok
+
+
+def _g(x: float) -> str:
+    if isinstance(x, int) or float(x).is_integer() and abs(x) < 1e6:
+        return str(int(x))
+    return f"{x:g}"
+
+
+def real(unit: str, lo: float | None, hi: float | None, *, lo_open: bool = False, hi_open: bool = False,
+         note: str = "", noun: str = "") -> Domain:
+    return Domain(REAL, unit, lo, hi, lo_open, hi_open, note=note, noun=noun)
+
+
+def sample_time(hi: float) -> Domain:
+    return real("s", 1e-4, hi, noun="a sample time > 0 s")
+
+
+def integer(unit: str, lo: int, hi: int, note: str = "") -> Domain:
+    return Domain(INTEGER, unit, lo, hi, note=note)
+
+
+def boolean(note: str = "") -> Domain:
+    return Domain(BOOLEAN, note=note)
+
+
+def choice(*options: str, note: str = "") -> Domain:
+    return Domain(CHOICE, choices=tuple(options), note=note)
+
+
+def reals(unit: str, lo: float | None, hi: float | None, *, lo_open: bool = False, hi_open: bool = False,
+          min_len: int = 1, max_len: int = MAX_LIST_LENGTH, note: str = "") -> Domain:
+    return Domain(REAL_LIST, unit, lo, hi, lo_open, hi_open, min_len=min_len, max_len=max_len, note=note)
+
+
+_FRACTION = real("-", 0.0, 1.0, hi_open=True)
+_EQ4 = "Eq. 4: Ccp(z) = Kcp (z + bcp)/(z + acp) with -1 <= acp < bcp <= 1, i.e. -1 <= zero < pole <= 1"
+
+_DECLARED: dict[str, Domain] = {
+    # current loop (paper.toml)
+    "current.kpi": real("controller units / A", -1e4, 1e4),
+    "current.zero": real("-", -1.0, 1.0, hi_open=True, note="a PI zero inside the unit circle"),
+    "current.sample_time": sample_time(1.0),
+    "current.plant_gain": real("A / controller unit", 0.0, 1e3, lo_open=True),
+    "current.solenoid_pole": real("rad/s", 1e-3, 1e6),
+    "current.filter_num": reals("-", -1e12, 1e12, max_len=8),
+    "current.filter_den": reals("-", -1e12, 1e12, max_len=8),
+    "current.filter_in_loop": boolean(),
+    # cylinder loop
+    "cylinder.sample_time": sample_time(10.0),
+    "cylinder.delta1": real("mm", 0.0, 1000.0, lo_open=True),
+    "cylinder.delta2": real("uc units", 0.0, 1e6, lo_open=True),
+    "cylinder.delta3": real("uc units", 0.0, 1e6, lo_open=True),
+    **{f"cylinder.branch{n}.{leaf}": d
+       for n in range(1, 5)
+       for leaf, d in (("kcp", real("uc units / mm", -1e5, 1e5)),
+                       ("zero", real("-", -1.0, 1.0, note=_EQ4)),
+                       ("pole", real("-", -1.0, 1.0, note=_EQ4)))},
+    "cylinder.plant.ka1": real("1/s", 1e-6, 100.0),
+    "cylinder.plant.kb1": real("1/s", 1e-6, 100.0),
+    "cylinder.plant.area_ratio": real("-", 1.0, 10.0, note="piston area / annulus area of a single-rod cylinder"),
+    "cylinder.plant.ka3": real("1/(mm s)", 1e-9, 1.0),
+    "cylinder.plant.stroke": real("mm", 0.1, 1000.0),
+    "cylinder.plant.ka1_rel_uncertainty": _FRACTION,
+    "cylinder.plant.ka3_rel_uncertainty": _FRACTION,
+    **{f"cylinder.valve.i_{s}{k}": real("A", 0.0, 10.0) for s in "ab" for k in ("p", "t", "p_max", "t_min")},
+    "cylinder.valve.uc_max": real("uc units", 0.0, 1e6, lo_open=True),
+    "cylinder.valve.uc_min": real("uc units", -1e6, 0.0, hi_open=True),
+    # velocity loop
+    "velocity.kp": real("cylinder-reference units / (km/h)", -1e3, 1e3),
+    "velocity.tau_i": real("s", 1e-3, 1e4),
+    "velocity.tau_d": real("s", 0.0, 1e3),
+    "velocity.sample_time": sample_time(10.0),
+    "velocity.plant_gain": real("km/h / input unit", 1e-6, 1e3),
+    "velocity.input_unit_mm": real("mm", 1e-3, 1e3),
+    "velocity.time_constant": real("s", 1e-3, 1e4),
+    "velocity.delay": real("s", 0.0, 60.0),
+    "velocity.u_min": real("input units", -1e4, 1e4),
+    "velocity.u_max": real("input units", -1e4, 1e4),
+    "velocity.ui_min": real("input units", -1e4, 1e4),
+    "velocity.ui_max": real("input units", -1e4, 1e4),
+    "velocity.delay_rel_uncertainty": _FRACTION,
+    # the gate's thresholds
+    "specs.current_settling_time": real("s", 1e-4, 10.0),
+    "specs.current_damping": real("-", 0.0, 1.0),
+    "specs.cylinder_settling_time": real("s", 1e-3, 1e3),
+    "specs.cylinder_damping": real("-", 0.0, 1.0),
+    "specs.velocity_overshoot": real("-", 0.0, 1.0, note="a fraction (0.03 is 3 %)"),
+    "specs.min_gain_margin_db": real("dB", 0.0, 60.0),
+    "specs.min_phase_margin_deg": real("deg", 0.0, 90.0),
+    "specs.damping_tolerance": real("-", 0.0, 0.5),
+    "specs.settling_tolerance": real("-", 0.0, 1.0, note="a fraction of the settling-time spec"),
+    "specs.model": choice("paper", "hardware"),
+    # the reference implementation (plant.toml)
+    "sim.fine_step": real("s", 1e-5, 1e-2),
+    "sim.switching": boolean(),
+    "sim.current.u_max": real("controller units", 1e-3, 1e4),
+    "sim.current.measurement_filter": boolean(),
+    "sim.current.dither_amplitude": real("A", 0.0, 10.0),
+    "sim.current.dither_frequency": real("Hz", 1e-3, 1e6),
+    "sim.valve.spool_time_constant": real("s", 0.0, 10.0),
+    "sim.valve.supply_pressure": real("bar", 1.0, 1000.0),
+    "sim.valve.spring_pressure": real("bar", 0.0, 1000.0),
+    "sim.cylinder.bore_area": real("mm^2", 1.0, 1e6),
+    "sim.cylinder.position_resolution": real("mm", 0.0, 10.0),
+    "sim.vehicle.speed_per_mm": real("km/h / mm", 1e-3, 100.0),
+    "sim.vehicle.drive_time_constant": real("s", 1e-3, 1e3),
+    "sim.vehicle.sensor_time_constant": real("s", 0.0, 100.0),
+    "sim.vehicle.can_delay": real("s", 0.0, 10.0),
+    "sim.vehicle.wheelbase": real("m", 0.1, 100.0),
+    "sim.terrain.segment_length": reals("m", 0.0, 1e5, lo_open=True),
+    "sim.terrain.segment_grade": reals("-", -0.5, 0.5, lo_open=True, hi_open=True),
+    "sim.terrain.segment_resistance": reals("-", 0.0, 0.5, hi_open=True),
+    "sim.terrain.segment_roughness": reals("-", 0.0, 0.5, hi_open=True),
+    "sim.terrain.roughness_wavelengths": reals("m", 0.0, 1e4, lo_open=True),
+    "sim.terrain.transition_length": real("m", 0.0, 1e4, lo_open=True),
+    "sim.terrain.target_uncontrolled_error": real("-", 0.0, 1.0, lo_open=True),
+    "sim.terrain.reference_speed": real("km/h", 0.1, 60.0),
+    "sim.terrain.settle_time": real("s", 0.0, 3600.0),
+    "sim.terrain.duration": real("s", 0.0, 3600.0, lo_open=True),
+    "sim.terrain.closed_loop_error": real("-", 0.0, 1.0, lo_open=True),
+    "sim.terrain.error_tolerance": real("-", 0.0, 1.0, lo_open=True),
+    # the Monte-Carlo campaign (montecarlo.toml)
+    "montecarlo.runs": integer("runs", 1, 100_000),
+    "montecarlo.cracking_current_rel_uncertainty": _FRACTION,
+    "montecarlo.area_ratio_rel_uncertainty": _FRACTION,
+    "montecarlo.terrain_scale_rel_uncertainty": _FRACTION,
+}
+
+#: Keys declared ahead of the shipped files (names fixed by the interface's additions).
+ANNOUNCED = frozenset({"specs.model"})
+
+DOMAINS: Mapping[str, Domain] = dict(sorted(_DECLARED.items()))
+
+
+# --------------------------------------------------------------------------- one value
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _found(v: Any) -> str:
+    if isinstance(v, bool):
+        return f"the boolean {str(v).lower()}"
+    if isinstance(v, int):
+        digits = len(str(abs(v))) if abs(v) < 10 ** 50 else None
+        return f"the integer {v}" if digits else "an integer of more than 50 digits"
+    if isinstance(v, float):
+        return f"the real number {v!r}"
+    if isinstance(v, str):
+        return f"the string {v[:40]!r}" + ("..." if len(v) > 40 else "")
+    if isinstance(v, (list, tuple)):
+        return f"a list of {len(v)} elements"
+    if isinstance(v, Mapping):
+        return "a table"
+    return f"a {type(v).__name__}"
+
+
+def type_name(d: Domain) -> str:
+    return {REAL: "a real number", INTEGER: "an integer", BOOLEAN: "a boolean (true or false)",
+            CHOICE: "a string", REAL_LIST: "a list of real numbers"}[d.kind]
+
+
+def _bound_text(d: Domain) -> str:
+    unit = "" if d.unit == "-" else f" {d.unit}"
+    return f"{d.interval()}{unit}"
+
+
+def check_value(key: str, value: Any, d: Domain | None = None) -> Any:
+    """The value normalised to its domain's type, or ``ValueError(message)``.
+
+    Reals are returned as ``float`` (a TOML integer is accepted for a real), integers as
+    ``int`` (a real number is refused, even ``2.0``: integers are declared integers),
+    lists as lists of ``float``.  The message says what was expected and found; the
+    loader adds the file, line and key.
+    """
+    d = d or DOMAINS[key]
+    if d.kind == BOOLEAN:
+        if not isinstance(value, bool):
+            raise ValueError(f"expected a boolean (true or false), found {_found(value)}")
+        return value
+    if d.kind == CHOICE:
+        if not isinstance(value, str) or value not in d.choices:
+            raise ValueError(f"expected one of {', '.join(repr(c) for c in d.choices)}, found {_found(value)}")
+        return value
+    if d.kind == REAL_LIST:
+        if not isinstance(value, (list, tuple)):
+            raise ValueError(f"expected a list of real numbers, found {_found(value)}")
+        if not d.min_len <= len(value) <= d.max_len:
+            raise ValueError(f"expected a list of {d.min_len} to {d.max_len} real numbers, found {len(value)} elements")
+        out = []
+        for i, item in enumerate(value):
+            x = _real(item, d, where=f"element {i} ")
+            out.append(x)
+        return out
+    if d.kind == INTEGER:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ValueError(f"expected an integer in {_bound_text(d)} (integers are written without a "
+                             f"decimal point), found {_found(value)}")
+        if not d.contains(value):
+            raise ValueError(f"expected an integer in {_bound_text(d)}, found {_found(value)}")
+        return value
+    return _real(value, d)
+
+
+def _noun(d: Domain) -> str:
+    if d.noun:
+        return d.noun
+    if d.lo is not None and (d.lo > 0 or d.lo == 0 and d.lo_open):
+        return "a value > 0"
+    if d.lo == 0:
+        return "a value >= 0"
+    return "a value"
+
+
+def _real(value: Any, d: Domain, where: str = "") -> float:
+    if not _is_number(value):
+        raise ValueError(f"expected {where}a number in {_bound_text(d)}, found {_found(value)}")
+    try:
+        x = float(value)
+    except OverflowError:
+        x = math.inf
+    if not math.isfinite(x):
+        raise ValueError(f"expected {where}a finite number in {_bound_text(d)}, found {_found(value)}")
+    if not d.contains(x):
+        note = f" ({d.note})" if d.note else ""
+        raise ValueError(f"expected {where}{_noun(d)} in {_bound_text(d)}{note}, found {_found(value)}")
+    return x
+
+
+# --------------------------------------------------------------------------- rules between keys
+
+@dataclass(frozen=True)
+class Rule:
+    """A relation between keys.
+
+    ``check(values)`` receives ``{key: value}`` for every key in ``keys`` and returns
+    ``None`` when the relation holds or the reason it does not.  A rule whose keys are
+    not all present (e.g. a linear-loop sweep without the ``sim`` table) is skipped.
+    ``keys`` is in the order of blame: the loader names the first of them the user set.
+    """
+
+    keys: tuple[str, ...]
+    text: str
+    check: Callable[[Mapping[str, Any]], str | None] = field(compare=False)
+    requires: str = ""           # a table that must be present, e.g. "sim"
+
+
+def _multiple(a: float, b: float) -> bool:
+    """b is a whole multiple of a (to 1e-9 relative)."""
+    n = round(b / a)
+    return n >= 1 and abs(n * a - b) <= 1e-9 * max(abs(b), 1.0)
+
+
+def _rule_eq4(n: int) -> Rule:
+    z, p = f"cylinder.branch{n}.zero", f"cylinder.branch{n}.pole"
+
+    def check(v):
+        if not v[z] < v[p]:
+            return f"expected zero < pole ({_EQ4}), found zero = {v[z]!r}, pole = {v[p]!r}"
+        return None
+    return Rule((z, p), f"`{z} < {p}` (Eq. 4: -1 <= acp < bcp <= 1)", check)
+
+
+def _rule_less(a: str, b: str, why: str = "") -> Rule:
+    def check(v):
+        if not v[a] < v[b]:
+            return f"expected {a} < {b}{why}, found {v[a]!r} >= {v[b]!r}"
+        return None
+    return Rule((a, b), f"`{a} < {b}`{why}", check)
+
+
+def _rule_valve(side: str) -> Rule:
+    ks = tuple(f"cylinder.valve.i_{side}{k}" for k in ("t_min", "t", "p", "p_max"))
+
+    def check(v):
+        a, b, c, e = (v[k] for k in ks)
+        if not a < b < c < e:
+            return (f"expected i_{side}t_min < i_{side}t < i_{side}p < i_{side}p_max (Fig. 7), "
+                    f"found {a!r}, {b!r}, {c!r}, {e!r}")
+        return None
+    return Rule((ks[2], ks[1], ks[3], ks[0]), f"`{' < '.join(ks)}` (Fig. 7)", check)
+
+
+def _check_filter(v):
+    num, den = v["current.filter_num"], v["current.filter_den"]
+    if len(den) < len(num) or den[0] == 0:
+        return ("expected a proper filter (denominator degree >= numerator degree, leading coefficient "
+                f"non-zero), found {len(num)} numerator and {len(den)} denominator coefficients, leading {den[0]!r}")
+    return None
+
+
+def _check_delay_samples(v):
+    d, rel, t = v["velocity.delay"], v["velocity.delay_rel_uncertainty"], v["velocity.sample_time"]
+    n = d * (1 + rel) / t
+    if n > MAX_DELAY_SAMPLES:
+        return (f"expected velocity.delay * (1 + velocity.delay_rel_uncertainty) / velocity.sample_time <= "
+                f"{MAX_DELAY_SAMPLES} samples (MAX_DELAY_SAMPLES), found {d!r} * {1 + rel!r} / {t!r} = {n:.6g}")
+    return None
+
+
+def _check_fine_step(v):
+    h, tc = v["sim.fine_step"], v["current.sample_time"]
+    if not _multiple(h, tc):
+        return f"expected sim.fine_step to divide current.sample_time = {tc!r} s, found {h!r}"
+    return None
+
+
+def _rule_multiple_of_current(key: str) -> Rule:
+    def check(v):
+        t, tc = v[key], v["current.sample_time"]
+        if not _multiple(tc, t):
+            return f"expected a whole multiple of current.sample_time = {tc!r} s for the simulation, found {t!r}"
+        return None
+    return Rule((key, "current.sample_time"),
+                f"`{key}` is a whole multiple of `current.sample_time` (for the simulation)", check, requires="sim")
+
+
+def _check_can(v):
+    cd, tv = v["sim.vehicle.can_delay"], v["velocity.sample_time"]
+    if cd > 0 and not _multiple(tv, cd):
+        return f"expected a whole number of velocity samples ({tv!r} s), found {cd!r} s"
+    if cd / tv > 16:
+        return f"expected at most 16 velocity samples ({tv!r} s each), found {cd!r} s"
+    return None
+
+
+def _check_steps(v):
+    du, h = v["sim.terrain.duration"], v["sim.fine_step"]
+    n = du / h
+    if n > MAX_SIM_STEPS:
+        return (f"expected sim.terrain.duration / sim.fine_step <= {MAX_SIM_STEPS:,} steps (MAX_SIM_STEPS), "
+                f"found {du!r} / {h!r} = {n:.6g}")
+    return None
+
+
+def _check_dither(v):
+    f, h = v["sim.current.dither_frequency"], v["sim.fine_step"]
+    if not f <= 0.5 / h:
+        return (f"expected a dither frequency at most the fine step's Nyquist frequency 1/(2 sim.fine_step) = "
+                f"{0.5 / h:g} Hz, found {f!r}")
+    return None
+
+
+_SEGMENTS = tuple(f"sim.terrain.{k}" for k in ("segment_grade", "segment_length", "segment_resistance",
+                                                "segment_roughness"))
+
+
+def _check_segments(v):
+    lens = {k.rsplit(".", 1)[1]: len(v[k]) for k in _SEGMENTS}
+    if len(set(lens.values())) > 1:
+        return f"expected the segment lists to have one length, found {lens}"
+    return None
+
+
+RULES: tuple[Rule, ...] = (
+    *(_rule_eq4(n) for n in range(1, 5)),
+    Rule(("current.filter_den", "current.filter_num"),
+         "`current.filter_num` / `current.filter_den` is proper (len(den) >= len(num), den[0] != 0)", _check_filter),
+    _rule_less("velocity.u_min", "velocity.u_max"),
+    _rule_less("velocity.ui_min", "velocity.ui_max"),
+    _rule_valve("a"),
+    _rule_valve("b"),
+    _rule_less("cylinder.delta2", "cylinder.valve.uc_max", " (a control deadband below the output limit)"),
+    _rule_less("cylinder.delta3", "cylinder.valve.uc_max", " (a control deadband below the output limit)"),
+    Rule(("velocity.delay", "velocity.sample_time", "velocity.delay_rel_uncertainty"),
+         f"`velocity.delay * (1 + velocity.delay_rel_uncertainty) / velocity.sample_time <= {MAX_DELAY_SAMPLES}` "
+         "(MAX_DELAY_SAMPLES)", _check_delay_samples),
+    Rule(("sim.fine_step", "current.sample_time"), "`sim.fine_step` divides `current.sample_time`", _check_fine_step),
+    _rule_multiple_of_current("cylinder.sample_time"),
+    _rule_multiple_of_current("velocity.sample_time"),
+    Rule(("sim.vehicle.can_delay", "velocity.sample_time"),
+         "`sim.vehicle.can_delay` is a whole number (at most 16) of `velocity.sample_time`", _check_can),
+    _rule_less("sim.valve.spring_pressure", "sim.valve.supply_pressure"),
+    Rule(_SEGMENTS, "the four `sim.terrain.segment_*` lists have one length", _check_segments),
+    _rule_less("sim.terrain.settle_time", "sim.terrain.duration"),
+    Rule(("sim.terrain.duration", "sim.fine_step"),
+         f"`sim.terrain.duration / sim.fine_step <= {MAX_SIM_STEPS:,}` (MAX_SIM_STEPS)", _check_steps),
+    Rule(("sim.current.dither_frequency", "sim.fine_step"),
+         "`sim.current.dither_frequency <= 1 / (2 sim.fine_step)`", _check_dither),
+)
+
+
+def rule_errors(flat: Mapping[str, Any]) -> Iterator[tuple[Rule, str]]:
+    """(rule, message) for every rule the flat configuration ``{dotted key: value}`` breaks.
+
+    Rules whose keys are not all present are skipped, and so are rules over a key whose
+    own domain is broken (the per-key error is the one to report).
+    """
+    tables = {k.split(".", 1)[0] for k in flat}
+    for rule in RULES:
+        if rule.requires and rule.requires not in tables:
+            continue
+        if not all(k in flat for k in rule.keys):
+            continue
+        values = {k: flat[k] for k in rule.keys}
+        try:
+            msg = rule.check(values)
+        except (TypeError, ValueError, ZeroDivisionError, OverflowError, IndexError):
+            continue
+        if msg:
+            yield rule, msg
+
+
+# --------------------------------------------------------------------------- README table
+
+def _default_text(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return f'"{v}"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_default_text(x) for x in v) + "]"
+    if isinstance(v, float):
+        return f"{v:g}" if abs(v) < 1e6 else repr(v)
+    return str(v)
+
+
+def domain_table_markdown() -> str:
+    """The README's table of every shipped key's domain and the rules between keys.
+
+    Generated from :data:`DOMAINS` and :data:`RULES` with the shipped values; the README
+    holds it between ``<!-- domains:begin -->`` and ``<!-- domains:end -->``.
+    """
+    from .loader import _defaults_flat
+
+    flat = _defaults_flat()
+    lines = ["| key | type | unit | domain | shipped |", "|---|---|---|---|---|"]
+    for key in sorted(flat):
+        d = DOMAINS.get(key)
+        if d is None:
+            lines.append(f"| `{key}` | ? | ? | NOT DECLARED | {_default_text(flat[key])} |")
+            continue
+        dom = d.describe() + (f" ({d.note})" if d.note and d.note != _EQ4 else "")
+        lines.append(f"| `{key}` | {d.kind} | {d.unit} | {dom} | `{_default_text(flat[key])}` |")
+    lines += ["", "Rules between keys (checked on the merged configuration; the error names the key "
+              "you set, with its line):", ""]
+    for rule in RULES:
+        lines.append(f"- {rule.text}")
+    lines += ["", "Size limits: " + ", ".join(f"`{k}` = {v:,}" for k, v in LIMITS.items()) + "."]
+    return "\n".join(lines) + "\n"
+
+
+MARKER_BEGIN, MARKER_END = "<!-- domains:begin -->", "<!-- domains:end -->"
+
+
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+    ap = argparse.ArgumentParser(prog="python -m windrower_verify.config.domains",
+                                 description="Print the configuration's domains.")
+    ap.add_argument("--markdown", action="store_true", help="the README's table, between its markers")
+    args = ap.parse_args(argv)
+    if args.markdown:
+        print(MARKER_BEGIN + "\n" + domain_table_markdown() + MARKER_END)
+    else:
+        for key, d in DOMAINS.items():
+            print(f"{key}\t{d.kind}\t{d.unit}\t{d.describe()}")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())
