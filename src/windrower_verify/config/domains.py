@@ -281,8 +281,9 @@ def _found(v: Any) -> str:
     if isinstance(v, bool):
         return f"the boolean {str(v).lower()}"
     if isinstance(v, int):
-        digits = len(str(abs(v))) if abs(v) < 10 ** 50 else None
-        return f"the integer {v}" if digits else "an integer of more than 50 digits"
+        if abs(v) < 10 ** 30:
+            return f"the integer {v}"
+        return f"an integer of about {int(abs(v).bit_length() * 0.30103) + 1} digits"
     if isinstance(v, float):
         return f"the real number {v!r}"
     if isinstance(v, str):
@@ -357,7 +358,7 @@ def _real(value: Any, d: Domain, where: str = "") -> float:
     try:
         x = float(value)
     except OverflowError:
-        x = math.inf
+        raise ValueError(f"expected {where}a number in {_bound_text(d)}, found {_found(value)}") from None
     if not math.isfinite(x):
         raise ValueError(f"expected {where}a finite number in {_bound_text(d)}, found {_found(value)}")
     if not d.contains(x):
