@@ -163,3 +163,221 @@ def test_fuzz_through_main_exits_2_not_traceback(write, capsys):
         f = write(text)
         assert main(["claims", "--config", str(f)]) == 2
         assert "Traceback" not in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- declared domains
+
+from pathlib import Path  # noqa: E402
+
+from windrower_verify.config import domains as D  # noqa: E402
+from windrower_verify.config import load_policy  # noqa: E402
+from windrower_verify.config.loader import _defaults_flat, paper_defaults, validate  # noqa: E402
+
+
+def test_every_shipped_key_has_a_declared_domain():
+    shipped = set(known_keys())
+    undeclared = sorted(shipped - set(D.DOMAINS))
+    assert not undeclared, f"shipped keys without a domain in config/domains.py: {undeclared}"
+    stale = sorted(set(D.DOMAINS) - shipped - D.ANNOUNCED)
+    assert not stale, f"domains declared for keys that are not shipped: {stale}"
+    for rule in D.RULES:
+        for k in rule.keys:
+            assert k in D.DOMAINS, (rule.text, k)
+
+
+def test_shipped_values_lie_in_their_domains():
+    flat = _defaults_flat()
+    for key, value in flat.items():
+        D.check_value(key, value)           # raises ValueError when outside
+    validate(paper_defaults(), source="<shipped>", lines={})
+    assert isinstance(default_params().montecarlo.runs, int)
+
+
+def test_domain_check_can_fail_for_every_bounded_key():
+    """Each declared bound is live: just outside it the loader refuses the key, with its line."""
+    for key, d in D.DOMAINS.items():
+        if key not in set(known_keys()) or d.kind not in (D.REAL, D.INTEGER):
+            continue
+        for bound, side in ((d.lo, -1), (d.hi, 1)):
+            if bound is None:
+                continue
+            outside = bound + side * max(1.0, abs(bound)) * 1e-3 if d.kind == D.REAL else bound + side
+            table, leaf = key.rsplit(".", 1)
+            with pytest.raises(ConfigError) as exc:
+                load_config(None, [f"{key}={outside!r}"])
+            assert exc.value.key == key and exc.value.file == "--set", (key, outside, str(exc.value))
+
+
+@pytest.mark.parametrize("text,key,words", [
+    ("[velocity]\ninput_unit_mm = 0\n", "velocity.input_unit_mm", "> 0"),
+    ("[velocity]\ndelay = 1e300\n", "velocity.delay", "[0, 60] s"),
+    ("[sim]\nfine_step = 1e-300\n", "sim.fine_step", "[1e-05, 0.01] s"),
+    ("[velocity]\ntau_i = 1e-300\n", "velocity.tau_i", "> 0"),
+    ("[current]\nplant_gain = 1e300\n", "current.plant_gain", "(0, 1000]"),
+    ("[cylinder]\nsample_time = 1e300\n", "cylinder.sample_time", "sample time"),
+    ("[montecarlo]\nruns = -5\n", "montecarlo.runs", "integer"),
+    ("[montecarlo]\nruns = 2.5\n", "montecarlo.runs", "integer"),
+    ("[montecarlo]\nruns = 256.0\n", "montecarlo.runs", "integer"),
+    ("[current]\nkpi = 1" + "0" * 400 + "\n", "current.kpi", "digits"),
+    ("[specs]\nmin_gain_margin_db = -1e300\n", "specs.min_gain_margin_db", "[0, 60] dB"),
+    ("[specs]\ndamping_tolerance = 1e300\n", "specs.damping_tolerance", "[0, 0.5]"),
+    ("[sim.terrain]\nsegment_length = [1, 2, -3, 4, 5, 6]\n", "sim.terrain.segment_length", "element 2"),
+    ("[sim]\nswitching = 1\n", "sim.switching", "boolean"),
+])
+def test_meaningless_values_exit_2_with_file_line_key(write, capsys, text, key, words):
+    f = write(text)
+    err = _err(capsys, ["claims", "--config", str(f)])
+    assert f"{f}:2" in err and key in err and words in err, err
+
+
+def test_integers_stay_integers(write):
+    p = load_config(write("[montecarlo]\nruns = 12\n"))
+    assert p.montecarlo.runs == 12 and isinstance(p.montecarlo.runs, int)
+    assert isinstance(load_config(write("[current]\nkpi = 12\n")).current.kpi, float)
+
+
+@pytest.mark.parametrize("text,line,key,words", [
+    ("[curent]\n", 1, "curent", "did you mean 'current'"),
+    ("[current]\nkpi = 1\n[cylinder.brnch1]\n", 3, "cylinder.brnch1", "did you mean 'cylinder.branch1'"),
+    ("[current.kpi]\n", 1, "current.kpi", "single value"),
+    ("[current]\nkpi = 1\nzero = 0.1\nkpi = 2\n", 4, "current.kpi", "set twice (first at line 2)"),
+    ("[current]\nkpi = 1\n[current]\nzero = 0.1\n", 3, "current", "set twice (first at line 1)"),
+    ("cylinder = { branch1 = { kcp = 1e9 } }\n", 1, "cylinder.branch1.kcp", "[-100000, 100000]"),
+    ("[cylinder]\nsample_time = 0.05\nbranch2 = { kcp = 1, zero = 0.9 }\n", 3, "cylinder.branch2.zero", "Eq. 4"),
+])
+def test_sections_duplicates_and_inline_tables_have_lines(write, text, line, key, words):
+    f = write(text)
+    with pytest.raises(ConfigError) as exc:
+        load_config(f)
+    e = exc.value
+    assert (e.file, e.line, e.key) == (str(f), line, key), str(e)
+    assert words in str(e)
+
+
+def test_cross_key_rule_blames_the_key_the_user_set(write):
+    f = write("[current]\nkpi = 9\n\n[cylinder.branch2]\npole = 0.5\n")
+    with pytest.raises(ConfigError) as exc:
+        load_config(f)
+    e = exc.value
+    assert (e.file, e.line, e.key) == (str(f), 5, "cylinder.branch2.pole")
+    assert "cylinder.branch2.zero = 0.6 (shipped)" in str(e)
+    # an override breaking the rule against a file value: the override is named, the file value's line given
+    f = write("[cylinder.branch2]\nzero = 0.3\n")
+    with pytest.raises(ConfigError) as exc:
+        load_config(f, ["cylinder.branch2.pole=0.2"])
+    e = exc.value
+    assert (e.file, e.key) == ("--set", "cylinder.branch2.pole") and f"{f}:2" in str(e)
+    # a rule over the delay in samples names the delay the user set
+    with pytest.raises(ConfigError) as exc:
+        load_config(write("[velocity]\ndelay = 10\n"))
+    assert exc.value.key == "velocity.delay" and exc.value.line == 2 and "MAX_DELAY_SAMPLES" in str(exc.value)
+    with pytest.raises(ConfigError) as exc:
+        load_config(None, ["velocity.sample_time=0.001"])
+    assert exc.value.key == "velocity.sample_time"
+
+
+def test_sim_steps_are_bounded():
+    with pytest.raises(ConfigError) as exc:
+        load_config(None, ["sim.terrain.duration=3000"])
+    assert exc.value.key == "sim.terrain.duration" and "MAX_SIM_STEPS" in str(exc.value)
+
+
+@pytest.mark.parametrize("item,words", [
+    ("current.kpi=1\nvelocity.kp=3", "one line"),
+    ("current.kpi=1\r", "one line"),
+    ("current.kpi=1" + "0" * 400, "digits"),
+    ("current.kpi=" + "[" * 1500, "nested too deeply"),
+    ("current kpi=1", "dotted key"),
+    ("current.kpi=", "expected a value"),
+    ("current.kpi=1 2", "TOML value"),
+    ("current.kpi=" + "x" * 5000, "MAX_OVERRIDE_CHARS"),
+])
+def test_set_parsing_refuses_what_it_cannot_read_whole(item, words):
+    with pytest.raises(ConfigError) as exc:
+        load_config(None, [item])
+    assert words in str(exc.value) and exc.value.file == "--set", str(exc.value)
+
+
+def test_set_bare_word_is_a_string_and_type_checked():
+    with pytest.raises(ConfigError) as exc:
+        load_config(None, ["current.kpi=fast"])
+    assert "expected a number" in str(exc.value) and "'fast'" in str(exc.value)
+
+
+def test_non_regular_files_are_refused_without_blocking(tmp_path):
+    import os
+    fifo = tmp_path / "cfg.toml"
+    os.mkfifo(fifo)
+    with pytest.raises(ConfigError) as exc:
+        load_config(fifo)
+    assert "FIFO" in str(exc.value) and str(fifo) in str(exc.value)
+    with pytest.raises(ConfigError, match="directory"):
+        load_config(tmp_path)
+    with pytest.raises(ConfigError, match="device"):
+        load_config("/dev/null")
+
+
+def test_deep_nesting_is_an_error(write):
+    with pytest.raises(ConfigError, match="nested too deeply"):
+        load_config(write("a = " + "[" * 1500 + "]" * 1500 + "\n"))
+    with pytest.raises(ConfigError, match="cannot be read"):
+        load_config(write("[current]\nkpi = " + "1" * 5000 + "\n"))
+
+
+# --------------------------------------------------------------------------- gate policy
+
+def test_allow_specs_false_refuses_specs_in_file_and_set(write):
+    f = write("[current]\nkpi = 9\n[specs]\ndamping_tolerance = 0.1\n")
+    assert load_config(f).specs.damping_tolerance == 0.1          # analyses may read them
+    with pytest.raises(ConfigError) as exc:
+        load_config(f, allow_specs=False)
+    assert exc.value.line == 3 and "--policy FILE" in str(exc.value)
+    with pytest.raises(ConfigError) as exc:
+        load_config(write("[specs]\n"), allow_specs=False)           # even an empty table
+    assert "--policy" in str(exc.value)
+    with pytest.raises(ConfigError) as exc:
+        load_config(None, ["specs.min_gain_margin_db=0"], allow_specs=False)
+    assert exc.value.file == "--set" and "--policy" in str(exc.value)
+
+
+def test_policy_sets_only_specs_within_their_domains(write):
+    pol = write("[specs]\nmin_gain_margin_db = 8.0\ndamping_tolerance = 0.02\n", name="policy.toml")
+    assert load_policy(pol) == {"specs.min_gain_margin_db": 8.0, "specs.damping_tolerance": 0.02}
+    p = load_config(write("[current]\nkpi = 9\n"), allow_specs=False, policy=pol)
+    assert p.specs.min_gain_margin_db == 8.0 and p.current.kpi == 9.0
+    for text, key in [("[current]\nkpi = 3\n", "current"),
+                      ("[specs]\ndamping_tolerance = 1e300\n", "specs.damping_tolerance"),
+                      ("[specs]\nmin_gain_margn_db = 3\n", "specs.min_gain_margn_db")]:
+        bad = write(text, name="bad_policy.toml")
+        with pytest.raises(ConfigError) as exc:
+            load_policy(bad)
+        assert exc.value.key == key and exc.value.line is not None and exc.value.file == str(bad)
+
+
+# --------------------------------------------------------------------------- README table
+
+def test_readme_domain_table_is_current():
+    """The README's block between the markers is what the declaration generates
+    (``python -m windrower_verify.config.domains --markdown`` prints it)."""
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    assert D.MARKER_BEGIN in readme and D.MARKER_END in readme, \
+        "README.md has no domains block: paste `python -m windrower_verify.config.domains --markdown`"
+    block = readme.split(D.MARKER_BEGIN, 1)[1].split(D.MARKER_END, 1)[0]
+    assert block.strip() == D.domain_table_markdown().strip(), \
+        "README.md's domain table is stale: regenerate with `python -m windrower_verify.config.domains --markdown`"
+
+
+def test_domain_table_lists_every_key():
+    table = D.domain_table_markdown()
+    for key in known_keys():
+        assert f"| `{key}` |" in table, key
+    assert "NOT DECLARED" not in table
+
+
+def test_check_size_says_the_limit():
+    D.check_size("grid points", 10, D.MAX_GRID_POINTS)
+    with pytest.raises(ConfigError) as exc:
+        D.check_size("grid points", 5e8, D.MAX_GRID_POINTS, file="--grid", key="current.kpi")
+    assert "MAX_GRID_POINTS" in str(exc.value) and "4,000,000" in str(exc.value)
+    with pytest.raises(ConfigError):
+        D.check_size("grid points", float("inf"), D.MAX_GRID_POINTS)

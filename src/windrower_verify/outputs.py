@@ -125,11 +125,6 @@ def check_output_path(path: str | os.PathLike, *, suffixes: Iterable[str] | None
     if not text or not str(text).strip():
         raise ConfigError("expected a file name, found an empty string", file="<empty>", key=what)
     p = Path(text)
-    if suffixes is not None:
-        allowed = tuple(s.lower() for s in suffixes)
-        if p.suffix.lower() not in allowed:
-            raise ConfigError(f"expected a file name ending in {' or '.join(allowed)}, found '{p.name}'",
-                              file=str(p), key=what)
     try:
         st = os.stat(p)
     except FileNotFoundError:
@@ -139,6 +134,11 @@ def check_output_path(path: str | os.PathLike, *, suffixes: Iterable[str] | None
     if st is not None and not stat.S_ISREG(st.st_mode):
         raise ConfigError(f"is {_kind(st.st_mode)}, expected a file name (a regular file is replaced)",
                           file=str(p), key=what)
+    if suffixes is not None:
+        allowed = tuple(x.lower() for x in suffixes)
+        if p.suffix.lower() not in allowed:
+            raise ConfigError(f"expected a file name ending in {' or '.join(allowed)}, found '{p.name}'",
+                              file=str(p), key=what)
     _check_parent(p, what)
     return p
 
