@@ -198,3 +198,23 @@ def test_sigterm_removes_the_temporary_directory(tmp_path):
     p.send_signal(signal.SIGTERM)
     assert p.wait(timeout=20) == 128 + signal.SIGTERM
     assert not path.exists()
+
+
+def test_atomic_directory_without_the_exchange(tmp_path, monkeypatch):
+    """File systems without renameat2's exchange: two renames, the same result."""
+    monkeypatch.setattr(outputs, "_exchange", lambda a, b: False)
+    out = tmp_path / "report"
+    for text in ("one", "two"):
+        with outputs.atomic_directory(out, allowed=ALLOWED) as d:
+            _report(d, text)
+    assert (out / "index.html").read_text() == "two"
+    assert sorted(os.listdir(tmp_path)) == ["report"]
+
+
+def test_exchange_is_atomic_here(tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    a.mkdir(); b.mkdir()
+    (a / "A").write_text("a")
+    if not outputs._exchange(a, b):
+        pytest.skip("this file system has no renameat2 exchange (the two-rename path is tested above)")
+    assert (b / "A").exists() and not (a / "A").exists()

@@ -127,8 +127,8 @@ def check_output_path(path: str | os.PathLike, *, suffixes: Iterable[str] | None
     p = Path(text)
     try:
         st = os.stat(p)
-    except FileNotFoundError:
-        st = None
+    except (FileNotFoundError, NotADirectoryError):
+        st = None                       # the parent check says what is wrong
     except OSError as exc:
         raise ConfigError(f"cannot be used as an output ({exc.strerror})", file=str(p), key=what) from None
     if st is not None and not stat.S_ISREG(st.st_mode):
