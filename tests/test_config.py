@@ -244,6 +244,9 @@ def test_integers_stay_integers(write):
     ("[current]\nkpi = 1\n[current]\nzero = 0.1\n", 3, "current", "set twice (first at line 1)"),
     ("cylinder = { branch1 = { kcp = 1e9 } }\n", 1, "cylinder.branch1.kcp", "[-100000, 100000]"),
     ("[cylinder]\nsample_time = 0.05\nbranch2 = { kcp = 1, zero = 0.9 }\n", 3, "cylinder.branch2.zero", "Eq. 4"),
+    ('"current.kpi" = 3\n', 1, "current.kpi", "quoted key"),
+    ("cylinder = { branch1 = { kcp = 1e9 } }\n[current]\nkpi = 'x'\n", 1, "cylinder.branch1.kcp", "[-100000"),
+    ("[current]\nkpi = 'x'\n[cylinder.branch1]\nkcp = 1e9\n", 2, "current.kpi", "expected a number"),
 ])
 def test_sections_duplicates_and_inline_tables_have_lines(write, text, line, key, words):
     f = write(text)
@@ -378,6 +381,6 @@ def test_check_size_says_the_limit():
     D.check_size("grid points", 10, D.MAX_GRID_POINTS)
     with pytest.raises(ConfigError) as exc:
         D.check_size("grid points", 5e8, D.MAX_GRID_POINTS, file="--grid", key="current.kpi")
-    assert "MAX_GRID_POINTS" in str(exc.value) and "4,000,000" in str(exc.value)
+    assert "MAX_GRID_POINTS" in str(exc.value) and f"{D.MAX_GRID_POINTS:,}" in str(exc.value)
     with pytest.raises(ConfigError):
         D.check_size("grid points", float("inf"), D.MAX_GRID_POINTS)

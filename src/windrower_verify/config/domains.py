@@ -32,8 +32,9 @@ from .errors import ConfigError
 
 # --------------------------------------------------------------------------- limits
 
-#: Most points of one stability map (``sweep --grid``, all axes together).
-MAX_GRID_POINTS = 4_000_000
+#: Most points of one stability map (``sweep --grid``, all axes together; the benchmark's
+#: map has 2000 x 2000).
+MAX_GRID_POINTS = 10_000_000
 #: Most samples of transport delay in a discrete loop model: ``velocity.delay *
 #: (1 + velocity.delay_rel_uncertainty) / velocity.sample_time`` (the loop's order grows
 #: by one per sample; 100 samples is 5 s at the design's 20 Hz).
@@ -79,7 +80,7 @@ def check_size(what: str, n: float, limit: int, *, file: str | None = None, key:
     >>> check_size("grid points", 5e8, MAX_GRID_POINTS, file="--grid", key="current.kpi")
     Traceback (most recent call last):
     ...
-    windrower_verify.config.errors.ConfigError: --grid: key 'current.kpi': expected at most 4,000,000 grid points, found 500,000,000 (the limit is MAX_GRID_POINTS)
+    windrower_verify.config.errors.ConfigError: --grid: key 'current.kpi': expected at most 10,000,000 grid points, found 500,000,000 (the limit is MAX_GRID_POINTS)
     """
     if not isinstance(n, (int, float)) or isinstance(n, bool) or not math.isfinite(n) or n > limit:
         name = next((k for k, v in LIMITS.items() if v == limit), None)
@@ -130,8 +131,8 @@ class Domain:
         if self.kind == CHOICE:
             return "one of " + ", ".join(f'`"{c}"`' for c in self.choices)
         if self.kind == REAL_LIST:
-            return f"list of {self.min_len} to {self.max_len} reals, each in {self.interval()}"
-        return f"{self.kind} in {self.interval()}"
+            return f"{self.min_len} to {self.max_len} elements, each in {self.interval()}"
+        return self.interval()
 
     def contains(self, x: float) -> bool:
         lo_ok = self.lo is None or (x > self.lo if self.lo_open else x >= self.lo)
@@ -296,7 +297,7 @@ def _found(v: Any) -> str:
 
 
 def type_name(d: Domain) -> str:
-    return {REAL: "a real number", INTEGER: "an integer", BOOLEAN: "a boolean (true or false)",
+    return {REAL: "a number", INTEGER: "an integer", BOOLEAN: "a boolean (true or false)",
             CHOICE: "a string", REAL_LIST: "a list of real numbers"}[d.kind]
 
 

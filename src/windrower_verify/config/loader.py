@@ -26,8 +26,19 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Callable, Iterator, Mapping
 
-from . import domains as D
 from .errors import ConfigError, read_input_text
+
+
+class _DomainsModule:
+    """The domain declaration, imported on first use (so that ``python -m
+    windrower_verify.config.domains`` runs the module without a second copy)."""
+
+    def __getattr__(self, name: str):
+        from . import domains
+        return getattr(domains, name)
+
+
+D = _DomainsModule()
 
 PAPER_FILE = "paper.toml"
 ASSUMPTIONS_TABLE = "assumptions"
@@ -482,36 +493,49 @@ def _read_toml(path: str | Path, what: str) -> tuple[dict, dict[str, int], str]:
 
 def _walk_user(user: Mapping[str, Any], flat: Mapping[str, Any], *, source: str, lines: Mapping[str, int],
                refuse: Callable[[str], str | None]) -> list[tuple[str, Any, int | None]]:
-    """[(dotted key, normalised value, line)] of a user's document, in file order.
+    """[(dotted key, normalised value, line)] of a user's document.
 
     Every table must be a table of the configuration (an empty unknown section is an
     error too) and every value a known key inside its domain.  ``refuse(dotted)`` gives a
-    reason a key or table may not be set here (or None).
+    reason a key or table may not be set here (or None).  Of several errors the one on
+    the earliest line is raised.
     """
     tables = _tables(flat)
     out = []
+    errors: list[ConfigError] = []
     stack = [("", user)]
     while stack:
-        prefix, node = stack.pop(0)
+        prefix, node = stack.pop()
         for k, v in node.items():
             dotted = f"{prefix}.{k}" if prefix else k
             line = _line_of(lines, dotted)
+
+            def fail(msg: str) -> None:
+                errors.append(ConfigError(msg, file=source, line=line, key=dotted))
             why = refuse(dotted)
             if why:
-                raise ConfigError(why, file=source, line=line, key=dotted)
-            if isinstance(v, Mapping):
+                fail(why)
+            elif "." in k or not k.strip():
+                fail(f"the quoted key {k!r} is not a configuration key: write a dotted key unquoted "
+                     "(e.g. current.kpi = 9.4) or a [table]")
+            elif isinstance(v, Mapping):
                 if dotted in tables:
                     stack.append((dotted, v))
-                    continue
-                if dotted in flat:
-                    raise ConfigError(f"is a single value of the configuration ({D.DOMAINS[dotted].describe() if dotted in D.DOMAINS else _type_name(flat[dotted])}), found a table",
-                                      file=source, line=line, key=dotted)
-                raise ConfigError("unknown table" + _suggest(dotted, sorted(tables) or flat), file=source,
-                                  line=line, key=dotted)
-            if dotted in tables:
-                raise ConfigError(f"is a table of the configuration, found a single value ({_short(v)})",
-                                  file=source, line=line, key=dotted)
-            out.append((dotted, _check_known(dotted, v, flat, source=source, line=line), line))
+                elif dotted in flat:
+                    kind = D.type_name(D.DOMAINS[dotted]) if dotted in D.DOMAINS else _type_name(flat[dotted])
+                    fail(f"is a single value of the configuration ({kind}), found a table")
+                else:
+                    fail("unknown table" + _suggest(dotted, sorted(tables) or flat))
+            elif dotted in tables:
+                fail(f"is a table of the configuration, found a single value ({_short(v)})")
+            else:
+                try:
+                    out.append((dotted, _check_known(dotted, v, flat, source=source, line=line), line))
+                except ConfigError as exc:
+                    errors.append(exc)
+    if errors:
+        raise min(errors, key=lambda e: (e.line is None, e.line or 0))
+    out.sort(key=lambda e: (e[2] is None, e[2] or 0))
     return out
 
 
