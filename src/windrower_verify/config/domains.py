@@ -25,10 +25,16 @@ raises the error that says the limit.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterator, Mapping
 
 from .errors import ConfigError
+
+try:
+    from numpy import bool_ as np_bool
+except ImportError:  # pragma: no cover - numpy is a dependency
+    np_bool = bool
 
 # --------------------------------------------------------------------------- limits
 
@@ -275,7 +281,8 @@ DOMAINS: Mapping[str, Domain] = dict(sorted(_DECLARED.items()))
 # --------------------------------------------------------------------------- one value
 
 def _is_number(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
+    """A real number (Python's or numpy's), not a boolean."""
+    return isinstance(v, numbers.Real) and not isinstance(v, (bool, np_bool))
 
 
 def _found(v: Any) -> str:
@@ -316,9 +323,9 @@ def check_value(key: str, value: Any, d: Domain | None = None) -> Any:
     """
     d = d or DOMAINS[key]
     if d.kind == BOOLEAN:
-        if not isinstance(value, bool):
+        if not isinstance(value, (bool, np_bool)):
             raise ValueError(f"expected a boolean (true or false), found {_found(value)}")
-        return value
+        return bool(value)
     if d.kind == CHOICE:
         if not isinstance(value, str) or value not in d.choices:
             raise ValueError(f"expected one of {', '.join(repr(c) for c in d.choices)}, found {_found(value)}")
@@ -334,12 +341,12 @@ def check_value(key: str, value: Any, d: Domain | None = None) -> Any:
             out.append(x)
         return out
     if d.kind == INTEGER:
-        if isinstance(value, bool) or not isinstance(value, int):
+        if isinstance(value, (bool, np_bool)) or not isinstance(value, numbers.Integral):
             raise ValueError(f"expected an integer in {_bound_text(d)} (integers are written without a "
                              f"decimal point), found {_found(value)}")
         if not d.contains(value):
             raise ValueError(f"expected an integer in {_bound_text(d)}, found {_found(value)}")
-        return value
+        return int(value)
     return _real(value, d)
 
 
