@@ -198,14 +198,16 @@ def test_domain_check_can_fail_for_every_bounded_key():
     for key, d in D.DOMAINS.items():
         if key not in set(known_keys()) or d.kind not in (D.REAL, D.INTEGER):
             continue
-        for bound, side in ((d.lo, -1), (d.hi, 1)):
+        for bound, side, is_open in ((d.lo, -1, d.lo_open), (d.hi, 1, d.hi_open)):
             if bound is None:
                 continue
-            outside = bound + side * max(1.0, abs(bound)) * 1e-3 if d.kind == D.REAL else bound + side
-            table, leaf = key.rsplit(".", 1)
-            with pytest.raises(ConfigError) as exc:
-                load_config(None, [f"{key}={outside!r}"])
-            assert exc.value.key == key and exc.value.file == "--set", (key, outside, str(exc.value))
+            outside = [bound + side * max(1.0, abs(bound)) * 1e-3 if d.kind == D.REAL else bound + side]
+            if is_open:
+                outside.append(bound)           # an open bound itself is outside
+            for x in outside:
+                with pytest.raises(ConfigError) as exc:
+                    load_config(None, [f"{key}={x!r}"])
+                assert exc.value.key == key and exc.value.file == "--set", (key, x, str(exc.value))
 
 
 @pytest.mark.parametrize("text,key,words", [
