@@ -245,3 +245,39 @@ def test_fuzz_output_paths(tmp_path, name, data):
         return
     assert Path(r).read_bytes() == data
     assert not [n for n in os.listdir(Path(r).parent) if "wv-tmp" in n]
+
+
+def test_in_memory_documents_validate_like_files():
+    import numpy as np
+    doc = json.loads(_TEXT)
+    cur = doc["loops"]["current"]
+    cur["poles"] = tuple(tuple(np.float64(x) for x in p) for p in cur["poles"])
+    cur["stable"] = np.bool_(True)
+    assert validate_baseline(doc, file="<results>") is doc
+    cur["stable"] = np.float64(1.0)
+    with pytest.raises(ConfigError, match="'loops.current.stable': expected true or false"):
+        validate_baseline(doc, file="<results>")
+
+
+@pytest.mark.parametrize("mutate,path", [
+    (lambda d: d["loops"].pop("velocity"), "loops.velocity"),
+    (lambda d: d["loops"]["velocity"].pop("with_delay"), "loops.velocity.with_delay"),
+    (lambda d: d["loops"]["cylinder"]["branches"]["3"]["margins"].update(gain_margin="6"),
+     "loops.cylinder.branches.3.margins.gain_margin"),
+    (lambda d: d["loops"]["current"].update(poles=[[1.0]]), "loops.current.poles[0]"),
+    (lambda d: d["loops"]["current"].update(dt=0), "loops.current.dt"),
+    (lambda d: d["lmi"].update(status="solved"), "lmi.status"),
+    (lambda d: d["claims"].append(3), "claims[28]"),
+    (lambda d: d["loops"]["current"].update(spectral_radius=10 ** 400), "loops.current.spectral_radius"),
+])
+def test_wrong_members_are_named_by_json_path(mutate, path):
+    doc = json.loads(_TEXT)
+    mutate(doc)
+    with pytest.raises(ConfigError) as exc:
+        validate_baseline(doc, file="b.json")
+    assert f"'{path}'" in str(exc.value) and exc.value.file == "b.json" and exc.value.key == "--baseline", str(exc.value)
+
+
+def test_an_empty_loops_object_does_not_switch_drift_off():
+    with pytest.raises(ConfigError, match="'loops.current' is missing"):
+        validate_baseline({"schema_version": 1, "loops": {}}, file="b.json")

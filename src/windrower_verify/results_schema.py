@@ -19,11 +19,12 @@ from __future__ import annotations
 
 import json
 import math
+import numbers
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
-from .config.domains import MAX_BASELINE_BYTES
+from .config.domains import MAX_BASELINE_BYTES, np_bool
 from .config.errors import ConfigError, read_input_text
 
 __all__ = ["SCHEMA_VERSION", "validate_baseline", "load_baseline", "parse_baseline"]
@@ -74,7 +75,7 @@ class _Num:
         if v is None and self.nullable:
             return
         what = ("a number > 0" if self.positive else "a number") + (" or null" if self.nullable else "")
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
+        if isinstance(v, (bool, np_bool)) or not isinstance(v, numbers.Real):
             raise _Wrong(path, what, v)
         try:
             x = float(v)
@@ -87,7 +88,7 @@ class _Num:
 @dataclass(frozen=True)
 class _Bool:
     def check(self, v: Any, path: str, depth: int) -> None:
-        if not isinstance(v, bool):
+        if not isinstance(v, (bool, np_bool)):
             raise _Wrong(path, "true or false", v)
 
 
@@ -108,7 +109,7 @@ class _List:
     length: int | None = None
 
     def check(self, v: Any, path: str, depth: int) -> None:
-        if not isinstance(v, list):
+        if not isinstance(v, (list, tuple)):
             raise _Wrong(path, "a list" + (f" of {self.length} elements" if self.length else ""), v)
         if self.length is not None and len(v) != self.length:
             raise _Wrong(path, f"a list of {self.length} elements", v)
@@ -122,7 +123,7 @@ class _Obj:
     optional: Mapping[str, Any] = None  # type: ignore[assignment]
 
     def check(self, v: Any, path: str, depth: int) -> None:
-        if not isinstance(v, dict):
+        if not isinstance(v, Mapping):
             raise _Wrong(path or "<document>", "an object", v)
         for k, schema in self.required.items():
             if k not in v:
@@ -139,7 +140,7 @@ class _Map:
     value: Any
 
     def check(self, v: Any, path: str, depth: int) -> None:
-        if not isinstance(v, dict):
+        if not isinstance(v, Mapping):
             raise _Wrong(path, "an object", v)
         for k in v:
             self.value.check(v[k], _join(path, k), depth)
@@ -201,6 +202,9 @@ _DOCUMENT = _Obj(
 def validate_baseline(doc: Any, *, file: str | Path, what: str = "--baseline") -> dict:
     """``doc`` if it is a results document the drift checks can read, else ConfigError.
 
+    Works on a parsed file and on an in-memory document (tuples, numpy numbers and
+    other mappings are accepted where JSON has lists, numbers and objects).
+
     Parameters
     ----------
     doc : object
@@ -218,10 +222,10 @@ def validate_baseline(doc: Any, *, file: str | Path, what: str = "--baseline") -
         of the wrong type.
     """
     src = str(file)
-    if not isinstance(doc, dict) or "schema_version" not in doc or not isinstance(doc.get("loops"), dict):
+    if not isinstance(doc, Mapping) or "schema_version" not in doc or not isinstance(doc.get("loops"), Mapping):
         raise ConfigError(_NOT_RESULTS, file=src, key=what)
     sv = doc["schema_version"]
-    if isinstance(sv, bool) or not isinstance(sv, int) or sv != SCHEMA_VERSION:
+    if isinstance(sv, (bool, np_bool)) or not isinstance(sv, numbers.Integral) or sv != SCHEMA_VERSION:
         raise ConfigError(f"baseline has schema_version {_found(sv)}, this gate reads {SCHEMA_VERSION}",
                           file=src, key=what)
     try:
