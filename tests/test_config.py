@@ -386,3 +386,12 @@ def test_check_size_says_the_limit():
     assert "MAX_GRID_POINTS" in str(exc.value) and f"{D.MAX_GRID_POINTS:,}" in str(exc.value)
     with pytest.raises(ConfigError):
         D.check_size("grid points", float("inf"), D.MAX_GRID_POINTS)
+
+
+def test_byte_order_mark_and_crlf_are_read(tmp_path):
+    f = tmp_path / "bom.toml"
+    f.write_bytes("\ufeff[current]\r\nkpi = 12\r\n".encode("utf-8"))
+    assert load_config(f).current.kpi == 12.0
+    f.write_bytes(b"[current]\nkpi = \xff\n")
+    with pytest.raises(ConfigError, match="not UTF-8"):
+        load_config(f)

@@ -42,7 +42,8 @@ def _kind(mode: int) -> str:
 
 
 def read_input_text(path: str | Path, *, what: str, max_bytes: int, key: str | None = None) -> str:
-    """The UTF-8 text of a regular file of at most ``max_bytes`` bytes, or :class:`ConfigError`.
+    """The UTF-8 text (without a byte-order mark) of a regular file of at most ``max_bytes``
+    bytes, or :class:`ConfigError`.
 
     Parameters
     ----------
@@ -98,7 +99,7 @@ def read_input_text(path: str | Path, *, what: str, max_bytes: int, key: str | N
         os.close(fd)
     data = b"".join(chunks)
     try:
-        return data.decode("utf-8")
+        return data.decode("utf-8-sig")     # a leading byte-order mark is dropped
     except UnicodeDecodeError as exc:
         raise ConfigError(f"{what} file is not UTF-8 text ({exc.reason} at byte {exc.start})",
                           file=p, key=key) from None
