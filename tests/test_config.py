@@ -247,6 +247,7 @@ def test_integers_stay_integers(write):
     ("cylinder = { branch1 = { kcp = 1e9 } }\n", 1, "cylinder.branch1.kcp", "[-100000, 100000]"),
     ("[cylinder]\nsample_time = 0.05\nbranch2 = { kcp = 1, zero = 0.9 }\n", 3, "cylinder.branch2.zero", "Eq. 4"),
     ('"current.kpi" = 3\n', 1, "current.kpi", "quoted key"),
+    ("# a comment\ncurent.kpi = 3\n", 2, "curent", "did you mean 'current'"),
     ("cylinder = { branch1 = { kcp = 1e9 } }\n[current]\nkpi = 'x'\n", 1, "cylinder.branch1.kcp", "[-100000"),
     ("[current]\nkpi = 'x'\n[cylinder.branch1]\nkcp = 1e9\n", 2, "current.kpi", "expected a number"),
 ])

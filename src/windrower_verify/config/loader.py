@@ -240,7 +240,13 @@ def key_lines(text: str) -> dict[str, int]:
 
 
 def _line_of(lines: Mapping[str, int | None], dotted: str) -> int | None:
-    """The key's line, or that of the nearest enclosing key or table (an inline table)."""
+    """The key's line; for a table set only through dotted keys the first line that sets
+    one of its keys; else that of the nearest enclosing key or table (an inline table)."""
+    if lines.get(dotted) is not None:
+        return lines[dotted]
+    under = [n for k, n in lines.items() if n is not None and k.startswith(dotted + ".")]
+    if under:
+        return min(under)
     parts = dotted.split(".")
     for i in range(len(parts), 0, -1):
         n = lines.get(".".join(parts[:i]))
