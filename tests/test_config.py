@@ -282,6 +282,12 @@ def test_cross_key_rule_blames_the_key_the_user_set(write):
     assert exc.value.key == "velocity.sample_time"
 
 
+def test_field_path_is_bounded():
+    with pytest.raises(ConfigError) as exc:
+        load_config(None, ["sim.terrain.segment_length=[10000, 10000, 10000, 1, 1, 1]"])
+    assert exc.value.key == "sim.terrain.segment_length" and "MAX_PATH_LENGTH" in str(exc.value)
+
+
 def test_sim_steps_are_bounded():
     with pytest.raises(ConfigError) as exc:
         load_config(None, ["sim.terrain.duration=3000"])

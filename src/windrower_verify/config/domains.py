@@ -50,6 +50,9 @@ MAX_DELAY_SAMPLES = 100
 MAX_SIM_STEPS = 4_000_000
 #: Most elements of a configuration list (terrain segments, filter coefficients).
 MAX_LIST_LENGTH = 1000
+#: Longest field path, ``sum(sim.terrain.segment_length)`` in m (the simulation tabulates
+#: the terrain every 5 cm over the path out and back; the shipped path is 180 m).
+MAX_PATH_LENGTH = 20_000
 #: Largest configuration or policy file read, in bytes.
 MAX_CONFIG_BYTES = 1 << 20
 #: Largest baseline results document read, in bytes.
@@ -58,7 +61,7 @@ MAX_BASELINE_BYTES = 64 << 20
 MAX_OVERRIDE_CHARS = 4096
 
 LIMITS = {"MAX_GRID_POINTS": MAX_GRID_POINTS, "MAX_DELAY_SAMPLES": MAX_DELAY_SAMPLES,
-          "MAX_SIM_STEPS": MAX_SIM_STEPS, "MAX_LIST_LENGTH": MAX_LIST_LENGTH,
+          "MAX_SIM_STEPS": MAX_SIM_STEPS, "MAX_LIST_LENGTH": MAX_LIST_LENGTH, "MAX_PATH_LENGTH": MAX_PATH_LENGTH,
           "MAX_CONFIG_BYTES": MAX_CONFIG_BYTES, "MAX_BASELINE_BYTES": MAX_BASELINE_BYTES,
           "MAX_OVERRIDE_CHARS": MAX_OVERRIDE_CHARS}
 
@@ -253,12 +256,13 @@ _DECLARED: dict[str, Domain] = {
     "sim.vehicle.sensor_time_constant": real("s", 0.0, 100.0),
     "sim.vehicle.can_delay": real("s", 0.0, 10.0),
     "sim.vehicle.wheelbase": real("m", 0.1, 100.0),
-    "sim.terrain.segment_length": reals("m", 0.0, 1e5, lo_open=True),
+    "sim.terrain.segment_length": reals("m", 0.0, MAX_PATH_LENGTH, lo_open=True),
     "sim.terrain.segment_grade": reals("-", -0.5, 0.5, lo_open=True, hi_open=True),
     "sim.terrain.segment_resistance": reals("-", 0.0, 0.5, hi_open=True),
     "sim.terrain.segment_roughness": reals("-", 0.0, 0.5, hi_open=True),
-    "sim.terrain.roughness_wavelengths": reals("m", 0.0, 1e4, lo_open=True),
-    "sim.terrain.transition_length": real("m", 0.0, 1e4, lo_open=True),
+    "sim.terrain.roughness_wavelengths": reals("m", 0.0, 1e4, lo_open=True, max_len=16),
+    "sim.terrain.transition_length": real("m", 0.0, 100.0, lo_open=True,
+                                          note="grade changes are rounded over at most 100 m"),
     "sim.terrain.target_uncontrolled_error": real("-", 0.0, 1.0, lo_open=True),
     "sim.terrain.reference_speed": real("km/h", 0.1, 60.0),
     "sim.terrain.settle_time": real("s", 0.0, 3600.0),
@@ -493,6 +497,14 @@ _SEGMENTS = tuple(f"sim.terrain.{k}" for k in ("segment_grade", "segment_length"
                                                 "segment_roughness"))
 
 
+def _check_path(v):
+    total = sum(v["sim.terrain.segment_length"])
+    if total > MAX_PATH_LENGTH:
+        return (f"expected a field path of at most {MAX_PATH_LENGTH:,} m (MAX_PATH_LENGTH) in all, "
+                f"found {total:.6g} m")
+    return None
+
+
 def _check_segments(v):
     lens = {k.rsplit(".", 1)[1]: len(v[k]) for k in _SEGMENTS}
     if len(set(lens.values())) > 1:
@@ -520,6 +532,8 @@ RULES: tuple[Rule, ...] = (
          "`sim.vehicle.can_delay` is a whole number (at most 16) of `velocity.sample_time`", _check_can),
     _rule_less("sim.valve.spring_pressure", "sim.valve.supply_pressure"),
     Rule(_SEGMENTS, "the four `sim.terrain.segment_*` lists have one length", _check_segments),
+    Rule(("sim.terrain.segment_length",), f"`sum(sim.terrain.segment_length) <= {MAX_PATH_LENGTH:,}` m "
+         "(MAX_PATH_LENGTH)", _check_path),
     _rule_less("sim.terrain.settle_time", "sim.terrain.duration"),
     Rule(("sim.terrain.duration", "sim.fine_step"),
          f"`sim.terrain.duration / sim.fine_step <= {MAX_SIM_STEPS:,}` (MAX_SIM_STEPS)", _check_steps),
