@@ -174,16 +174,17 @@ def _paths(doc, prefix=()):
 _PATHS = _paths(json.loads(_TEXT))
 
 
+_SHIPPED = json.loads(_TEXT)
+
+
 def _drift_reads(doc):
-    """What the gate's drift code reads from a baseline (it must not raise on a valid one)."""
-    from windrower_verify import gate
-    nums = gate.reported_numbers(doc)
+    """The gate's drift comparison of the shipped document against ``doc`` as the baseline
+    (it must run, never raise, on any baseline that validates)."""
+    from windrower_verify.gate import drift
+    nums = drift.reported_numbers(doc)
     assert nums, "a valid baseline gives drift checks"
-    for path, (kind, value, dt) in nums.items():
-        if kind == "poles":
-            gate._pole_distance(value, value)
-        else:
-            gate._num(value)
+    checks = drift._drift_checks(_SHIPPED, doc, None)
+    assert len(checks) >= len(nums)
     return nums
 
 

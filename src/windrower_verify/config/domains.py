@@ -193,7 +193,8 @@ _DECLARED: dict[str, Domain] = {
     "current.solenoid_pole": real("rad/s", 1e-3, 1e6),
     "current.filter_num": reals("-", -1e12, 1e12, max_len=8),
     "current.filter_den": reals("-", -1e12, 1e12, max_len=8),
-    "current.filter_in_loop": boolean(),
+    "current.plant_gain_rel_uncertainty": _FRACTION,
+    "current.solenoid_pole_rel_uncertainty": _FRACTION,
     # cylinder loop
     "cylinder.sample_time": sample_time(10.0),
     "cylinder.delta1": real("mm", 0.0, 1000.0, lo_open=True),
@@ -238,6 +239,8 @@ _DECLARED: dict[str, Domain] = {
     "specs.min_phase_margin_deg": real("deg", 0.0, 90.0),
     "specs.damping_tolerance": real("-", 0.0, 0.5),
     "specs.settling_tolerance": real("-", 0.0, 1.0, note="a fraction of the settling-time spec"),
+    "specs.cylinder_tracking_mm": real("mm", 0.0, 100.0, lo_open=True),
+    "specs.velocity_steady_state_error": real("-", 0.0, 1.0, note="a fraction of the setpoint"),
     "specs.model": choice("paper", "hardware"),
     # the reference implementation (plant.toml)
     "sim.fine_step": real("s", 1e-5, 1e-2),
@@ -277,7 +280,7 @@ _DECLARED: dict[str, Domain] = {
 }
 
 #: Keys declared ahead of the shipped files (names fixed by the interface's additions).
-ANNOUNCED = frozenset({"specs.model"})
+ANNOUNCED: frozenset[str] = frozenset()
 
 DOMAINS: Mapping[str, Domain] = dict(sorted(_DECLARED.items()))
 
@@ -433,6 +436,28 @@ def _rule_valve(side: str) -> Rule:
     return Rule((ks[2], ks[1], ks[3], ks[0]), f"`{' < '.join(ks)}` (Fig. 7)", check)
 
 
+#: (key, relative uncertainty key): the declared uncertainty box ``key * (1 +/- rel)``, which
+#: the robust analyses and the Monte-Carlo campaign evaluate, must lie in the key's domain.
+UNCERTAIN = (("current.plant_gain", "current.plant_gain_rel_uncertainty"),
+             ("current.solenoid_pole", "current.solenoid_pole_rel_uncertainty"),
+             ("cylinder.plant.ka1", "cylinder.plant.ka1_rel_uncertainty"),
+             ("cylinder.plant.kb1", "cylinder.plant.ka1_rel_uncertainty"),
+             ("cylinder.plant.ka3", "cylinder.plant.ka3_rel_uncertainty"),
+             ("velocity.delay", "velocity.delay_rel_uncertainty"))
+
+
+def _rule_box(key: str, rel_key: str) -> Rule:
+    def check(v):
+        d = _DECLARED[key]
+        x, r = v[key], v[rel_key]
+        lo, hi = x * (1 - r), x * (1 + r)
+        if not (d.contains(lo) and d.contains(hi)):
+            return (f"expected the uncertainty box {key} * (1 +/- {rel_key}) inside {_bound_text(d)}, "
+                    f"found [{lo:.6g}, {hi:.6g}] from {key} = {x!r}")
+        return None
+    return Rule((key, rel_key), f"`{key} * (1 +/- {rel_key})` lies in `{key}`'s domain", check)
+
+
 def _check_filter(v):
     num, den = v["current.filter_num"], v["current.filter_den"]
     if len(den) < len(num) or den[0] == 0:
@@ -522,6 +547,7 @@ RULES: tuple[Rule, ...] = (
     _rule_valve("b"),
     _rule_less("cylinder.delta2", "cylinder.valve.uc_max", " (a control deadband below the output limit)"),
     _rule_less("cylinder.delta3", "cylinder.valve.uc_max", " (a control deadband below the output limit)"),
+    *(_rule_box(k, r) for k, r in UNCERTAIN),
     Rule(("velocity.delay", "velocity.sample_time", "velocity.delay_rel_uncertainty"),
          f"`velocity.delay * (1 + velocity.delay_rel_uncertainty) / velocity.sample_time <= {MAX_DELAY_SAMPLES}` "
          "(MAX_DELAY_SAMPLES)", _check_delay_samples),
