@@ -402,3 +402,15 @@ def test_byte_order_mark_and_crlf_are_read(tmp_path):
     f.write_bytes(b"[current]\nkpi = \xff\n")
     with pytest.raises(ConfigError, match="not UTF-8"):
         load_config(f)
+
+
+@pytest.mark.parametrize("item,key", [
+    ("current.plant_gain=1000", "current.plant_gain"),            # 1000 * 1.2 leaves (0, 1000]
+    ("current.solenoid_pole=1e6", "current.solenoid_pole"),
+    ("cylinder.plant.ka3=1e-9", "cylinder.plant.ka3"),           # 1e-9 * 0.5 is below the bound
+])
+def test_uncertainty_box_lies_in_the_domain(item, key):
+    with pytest.raises(ConfigError) as exc:
+        load_config(None, [item])
+    assert exc.value.key == key and "uncertainty box" in str(exc.value), str(exc.value)
+    assert load_config(None, ["cylinder.plant.ka1_rel_uncertainty=0.99"])   # 0.0557 * 0.01 is inside
