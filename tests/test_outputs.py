@@ -60,7 +60,7 @@ def test_atomic_write_replaces_whole_and_leaves_no_temporary(tmp_path):
     outputs.atomic_write_text(f, "old\n")
     outputs.atomic_write_text(f, "new\n")
     assert f.read_text() == "new\n"
-    assert oct(f.stat().st_mode & 0o777) != oct(0o600) or os.umask(0o022) == 0o077
+    assert f.stat().st_mode & 0o777 == 0o666 & ~outputs._umask()      # not mkstemp's 0o600
     with pytest.raises(RuntimeError):
         with outputs.atomic_path(f) as tmp:
             tmp.write_text("partial")
