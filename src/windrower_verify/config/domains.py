@@ -102,6 +102,7 @@ def check_size(what: str, n: float, limit: int, *, file: str | None = None, key:
 # --------------------------------------------------------------------------- domains
 
 REAL, INTEGER, BOOLEAN, CHOICE, REAL_LIST = "real", "integer", "boolean", "choice", "list of reals"
+STRING, WORDS, KEY = "string", "words", "config key"
 
 
 @dataclass(frozen=True)
@@ -124,10 +125,11 @@ class Domain:
     max_len: int = MAX_LIST_LENGTH
     note: str = ""
     noun: str = ""               # what the value is, in messages (default from the bounds)
+    suffix: str = ""             # KEY: the named key must end so (e.g. "_rel_uncertainty")
 
     def interval(self) -> str:
         """The bounds as text, e.g. ``"(0, 1000]"``; ``""`` for kinds without bounds."""
-        if self.kind in (BOOLEAN, CHOICE):
+        if self.kind in (BOOLEAN, CHOICE, STRING, WORDS, KEY):
             return ""
         lo = "-inf" if self.lo is None else _g(self.lo)
         hi = "inf" if self.hi is None else _g(self.hi)
@@ -139,6 +141,12 @@ class Domain:
             return "boolean"
         if self.kind == CHOICE:
             return "one of " + ", ".join(f'`"{c}"`' for c in self.choices)
+        if self.kind == STRING:
+            return f"text of at most {self.max_len} characters"
+        if self.kind == WORDS:
+            return "space-separated, some of " + ", ".join(f"`{c}`" for c in self.choices)
+        if self.kind == KEY:
+            return "a configuration key" + (f" ending in `{self.suffix}`" if self.suffix else "")
         if self.kind == REAL_LIST:
             return f"{self.min_len} to {self.max_len} elements, each in {self.interval()}"
         return self.interval()
@@ -176,6 +184,18 @@ def choice(*options: str, note: str = "") -> Domain:
     return Domain(CHOICE, choices=tuple(options), note=note)
 
 
+def text(max_len: int = 80) -> Domain:
+    return Domain(STRING, max_len=max_len)
+
+
+def words(*options: str) -> Domain:
+    return Domain(WORDS, choices=tuple(options))
+
+
+def key_name(suffix: str = "") -> Domain:
+    return Domain(KEY, suffix=suffix)
+
+
 def reals(unit: str, lo: float | None, hi: float | None, *, lo_open: bool = False, hi_open: bool = False,
           min_len: int = 1, max_len: int = MAX_LIST_LENGTH, note: str = "") -> Domain:
     return Domain(REAL_LIST, unit, lo, hi, lo_open, hi_open, min_len=min_len, max_len=max_len, note=note)
@@ -183,6 +203,13 @@ def reals(unit: str, lo: float | None, hi: float | None, *, lo_open: bool = Fals
 
 _FRACTION = real("-", 0.0, 1.0, hi_open=True)
 _EQ4 = "Eq. 4: Ccp(z) = Kcp (z + bcp)/(z + acp) with -1 <= acp < bcp <= 1, i.e. -1 <= zero < pole <= 1"
+
+_EXPERIMENTS = ("speed-step", "cylinder-step", "current-step", "field")
+_FALSIFY_KEYED = ("ka1", "kb1", "ka3", "area_ratio", "i_ap", "i_at", "i_bp", "i_bt", "delay", "current_plant_gain",
+                  "solenoid_pole")
+_FALSIFY_DIMS = ("v_from", "v_size", "v_direction", "v_step_time", "y_from", "y_size", "y_direction",
+                 "y_step_time", "i_from", "i_size", "i_direction", "i_step_time", "roughness_scale",
+                 "wavelength_scale", "grade_scale", "terrain_scale") + _FALSIFY_KEYED
 
 _DECLARED: dict[str, Domain] = {
     # current loop (paper.toml)
@@ -277,6 +304,33 @@ _DECLARED: dict[str, Domain] = {
     "montecarlo.cracking_current_rel_uncertainty": _FRACTION,
     "montecarlo.area_ratio_rel_uncertainty": _FRACTION,
     "montecarlo.terrain_scale_rel_uncertainty": _FRACTION,
+    # the falsification search (falsify.toml)
+    "falsify.budget": integer("simulations", 1, 100_000),
+    "falsify.warmup": integer("simulations", 0, 100_000),
+    "falsify.sigma0": real("-", 0.0, 1.0, lo_open=True, note="a fraction of each bound's width"),
+    "falsify.popsize": integer("-", 0, 10_000, note="0: CMA-ES's default"),
+    "falsify.field_excursion": real("s", 0.0, 600.0),
+    "falsify.speed_step.hold": real("s", 0.0, 600.0, lo_open=True),
+    "falsify.cylinder_step.hold": real("s", 0.0, 600.0, lo_open=True),
+    "falsify.cylinder_step.settle": real("s", 0.0, 600.0),
+    "falsify.cylinder_step.skip": real("s", 0.0, 600.0),
+    "falsify.current_step.hold": real("s", 0.0, 60.0, lo_open=True),
+    "falsify.current_step.dither_amplitude": real("A", 0.0, 10.0),
+    **{f"falsify.space.{name}.{end}": real(unit, lo, hi)
+       for name, unit, lo, hi in (("v_from", "km/h", 0.0, 60.0), ("v_size", "km/h", 0.0, 60.0),
+                                  ("v_direction", "-", 0.0, 1.0), ("v_step_time", "s", 0.0, 600.0),
+                                  ("y_from", "mm", -1000.0, 1000.0), ("y_size", "mm", 0.0, 1000.0),
+                                  ("y_direction", "-", 0.0, 1.0), ("y_step_time", "s", 0.0, 600.0),
+                                  ("i_from", "A", -10.0, 10.0), ("i_size", "A", 0.0, 10.0),
+                                  ("i_direction", "-", 0.0, 1.0), ("i_step_time", "s", 0.0, 60.0),
+                                  ("roughness_scale", "-", 0.0, 10.0), ("wavelength_scale", "-", 0.01, 100.0),
+                                  ("grade_scale", "-", 0.0, 4.0))
+       for end in ("low", "high")},
+    **{f"falsify.space.{name}.unit": text() for name in _FALSIFY_DIMS},
+    **{f"falsify.space.{name}.experiments": words(*_EXPERIMENTS) for name in _FALSIFY_DIMS},
+    **{f"falsify.space.{name}.key": key_name() for name in _FALSIFY_KEYED},
+    **{f"falsify.space.{name}.relative_to": key_name("_rel_uncertainty")
+       for name in _FALSIFY_KEYED + ("terrain_scale",)},
 }
 
 #: Keys declared ahead of the shipped files (names fixed by the interface's additions).
@@ -312,7 +366,8 @@ def _found(v: Any) -> str:
 
 def type_name(d: Domain) -> str:
     return {REAL: "a number", INTEGER: "an integer", BOOLEAN: "a boolean (true or false)",
-            CHOICE: "a string", REAL_LIST: "a list of real numbers"}[d.kind]
+            CHOICE: "a string", REAL_LIST: "a list of real numbers", STRING: "a string", WORDS: "a string",
+            KEY: "a configuration key (a string)"}[d.kind]
 
 
 def _bound_text(d: Domain) -> str:
@@ -336,6 +391,21 @@ def check_value(key: str, value: Any, d: Domain | None = None) -> Any:
     if d.kind == CHOICE:
         if not isinstance(value, str) or value not in d.choices:
             raise ValueError(f"expected one of {', '.join(repr(c) for c in d.choices)}, found {_found(value)}")
+        return value
+    if d.kind == STRING:
+        if not isinstance(value, str) or len(value) > d.max_len:
+            raise ValueError(f"expected text of at most {d.max_len} characters, found {_found(value)}")
+        return value
+    if d.kind == WORDS:
+        parts = value.split() if isinstance(value, str) else None
+        if not parts or any(w not in d.choices for w in parts):
+            raise ValueError(f"expected space-separated names among {', '.join(d.choices)}, found {_found(value)}")
+        return value
+    if d.kind == KEY:
+        from .loader import _defaults_flat
+        if not isinstance(value, str) or value not in _defaults_flat() or not value.endswith(d.suffix):
+            what = "a configuration key" + (f" ending in {d.suffix!r}" if d.suffix else "")
+            raise ValueError(f"expected {what}, found {_found(value)}")
         return value
     if d.kind == REAL_LIST:
         if not isinstance(value, (list, tuple)):
@@ -424,6 +494,14 @@ def _rule_less(a: str, b: str, why: str = "") -> Rule:
     return Rule((a, b), f"`{a} < {b}`{why}", check)
 
 
+def _rule_less_equal(a: str, b: str, why: str = "") -> Rule:
+    def check(v):
+        if not v[a] <= v[b]:
+            return f"expected {a} <= {b}{why}, found {v[a]!r} > {v[b]!r}"
+        return None
+    return Rule((a, b), f"`{a} <= {b}`{why}", check)
+
+
 def _rule_valve(side: str) -> Rule:
     ks = tuple(f"cylinder.valve.i_{side}{k}" for k in ("t_min", "t", "p", "p_max"))
 
@@ -456,6 +534,16 @@ def _rule_box(key: str, rel_key: str) -> Rule:
                     f"found [{lo:.6g}, {hi:.6g}] from {key} = {x!r}")
         return None
     return Rule((key, rel_key), f"`{key} * (1 +/- {rel_key})` lies in `{key}`'s domain", check)
+
+
+def _rule_steps(key: str) -> Rule:
+    def check(v):
+        n = v[key] / v["sim.fine_step"]
+        if n > MAX_SIM_STEPS:
+            return (f"expected {key} / sim.fine_step <= {MAX_SIM_STEPS:,} steps (MAX_SIM_STEPS), "
+                    f"found {v[key]!r} / {v['sim.fine_step']!r} = {n:.6g}")
+        return None
+    return Rule((key, "sim.fine_step"), f"`{key} / sim.fine_step <= {MAX_SIM_STEPS:,}` (MAX_SIM_STEPS)", check)
 
 
 def _check_filter(v):
@@ -565,6 +653,14 @@ RULES: tuple[Rule, ...] = (
          f"`sim.terrain.duration / sim.fine_step <= {MAX_SIM_STEPS:,}` (MAX_SIM_STEPS)", _check_steps),
     Rule(("sim.current.dither_frequency", "sim.fine_step"),
          "`sim.current.dither_frequency <= 1 / (2 sim.fine_step)`", _check_dither),
+    _rule_less_equal("falsify.warmup", "falsify.budget", " (the warm-up is part of the budget)"),
+    _rule_less("falsify.cylinder_step.settle", "falsify.cylinder_step.hold"),
+    _rule_less("falsify.cylinder_step.skip", "falsify.cylinder_step.hold"),
+    *(_rule_steps(f"falsify.{k}.hold") for k in ("speed_step", "cylinder_step", "current_step")),
+    *(_rule_less_equal(f"falsify.space.{name}.low", f"falsify.space.{name}.high")
+      for name in ("v_from", "v_size", "v_direction", "v_step_time", "y_from", "y_size", "y_direction",
+                   "y_step_time", "i_from", "i_size", "i_direction", "i_step_time", "roughness_scale",
+                   "wavelength_scale", "grade_scale")),
 )
 
 
