@@ -168,8 +168,8 @@ def test_centre_of_the_key_columns_is_the_configured_plant():
 
 
 def test_bad_search_space_is_a_config_error():
-    p = default_params().with_overrides({"falsify.space.v_from.low": 20.0})
     with pytest.raises(ConfigError, match="falsify.space.v_from.high"):
+        p = default_params().with_overrides({"falsify.space.v_from.low": 20.0})
         space.search_space(p, "speed-step")
 
 
