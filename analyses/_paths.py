@@ -5,7 +5,9 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-FIGURES = ROOT / "reports" / "figures"
+#: The scripts' figures live beside them: ``reports/`` is the report of the shipped design,
+#: replaced whole (atomically) by ``windrower-verify report``.
+FIGURES = ROOT / "analyses" / "figures"
 
 
 def run(doc: str, draw) -> int:

@@ -217,8 +217,9 @@ def test_root_isolation_when_acb_roots_gives_up(params):
 
 
 def test_unstable_at_every_gain_is_empty(params):
-    p = params.with_overrides({"cylinder.branch2.pole": 1.0, "cylinder.branch2.zero": -0.5})
-    for name in ("cylinder.branch2.A", "cylinder.branch2.B"):
+    p = params.with_overrides({"cylinder.branch2.pole": 1.0, "cylinder.branch2.zero": -0.5,
+                               "cylinder.branch3.pole": 1.0, "cylinder.branch3.zero": -0.5})
+    for name in ("cylinder.branch2.A", "cylinder.branch3.B"):  # the regions each branch drives
         gi = er.gain_interval(p, name)
         assert gi.empty and gi.unstable_at_every_gain and gi.stable_intervals == ()
         assert gi.lower is None and gi.upper is None and gi.methods == (None, None)

@@ -74,6 +74,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", metavar="KEY=VALUE", action="append", default=[],
                    help="override one config key by its dotted name (repeatable)")
     p.add_argument("--baseline", metavar="PATH", help="a results.json to compare every reported number with")
+    p.add_argument("--policy", metavar="FILE", help="the gate's thresholds (a TOML file with a [specs] table only); "
+                                                    "a gain file or --set may not set specs.*")
     p.add_argument("--junit", metavar="PATH", help="write JUnit XML, one testcase per check")
     p.add_argument("--summary", metavar="PATH", help="write a Markdown summary (also appended to $GITHUB_STEP_SUMMARY)")
     p.add_argument("--json", metavar="PATH", help="write the results document with its checks")
@@ -160,15 +162,16 @@ def cmd_claims(args) -> int:
 def cmd_rlocus(args) -> int:
     from .analysis.rootlocus import loop_name, plot_root_locus
 
+    from .outputs import atomic_path, check_output_path
+
     params = _params(args)
-    out = Path(args.out)
-    if out.suffix not in (".svg", ".png"):
-        raise UsageError(f"rlocus: --out must end in .svg or .png, found {out.name!r}")
+    out = check_output_path(args.out, suffixes=(".svg", ".png"), what="--out")
     try:
         name = loop_name(params, args.loop, branch=args.branch, region=args.region, variant=args.variant)
     except ValueError as exc:
         raise UsageError(f"rlocus: {exc}") from None
-    plot_root_locus(params, name, out)
+    with atomic_path(out) as tmp:
+        plot_root_locus(params, name, tmp)
     print(f"wrote {out} ({name})")
     return 0
 
@@ -184,20 +187,22 @@ def cmd_gate(args) -> int:
     from .gate import load_baseline, run_gate
     from .gate.outputs import github_annotations, print_table, write_junit, write_results_json, write_summary
 
+    from .outputs import check_output_path
+
     t0 = time.perf_counter()
     file = getattr(args, "file", None)
     sets = list(getattr(args, "set", None) or [])
-    params = load_config(file, sets)
+    # the gain file under test cannot relax its own gate: thresholds come from the shipped
+    # design or from --policy, and a gain file or --set that touches specs.* is rejected
+    params = load_config(file, sets, allow_specs=False, policy=getattr(args, "policy", None))
     baseline = None
     if getattr(args, "baseline", None):
         baseline = load_baseline(args.baseline)
+    suffixes = {"junit": None, "summary": None, "json": (".json",)}
     for opt in ("junit", "summary", "json"):
         target = getattr(args, opt, None)
         if target:
-            parent = Path(target).resolve().parent
-            if not parent.is_dir():
-                raise ConfigError(f"the directory {str(parent)!r} for --{opt} does not exist", file=str(target),
-                                  key=f"--{opt}")
+            check_output_path(target, suffixes=suffixes[opt], what=f"--{opt}")
     from .results import build_results
     # without a baseline the gate needs only what it checks (no claims ledger, no per-region
     # arguments, no LMI side studies); with one, every number for drift
@@ -285,16 +290,18 @@ def cmd_simulate(args) -> int:
         raise UsageError(f"simulate: unknown scenario {args.scenario!r}{hint}; known: {', '.join(sim.SCENARIOS)}")
     if not args.out:
         raise UsageError("simulate: --out FILE.csv is required")
-    if Path(args.out).suffix != ".csv":
-        raise UsageError(f"simulate: --out must end in .csv, found {Path(args.out).name!r}")
-    if args.plot and Path(args.plot).suffix not in (".png", ".svg"):
-        raise UsageError(f"simulate: --plot must end in .png or .svg, found {Path(args.plot).name!r}")
+    from .outputs import atomic_path, check_output_path
+    check_output_path(args.out, suffixes=(".csv",), what="--out")
+    if args.plot:
+        check_output_path(args.plot, suffixes=(".png", ".svg"), what="--plot")
     params = _params(args)
     result = sim.run_scenario(params, args.scenario)
-    sim.write_csv(result, args.out)
+    with atomic_path(args.out) as tmp:
+        sim.write_csv(result, tmp)
     msg = f"wrote {args.out}"
     if args.plot:
-        sim.plot_scenario(result, args.plot)
+        with atomic_path(args.plot, what="--plot") as tmp:
+            sim.plot_scenario(result, tmp)
         msg += f" and {args.plot}"
     print(msg)
     return 0
@@ -317,6 +324,10 @@ def cmd_sweep(args) -> int:
     from .analysis.rootlocus import loop_name
     from .analysis.sweep import cmd_sweep as run_sweep
 
+    from .outputs import check_output_path
+    check_output_path(args.out, suffixes=(".npz", ".json"), what="--out")
+    if args.plot:
+        check_output_path(args.plot, suffixes=(".png", ".svg"), what="--plot")
     params = _params(args)
     loop = args.loop
     if loop in LOOPS:
@@ -356,7 +367,9 @@ def main(argv: list[str] | None = None) -> int:
             args = parser.parse_args(argv)
         except SystemExit as exc:  # --help, --version
             return int(exc.code or 0)
-        return COMMANDS[args.command](args)
+        from .outputs import exit_on_signals
+        with exit_on_signals():
+            return COMMANDS[args.command](args)
     except (ConfigError, UsageError) as exc:
         sys.stderr.write(f"error: {exc}\n")
         return 2

@@ -46,6 +46,9 @@ def run_gate(params: Params | None, *, results: Mapping, config_path: str | Path
     """
     if isinstance(baseline, (str, Path)):
         baseline = load_baseline(baseline)
+    elif baseline is not None:
+        from ..results_schema import validate_baseline
+        baseline = validate_baseline(baseline, file="<baseline>")
     if params is None:
         specs = (results.get("config") or {}).get("specs") or {}
     else:
@@ -71,7 +74,11 @@ def run_gate(params: Params | None, *, results: Mapping, config_path: str | Path
     checks.extend(_validation_checks(results))
     checks.extend(_falsify_checks(results, replay_file))
     if baseline is not None:
-        checks.extend(_drift_checks(results, baseline, blame))
+        drift = _drift_checks(results, baseline, blame)
+        if not drift:
+            drift = [Check("drift", FAIL, "the baseline yields no drift check: a comparison that compares nothing "
+                           "does not pass")]
+        checks.extend(drift)
     checks = mark_derived(checks)
     if not checks:
         checks.append(Check("gate.no_checks", FAIL, "no check ran: a gate that checks nothing does not pass"))

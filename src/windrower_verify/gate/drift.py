@@ -180,30 +180,8 @@ def _pole_distance(a, b) -> float | None:
 
 
 def load_baseline(path: str | Path) -> dict:
-    """A baseline results document, or ConfigError (exit 2) naming the file."""
-    p = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError("baseline file not found", file=p, key="--baseline") from None
-    except IsADirectoryError:
-        raise ConfigError("baseline is a directory, expected a results.json file", file=p, key="--baseline") from None
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"baseline is not UTF-8 text ({exc.reason})", file=p, key="--baseline") from None
-    except OSError as exc:
-        raise ConfigError(f"baseline cannot be read ({exc.strerror})", file=p, key="--baseline") from None
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ConfigError(f"baseline is not JSON: {exc.msg} (column {exc.colno})", file=p, line=exc.lineno,
-                          key="--baseline") from None
-    if not isinstance(doc, dict) or "schema_version" not in doc or not isinstance(doc.get("loops"), dict):
-        raise ConfigError("baseline is not a results document (expected a JSON object with 'schema_version' "
-                          "and 'loops', as written by 'windrower-verify analyze --json' or 'report')",
-                          file=p, key="--baseline")
-    if doc["schema_version"] != 1:
-        raise ConfigError(f"baseline has schema_version {doc['schema_version']!r}, this gate reads 1",
-                          file=p, key="--baseline")
-    return doc
-
-
+    """A baseline results document, validated against the results schema before use
+    (:func:`windrower_verify.results_schema.load_baseline`): ConfigError (exit 2) naming the
+    file and the first wrong member."""
+    from ..results_schema import load_baseline as _load
+    return _load(path)

@@ -107,7 +107,8 @@ def _junit_text(c: Check) -> str:
 
 
 def write_junit(res: GateResult, path: str | Path, *, elapsed: float = 0.0) -> None:
-    Path(path).write_bytes(junit_xml(res, elapsed=elapsed))
+    from ..outputs import atomic_write_bytes
+    atomic_write_bytes(path, junit_xml(res, elapsed=elapsed), what="--junit")
 
 
 def _md_cell(s: str) -> str:
@@ -137,8 +138,12 @@ def summary_markdown(res: GateResult) -> str:
 
 def write_summary(res: GateResult, path: str | Path, *, append: bool = False) -> None:
     text = summary_markdown(res)
-    with open(path, "a" if append else "w", encoding="utf-8") as f:
-        f.write(text)
+    if append:
+        with open(path, "a", encoding="utf-8") as f:
+            f.write(text)
+        return
+    from ..outputs import atomic_write_text
+    atomic_write_text(path, text, what="--summary")
 
 
 def _esc_data(s: str) -> str:

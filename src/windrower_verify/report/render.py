@@ -480,13 +480,8 @@ def write_report(results: dict, out_dir, figures: dict) -> None:
     md = env.get_template("report.md.j2").render(v=view)
     (out / "index.html").write_text(html, encoding="utf-8")
     (out / "report.md").write_text(md, encoding="utf-8")
-    try:
-        from ..results import write_json
-    except ImportError:  # pragma: no cover - results.py always ships with the package
-        (out / "results.json").write_text(json.dumps(results, sort_keys=True, indent=2, allow_nan=False) + "\n",
-                                          encoding="utf-8")
-    else:
-        write_json(results, out / "results.json")
+    from ..results import write_json
+    write_json(results, out / "results.json")
 
 
 # --------------------------------------------------------------------------- figures
@@ -680,14 +675,22 @@ def _robustness_figure(results: Mapping, fig_dir: Path, step) -> dict:
     return figs
 
 
+REPORT_ENTRIES = ("index.html", "report.md", "results.json", "figures")
+
+
 def render_report(results: Mapping, out_dir, *, progress=None) -> None:
     """Draw the figures from the results document and write the report into ``out_dir``
-    (``results`` must carry ``figure_data`` and, for the gate table, ``checks``)."""
-    import tempfile
+    (``results`` must carry ``figure_data`` and, for the gate table, ``checks``).
 
-    with tempfile.TemporaryDirectory(prefix="wv-figs-") as tmp:
+    The report is written into a sibling directory and swapped in whole, so that a kill at
+    any moment leaves the previous report or the new one (:func:`outputs.atomic_directory`);
+    the figures' temporary directory is removed on every exit path."""
+    from ..outputs import atomic_directory, temporary_directory
+
+    with temporary_directory("wv-figs-") as tmp:
         figures = collect_figures(results, tmp, progress=progress)
-        write_report(dict(results), out_dir, figures)
+        with atomic_directory(out_dir, allowed=REPORT_ENTRIES, what="--out") as new:
+            write_report(dict(results), new, figures)
 
 
 def cmd_report(params, out_dir, *, pinned_versions: dict | None = None) -> int:
@@ -698,8 +701,10 @@ def cmd_report(params, out_dir, *, pinned_versions: dict | None = None) -> int:
     staleness test regenerates the committed report with the versions it records, so
     that only a change of code or configuration makes it stale)."""
     from ..gate import run_gate
+    from ..outputs import check_output_dir
     from ..results import build_results
 
+    check_output_dir(out_dir, allowed=REPORT_ENTRIES, what="--out")  # before the work, not after
     bar = _Progress(total=42)
     try:
         bar.step("results (every analysis)")
