@@ -85,3 +85,14 @@ def test_identification_helpers():
     step = np.where(t >= 5.0, 2.0, 1.0)
     ys = identify.simulate_fopdt(t, step, 6.0, 0.85, 0.15, y0=6.0, u0=1.0)
     assert identify.tangent_delay(t, ys, 5.0) == pytest.approx(0.15, abs=0.02)
+
+
+def test_an_unstable_current_loop_is_described_not_measured():
+    """Kpi = 60 (above both bounds): the entries say the model diverges and what the
+    implementation does, with no overshoot or settling figure, and agree on instability."""
+    p = default_params().with_overrides({"current.kpi": 60.0})
+    by = {e.id: e for e in validation.current_entries(validation.runs_for(p))}
+    for tag in ("CUR-STEP-POLES", "CUR-STEP-FILTER"):
+        e = by[tag]
+        assert "unstable, the response diverges (spectral radius" in e.analysis and "%" not in e.analysis
+        assert "does not settle" in e.simulation and e.agrees is True

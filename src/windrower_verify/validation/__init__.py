@@ -217,6 +217,20 @@ def current_entries(runs: Runs) -> list[ValidationEntry]:
                 else "Eq. 3 on the exact ZOH of Gf(s)Gs(s) (the hardware keeps the filter)")
         note = (f"0.5 A step on solenoid A, dither off; max deviation of the sampled measured current "
                 f"from the model's step response {dev:.2e} of the step (tolerance {LINEAR_MATCH_TOL:g}).")
+        rho = float(np.max(np.abs(poles)))
+        if rho >= 1.0:
+            # an unstable loop has no overshoot or settling time: say what the response does
+            tail = i_sim[-20:]
+            settles = converges(i_sim - 0.5, 1e-3 * 0.5)
+            ptp = float(np.ptp(tail)) if np.all(np.isfinite(tail)) else math.inf
+            out.append(_entry(
+                tag, f"{what}: poles {pole_txt}: unstable, the response diverges (spectral radius {rho:.3f})",
+                ("settles" if settles else
+                 f"does not settle: it oscillates with {ptp:.3g} A peak to peak over the last 20 samples "
+                 "(bounded by the PWM's saturated coil voltage)" if math.isfinite(ptp) and ptp < 10 else
+                 "does not settle: the response diverges"),
+                not settles, "agrees = the implementation does not settle either; " + note))
+            continue
         out.append(_entry(
             tag,
             f"{what}: poles {pole_txt}, overshoot {os_mod:.1%}, 5% settling {_pole_settling(poles, model.dt):.3f} s (pole radius)",
