@@ -60,8 +60,9 @@ __all__ = ["SweepResult", "sweep", "loop_keys", "loop_names", "gain_key", "loop_
 
 #: Points per chunk (whole rows of axis0): small enough to stay in cache.
 CHUNK_POINTS = 1 << 16
-#: Largest grid: the result arrays (9 bytes a point) must fit in memory.
-MAX_POINTS = 500_000_000
+#: Largest grid (the configuration's declared limit; the result arrays and the per-chunk
+#: coefficient arrays must fit in memory).
+from ..config.domains import MAX_GRID_POINTS as MAX_POINTS  # noqa: E402
 
 _LIST_KEYS = ("current.filter_num", "current.filter_den")  # polynomial coefficients, not sweepable
 
@@ -432,9 +433,9 @@ def _validate_grids(params: Params, loop: str, grids) -> None:
             raise ConfigError(f"expected LO == HI for a single point, found {lo!r} and {hi!r}",
                               file="--grid", key=key)
     total = math.prod(int(g[3]) for g in grids)
-    if total > MAX_POINTS:
-        raise ConfigError(f"expected at most {MAX_POINTS:.0e} grid points in all, found {total:.3g}",
-                          file="--grid", key=grids[-1][0])
+    from ..config.domains import check_size
+    check_size("grid points", total, MAX_POINTS, file="--grid", key=grids[-1][0],
+               hint="use a coarser grid or sweep in pieces")
     # every corner of the grid must be a valid configuration (the domains are convex)
     corners = [[]]
     for key, lo, hi, _ in grids:
