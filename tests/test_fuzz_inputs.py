@@ -282,3 +282,47 @@ def test_wrong_members_are_named_by_json_path(mutate, path):
 def test_an_empty_loops_object_does_not_switch_drift_off():
     with pytest.raises(ConfigError, match="'loops.current' is missing"):
         validate_baseline({"schema_version": 1, "loops": {}}, file="b.json")
+
+
+# --------------------------------------------------------------------------- the gate in-process
+
+_LEAVES = st.one_of(st.none(), st.booleans(), st.integers(-10**6, 10**6),
+                    st.floats(allow_nan=False, allow_infinity=False, width=32), st.text(max_size=5),
+                    st.lists(st.none(), max_size=2), st.just([]), st.just({}))
+
+
+def _paths(doc, prefix=()):
+    if isinstance(doc, dict):
+        for k, v in doc.items():
+            if k in ("figure_data", "robustness", "config", "assumptions", "claims"):
+                continue
+            yield prefix + (k,)
+            yield from _paths(v, prefix + (k,))
+    elif isinstance(doc, list):
+        for i, v in enumerate(doc[:3]):
+            yield prefix + (i,)
+            yield from _paths(v, prefix + (i,))
+
+
+@settings(max_examples=40, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_fuzz_gate_over_mutated_documents(shipped_results, params, data):
+    """The gate over a results document with members replaced by wrong types or values:
+    never an exception, an exit code 0 or 1, and 0 only when every gated check passes."""
+    import copy
+    from windrower_verify import gate as G
+    doc = copy.deepcopy(shipped_results)
+    paths = sorted(_paths(doc), key=str)
+    for path in data.draw(st.lists(st.sampled_from(paths), min_size=1, max_size=4)):
+        node = doc
+        try:
+            for k in path[:-1]:
+                node = node[k]
+            node[path[-1]] = data.draw(_LEAVES)
+        except (KeyError, IndexError, TypeError):
+            continue
+    res = G.run_gate(params, results=doc)
+    assert res.exit_code in (0, 1)
+    gated = [c for c in res.checks if c.status != "info"]
+    assert (res.exit_code == 0) == (bool(gated) and all(c.status == "pass" for c in gated))
