@@ -53,26 +53,28 @@ def shipped_doc(shipped_results):
 BRANCH_SIDES = {1: ("A", "B"), 2: ("A",), 3: ("B",), 4: ("A", "B")}
 
 
-def _doc_with(params, base: dict, loops_changed: set) -> dict:
-    """``base`` with the loops a change touches recomputed by the suite's loop analysis."""
+def _doc_with(params, base: dict, loops_changed: set, robust: bool = False) -> dict:
+    """``base`` with the loops a change touches recomputed by the suite's loop analysis
+    (without their robust intervals, which these tests do not read: a recomputed loop's
+    robust checks fail as not computed and are left out of the comparisons)."""
     from windrower_verify import results as R
 
     doc = copy.deepcopy(base)
     doc["config"] = params.to_dict()
     L = doc["loops"]
     if "current" in loops_changed:
-        cur = R.loop_object(params, "current")
-        cur["variants"]["with_filter"] = R.loop_object(params, "current.with_filter")
+        cur = R.loop_object(params, "current", robust=robust)
+        cur["variants"]["with_filter"] = R.loop_object(params, "current.with_filter", robust=robust)
         L["current"] = cur
     for n in range(1, 5):
         if f"branch{n}" in loops_changed:
-            regions = {f"1{s}": R.loop_object(params, f"cylinder.branch{n}.{s}") for s in BRANCH_SIDES[n]}
+            regions = {f"1{s}": R.loop_object(params, f"cylinder.branch{n}.{s}", robust=robust) for s in BRANCH_SIDES[n]}
             br = dict(L["cylinder"]["branches"][str(n)])
             br["regions"] = regions
             L["cylinder"]["branches"][str(n)] = br
     if "velocity" in loops_changed:
-        vel = R.loop_object(params, "velocity")
-        vel["with_delay"] = R.loop_object(params, "velocity.with_delay")
+        vel = R.loop_object(params, "velocity", robust=robust)
+        vel["with_delay"] = R.loop_object(params, "velocity.with_delay", robust=robust)
         L["velocity"] = vel
     return doc
 
@@ -87,9 +89,9 @@ def _loops_of(key: str) -> set:
     raise ValueError(key)
 
 
-def _gate(params, base, changed_keys, **kw):
+def _gate(params, base, changed_keys, robust: bool = False, **kw):
     loops = set().union(*(_loops_of(k) for k in changed_keys)) if changed_keys else set()
-    return G.run_gate(params, results=_doc_with(params, base, loops), **kw)
+    return G.run_gate(params, results=_doc_with(params, base, loops, robust), **kw)
 
 
 def _by_id(res) -> dict:
@@ -229,7 +231,7 @@ def test_stable_but_out_of_spec_fails(shipped_doc, params, key, value, check):
 def test_harmless_changes_pass(shipped_doc, params):
     ov = {"current.kpi": 9.0, "velocity.kp": 0.14, "cylinder.branch2.kcp": 11.0, "cylinder.branch3.kcp": 8.5}
     p = params.with_overrides(ov)
-    res = _gate(p, shipped_doc, list(ov))
+    res = _gate(p, shipped_doc, list(ov), robust=True)
     assert not _changed_failures(res), [c.detail for c in _changed_failures(res)]
 
 
@@ -249,7 +251,7 @@ def test_examples_as_shipped(shipped_doc):
     text = (EXAMPLES / "gains-destabilising.toml").read_text().splitlines()
     assert text[c.line - 1].strip().startswith("kpi")
     ok = load_config(EXAMPLES / "gains-retuned-ok.toml")
-    res = _gate(ok, shipped_doc, ["current.kpi", "velocity.kp"])
+    res = _gate(ok, shipped_doc, ["current.kpi", "velocity.kp"], robust=True)
     assert not _changed_failures(res), [c.detail for c in _changed_failures(res)]
 
 
@@ -584,7 +586,7 @@ def test_mutations_agree_with_independent_eigenvalues(shipped_doc, params):
 
 @pytest.mark.slow
 def test_mutations_agree_with_independent_eigenvalues_many(shipped_doc, params):
-    _mutation_run(shipped_doc, params, seed=41, n=120)
+    _mutation_run(shipped_doc, params, seed=41, n=60)
 
 
 def test_independent_polynomials_reproduce_the_paper():

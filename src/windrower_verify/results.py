@@ -105,9 +105,10 @@ def _put(tree: dict, path: tuple, obj: dict) -> None:
     node[path[-1]] = obj
 
 
-def loop_object(params: Params, name: str) -> dict:
-    """One catalogue loop's object of the results document (JSON-ready)."""
-    return _clean(analyze_loop(params, catalogue.get(name)).to_dict())
+def loop_object(params: Params, name: str, *, robust: bool | None = None) -> dict:
+    """One catalogue loop's object of the results document (JSON-ready); ``robust=False``
+    leaves out the robust interval (as for a loop the gate does not check)."""
+    return _clean(analyze_loop(params, catalogue.get(name), robust=robust).to_dict())
 
 
 def loops_result(params: Params, progress: Callable[[str], None] | None = None, *, variants: bool = True) -> dict:
