@@ -114,3 +114,17 @@ def test_notes_speak_of_the_configured_gains(params):
         assert "35.1 puts" not in v.note and "Kcp = 35.1" not in v.note, (cid, v.note)
     assert "Kpi = 12 " in cl.DECIDERS["CUR-POLES"](ctx).note
     assert "Kcp = 30" in cl.DECIDERS["CYL-SPEC"](ctx).note
+
+
+def test_vel_sim_and_vel_field_cite_the_falsification_search(shipped_results):
+    """With a falsification section the VEL-SIM and VEL-FIELD notes say what the search found;
+    without one they say that no search ran."""
+    from windrower_verify.claims import falsification_citation
+    sec = {"VEL-OVERSHOOT": {"falsified": True, "simulations_to_violation": 1, "budget": 300, "min_robustness": -13.7,
+                             "seed": 0, "robustness_unit": "multiples of 'overshoot_allowed'"},
+           "VEL-SSE": {"falsified": False, "budget": 300, "min_robustness": 0.5, "seed": 0}}
+    text = falsification_citation(sec, ("VEL-OVERSHOOT", "VEL-SSE"))
+    assert "VEL-OVERSHOOT falsified after 1 of 300" in text and "-13.7" in text and "VEL-SSE not falsified" in text
+    notes = {c["id"]: c["note"] for c in shipped_results["claims"]}
+    assert "No falsification search in this document" in notes["VEL-SIM"]
+    assert "No falsification search in this document" in notes["VEL-FIELD"]

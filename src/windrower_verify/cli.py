@@ -33,6 +33,20 @@ def _add_config(p: argparse.ArgumentParser, positional: bool = False) -> None:
                    help="override one config key by its dotted name, e.g. current.kpi=12 (repeatable)")
 
 
+def _add_falsify_budget(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--falsify-budget", metavar="N", type=int, default=None,
+                   help="also search the reference cascade for violations of each requirement of "
+                        "spec/requirements.toml (N simulations each, seed 0); the results get a falsification "
+                        "section and the claims VEL-SIM and VEL-FIELD cite it")
+
+
+def _falsify_budget(args) -> int | None:
+    n = getattr(args, "falsify_budget", None)
+    if n is not None and n < 1:
+        raise UsageError(f"--falsify-budget must be a positive number of simulations, found {n}")
+    return n
+
+
 def _add_loop_options(p: argparse.ArgumentParser) -> None:
     """--branch, --region, --variant: their choices from the loop catalogue."""
     from . import catalogue
@@ -59,6 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("analyze", help="run every analysis, print a summary, optionally write the results JSON")
     _add_config(p)
     p.add_argument("--json", metavar="PATH", help="write the results document")
+    _add_falsify_budget(p)
 
     p = sub.add_parser("claims", help="the claims ledger as a table")
     _add_config(p)
@@ -79,14 +94,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--junit", metavar="PATH", help="write JUnit XML, one testcase per check")
     p.add_argument("--summary", metavar="PATH", help="write a Markdown summary (also appended to $GITHUB_STEP_SUMMARY)")
     p.add_argument("--json", metavar="PATH", help="write the results document with its checks")
-    p.add_argument("--falsify-budget", metavar="N", type=int, default=None,
-                   help="also search the reference cascade for violations of each requirement of "
-                        "spec/requirements.toml (N simulations each, seed 0): one falsify.REQ check each, "
-                        "failing on a counterexample; the counterexamples go to falsify-counterexamples.json "
-                        "beside --json (or in the current directory)")
+    _add_falsify_budget(p)
 
     p = sub.add_parser("report", help="the stability report: index.html, report.md, results.json, figures/")
     _add_config(p)
+    _add_falsify_budget(p)
     p.add_argument("--out", metavar="DIR", default="reports", help="output folder (default: reports)")
 
     p = sub.add_parser("simulate", help="run the reference cascade implementation on a named scenario")
@@ -140,8 +152,11 @@ def cmd_analyze(args) -> int:
     from .results import build_results, write_json
     from .summary import format_summary
 
+    from .outputs import check_output_path
+    if args.json:
+        check_output_path(args.json, suffixes=(".json",), what="--json")
     params = _params(args)
-    doc = build_results(params, progress=_progress())
+    doc = build_results(params, progress=_progress(), falsify_budget=_falsify_budget(args))
     if args.json:
         write_json(doc, args.json)
     sys.stdout.write(format_summary(doc))
@@ -206,15 +221,11 @@ def cmd_gate(args) -> int:
     from .results import build_results
     # without a baseline the gate needs only what it checks (no claims ledger, no per-region
     # arguments, no LMI side studies); with one, every number for drift
-    results = build_results(params, scope="full" if baseline is not None else "gate")
-    budget = getattr(args, "falsify_budget", None)
+    budget = _falsify_budget(args)
+    results = build_results(params, scope="full" if baseline is not None else "gate", falsify_budget=budget)
     replay_file = None
     if budget is not None:
-        if budget < 1:
-            raise UsageError(f"gate: --falsify-budget must be a positive number of simulations, found {budget}")
-        from .falsify import falsification_section
         from .falsify.replay import write_counterexamples
-        results["falsification"] = falsification_section(params, [], budget, 0)
         replay_file = str(Path(getattr(args, "json", None) or "x").resolve().parent / "falsify-counterexamples.json")
         write_counterexamples(results["falsification"], replay_file, budget=budget, seed=0)
     res = run_gate(params, results=results, config_path=file, baseline=baseline, replay_file=replay_file)
@@ -265,7 +276,7 @@ def gate_files(argv: Sequence[str] | None = None) -> int:
 
 def cmd_report(args) -> int:
     from .report import cmd_report as run_report
-    return run_report(_params(args), args.out)
+    return run_report(_params(args), args.out, falsify_budget=_falsify_budget(args))
 
 
 def cmd_simulate(args) -> int:

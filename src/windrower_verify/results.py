@@ -155,7 +155,8 @@ def validation(params: Params) -> list:
 SCOPES = ("full", "gate")
 
 
-def build_results(params: Params, *, progress: Callable[[str], None] | None = None, scope: str = "full") -> dict:
+def build_results(params: Params, *, progress: Callable[[str], None] | None = None, scope: str = "full",
+                  falsify_budget: int | None = None, falsify_seed: int = 0) -> dict:
     """Every analysis of the suite on one parameter tree.
 
     ``scope="gate"`` leaves out what the gate does not check (the claims ledger, the
@@ -187,6 +188,10 @@ def build_results(params: Params, *, progress: Callable[[str], None] | None = No
         doc["cascade"] = cascade_responses(params)
     except NUMERIC_ERRORS as exc:
         doc["cascade"] = {"error": f"{type(exc).__name__}: {exc}"}
+    if falsify_budget is not None:
+        from .falsify import falsification_section
+        say(f"falsification search, {falsify_budget} simulations per requirement")
+        doc["falsification"] = falsification_section(params, [], int(falsify_budget), int(falsify_seed))
     if scope == "full":
         say("Monte-Carlo robustness of the reference implementation")
         doc["robustness"] = robustness(params)
@@ -194,7 +199,8 @@ def build_results(params: Params, *, progress: Callable[[str], None] | None = No
         say("figure data")
         doc["figure_data"] = figure_data(params, doc["loops"], progress=say)
         say("claims ledger")
-        doc["claims"] = claims_mod.decide(params, regions=doc["regions"], lmi=doc["lmi"])
+        doc["claims"] = claims_mod.decide(params, regions=doc["regions"], lmi=doc["lmi"],
+                                          falsification=doc.get("falsification"))
     else:
         doc["claims"] = []
     doc["checks"] = []

@@ -48,7 +48,39 @@ def external_verdicts(params: Params, *, regions: Mapping | None = None, lmi: Ma
     return out
 
 
-def decide(params: Params, *, regions: Mapping | None = None, lmi: Mapping | None = None) -> list[dict]:
-    """The whole ledger, in claims.toml order (``regions`` and ``lmi``: the results
-    document's sections, reused when given)."""
-    return ledger(params, external_verdicts(params, regions=regions, lmi=lmi))
+#: Claims whose notes cite the falsification search, and the requirements they cite.
+FALSIFICATION_CITES = {"VEL-SIM": ("VEL-OVERSHOOT", "VEL-SSE"), "VEL-FIELD": ("VEL-FIELD-BAND",)}
+
+
+def decide(params: Params, *, regions: Mapping | None = None, lmi: Mapping | None = None,
+           falsification: Mapping | None = None) -> list[dict]:
+    """The whole ledger, in claims.toml order (``regions``, ``lmi``, ``falsification``: the
+    results document's sections, reused when given).  The notes of the claims in
+    :data:`FALSIFICATION_CITES` cite what the search found when a search ran."""
+    out = ledger(params, external_verdicts(params, regions=regions, lmi=lmi))
+    for entry in out:
+        reqs = FALSIFICATION_CITES.get(entry["id"])
+        if reqs:
+            entry["note"] += " " + falsification_citation(falsification, reqs)
+    return out
+
+
+def falsification_citation(section: Mapping | None, reqs) -> str:
+    """One sentence on what the falsification search found for ``reqs`` (from the section)."""
+    if not isinstance(section, Mapping) or not section:
+        return ("No falsification search in this document (windrower-verify falsify, or gate/analyze/report "
+                "--falsify-budget N, searches the reference cascade for violations).")
+    parts = []
+    for rid in reqs:
+        e = section.get(rid)
+        if not isinstance(e, Mapping):
+            continue
+        rob = e.get("min_robustness")
+        rob_txt = "n/a" if rob is None else f"{rob:.3g}"
+        if e.get("falsified"):
+            parts.append(f"{rid} falsified after {e.get('simulations_to_violation')} of {e.get('budget')} "
+                         f"simulations (least robustness {rob_txt} {e.get('robustness_unit', '')})".rstrip())
+        else:
+            parts.append(f"{rid} not falsified in {e.get('budget')} simulations (least robustness {rob_txt})")
+    seed = next((section[r].get("seed") for r in reqs if isinstance(section.get(r), Mapping)), None)
+    return (f"Falsification search (seed {seed}): " + "; ".join(parts) + ".") if parts else ""

@@ -425,6 +425,7 @@ def build_view(results: Mapping, figures: dict) -> dict:
                        "rows": flat_scalars(sat, skip=("proved", "not_proved"), depth=3)} if sat else None,
         "validation": [e for e in results.get("validation") or [] if isinstance(e, Mapping)],
         "robustness": _robustness_view(results.get("robustness")),
+        "falsification": _falsification_view(results.get("falsification")),
         "claims": claims,
         "claim_counts": _claim_counts(claims),
         "assumptions": [(k, scalar_text(flat_cfg.get(k)), assumptions[k]) for k in sorted(assumptions)],
@@ -640,7 +641,35 @@ def collect_figures(results: Mapping, fig_dir, *, progress=None) -> dict:
                 return p
             _draw(figs, f"sim.{name}", cap, sim_fig)
         figs.update(_robustness_figure(results, fig_dir, step))
+        sec = results.get("falsification")
+        if isinstance(sec, Mapping) and sec:
+            from ..falsify.plot import plot_search
+            p = fig_dir / "sim.falsification.svg"
+            _draw(figs, "sim.falsification", "Falsification: least robustness so far against simulations, the search "
+                  "(CMA-ES after a uniform warm-up) and uniform random sampling, per requirement",
+                  lambda: plot_search(dict(sec), p))
     return figs
+
+
+def _falsification_view(sec) -> list | None:
+    """Rows of the falsification table (requirement, result, least robustness, simulations
+    to the first violation, the random baseline's figures, the counterexample's inputs)."""
+    if not isinstance(sec, Mapping) or not sec:
+        return None
+    rows = []
+    for rid, e in sec.items():
+        if not isinstance(e, Mapping):
+            continue
+        rnd = e.get("random") or {}
+        cex = e.get("counterexample") or {}
+        inputs = {k: v for k, v in cex.items() if k not in ("config_overrides", "config_hash", "robustness")}
+        rows.append({"id": rid, "section": e.get("section"), "falsified": bool(e.get("falsified")),
+                     "min_robustness": e.get("min_robustness"), "sims": e.get("simulations_to_violation"),
+                     "budget": e.get("budget"), "random_falsified": bool(rnd.get("falsified")),
+                     "random_min": rnd.get("min_robustness"), "random_sims": rnd.get("simulations_to_violation"),
+                     "inputs": ", ".join(f"{k} = {scalar_text(v)}" for k, v in sorted(inputs.items())
+                                         if not isinstance(v, (dict, list)))})
+    return rows
 
 
 def _robustness_view(rob) -> dict | None:
@@ -693,7 +722,7 @@ def render_report(results: Mapping, out_dir, *, progress=None) -> None:
             write_report(dict(results), new, figures)
 
 
-def cmd_report(params, out_dir, *, pinned_versions: dict | None = None) -> int:
+def cmd_report(params, out_dir, *, pinned_versions: dict | None = None, falsify_budget: int | None = None) -> int:
     """``windrower-verify report``: the results document (every analysis, once), the gate's
     checks over it, then the report drawn from it; 0 when written.
 
@@ -708,7 +737,8 @@ def cmd_report(params, out_dir, *, pinned_versions: dict | None = None) -> int:
     bar = _Progress(total=42)
     try:
         bar.step("results (every analysis)")
-        results = build_results(params, progress=bar.say if bar.p is not None else None)
+        results = build_results(params, progress=bar.say if bar.p is not None else None,
+                                falsify_budget=falsify_budget)
         if pinned_versions is not None:
             results["versions"] = dict(pinned_versions)
         bar.done()
