@@ -1,4 +1,4 @@
-"""Speed of the Monte-Carlo campaign (issue 6): simulated seconds per wall second.
+"""Speed of the Monte-Carlo campaign: simulated seconds per wall second.
 
 ``bench()`` returns
   montecarlo_sim_seconds_per_s  a campaign of 256 runs (each: the 31 s velocity step and the

@@ -1,4 +1,4 @@
-"""Speed of the reference implementation (issue 3): simulated seconds per wall second.
+"""Speed of the reference implementation: simulated seconds per wall second.
 
 ``bench()`` returns
   sim_realtime_factor      one 120 s field-path run (closed loop, calibrated terrain), one process

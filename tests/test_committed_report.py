@@ -1,6 +1,6 @@
 """The committed report under reports/ is the report of the shipped design.
 
-CI regenerates it and fails when the committed one is stale (issue 5).  The tool and
+CI regenerates it and fails when the committed one is stale.  The tool and
 library versions are taken from the committed results.json, so that a different patch
 release of a dependency does not count as staleness; any change of code, configuration
 or numbers does.

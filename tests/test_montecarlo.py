@@ -1,4 +1,4 @@
-"""Monte-Carlo robustness campaign of the reference implementation (issue 6).
+"""Monte-Carlo robustness campaign of the reference implementation.
 
 Small campaigns (8-32 runs) with the terrain scale calibrated once per module.
 """

@@ -1,4 +1,4 @@
-"""Monte-Carlo robustness of the reference implementation (issue 6).
+"""Monte-Carlo robustness of the reference implementation.
 
 Many plants are drawn about the configured one and the reference cascade
 (:mod:`windrower_verify.sim`) is run on each, all runs of a chunk stepped together
