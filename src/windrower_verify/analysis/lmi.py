@@ -65,6 +65,7 @@ import numpy as np
 
 from ..config import Params
 from . import certify as ex
+from .records import SectionRecord
 
 SOLVER = "CLARABEL"
 FALLBACK_SOLVER = "SCS"    # tried when SOLVER does not reach an accurate "optimal"
@@ -780,7 +781,7 @@ def realisation_variant(params: Params, realisation: str) -> dict:
 
 
 @dataclass(frozen=True)
-class SwitchedResult(Mapping):
+class SwitchedResult(SectionRecord):
     """The switched-system section as a frozen record: the fields every consumer reads are
     attributes; the whole section (``detail``, JSON-ready) is also readable as a mapping with
     the keys documented in :func:`analyze_lmi` (``result["status"]``, ``result.get(...)``)."""
@@ -799,18 +800,6 @@ class SwitchedResult(Mapping):
         return cls(str(d.get("status")), bool(d.get("certificate_verified")), d.get("margin"), d.get("decay_rate"),
                    d.get("decided_by"), d.get("destabilising_sequence"), bool(d.get("all_groups_verified")),
                    MappingProxyType(dict(d)))
-
-    def __getitem__(self, key: str):
-        return self.detail[key]
-
-    def __iter__(self):
-        return iter(self.detail)
-
-    def __len__(self) -> int:
-        return len(self.detail)
-
-    def to_dict(self) -> dict:
-        return dict(self.detail)
 
 
 def analyze_lmi(params: Params, *, simulate: bool = True, variants: bool = True) -> SwitchedResult:

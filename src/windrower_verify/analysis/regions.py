@@ -29,6 +29,7 @@ import numpy as np
 import sympy as sp
 
 from ..config import Params
+from .records import SectionRecord
 from ..models import loops
 from ..catalogue import BRANCH_REGIONS
 
@@ -312,7 +313,7 @@ REGION_VERDICTS = ("stable", "marginally-stable", "unstable", "inconclusive")
 
 
 @dataclass(frozen=True)
-class RegionResult(Mapping):
+class RegionResult(SectionRecord):
     """One valve region's verdict and argument as a frozen record; the region's whole
     section (``detail``, JSON-ready) is also readable as a mapping (``r["verdict"]``)."""
 
@@ -326,14 +327,6 @@ class RegionResult(Mapping):
             raise ValueError(f"unknown region verdict {d.get('verdict')!r}")
         return cls(str(d["verdict"]), str(d.get("argument", "")), MappingProxyType(dict(d)))
 
-    def __getitem__(self, key: str):
-        return self.detail[key]
-
-    def __iter__(self):
-        return iter(self.detail)
-
-    def __len__(self) -> int:
-        return len(self.detail)
 
 
 PAPER = {
