@@ -74,6 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_config(p)
     p.add_argument("--json", metavar="PATH", help="write the results document")
     _add_falsify_budget(p)
+    _add_sensitivity(p)
 
     p = sub.add_parser("claims", help="the claims ledger as a table")
     _add_config(p)
@@ -99,6 +100,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("report", help="the stability report: index.html, report.md, results.json, figures/")
     _add_config(p)
     _add_falsify_budget(p)
+    _add_sensitivity(p)
     p.add_argument("--out", metavar="DIR", default="reports", help="output folder (default: reports)")
 
     p = sub.add_parser("simulate", help="run the reference cascade implementation on a named scenario")
@@ -139,7 +141,29 @@ def build_parser() -> argparse.ArgumentParser:
     _add_config(p)
     p.add_argument("--out", metavar="FILE", required=True, help=".npz or .json")
     p.add_argument("--plot", metavar="FIG", help="also draw the map with its exact bounds (.svg or .png)")
+
+    p = sub.add_parser("sensitivity", help="which claim verdicts and gate checks flip when an assumption moves",
+                       description="Move each assumption of the [assumptions] tables (a value the paper does not "
+                                   "print), one at a time, to the ends of its stated range (spec/sensitivity.toml: "
+                                   "+/-20 % by default), decide the claims ledger and the gate checks there, and "
+                                   "bracket by bisection the value at which each flipped item flips. The table "
+                                   "goes to stdout; --out writes it as JSON for `report --sensitivity FILE`.",
+                       epilog="example:\n  windrower-verify sensitivity --scheduler local --out reports/sensitivity.json"
+                              "\n  windrower-verify sensitivity --key current.plant_gain --key specs.model",
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    _add_config(p)
+    p.add_argument("--out", metavar="FILE.json", help="write the sensitivity document (JSON)")
+    p.add_argument("--key", metavar="KEY", action="append", default=None,
+                   help="perturb only this assumption (repeatable; default: every assumption)")
+    p.add_argument("--scheduler", metavar="ADDR", default=None,
+                   help="run on Dask: 'local' (a LocalCluster) or a scheduler address tcp://host:8786")
     return ap
+
+
+def _add_sensitivity(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--sensitivity", metavar="FILE.json", default=None,
+                   help="put a `sensitivity --out` document into the results (the report shows its table; "
+                        "it is marked stale when computed for another configuration)")
 
 
 def _params(args):
@@ -157,6 +181,9 @@ def cmd_analyze(args) -> int:
         check_output_path(args.json, suffixes=(".json",), what="--json")
     params = _params(args)
     doc = build_results(params, progress=_progress(), falsify_budget=_falsify_budget(args))
+    if args.sensitivity:
+        from .sensitivity import attach
+        doc = attach(doc, args.sensitivity)
     if args.json:
         write_json(doc, args.json)
     sys.stdout.write(format_summary(doc))
@@ -276,7 +303,13 @@ def gate_files(argv: Sequence[str] | None = None) -> int:
 
 def cmd_report(args) -> int:
     from .report import cmd_report as run_report
-    return run_report(_params(args), args.out, falsify_budget=_falsify_budget(args))
+    return run_report(_params(args), args.out, falsify_budget=_falsify_budget(args), sensitivity=args.sensitivity)
+
+
+def cmd_sensitivity(args) -> int:
+    from .sensitivity import cmd_sensitivity as run_sensitivity
+    return run_sensitivity(getattr(args, "config", None), tuple(args.set or ()), args.out, args.scheduler,
+                           keys=args.key, progress=_progress())
 
 
 def cmd_simulate(args) -> int:
@@ -362,7 +395,7 @@ def _progress():
 
 COMMANDS = {"analyze": cmd_analyze, "claims": cmd_claims, "rlocus": cmd_rlocus, "simulate": cmd_simulate,
             "gate": cmd_gate, "report": cmd_report, "montecarlo": cmd_montecarlo,
-            "sweep": cmd_sweep, "falsify": cmd_falsify}
+            "sweep": cmd_sweep, "falsify": cmd_falsify, "sensitivity": cmd_sensitivity}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -152,7 +152,9 @@ def validation(params: Params) -> list:
     return [e.to_dict() for e in validate(params)]
 
 
-SCOPES = ("full", "gate")
+#: "full": everything; "gate": what the gate checks; "verdicts": every analysis the claims
+#: ledger and the gate read (no Monte-Carlo campaign, no figure data), as ``sensitivity`` needs.
+SCOPES = ("full", "gate", "verdicts")
 
 
 def build_results(params: Params, *, progress: Callable[[str], None] | None = None, scope: str = "full",
@@ -160,8 +162,9 @@ def build_results(params: Params, *, progress: Callable[[str], None] | None = No
     """Every analysis of the suite on one parameter tree.
 
     ``scope="gate"`` leaves out what the gate does not check (the claims ledger, the
-    per-region arguments, the velocity saturation study, the LMI's side studies); the
-    document then says so in ``scope``.
+    per-region arguments, the velocity saturation study, the LMI's side studies);
+    ``scope="verdicts"`` keeps every analysis and the claims ledger but leaves out the
+    Monte-Carlo campaign and the figure data; the document says which in ``scope``.
     """
     if scope not in SCOPES:
         raise ValueError(f"scope must be one of {SCOPES}, not {scope!r}")
@@ -176,9 +179,9 @@ def build_results(params: Params, *, progress: Callable[[str], None] | None = No
         "versions": versions(),
         "scope": scope,
     }
-    doc["loops"] = loops_result(params, say, variants=scope == "full")
+    doc["loops"] = loops_result(params, say, variants=scope != "gate")
     say("valve regions and switched-system LMI")
-    doc["regions"], doc["lmi"], sat = stability_sections(params, scope=scope)
+    doc["regions"], doc["lmi"], sat = stability_sections(params, scope="gate" if scope == "gate" else "full")
     if sat:
         doc["loops"]["velocity"]["saturation"] = sat
     say("reference implementation: validation runs")
@@ -198,6 +201,7 @@ def build_results(params: Params, *, progress: Callable[[str], None] | None = No
         from .figure_data import figure_data
         say("figure data")
         doc["figure_data"] = figure_data(params, doc["loops"], progress=say)
+    if scope != "gate":
         say("claims ledger")
         doc["claims"] = claims_mod.decide(params, regions=doc["regions"], lmi=doc["lmi"],
                                           falsification=doc.get("falsification"))

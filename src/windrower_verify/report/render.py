@@ -30,6 +30,7 @@ TEMPLATES = Path(__file__).resolve().parent / "templates"
 FIGURE_SECTIONS = ("current", "cylinder", "velocity", "validation", "other")
 
 from ..claims.vocabulary import RANK as _VERDICT_ORDER  # the one order of verdicts, worst first
+from .signoff import sign_off
 
 
 # --------------------------------------------------------------------------- formatting
@@ -277,7 +278,19 @@ _LMI_HEAD = ("status", "certificate_verified", "margin", "margin_definition", "d
              "states", "realisation", "transitions", "modes_before_merging")
 
 
+def _matrix(rows, digits: int = 6) -> list[list[str]]:
+    """A matrix's rows as text (floats to ``digits`` significant digits; exact entries as written)."""
+    out = []
+    for r in rows or []:
+        if isinstance(r, (list, tuple)):
+            out.append([num(x, digits) if isinstance(x, (int, float)) else str(x) for x in r])
+    return out
+
+
 def _lmi_view(results: Mapping) -> dict | None:
+    """The switched-system section: the head figures, the certificate (P as floats and as
+    exact rationals, each exact check with its least pivot), the modes, the realisations
+    without a common P and their destabilising sequences."""
     lmi = results.get("lmi")
     if not isinstance(lmi, Mapping) or not lmi:
         return None
@@ -287,14 +300,75 @@ def _lmi_view(results: Mapping) -> dict | None:
         if isinstance(m, Mapping):
             modes.append({"name": m.get("name", ""), "kind": m.get("kind", ""), "branch": scalar_text(m.get("branch")),
                           "regions": ", ".join(str(x) for x in m.get("regions") or []),
-                          "spectral_radius": num(m.get("spectral_radius"), 6)})
-    rest = flat_scalars(lmi, skip=_LMI_HEAD + ("modes", "certificate", "simulation"), depth=2)
+                          "spectral_radius": num(m.get("spectral_radius"), 6), "A": _matrix(m.get("A"), 6)})
+    cert = lmi.get("certificate") if isinstance(lmi.get("certificate"), Mapping) else {}
+    ex = lmi.get("exact_check") if isinstance(lmi.get("exact_check"), Mapping) else {}
+    checks = [{"what": i.get("what", ""), "ok": bool(i.get("ok")), "pivot": num(i.get("min_pivot"), 4),
+               "kernel": i.get("kernel_exact")} for i in ex.get("items") or [] if isinstance(i, Mapping)]
+    numeric = lmi.get("numeric_check") if isinstance(lmi.get("numeric_check"), Mapping) else {}
+    variants = []
+    for name, v in sorted((lmi.get("variants") or {}).items()):
+        if isinstance(v, Mapping):
+            seq = v.get("destabilising_sequence")
+            variants.append({"name": name, "realisation": v.get("realisation", ""),
+                             "status": v.get("joint_status", ""), "verified": bool(v.get("joint_certificate_verified")),
+                             "reason": v.get("joint_reason") or "", "decided_by": v.get("joint_decided_by") or "",
+                             "sequence": flat_scalars(seq, depth=2) if isinstance(seq, Mapping) else [],
+                             "groups_verified": bool(v.get("all_groups_verified"))})
     seq = lmi.get("destabilising_sequence")
     dwell = lmi.get("dwell_time")
-    return {"head": head, "modes": modes, "rest": rest,
-            "sequence": flat_scalars(seq, depth=1) if isinstance(seq, Mapping) else [],
+    groups = []
+    for g, G in sorted((lmi.get("per_group") or {}).items()):
+        if isinstance(G, Mapping):
+            groups.append({"name": g, "status": G.get("status", ""), "verified": bool(G.get("certificate_verified")),
+                           "margin": num(G.get("margin"), 4), "modes": len(G.get("modes") or [])})
+    solver = lmi.get("solver") if isinstance(lmi.get("solver"), Mapping) else {}
+    return {"head": head, "modes": modes, "groups": groups,
+            "P": _matrix(cert.get("P"), 9), "P_exact": _matrix(cert.get("P_exact")),
+            "rho2": cert.get("rho2_exact"), "checks": checks, "checks_ok": bool(ex.get("verified")),
+            "numeric": flat_scalars(numeric, depth=1),
+            "solver": [(k, scalar_text(solver[k])) for k in ("name", "status", "solves", "cvxpy", "clarabel", "scs")
+                       if k in solver],
+            "attempts": [", ".join(f"{k} {scalar_text(a[k])}" for k in sorted(a)) for a in solver.get("attempts") or []
+                         if isinstance(a, Mapping)],
+            "variants": variants,
+            "sequence": flat_scalars(seq, depth=2) if isinstance(seq, Mapping) else [],
             "dwell": flat_scalars(dwell, depth=1) if isinstance(dwell, Mapping) else [],
-            "certificate": flat_scalars(lmi.get("certificate"), depth=1) if isinstance(lmi.get("certificate"), Mapping) else []}
+            "simulation": flat_scalars(lmi.get("simulation"), depth=1) if isinstance(lmi.get("simulation"), Mapping)
+            else []}
+
+
+def _sensitivity_view(sec) -> dict | None:
+    """The sensitivity table: per assumption its range and, for each flipped item, the
+    values between which it flips (read from the ``sensitivity`` section)."""
+    if not isinstance(sec, Mapping) or not sec.get("assumptions"):
+        return None
+    rows, quiet = [], []
+    for a in sec["assumptions"]:
+        if not isinstance(a, Mapping):
+            continue
+        tried = ", ".join(scalar_text(t.get("value")) for t in a.get("tried") or [] if isinstance(t, Mapping))
+        limited = "; ".join(f"{x.get('end')}: {x.get('reason')}" for x in a.get("limited") or []
+                            if isinstance(x, Mapping))
+        flips = [f for f in a.get("flips") or [] if isinstance(f, Mapping)]
+        if not flips:
+            quiet.append({"key": a.get("key"), "nominal": scalar_text(a.get("nominal")), "stated": a.get("stated"),
+                          "tried": tried, "limited": limited})
+            continue
+        for i, f in enumerate(flips):
+            item = str(f.get("item", ""))
+            kind, _, ident = item.partition(" ")
+            rows.append({"key": a.get("key"), "first": i == 0, "span": len(flips),
+                         "nominal": scalar_text(a.get("nominal")), "stated": a.get("stated"), "tried": tried,
+                         "limited": limited, "item": item,
+                         "href": "#" + ("claim-" if kind == "claim" else "check-") + re.sub(r"[^A-Za-z0-9_.-]", "_", ident),
+                         "change": f"{f.get('nominal')} → {f.get('flipped')}",
+                         "at": scalar_text(f.get("at")), "holds_to": scalar_text(f.get("holds_to")),
+                         "margin": (f"{100 * f['margin']:+.3g} %" if isinstance(f.get("margin"), (int, float)) else "—")})
+    return {"rows": rows, "quiet": quiet, "evaluations": sec.get("evaluations"), "items": sec.get("items_decided"),
+            "flipped": len(sec.get("items_flipped") or []), "stale": bool(sec.get("stale")),
+            "relative": sec.get("relative"), "steps": sec.get("bisection_steps"),
+            "skip": ", ".join(sec.get("skip_tables") or []), "config_hash": sec.get("config_hash")}
 
 
 def _figure_section(name: str) -> str:
@@ -420,6 +494,8 @@ def build_view(results: Mapping, figures: dict) -> dict:
         "branches": branch_notes,
         "regions": _region_rows(results),
         "lmi": _lmi_view(results),
+        "sensitivity": _sensitivity_view(results.get("sensitivity")),
+        "signoff": sign_off(results),
         "velocity": loop_table(vel_cols) if vel else None,
         "saturation": {"proved": list(sat.get("proved") or []), "not_proved": list(sat.get("not_proved") or []),
                        "rows": flat_scalars(sat, skip=("proved", "not_proved"), depth=3)} if sat else None,
@@ -483,6 +559,9 @@ def write_report(results: dict, out_dir, figures: dict) -> None:
     (out / "report.md").write_text(md, encoding="utf-8")
     from ..results import write_json
     write_json(results, out / "results.json")
+    sens = results.get("sensitivity")
+    if isinstance(sens, Mapping) and sens:  # the study itself, so that `report --sensitivity` reads it back
+        write_json({k: v for k, v in sens.items() if k != "stale"}, out / "sensitivity.json")
 
 
 # --------------------------------------------------------------------------- figures
@@ -704,7 +783,7 @@ def _robustness_figure(results: Mapping, fig_dir: Path, step) -> dict:
     return figs
 
 
-REPORT_ENTRIES = ("index.html", "report.md", "results.json", "figures")
+REPORT_ENTRIES = ("index.html", "report.md", "results.json", "sensitivity.json", "figures")
 
 
 def render_report(results: Mapping, out_dir, *, progress=None) -> None:
@@ -722,7 +801,8 @@ def render_report(results: Mapping, out_dir, *, progress=None) -> None:
             write_report(dict(results), new, figures)
 
 
-def cmd_report(params, out_dir, *, pinned_versions: dict | None = None, falsify_budget: int | None = None) -> int:
+def cmd_report(params, out_dir, *, pinned_versions: dict | None = None, falsify_budget: int | None = None,
+               sensitivity=None) -> int:
     """``windrower-verify report``: the results document (every analysis, once), the gate's
     checks over it, then the report drawn from it; 0 when written.
 
@@ -734,6 +814,9 @@ def cmd_report(params, out_dir, *, pinned_versions: dict | None = None, falsify_
     from ..results import build_results
 
     check_output_dir(out_dir, allowed=REPORT_ENTRIES, what="--out")  # before the work, not after
+    if sensitivity is not None:  # read (and checked) before the work, too
+        from ..sensitivity import load_sensitivity
+        load_sensitivity(sensitivity)
     bar = _Progress(total=42)
     try:
         bar.step("results (every analysis)")
@@ -741,6 +824,9 @@ def cmd_report(params, out_dir, *, pinned_versions: dict | None = None, falsify_
                                 falsify_budget=falsify_budget)
         if pinned_versions is not None:
             results["versions"] = dict(pinned_versions)
+        if sensitivity is not None:
+            from ..sensitivity import attach
+            results = attach(results, sensitivity)
         bar.done()
         bar.step("gate checks")
         results = run_gate(params, results=results).results_with_checks()

@@ -1,0 +1,117 @@
+"""Assumption sensitivity (windrower_verify.sensitivity): perturbation ranges, the
+bisection of a flip, real flips of the shipped design, the committed study, bad files."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from windrower_verify import sensitivity as S
+from windrower_verify.cli import main
+from windrower_verify.config import assumptions, config_hash, default_params
+
+REPORTS = Path(__file__).resolve().parents[1] / "reports"
+
+
+@pytest.fixture(scope="module")
+def nominal_items(shipped_checked):
+    return S.items_of(shipped_checked)
+
+
+def test_every_assumption_outside_the_skipped_tables_has_a_stated_range():
+    spec = S.load_spec()
+    perts = S.perturbations(default_params(), list(assumptions()), spec)
+    keys = {p.key for p in perts}
+    expected = {k for k in assumptions() if k.split(".", 1)[0] not in spec.skip_tables}
+    assert keys == expected
+    for p in perts:
+        assert p.ends(), p.key
+        if p.kind == "relative":
+            assert p.low != p.nominal != p.high, p.key
+    pg = next(p for p in perts if p.key == "current.plant_gain")
+    assert (pg.low, pg.high) == pytest.approx((0.05 * 0.8, 0.05 * 1.2), rel=1e-12)   # the default +/-20 %
+    assert next(p for p in perts if p.key == "specs.model").values == ("hardware",)
+    assert next(p for p in perts if p.key == "sim.switching").values == (False,)
+
+
+def test_bisection_brackets_a_flip_to_the_stated_resolution():
+    """A fake evaluator with a known threshold: check x flips at current.plant_gain = 0.0537."""
+    def fake(config_path, base, override):
+        if override is None:
+            return {"check x": "pass", "claim Y": "reproduced"}
+        key, value = override.split("=")
+        v = float(value)
+        return {"check x": "fail" if v >= 0.0537 else "pass", "claim Y": "reproduced"}
+
+    res = S.run_sensitivity(None, keys=["current.plant_gain"], evaluate=fake).to_dict()
+    (a,) = res["assumptions"]
+    (f,) = a["flips"]
+    assert f["item"] == "check x" and f["nominal"] == "pass" and f["flipped"] == "fail" and f["end"] == "high"
+    step = (0.06 - 0.05) / 2 ** S.load_spec().bisection_steps
+    assert f["holds_to"] < 0.0537 <= f["at"] and f["at"] - f["holds_to"] <= step * (1 + 1e-6)
+    assert f["margin"] == pytest.approx((f["at"] - 0.05) / 0.05, rel=1e-3)
+    assert res["items_flipped"] == ["check x"]
+    assert res["evaluations"] == 3 + S.load_spec().bisection_steps   # nominal, two ends, one bisection per step
+
+
+def test_a_flip_nobody_sees_is_not_reported():
+    res = S.run_sensitivity(None, keys=["cylinder.plant.stroke"],
+                            evaluate=lambda c, b, o: {"check x": "pass"}).to_dict()
+    assert res["assumptions"][0]["flips"] == [] and res["items_flipped"] == []
+
+
+def test_specs_model_flips_the_hardware_current_specs(nominal_items):
+    """The real evaluation: with specs.model = "hardware" the filtered current loop's damping
+    (0.375) and settling are gated, and fail; the paper model's become information."""
+    res = S.run_sensitivity(None, keys=["specs.model"], nominal=nominal_items).to_dict()
+    flips = {f["item"]: (f["nominal"], f["flipped"]) for f in res["assumptions"][0]["flips"]}
+    assert flips["check spec.current.with_filter.damping"] == ("info", "fail")
+    assert flips["check spec.current.damping"] == ("pass", "info")
+    assert res["evaluations"] == 1 and res["config_hash"] == config_hash(default_params())
+
+
+def test_skipped_tables_change_no_verdict(nominal_items):
+    """The falsify table is left out because no claim or check reads it unless a search runs."""
+    perturbed = S.decide_items(S.load_config(None, ("falsify.warmup=40",)))
+    assert perturbed == nominal_items
+
+
+def test_committed_study_is_for_the_shipped_design():
+    path = REPORTS / "sensitivity.json"
+    assert path.exists(), "reports/sensitivity.json is missing: run `windrower-verify sensitivity --scheduler local " \
+                          "--out reports/sensitivity.json` and regenerate the report with --sensitivity"
+    doc = S.load_sensitivity(path)
+    assert doc["config_hash"] == config_hash(default_params()), (
+        "reports/sensitivity.json was computed for another configuration: rerun `windrower-verify sensitivity "
+        "--scheduler local --out reports/sensitivity.json`")
+    assert {a["key"] for a in doc["assumptions"]} == {
+        k for k in assumptions() if k.split(".", 1)[0] not in doc["skip_tables"]}
+
+
+@pytest.mark.parametrize("text, words", [
+    ("{", "cannot read"),
+    ('{"schema": 9}', "schema 1"),
+    ('{"schema": 1, "config_hash": "x", "assumptions": {}, "evaluations": 1, "items_flipped": []}', "assumptions"),
+])
+def test_bad_sensitivity_file_is_exit_2(tmp_path, capsys, text, words):
+    bad = tmp_path / "s.json"
+    bad.write_text(text)
+    assert main(["report", "--sensitivity", str(bad), "--out", str(tmp_path / "rep")]) == 2
+    err = capsys.readouterr().err
+    assert str(bad) in err and words in err and "Traceback" not in err
+    assert not (tmp_path / "rep").exists()
+
+
+def test_unknown_assumption_key_is_exit_2(capsys):
+    assert main(["sensitivity", "--key", "current.kpi"]) == 2
+    assert "not an assumption" in capsys.readouterr().err
+
+
+def test_attach_marks_a_study_of_another_configuration_stale(tmp_path, shipped_results):
+    doc = {"schema": 1, "config_hash": "0" * 64, "assumptions": [], "evaluations": 0, "items_flipped": []}
+    p = tmp_path / "s.json"
+    p.write_text(json.dumps(doc))
+    assert S.attach(dict(shipped_results), p)["sensitivity"]["stale"] is True
+    doc["config_hash"] = shipped_results["config_hash"]
+    p.write_text(json.dumps(doc))
+    assert S.attach(dict(shipped_results), p)["sensitivity"]["stale"] is False
