@@ -15,7 +15,7 @@ import pytest
 from windrower_verify.report import render_report
 
 REPORTS = Path(__file__).resolve().parents[1] / "reports"
-FILES = ("index.html", "report.md", "results.json")
+FILES = ("index.html", "report.md", "results.json", "sensitivity.json")
 
 
 @pytest.fixture(scope="module")
@@ -29,6 +29,9 @@ def regenerated(tmp_path_factory, shipped_checked):
     out = tmp_path_factory.mktemp("report")
     doc = copy.deepcopy(shipped_checked)
     doc["versions"] = committed["versions"]
+    if (REPORTS / "sensitivity.json").exists():  # the committed study, as `report --sensitivity` attaches it
+        from windrower_verify.sensitivity import attach
+        doc = attach(doc, REPORTS / "sensitivity.json")
     render_report(doc, out)
     return out
 

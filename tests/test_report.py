@@ -223,3 +223,84 @@ def test_report_is_deterministic(shipped_report, shipped_checked, tmp_path):
     assert files == sorted(p.relative_to(again) for p in again.rglob("*") if p.is_file())
     for f in files:
         assert (shipped_report / f).read_bytes() == (again / f).read_bytes(), str(f)
+
+
+# --------------------------------------------------------------------------- sign-off
+
+def _html(tmp_path, doc) -> str:
+    write_report(doc, tmp_path, {})
+    return (tmp_path / "index.html").read_text()
+
+
+def test_sign_off_is_first_and_names_every_failing_item(tmp_path, shipped_checked):
+    """A failing check, a disagreeing claim and a disagreeing validation entry are each named
+    in the sign-off with a link to the row that reports them, and that row has the anchor."""
+    from windrower_verify.report.signoff import sign_off
+
+    doc = copy.deepcopy(shipped_checked)
+    ok = sign_off(doc)
+    assert ok["verdict"]["ok"] and ok["verdict"]["counts"]["fail"] == 0
+    doc["checks"][0] = dict(doc["checks"][0], status="fail", passed=False, detail="made to fail")
+    doc["validation"][0] = dict(doc["validation"][0], agrees=False)
+    so = sign_off(doc)
+    assert not so["verdict"]["ok"] and "1 gate check failed" in so["verdict"]["text"]
+    hrefs = {a["href"] for a in so["attention"]}
+    cid, vid = doc["checks"][0]["id"], doc["validation"][0]["id"]
+    bad_claims = [c["id"] for c in doc["claims"] if c["verdict"] == "discrepancy"]
+    assert bad_claims and f"#check-{cid}" in hrefs and f"#validation-{vid}" in hrefs
+    assert all(f"#claim-{c}" in hrefs for c in bad_claims)
+    html = _html(tmp_path, doc)
+    assert html.index('id="sign-off"') < html.index('id="summary"') < html.index('id="current"')
+    for h in hrefs:
+        assert f'href="{h}"' in html and f'id="{h[1:]}"' in html, h
+    assert "Not ready to sign" in html
+
+
+def test_sign_off_lists_what_is_proved_simulated_assumed_and_not_covered(shipped_checked):
+    from windrower_verify.report.signoff import sign_off
+
+    so = sign_off(shipped_checked)
+    proved = " ".join(i["what"] + i.get("how", "") for i in so["proved"])
+    numeric = " ".join(i["what"] + i.get("how", "") for i in so["numeric"])
+    # the exact bounds are proved, with their method; grid-located robust bounds are not
+    assert "current (+ filter Gf): stable for 0 < Kpi < 44.151" in proved and "certified-interval" in proved
+    assert "exact rational arithmetic" in proved
+    assert "robustly stable for 0 < Kpi < 31.244" in numeric and "31.244" not in proved
+    assert "256 runs" in numeric and "spec.cascade.velocity.overshoot" in numeric
+    assert any(i["what"].startswith("current.plant_gain:") for i in so["assumed"])
+    nc = " ".join(i["what"] for i in so["not_covered"])
+    assert "no falsification search" in nc and "direct realisation" in nc
+
+
+def test_certificate_section_shows_the_matrix_and_the_exact_checks(tmp_path, shipped_checked):
+    html = _html(tmp_path, copy.deepcopy(shipped_checked))
+    lmi = shipped_checked["lmi"]
+    for row in lmi["certificate"]["P_exact"]:
+        for x in row:
+            assert x in html
+    for item in lmi["exact_check"]["items"]:
+        assert render.num(item["min_pivot"], 4) in html
+    assert "[2 entries]" not in html and "entries]" not in html
+    assert "Further figures of the analysis" not in html
+    assert "Destabilising switching sequence" in html and "none found" in html
+
+
+def test_sensitivity_table_comes_from_the_document(tmp_path, shipped_checked):
+    doc = copy.deepcopy(shipped_checked)
+    doc["sensitivity"] = {"schema": 1, "config_hash": doc["config_hash"], "stale": False, "relative": 0.2,
+                          "bisection_steps": 4, "skip_tables": ["falsify"], "evaluations": 7, "items_decided": 119,
+                          "items_flipped": ["check stability.current"],
+                          "assumptions": [{"key": "current.plant_gain", "nominal": 0.05, "stated": "±20 %",
+                                           "tried": [{"end": "low", "value": 0.04}], "limited": [],
+                                           "flips": [{"item": "check stability.current", "nominal": "pass",
+                                                      "flipped": "fail", "end": "high", "at": 0.0577123,
+                                                      "holds_to": 0.0571, "margin": 0.154}]},
+                                          {"key": "sim.switching", "nominal": True, "stated": "the other value",
+                                           "tried": [], "limited": [], "flips": []}]}
+    html = _html(tmp_path, doc)
+    sec = html[html.index('<section id="sensitivity">'):]
+    assert "0.0577123" in sec and 'href="#check-stability.current"' in sec and "+15.4 %" in sec
+    assert 'id="sens-sim.switching"' in sec and "Stale" not in sec
+    assert json.loads((tmp_path / "sensitivity.json").read_text())["evaluations"] == 7
+    doc["sensitivity"]["stale"] = True
+    assert "Stale:" in _html(tmp_path / "b", doc)

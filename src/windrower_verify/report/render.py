@@ -116,12 +116,23 @@ def scalar_text(v: Any) -> str:
         return "yes" if v else "no"
     if v is None:
         return "—"
+    if isinstance(v, Mapping):
+        t = json.dumps(v, sort_keys=True, default=str, ensure_ascii=False)
+        return t if len(t) <= 240 else _cut(t, 240) + f" … ({len(v)} entries in results.json)"
     if isinstance(v, (list, tuple)):
         if all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v) and len(v) <= 8:
             return "[" + ", ".join(num(x, 6) for x in v) + "]"
-        s = json.dumps(v, sort_keys=True, default=str)
-        return s if len(s) <= 240 else s[:237] + "..."
+        s = json.dumps(v, sort_keys=True, default=str, ensure_ascii=False)
+        return s if len(s) <= 240 else _cut(s, 240) + f" … ({len(v)} entries in results.json)"
     return str(v)
+
+
+def _cut(s: str, n: int) -> str:
+    """``s`` cut before ``n`` characters at a word or list boundary (never inside a word or number)."""
+    if len(s) <= n:
+        return s
+    i = max(s.rfind(sep, 0, n) for sep in (" ", ",", ";"))
+    return s[:i if i > 0 else n].rstrip(" ,;")
 
 
 def flat_scalars(d: Any, prefix: str = "", *, depth: int = 3, skip: tuple = ()) -> list[tuple[str, str]]:
@@ -138,9 +149,12 @@ def flat_scalars(d: Any, prefix: str = "", *, depth: int = 3, skip: tuple = ()) 
             if depth > 1:
                 out.extend(flat_scalars(v, key, depth=depth - 1, skip=skip))
             else:
-                out.append((key, f"{{{len(v)} entries}}"))
+                out.append((key, scalar_text(dict(v))))
+        elif isinstance(v, (list, tuple)) and v and isinstance(v[0], Mapping) and len(v) <= 6:
+            for i, x in enumerate(v):
+                out.extend(flat_scalars(x, f"{key}[{i}]", depth=max(depth - 1, 1), skip=skip))
         elif isinstance(v, (list, tuple)) and v and isinstance(v[0], (Mapping, list, tuple)):
-            out.append((key, f"[{len(v)} entries]"))
+            out.append((key, scalar_text(list(v))))
         else:
             out.append((key, scalar_text(v)))
     return out

@@ -89,17 +89,20 @@ def _attention(results: Mapping) -> list[dict]:
     for c in _checks(results):
         if c.get("status") in ("fail", "inconclusive"):
             out.append({"what": f"gate check {c.get('id')}: {c.get('status')}", "detail": c.get("detail", ""),
-                        "href": "#" + _anchor("check", c.get("id"))})
+                        "href": "#" + _anchor("check", c.get("id")), "group": "gate",
+                        "short": f"{c.get('id')} ({c.get('status')})"})
     for c in results.get("claims") or []:
         if isinstance(c, Mapping) and c.get("verdict") in ("discrepancy", "not-checkable"):
             out.append({"what": f"claim {c.get('id')}: {c.get('verdict')}", "detail": c.get("computed", ""),
-                        "href": "#" + _anchor("claim", c.get("id"))})
+                        "href": "#" + _anchor("claim", c.get("id")), "group": "claims",
+                        "short": str(c.get("id")) + (" (not checkable)" if c.get("verdict") == "not-checkable" else "")})
     for e in results.get("validation") or []:
         if isinstance(e, Mapping) and not e.get("agrees"):
             gated = e.get("gating") is not False
             out.append({"what": f"validation {e.get('id')}: disagrees" + ("" if gated else " (informational: "
                         "compares with the paper's identified model or experiment)"),
-                        "detail": e.get("note", ""), "href": "#" + _anchor("validation", e.get("id"))})
+                        "detail": e.get("note", ""), "href": "#" + _anchor("validation", e.get("id")),
+                        "group": "simulation", "short": f"{e.get('id')}" + ("" if gated else " (informational)")})
     rob = results.get("robustness")
     if isinstance(rob, Mapping):
         for m, spec in sorted((rob.get("specs") or {}).items()):
@@ -107,18 +110,21 @@ def _attention(results: Mapping) -> list[dict]:
             if isinstance(frac, (int, float)) and frac < 1:
                 out.append({"what": f"Monte-Carlo: {m} met in {100 * frac:.3g} % of {rob.get('runs')} runs",
                             "detail": f"spec {spec.get('sense', '')} {_num(spec.get('limit'))} ({spec.get('source', '')})",
-                            "href": "#montecarlo"})
+                            "href": "#montecarlo", "group": "simulation",
+                            "short": f"Monte-Carlo {m}: {100 * frac:.3g} % of runs"})
     fal = results.get("falsification")
     if isinstance(fal, Mapping):
         for rid, e in sorted(fal.items()):
             if isinstance(e, Mapping) and e.get("falsified"):
                 out.append({"what": f"requirement {rid}: falsified", "detail":
                             f"least robustness {_num(e.get('min_robustness'))} after "
-                            f"{e.get('simulations_to_violation')} simulations", "href": "#falsification"})
+                            f"{e.get('simulations_to_violation')} simulations", "href": "#falsification",
+                            "group": "simulation", "short": f"{rid} falsified"})
     sens = results.get("sensitivity")
     if isinstance(sens, Mapping) and sens.get("stale"):
         out.append({"what": "the sensitivity study is stale", "detail": "it was computed for another configuration "
-                    f"(hash {sens.get('config_hash')}); rerun `windrower-verify sensitivity`", "href": "#sensitivity"})
+                    f"(hash {sens.get('config_hash')}); rerun `windrower-verify sensitivity`", "href": "#sensitivity",
+                    "group": "gate", "short": "sensitivity study stale"})
     return out
 
 
@@ -297,9 +303,20 @@ def _not_covered(results: Mapping) -> list[dict]:
     return out
 
 
+#: The at-a-glance rows of the attention list: (group, heading, text when empty).
+ATTENTION_GROUPS = (("gate", "Failing or inconclusive gate checks", "none"),
+                    ("claims", "The paper's statements found in disagreement (claims ledger)", "none"),
+                    ("simulation", "Simulations that disagree or miss a spec", "none"))
+
+
 def sign_off(results: Mapping) -> dict:
     """The sign-off section's content (see the module docstring)."""
     proved, numeric = _proved(results)
-    return {"verdict": _verdict(results), "attention": _attention(results), "proved": proved,
-            "numeric": numeric + _simulated(results), "assumed": _assumed(results),
-            "not_covered": _not_covered(results)}
+    attention = _attention(results)
+    assumed = _assumed(results)
+    glance = [{"title": title, "empty": empty, "items": [a for a in attention if a.get("group") == g]}
+              for g, title, empty in ATTENTION_GROUPS]
+    return {"verdict": _verdict(results), "attention": attention, "glance": glance, "proved": proved,
+            "numeric": numeric + _simulated(results), "assumed": assumed,
+            "assumed_flipping": sum(1 for a in assumed if a.get("flips")),
+            "sensitivity": isinstance(results.get("sensitivity"), Mapping), "not_covered": _not_covered(results)}
