@@ -10,9 +10,11 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import textwrap
 from pathlib import Path
 
 from .config import ConfigError, load_config
+from .progress import stage
 
 LOOPS = ("current", "cylinder", "velocity")
 
@@ -24,6 +26,19 @@ class UsageError(Exception):
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # exit 2 with the message, through main's handler
         raise UsageError(f"{self.prog}: {message}")
+
+
+_QUIET_HELP = "no progress on stderr (stage lines or the progress bar); stdout and the output files are unchanged"
+
+
+def _sub(sub, name: str, *, help: str, description: str, examples: str) -> argparse.ArgumentParser:
+    """A subcommand with its one-paragraph description and examples (``--help`` shows both)."""
+    p = sub.add_parser(name, help=help, description=description,
+                       epilog="examples:\n" + textwrap.indent(textwrap.dedent(examples).strip("\n"), "  "),
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    # --quiet also after the subcommand; SUPPRESS keeps the global one when it is not given here
+    p.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS, help=_QUIET_HELP)
+    return p
 
 
 def _add_config(p: argparse.ArgumentParser, positional: bool = False) -> None:
@@ -56,35 +71,88 @@ def _add_loop_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--region", choices=("A", "B"), default=None,
                    help="cylinder loop only: valve region 1A or 1B (default: the first the branch drives; "
                         "branch 2 drives 1A only, branch 3 1B only)")
-    p.add_argument("--variant", choices=variants, default="paper",
-                   help="the model: paper (as the paper analyses it, default); current: with_filter (the "
-                        "anti-aliasing filter kept, the hardware); velocity: with_delay (the transport delay kept "
-                        "exactly), whole_samples (rounded to whole samples); cylinder branch 1: eq5_as_printed")
+    p.add_argument("--variant", choices=variants, default=None,
+                   help="the model: paper (as the paper analyses it, default); " + "; ".join(
+                       f"{fam}: {', '.join(v for v in catalogue.variants_of(fam) if v != 'paper')}"
+                       for fam in catalogue.FAMILIES if len(catalogue.variants_of(fam)) > 1)
+                   + " (with_filter: the anti-aliasing filter kept; with_delay: the transport delay kept "
+                     "exactly; whole_samples: rounded to whole samples; eq5_as_printed: branch 1's zero with "
+                     "Eq. 5's printed sign)")
+
+
+def _scheduler(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scheduler", metavar="ADDR", default=None,
+                   help="run on Dask: 'local' (a LocalCluster) or a scheduler address tcp://host:8786")
 
 
 def build_parser() -> argparse.ArgumentParser:
     ap = _Parser(prog="windrower-verify",
-                 description="Stability and design verification of the Foster et al. (2005) windrower cascade controller.")
+                 description="Stability and design verification of the Foster et al. (2005) windrower cascade "
+                             "controller. Every command takes --quiet (before or after its name) to silence the "
+                             "progress on stderr.",
+                 epilog="examples:\n  windrower-verify analyze --json results.json\n"
+                        "  windrower-verify COMMAND --help",
+                 formatter_class=argparse.RawDescriptionHelpFormatter)
     from . import __version__
-    ap.add_argument("--version", action="version", version=f"windrower-verify {__version__}")
+    ap.add_argument("--version", action="version", version=f"windrower-verify {__version__}",
+                    help="print the package version and exit")
+    ap.add_argument("-q", "--quiet", action="store_true", default=False, help=_QUIET_HELP)
     sub = ap.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
 
-    p = sub.add_parser("analyze", help="run every analysis, print a summary, optionally write the results JSON")
+    p = _sub(sub, "analyze", help="run every analysis, print a summary, optionally write the results JSON",
+             description="Run every analysis of the suite on the configuration (the shipped paper design, a "
+                         "TOML file merged over it and --set overrides): the linear loops with their exact and "
+                         "robust gain intervals, the valve regions, the switched-system LMI certificate, the "
+                         "validation runs of the reference implementation, the Monte-Carlo campaign and the "
+                         "claims ledger. A readable summary goes to stdout; --json writes the results document. "
+                         "Progress goes to stderr (timestamped stage lines when stderr is not a terminal).",
+             examples="""
+                 windrower-verify analyze
+                 windrower-verify analyze --set current.kpi=12 --json results.json
+                 windrower-verify analyze --config gains.toml --falsify-budget 50 --json results.json
+             """)
     _add_config(p)
-    p.add_argument("--json", metavar="PATH", help="write the results document")
+    p.add_argument("--json", metavar="PATH", help="write the results document (JSON, sorted keys, same bytes "
+                                                  "for the same inputs)")
     _add_falsify_budget(p)
 
-    p = sub.add_parser("claims", help="the claims ledger as a table")
+    p = _sub(sub, "claims", help="the claims ledger as a table",
+             description="Decide every claim of spec/claims.toml (the paper's printed statements checked against "
+                         "the suite's reconstruction) and print the ledger: id, verdict, the computed value and a "
+                         "note, worst verdicts first, wrapped at word boundaries.",
+             examples="""
+                 windrower-verify claims
+                 windrower-verify claims --set cylinder.branch1.zero=-0.6
+             """)
     _add_config(p)
 
-    p = sub.add_parser("rlocus", help="one root-locus figure")
-    p.add_argument("loop", choices=LOOPS)
+    p = _sub(sub, "rlocus", help="one root-locus figure",
+             description="Draw the root locus of one linear loop in the style of Figs. 5 and 10. LOOP is a loop "
+                         "family; --branch and --region choose the cylinder loop's branch and valve side, and "
+                         "--variant a fuller model or another reading. An option that does not apply to the "
+                         "chosen loop is an error (exit 2) that names what does apply.",
+             examples="""
+                 windrower-verify rlocus current --out current.svg
+                 windrower-verify rlocus cylinder --branch 3 --out branch3.png
+                 windrower-verify rlocus velocity --variant with_delay --out velocity-delay.svg
+             """)
+    p.add_argument("loop", choices=LOOPS, help="the loop family: current, cylinder or velocity")
     _add_loop_options(p)
     _add_config(p)
     p.add_argument("--out", metavar="FILE", required=True, help="figure path ending in .svg or .png")
 
-    p = sub.add_parser("gate", help="the CI gate: stability and specs of a gain file (exit 1 when a check fails)")
+    p = _sub(sub, "gate", help="the CI gate: stability and specs of a gain file (exit 1 when a check fails)",
+             description="Check a gain file (TOML; partial files allowed, --set adds overrides) against "
+                         "stability, robust stability, margins and the performance specs. Thresholds come from "
+                         "the shipped design or from --policy; a gain file may not relax them. Exit 0 when every "
+                         "check passes, 1 when one fails or is inconclusive, 2 on bad input. A baseline results "
+                         "document adds drift checks on every reported number.",
+             examples="""
+                 windrower-verify gate gains.toml
+                 windrower-verify gate --set cylinder.branch1.kcp=40 --junit gate.xml --summary gate.md
+                 windrower-verify gate gains.toml --baseline reports/results.json --json checked.json
+             """)
     p.add_argument("file", nargs="?", metavar="FILE", help="gain file (TOML; partial files allowed)")
     p.add_argument("--set", metavar="KEY=VALUE", action="append", default=[],
                    help="override one config key by its dotted name (repeatable)")
@@ -96,41 +164,90 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", metavar="PATH", help="write the results document with its checks")
     _add_falsify_budget(p)
 
-    p = sub.add_parser("report", help="the stability report: index.html, report.md, results.json, figures/")
+    p = _sub(sub, "report", help="the stability report: index.html, report.md, results.json, figures/",
+             description="Build the results document (every analysis, once), run the gate's checks over it and "
+                         "write the report drawn from it: DIR/index.html (one self-contained file), "
+                         "DIR/report.md, DIR/results.json and DIR/figures/. The folder is replaced whole, so an "
+                         "interrupted run leaves the previous report.",
+             examples="""
+                 windrower-verify report --out reports
+                 windrower-verify report --config gains.toml --out /tmp/report --quiet
+             """)
     _add_config(p)
     _add_falsify_budget(p)
     p.add_argument("--out", metavar="DIR", default="reports", help="output folder (default: reports)")
 
-    p = sub.add_parser("simulate", help="run the reference cascade implementation on a named scenario")
-    p.add_argument("scenario", nargs="?", help="scenario name (see --list)")
+    from .sim import SCENARIOS
+    p = _sub(sub, "simulate", help="run the reference cascade implementation on a named scenario",
+             description="Run the reference implementation of the cascade (the controller as the embedded "
+                         "modules run it, with the valve, cylinder, drivetrain and terrain) on a named scenario "
+                         "and write its signals as CSV, optionally a paper-style figure. The scenario "
+                         "montecarlo-run replays one run of a Monte-Carlo campaign from the --set list the "
+                         "campaign records for it and prints its metrics. --replay replays the counterexamples "
+                         "of falsify.",
+             examples="""
+                 windrower-verify simulate --list
+                 windrower-verify simulate velocity-step --out step.csv --plot step.png
+                 windrower-verify simulate montecarlo-run --set sim.terrain.scale=0.5 --out run.csv
+                 windrower-verify simulate --replay cex.json --out cex.csv
+             """)
+    p.add_argument("scenario", nargs="?", help="scenario name: " + ", ".join(SCENARIOS) + ", montecarlo-run "
+                                               "(see --list)")
     p.add_argument("--list", action="store_true", help="name the scenarios and exit")
     _add_config(p)
     p.add_argument("--out", metavar="FILE.csv", help="CSV of the run (t, signals; units in the README)")
     p.add_argument("--plot", metavar="FILE.png", help="paper-style figure (.png or .svg)")
     p.add_argument("--replay", metavar="FILE.json", help="replay the counterexamples of `falsify --out FILE.json`")
 
-    p = sub.add_parser("falsify", help="search the reference cascade for violations of the paper's requirements (STL)")
+    p = _sub(sub, "falsify", help="search the reference cascade for violations of the paper's requirements (STL)",
+             description="Search the inputs of the reference cascade (steps, terrain, plant parameters within "
+                         "their declared ranges) for violations of the paper's requirements written in signal "
+                         "temporal logic: CMA-ES after a uniform warm-up, beside uniform random sampling with the "
+                         "same budget. The counterexamples go to --out and replay with simulate --replay.",
+             examples="""
+                 windrower-verify falsify --list
+                 windrower-verify falsify --all --budget 300 --seed 0 --out cex.json --plot cex.png
+                 windrower-verify falsify VEL-OVERSHOOT --budget 50 --out cex.json --scheduler local
+             """)
     p.add_argument("requirements", nargs="*", metavar="REQ", help="requirement ids (see --list)")
     p.add_argument("--all", action="store_true", help="every requirement")
     p.add_argument("--list", action="store_true", help="name the requirements and exit")
     _add_config(p)
-    p.add_argument("--budget", type=int, default=None, help="simulations per requirement (default: falsify.budget)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--budget", metavar="N", type=int, default=None,
+                   help="simulations per requirement (default: falsify.budget)")
+    p.add_argument("--seed", metavar="S", type=int, default=None, help="random seed (default 0)")
     p.add_argument("--out", metavar="FILE.json", help="the counterexamples (replay with simulate --replay)")
     p.add_argument("--plot", metavar="FIG", help="least robustness against simulations (.png or .svg)")
-    p.add_argument("--scheduler", metavar="ADDR", default=None,
-                   help="run on Dask: 'local' (a LocalCluster) or a scheduler address tcp://host:8786")
+    _scheduler(p)
 
-    p = sub.add_parser("montecarlo", help="Monte-Carlo robustness of the reference implementation")
+    p = _sub(sub, "montecarlo", help="Monte-Carlo robustness of the reference implementation",
+             description="Draw many plants about the configured one (plant gains, cracking currents, areas, the "
+                         "delay, the terrain's amplitude; uniform within the configured ranges) and run the "
+                         "reference cascade on each: the Fig. 15 velocity step and the closed-loop field path. "
+                         "Writes percentiles, the fraction of runs meeting each spec and the worst runs, each "
+                         "with the simulate command line that replays it exactly.",
+             examples="""
+                 windrower-verify montecarlo --runs 256 --seed 0 --out mc.json --plot mc.png
+                 windrower-verify montecarlo --runs 4096 --out mc.json --scheduler local
+             """)
     _add_config(p)
-    p.add_argument("--runs", type=int, default=None, help="number of runs (default: montecarlo.runs)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--runs", metavar="N", type=int, default=None, help="number of runs (default: montecarlo.runs)")
+    p.add_argument("--seed", metavar="S", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--out", metavar="FILE.json", required=True, help="campaign summary (JSON)")
     p.add_argument("--plot", metavar="FIG", help="distributions with the spec limits (.png or .svg)")
-    p.add_argument("--scheduler", metavar="ADDR", default=None,
-                   help="run on Dask: 'local' (a LocalCluster) or a scheduler address tcp://host:8786")
+    _scheduler(p)
 
-    p = sub.add_parser("sweep", help="stability map over one or two config keys")
+    p = _sub(sub, "sweep", help="stability map over one or two config keys",
+             description="Map the stability of one linear loop over a linear grid of one or two config keys "
+                         "(vectorised Jury / Schur-Cohn tests, the spectral radius at every point) and write "
+                         "the map as .npz or .json, optionally drawn with its exact bounds. LOOP is a family "
+                         "(with --branch/--region/--variant) or a full loop name; an option that does not "
+                         "apply to the loop is an error.",
+             examples="""
+                 windrower-verify sweep current --grid current.kpi=0:40:400 --out current.npz
+                 windrower-verify sweep velocity --variant with_delay --grid velocity.kp=0.01:0.5:200 --grid velocity.delay=0:0.4:100 --out map.npz --plot map.png
+                 windrower-verify sweep cylinder.branch1.B --grid cylinder.branch1.kcp=0:900:300 --out b1.json
+             """)
     p.add_argument("loop", help="current, cylinder or velocity (with --branch/--region/--variant), or a full loop "
                                 "name such as cylinder.branch1.B or velocity.with_delay")
     p.add_argument("--grid", metavar="KEY=LO:HI:N", action="append", default=[], required=True,
@@ -143,7 +260,28 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _params(args):
-    return load_config(getattr(args, "config", None), tuple(getattr(args, "set", []) or ()))
+    params = load_config(getattr(args, "config", None), tuple(getattr(args, "set", []) or ()))
+    _check_key_use(params, args)
+    return params
+
+
+def _refuse(command: str, args, options: dict, because: str) -> None:
+    """UsageError naming every option of ``options`` (``{"--out": value}``) that was given
+    although it does not apply ``because``."""
+    given = [name for name, value in options.items() if value not in (None, False, [], ())]
+    if given:
+        raise UsageError(f"{command}: {', '.join(given)} {'does' if len(given) == 1 else 'do'} not apply {because}")
+
+
+def _loop_name(command: str, params, args) -> str:
+    """The catalogue loop of LOOP, --branch, --region, --variant (catalogue.choose), or a
+    UsageError saying which of them apply."""
+    from . import catalogue
+    try:
+        return catalogue.choose(args.loop, branch=args.branch, region=args.region,
+                                variant=args.variant or "paper").name
+    except ValueError as exc:
+        raise UsageError(f"{command}: {exc}") from None
 
 
 # --------------------------------------------------------------------------- commands
@@ -156,9 +294,11 @@ def cmd_analyze(args) -> int:
     if args.json:
         check_output_path(args.json, suffixes=(".json",), what="--json")
     params = _params(args)
-    doc = build_results(params, progress=_progress(), falsify_budget=_falsify_budget(args))
+    doc = build_results(params, progress=stage, falsify_budget=_falsify_budget(args))
     if args.json:
+        stage(f"writing {args.json}")
         write_json(doc, args.json)
+    stage("done")
     sys.stdout.write(format_summary(doc))
     if args.json:
         sys.stdout.write(f"\nresults written to {args.json}\n")
@@ -175,16 +315,13 @@ def cmd_claims(args) -> int:
 
 
 def cmd_rlocus(args) -> int:
-    from .analysis.rootlocus import loop_name, plot_root_locus
+    from .analysis.rootlocus import plot_root_locus
 
     from .outputs import atomic_path, check_output_path
 
     params = _params(args)
     out = check_output_path(args.out, suffixes=(".svg", ".png"), what="--out")
-    try:
-        name = loop_name(params, args.loop, branch=args.branch, region=args.region, variant=args.variant)
-    except ValueError as exc:
-        raise UsageError(f"rlocus: {exc}") from None
+    name = _loop_name("rlocus", params, args)
     with atomic_path(out) as tmp:
         plot_root_locus(params, name, tmp)
     print(f"wrote {out} ({name})")
@@ -210,6 +347,7 @@ def cmd_gate(args) -> int:
     # the gain file under test cannot relax its own gate: thresholds come from the shipped
     # design or from --policy, and a gain file or --set that touches specs.* is rejected
     params = load_config(file, sets, allow_specs=False, policy=getattr(args, "policy", None))
+    _check_key_use(params, args)
     baseline = None
     if getattr(args, "baseline", None):
         baseline = load_baseline(args.baseline)
@@ -222,14 +360,18 @@ def cmd_gate(args) -> int:
     # without a baseline the gate needs only what it checks (no claims ledger, no per-region
     # arguments, no LMI side studies); with one, every number for drift
     budget = _falsify_budget(args)
-    results = build_results(params, scope="full" if baseline is not None else "gate", falsify_budget=budget)
+    stage("results " + ("(every analysis, for the baseline)" if baseline is not None else "(what the gate checks)"))
+    results = build_results(params, scope="full" if baseline is not None else "gate", falsify_budget=budget,
+                            progress=stage)
     replay_file = None
     if budget is not None:
         from .falsify.replay import write_counterexamples
         replay_file = str(Path(getattr(args, "json", None) or "x").resolve().parent / "falsify-counterexamples.json")
         write_counterexamples(results["falsification"], replay_file, budget=budget, seed=0)
+    stage("gate checks")
     res = run_gate(params, results=results, config_path=file, baseline=baseline, replay_file=replay_file)
     elapsed = time.perf_counter() - t0
+    stage("done")
     print_table(res)
     if getattr(args, "junit", None):
         write_junit(res, args.junit, elapsed=elapsed)
@@ -271,12 +413,49 @@ def gate_files(argv: Sequence[str] | None = None) -> int:
     return worst
 
 
-
-
-
 def cmd_report(args) -> int:
     from .report import cmd_report as run_report
     return run_report(_params(args), args.out, falsify_budget=_falsify_budget(args))
+
+
+def _scenarios() -> dict:
+    """The scenarios of ``simulate``: the reference implementation's, then the replay of one
+    Monte-Carlo run (which lives with the campaign, not in the implementation)."""
+    from . import sim
+    from .analysis.montecarlo import REPLAY_SCENARIO
+    return {**sim.SCENARIOS, REPLAY_SCENARIO: (
+        "One run of a Monte-Carlo campaign (montecarlo): the Fig. 15 step from rest, then the closed-loop "
+        "field path; the --set list a campaign records for a worst run replays it; prints the run's metrics.")}
+
+
+#: Config tables that only one command reads: {prefix: (the command that reads it, its scenario)}.
+_ONE_COMMAND_KEYS = {"montecarlo.run.": ("simulate", "montecarlo-run")}
+
+
+def _check_key_use(params, args) -> None:
+    """A --set or config value of a key the chosen command does not read is an error."""
+    from .config import default_params
+    shipped = default_params()
+    flat_now, flat_ship = _flat(params.to_dict()), _flat(shipped.to_dict())
+    for prefix, (command, scenario) in _ONE_COMMAND_KEYS.items():
+        used_by = getattr(args, "command", "gate")
+        if used_by == command and getattr(args, "scenario", None) == scenario:
+            continue
+        changed = sorted(k for k in flat_now if k.startswith(prefix) and flat_now[k] != flat_ship.get(k))
+        if changed:
+            raise UsageError(f"{used_by}: {', '.join(changed)} "
+                             f"{'is' if len(changed) == 1 else 'are'} read by `windrower-verify {command} "
+                             f"{scenario}` only; leave {'it' if len(changed) == 1 else 'them'} unset here")
+
+
+def _flat(d, prefix=""):
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
 
 
 def cmd_simulate(args) -> int:
@@ -285,20 +464,32 @@ def cmd_simulate(args) -> int:
     if args.replay:
         from .falsify import cmd_replay
         if args.scenario or args.list:
-            raise UsageError("simulate: --replay takes no scenario name")
+            raise UsageError("simulate: --replay takes no scenario name and no --list")
+        _refuse("simulate", args, {"--config": args.config, "--set": args.set},
+                "to --replay (the file records the configuration it replays)")
+        stage(f"replaying {args.replay}")
         return cmd_replay(args.replay, args.out, args.plot)
+    scenarios = _scenarios()
     if args.list:
-        width = max(len(n) for n in sim.SCENARIOS)
-        for name, what in sim.SCENARIOS.items():
+        if args.scenario:
+            raise UsageError("simulate: --list takes no scenario name")
+        _refuse("simulate", args, {"--config": args.config, "--set": args.set, "--out": args.out,
+                                   "--plot": args.plot}, "to --list")
+        width = max(len(n) for n in scenarios)
+        for name, what in scenarios.items():
             print(f"{name:{width}}  {what}")
         return 0
     if not args.scenario:
         raise UsageError("simulate: name a scenario (windrower-verify simulate --list names them)")
-    if args.scenario not in sim.SCENARIOS:
+    if args.scenario not in scenarios:
         import difflib
-        close = difflib.get_close_matches(args.scenario, list(sim.SCENARIOS), n=1)
+        close = difflib.get_close_matches(args.scenario, list(scenarios), n=1)
         hint = f" (did you mean '{close[0]}'?)" if close else ""
-        raise UsageError(f"simulate: unknown scenario {args.scenario!r}{hint}; known: {', '.join(sim.SCENARIOS)}")
+        raise UsageError(f"simulate: unknown scenario {args.scenario!r}{hint}; known: {', '.join(scenarios)}")
+    replay = args.scenario not in sim.SCENARIOS
+    if replay and args.plot:
+        raise UsageError(f"simulate: --plot does not apply to {args.scenario} (its metrics are printed; "
+                         "--out writes its signals)")
     if not args.out:
         raise UsageError("simulate: --out FILE.csv is required")
     from .outputs import atomic_path, check_output_path
@@ -306,7 +497,11 @@ def cmd_simulate(args) -> int:
     if args.plot:
         check_output_path(args.plot, suffixes=(".png", ".svg"), what="--plot")
     params = _params(args)
+    stage(f"running {args.scenario}")
+    if replay:
+        return _simulate_montecarlo_run(params, args.out)
     result = sim.run_scenario(params, args.scenario)
+    stage(f"writing {args.out}")
     with atomic_path(args.out) as tmp:
         sim.write_csv(result, tmp)
     msg = f"wrote {args.out}"
@@ -318,21 +513,63 @@ def cmd_simulate(args) -> int:
     return 0
 
 
+def _simulate_montecarlo_run(params, out: str) -> int:
+    """``simulate montecarlo-run``: the run's metrics (``repr``, to compare with the
+    campaign's record) and its signals: ``phase`` 1 the step, 2 the field path."""
+    from types import MappingProxyType
+
+    import numpy as np
+
+    from . import sim
+    from .analysis.montecarlo import REPLAY_SCENARIO, replay_run
+    from .outputs import atomic_path
+    run = replay_run(params)
+    cols = {"phase": [], "t": [], "v_ref": [], "v": []}
+    for phase, key in ((1, "step"), (2, "field")):
+        t, v, ref = run["signals"][key]
+        cols["phase"].append(np.full(len(t), phase))
+        cols["t"].append(t)
+        cols["v_ref"].append(ref[:len(t)])
+        cols["v"].append(v[0])
+    res = sim.ScenarioResult(REPLAY_SCENARIO, _scenarios()[REPLAY_SCENARIO],
+                             MappingProxyType({k: np.concatenate(v) for k, v in cols.items()}))
+    stage(f"writing {out}")
+    with atomic_path(out) as tmp:
+        sim.write_csv(res, tmp, int_columns=("phase",))
+    for m, v in run["metrics"].items():
+        print(f"{m} = {v!r}")
+    print(f"wrote {out}")
+    return 0
+
+
 def cmd_montecarlo(args) -> int:
     from .analysis.montecarlo import cmd_montecarlo as run_campaign
-    return run_campaign(_params(args), args.runs, args.seed, args.out, args.plot, args.scheduler)
+    base = ([f"--config {_shell(args.config)}"] if args.config else []) + [f"--set {_shell(s)}" for s in args.set]
+    return run_campaign(_params(args), args.runs, args.seed, args.out, args.plot, args.scheduler,
+                        replay_prefix=" ".join(base))
+
+
+def _shell(word: str) -> str:
+    import shlex
+    return shlex.quote(str(word))
 
 
 def cmd_falsify(args) -> int:
     from .falsify import cmd_falsify as run_falsify, cmd_list
     if args.list:
+        _refuse("falsify", args, {"REQ": args.requirements, "--all": args.all, "--config": args.config,
+                                  "--set": args.set, "--budget": args.budget, "--seed": args.seed,
+                                  "--out": args.out, "--plot": args.plot, "--scheduler": args.scheduler},
+                "to --list (it only names the requirements)")
         return cmd_list()
-    return run_falsify(_params(args), args.requirements, all_=args.all, budget=args.budget, seed=args.seed,
+    if args.all and args.requirements:
+        raise UsageError("falsify: give requirement ids or --all, not both")
+    return run_falsify(_params(args), args.requirements, all_=args.all, budget=args.budget,
+                       seed=0 if args.seed is None else args.seed,
                        out=args.out, plot=args.plot, scheduler=args.scheduler)
 
 
 def cmd_sweep(args) -> int:
-    from .analysis.rootlocus import loop_name
     from .analysis.sweep import cmd_sweep as run_sweep
 
     from .outputs import check_output_path
@@ -340,29 +577,17 @@ def cmd_sweep(args) -> int:
     if args.plot:
         check_output_path(args.plot, suffixes=(".png", ".svg"), what="--plot")
     params = _params(args)
-    loop = args.loop
-    if loop in LOOPS:
-        try:
-            loop = loop_name(params, loop, branch=args.branch, region=args.region, variant=args.variant)
-        except ValueError as exc:
-            raise UsageError(f"sweep: {exc}") from None
+    loop = _loop_name("sweep", params, args)
+    stage(f"{loop} over {' x '.join(g.split('=', 1)[0] for g in args.grid)}")
     return run_sweep(params, loop, args.grid, args.out, args.plot)
-
-
-def _progress():
-    """A progress callback on stderr when it is a terminal and CI is not set."""
-    if os.environ.get("CI") or not sys.stderr.isatty():
-        return None
-
-    def say(msg: str) -> None:
-        sys.stderr.write(f"\r\033[K... {msg}")
-        sys.stderr.flush()
-    return say
 
 
 COMMANDS = {"analyze": cmd_analyze, "claims": cmd_claims, "rlocus": cmd_rlocus, "simulate": cmd_simulate,
             "gate": cmd_gate, "report": cmd_report, "montecarlo": cmd_montecarlo,
             "sweep": cmd_sweep, "falsify": cmd_falsify}
+
+#: Commands that report their stages on stderr (the others are quick).
+LONG_COMMANDS = ("analyze", "report", "gate", "sweep", "montecarlo", "falsify", "simulate")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -379,7 +604,9 @@ def main(argv: list[str] | None = None) -> int:
         except SystemExit as exc:  # --help, --version
             return int(exc.code or 0)
         from .outputs import exit_on_signals
-        with exit_on_signals():
+        from . import progress
+        quiet = bool(getattr(args, "quiet", False)) or args.command not in LONG_COMMANDS
+        with exit_on_signals(), progress.session(args.command, quiet=quiet):
             return COMMANDS[args.command](args)
     except (ConfigError, UsageError) as exc:
         sys.stderr.write(f"error: {exc}\n")

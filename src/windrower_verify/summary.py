@@ -5,7 +5,7 @@ Reads the results document only; computes nothing.
 
 from __future__ import annotations
 
-import textwrap
+from .textwrap_words import wrap as _wrap
 
 
 def _f(x, nd=4):
@@ -63,10 +63,10 @@ def format_claims(claims: list, width: int = 110) -> str:
     out = [f"{'id':20} {'verdict':32} computed", "-" * width]
     from .claims.vocabulary import RANK
     for c in sorted(claims, key=lambda c: (RANK.get(c["verdict"], 9), claims.index(c))):
-        head = textwrap.wrap(f"{c['id']:20} {c['verdict']:32} {c['computed']}", width,
+        head = _wrap(f"{c['id']:20} {c['verdict']:32} {c['computed']}", width,
                              subsequent_indent=" " * 54, drop_whitespace=False) or [""]
         out.extend(line.rstrip() for line in head)
-        for ln in textwrap.wrap(c["note"], width - 6):
+        for ln in _wrap(c["note"], width - 6):
             out.append("      " + ln)
     out.append("-" * width)
     out.append("verdicts: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items(), key=lambda kv: RANK.get(kv[0], 9))))

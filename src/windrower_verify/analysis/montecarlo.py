@@ -80,7 +80,8 @@ from ..config import ConfigError, Params, config_hash
 
 __all__ = ["CampaignResult", "campaign", "draw_uniforms", "plot_campaign", "cmd_montecarlo",
            "DIMS", "METRICS", "SPECS", "PERCENTILES", "CHUNK_RUNS",
-           "PARAM_COLUMNS", "run_overrides", "spec_limits", "model_settling_time"]
+           "PARAM_COLUMNS", "run_overrides", "spec_limits", "model_settling_time",
+           "RUN_KEYS", "REPLAY_SCENARIO", "replay_overrides", "replay_set", "replay_command", "replay_run"]
 
 #: Drawn quantities, in the column order of the uniform draws (never reorder: seeds would change).
 DIMS = ("ka1", "kb1", "ka3", "i_ap", "i_at", "i_bp", "i_bt", "area_ratio", "delay", "terrain_scale")
@@ -165,10 +166,11 @@ def _check_ranges(params: Params) -> dict:
     return rel
 
 
-def campaign_spec(params: Params, terrain_scale: float) -> dict:
-    """Everything a chunk needs, as plain data (shipped to Dask workers)."""
+def campaign_spec(params: Params, terrain_scale: float, *, check: bool = True) -> dict:
+    """Everything a chunk needs, as plain data (shipped to Dask workers); ``check=False``
+    skips the range check (a replayed run is one plant, not a range about it)."""
     from ..sim import scenarios
-    rel = _check_ranges(params)
+    rel = _check_ranges(params) if check else {d: _number(params, k) for d, k in _RANGE_KEYS.items()}
     nominal = {d: (_number(params, k) if k else terrain_scale) for d, k in _CONFIG_KEYS.items()}
     tc = float(params.current.sample_time)
     (t0, v_step), (t1, _) = scenarios.VELOCITY_SCHEDULE[0], scenarios.VELOCITY_SCHEDULE[1]
@@ -207,9 +209,14 @@ def _delay_parts(spec: dict, shift: np.ndarray) -> tuple[np.ndarray, np.ndarray,
         if d == 0.0:
             can[k], tau[k], real[k] = can0, tau0, 0.0
             continue
-        c = min(max(int(round((can0 + d) / tv)), 0), 16) * tv
-        t = max(tau0 + d - (c - can0), 0.0)
-        can[k], tau[k], real[k] = c, t, (c - can0) + (t - tau0)
+        n = int(round((can0 + d) / tv))
+        c = min(max(n, 0), 16) * tv
+        t_free = tau0 + d - (c - can0)
+        t = max(t_free, 0.0)
+        # the realised shift is the drawn one exactly unless a bound clips it (then what
+        # the implementation gets); so the recorded shift replays the run bit for bit
+        exact = 0 <= n <= 16 and t_free >= 0.0
+        can[k], tau[k], real[k] = c, t, d if exact else (c - can0) + (t - tau0)
     return can, tau, real
 
 
@@ -218,6 +225,59 @@ def run_overrides(columns: Mapping[str, np.ndarray], k: int) -> dict:
     the terrain scale is not a key (``run_batch(..., terrain_scale=...)``).  ``columns``:
     :attr:`CampaignResult.params`."""
     return {c: float(columns[c][k]) for c in PARAM_COLUMNS[:-2]}
+
+
+#: The configuration keys of one run that ``simulate montecarlo-run`` reads besides the
+#: plant's: the run's delay shift and terrain scale (PARAM_COLUMNS' last two).
+RUN_KEYS = {"delay_shift": "montecarlo.run.delay_shift", "terrain_scale": "montecarlo.run.terrain_scale"}
+#: The scenario that replays one run.
+REPLAY_SCENARIO = "montecarlo-run"
+
+
+def replay_overrides(columns: Mapping[str, np.ndarray], k: int) -> dict:
+    """``{config key: value}`` that makes ``simulate montecarlo-run`` replay run ``k`` exactly:
+    the drawn plant keys, the delay shift (realised from the configured CAN delay and sensor
+    lag as the campaign does) and the terrain scale.  The realised CAN delay and sensor time
+    constant are not listed: the shift gives them."""
+    out = {c: float(columns[c][k]) for c in PARAM_COLUMNS[:-4]}
+    out.update({key: float(columns[col][k]) for col, key in RUN_KEYS.items()})
+    return out
+
+
+def replay_set(columns: Mapping[str, np.ndarray], k: int) -> list[str]:
+    """:func:`replay_overrides` as ``--set`` arguments (``repr``: every float round-trips)."""
+    return [f"{key}={value!r}" for key, value in replay_overrides(columns, k).items()]
+
+
+def replay_command(columns: Mapping[str, np.ndarray], k: int, prefix: str = "") -> str:
+    """The command line that replays run ``k`` (``prefix``: the campaign's own --config/--set)."""
+    sets = " ".join(f"--set {a}" for a in replay_set(columns, k))
+    return " ".join(x for x in ("windrower-verify simulate", REPLAY_SCENARIO, prefix, sets,
+                                "--out run.csv") if x)
+
+
+def replay_run(params: Params) -> dict:
+    """One run of a campaign on ``params``, as ``simulate montecarlo-run`` replays it: the
+    configured plant, the delay shifted by ``montecarlo.run.delay_shift`` (whole CAN samples,
+    the remainder on the sensor's time constant, as the campaign realises it) and the field
+    path at ``montecarlo.run.terrain_scale`` (0: calibrated on this configuration, as the
+    campaign's nominal run).  The same row builder and compiled runs as the campaign's chunks,
+    so a run replayed from :func:`replay_overrides` gives the campaign's metrics bit for bit.
+
+    Returns ``{"metrics": {metric: float}, "params": {column: float}, "signals": ...}``."""
+    from ..sim import scenarios
+    run = params.montecarlo.run
+    scale = float(run.terrain_scale)
+    if scale == 0.0:
+        scale = float(scenarios.calibrate_terrain(params)["scale"])
+    spec = campaign_spec(params, scale, check=False)
+    can, tau, shift = _delay_parts(spec, np.array([float(run.delay_shift)]))
+    cols = {c: np.array([_number(params, c)]) for c in PARAM_COLUMNS[:-4]}
+    cols.update({"sim.vehicle.can_delay": can, "sim.vehicle.sensor_time_constant": tau,
+                 "delay_shift": shift, "terrain_scale": np.array([scale])})
+    metrics, sig = _simulate_columns(spec, Params(spec["config"]), cols, signals=True)
+    return {"metrics": {m: float(metrics[m][0]) for m in METRICS},
+            "params": {c: float(cols[c][0]) for c in PARAM_COLUMNS}, "signals": sig}
 
 
 def campaign_rows(spec: dict, base_row: np.ndarray, cols: Mapping[str, np.ndarray]) -> np.ndarray:
@@ -271,7 +331,6 @@ def batch_step_metrics(t: np.ndarray, v: np.ndarray, step: dict) -> dict[str, np
 
 def _run_chunk(spec: dict, seed: int, start: int, count: int, u: np.ndarray | None = None) -> dict:
     """Runs ``start .. start+count-1``: their parameters and metrics (arrays of length count)."""
-    from ..sim import cascade, layout, scenarios, vehicle
     base = Params(spec["config"])
     if u is None:
         u = draw_uniforms(seed, start, count)
@@ -281,6 +340,14 @@ def _run_chunk(spec: dict, seed: int, start: int, count: int, u: np.ndarray | No
     cols.update({"sim.vehicle.can_delay": can, "sim.vehicle.sensor_time_constant": tau,
                  "delay_shift": shift, "terrain_scale": vals["terrain_scale"]})
     cols = {c: np.asarray(cols[c], dtype=float) for c in PARAM_COLUMNS}
+    metrics, _ = _simulate_columns(spec, base, cols)
+    return {"params": cols, "metrics": metrics}
+
+
+def _simulate_columns(spec: dict, base: Params, cols: Mapping[str, np.ndarray], *, signals: bool = False):
+    """The step and field runs of the parameter columns ``cols`` (one run per element):
+    ``(metrics, signals)``; ``signals`` (when asked) the step's and field run's ``t``, ``v``."""
+    from ..sim import cascade, layout, scenarios, vehicle
     rows = campaign_rows(spec, layout.param_row(base), cols)
     tc = spec["tc"]
     # velocity step of Fig. 15: undisturbed, from rest
@@ -291,6 +358,7 @@ def _run_chunk(spec: dict, seed: int, start: int, count: int, u: np.ndarray | No
     rows[:, layout.TERRAIN_SCALE] = 0.0
     rs = cascade.run_rows(rows, "velocity", ref, columns=("t", "v"))
     metrics = batch_step_metrics(rs.t, rs["v"], st)
+    sig = {"step": (np.array(rs.t), np.array(rs["v"]), ref)} if signals else None
     del rs
     # field path, closed loop, each run at its own terrain scale
     fd = spec["field"]
@@ -304,7 +372,9 @@ def _run_chunk(spec: dict, seed: int, start: int, count: int, u: np.ndarray | No
     bad = ~np.all(np.isfinite(vf), axis=1)
     for k in ("band", "peak", "rms"):
         metrics[f"field_{k}"] = np.where(bad, np.inf, np.asarray(fe[k], dtype=float))
-    return {"params": cols, "metrics": metrics}
+    if signals:
+        sig["field"] = (np.array(rf.t), np.array(vf), np.full(n_field, fd["v"]))
+    return metrics, sig
 
 
 # --------------------------------------------------------------------------- specs
@@ -423,7 +493,8 @@ class CampaignResult:
         return [{"run": int(i), "value": _num(x[i]),
                  "meets": bool(self.meets[metric][i]) if metric in self.meets else None,
                  "params": {c: float(self.params[c][i]) for c in PARAM_COLUMNS},
-                 "metrics": {m: _num(self.metrics[m][i]) for m in METRICS}} for i in order]
+                 "metrics": {m: _num(self.metrics[m][i]) for m in METRICS},
+                 "replay": replay_set(self.params, int(i))} for i in order]
 
     def sensitivity(self) -> dict:
         """Spearman rank correlation of every drawn parameter with every metric (null if undefined)."""
@@ -522,9 +593,12 @@ def campaign(params: Params, n_runs: int | None = None, *, seed: int = 0, schedu
     n_runs = _check_int("runs", params.montecarlo.runs if n_runs is None else n_runs, 1)
     seed = _check_int("seed", seed, 0)
     chunk = _check_int("chunk", chunk, 1)
+    from ..progress import stage
     if terrain_scale is None:
+        stage("Monte-Carlo: calibrating the terrain scale on the configured plant")
         terrain_scale = float(scenarios.calibrate_terrain(params)["scale"])
     spec = campaign_spec(params, float(terrain_scale))
+    stage(f"Monte-Carlo: {n_runs} runs" + (f" on Dask ({scheduler})" if scheduler is not None else ""))
     chunks = [(a, min(n_runs, a + chunk)) for a in range(0, n_runs, chunk)]
     bar = _Bar(_progress_enabled(progress, len(chunks)), len(chunks), "montecarlo")
     try:
@@ -643,12 +717,15 @@ def plot_campaign(result: CampaignResult, path) -> Path:
 # --------------------------------------------------------------------------- CLI
 
 def cmd_montecarlo(params: Params, runs: int | None, seed: int, out: str, plot: str | None,
-                   scheduler: str | None) -> int:
+                   scheduler: str | None, replay_prefix: str = "") -> int:
     """``windrower-verify montecarlo [--runs N] [--seed S] --out F.json [--plot F.png|.svg] [--scheduler ADDR]``.
 
     ``runs`` None takes ``montecarlo.runs``; ``scheduler`` ``"local"`` or an address runs on
-    Dask.  Writes the campaign's :meth:`CampaignResult.to_dict` as JSON with sorted keys.
+    Dask.  Writes the campaign's :meth:`CampaignResult.to_dict` as JSON with sorted keys
+    and prints, for the worst run of each spec, the ``simulate`` command line that replays
+    it (``replay_prefix``: the campaign's own ``--config``/``--set``, put before the run's).
     """
+    from ..progress import stage
     n = _check_int("--runs", params.montecarlo.runs if runs is None else runs, 1)
     s = _check_int("--seed", seed, 0)
     if Path(out).suffix.lower() != ".json":
@@ -663,11 +740,16 @@ def cmd_montecarlo(params: Params, runs: int | None, seed: int, out: str, plot: 
                           file="--scheduler")
     _check_ranges(params)
     result = campaign(params, n, seed=s, scheduler=scheduler)
+    stage(f"writing {out}")
     text = json.dumps(result.to_dict(), sort_keys=True, indent=1, allow_nan=False)
     Path(out).write_text(text + "\n", encoding="utf-8")
     if plot is not None:
         plot_campaign(result, plot)
     frac = result.fraction_meeting()
+    for spec_name in SPECS:
+        (w,) = result.worst(spec_name, 1)
+        print(f"worst {spec_name}: run {w['run']}, {spec_name} = {'inf' if w['value'] is None else repr(w['value'])}"
+              f"; replay: {replay_command(result.params, w['run'], replay_prefix)}")
     print(f"montecarlo: {n} runs (seed {s}); meeting the specs: "
           + ", ".join(f"{k} {frac[k]:.1%}" for k in SPECS) + f", all {frac['all']:.1%}; wrote {out}"
           + (f" and {plot}" if plot else ""))

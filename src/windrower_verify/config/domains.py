@@ -304,6 +304,9 @@ _DECLARED: dict[str, Domain] = {
     "montecarlo.cracking_current_rel_uncertainty": _FRACTION,
     "montecarlo.area_ratio_rel_uncertainty": _FRACTION,
     "montecarlo.terrain_scale_rel_uncertainty": _FRACTION,
+    "montecarlo.run.delay_shift": real("s", -10.0, 10.0, note="realised as whole CAN samples (0 to 16) plus the "
+                                                                   "remainder on sim.vehicle.sensor_time_constant"),
+    "montecarlo.run.terrain_scale": real("-", 0.0, 100.0, note="0: calibrated on the configured plant"),
     # the falsification search (falsify.toml)
     "falsify.budget": integer("simulations", 1, 100_000),
     "falsify.warmup": integer("simulations", 0, 100_000),

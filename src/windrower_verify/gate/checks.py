@@ -304,8 +304,10 @@ def _validation_checks(results: Mapping) -> list[Check]:
 
 
 def short(x, n: int = 160) -> str:
+    """``x`` as text, shortened at a word boundary with an ellipsis to at most ``n`` characters."""
+    from ..textwrap_words import truncate_words
     s = x if isinstance(x, str) else json.dumps(x, sort_keys=True, default=str)
-    return s if len(s) <= n else s[: n - 3] + "..."
+    return truncate_words(s, n)
 
 
 

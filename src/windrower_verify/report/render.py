@@ -487,39 +487,6 @@ def write_report(results: dict, out_dir, figures: dict) -> None:
 
 # --------------------------------------------------------------------------- figures
 
-class _Progress:
-    """rich progress on stderr for a terminal; silent when stderr is not one or CI is set."""
-
-    def __init__(self, total: int, enabled: bool | None = None):
-        if enabled is None:
-            enabled = sys.stderr.isatty() and not os.environ.get("CI")
-        self.p = None
-        if enabled:
-            from rich.console import Console
-            from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
-            self.p = Progress(TextColumn("[bold]report[/] {task.description}"), BarColumn(),
-                              TextColumn("{task.completed}/{task.total}"), TimeElapsedColumn(),
-                              console=Console(stderr=True), transient=True)
-            self.p.start()
-            self.task = self.p.add_task("", total=total)
-
-    def step(self, what: str) -> None:
-        if self.p is not None:
-            self.p.update(self.task, description=what)
-
-    def done(self) -> None:
-        if self.p is not None:
-            self.p.advance(self.task)
-
-    def say(self, what: str) -> None:
-        self.step(what)
-
-    def close(self) -> None:
-        if self.p is not None:
-            self.p.stop()
-
-
 def _loop_obj(results: Mapping, name: str) -> Mapping:
     """A catalogue loop's object in the results document ({} when absent)."""
     from .. import catalogue
@@ -734,22 +701,13 @@ def cmd_report(params, out_dir, *, pinned_versions: dict | None = None, falsify_
     from ..results import build_results
 
     check_output_dir(out_dir, allowed=REPORT_ENTRIES, what="--out")  # before the work, not after
-    bar = _Progress(total=42)
-    try:
-        bar.step("results (every analysis)")
-        results = build_results(params, progress=bar.say if bar.p is not None else None,
-                                falsify_budget=falsify_budget)
-        if pinned_versions is not None:
-            results["versions"] = dict(pinned_versions)
-        bar.done()
-        bar.step("gate checks")
-        results = run_gate(params, results=results).results_with_checks()
-
-        def step(msg: str) -> None:
-            bar.done()
-            bar.step(msg)
-        render_report(results, out_dir, progress=step)
-        bar.done()
-    finally:
-        bar.close()
+    from ..progress import stage
+    stage("results (every analysis)")
+    results = build_results(params, progress=stage, falsify_budget=falsify_budget)
+    if pinned_versions is not None:
+        results["versions"] = dict(pinned_versions)
+    stage("gate checks")
+    results = run_gate(params, results=results).results_with_checks()
+    render_report(results, out_dir, progress=lambda msg: stage(f"figure: {msg}"))
+    stage(f"written to {out_dir}")
     return 0

@@ -196,15 +196,16 @@ def run_scenario(params, name: str) -> ScenarioResult:
 
 # --------------------------------------------------------------------------- output
 
-def write_csv(result: ScenarioResult, path) -> None:
-    """Header row, then one row per sample; fixed float format (%.6f), integers for codes."""
+def write_csv(result: ScenarioResult, path, *, int_columns: tuple[str, ...] = ()) -> None:
+    """Header row, then one row per sample; fixed float format (%.6f), integers for codes
+    (and for ``int_columns``)."""
     names = list(result.columns)
     cols = [result.columns[k] for k in names]
     lines = [",".join(names)]
     for row in zip(*cols):
         cells = []
         for name, x in zip(names, row):
-            if name in _INT_COLUMNS:
+            if name in _INT_COLUMNS or name in int_columns:
                 cells.append(str(int(round(float(x)))))
             else:
                 v = float(x)
