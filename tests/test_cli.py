@@ -11,7 +11,12 @@ def test_analyze_json_is_deterministic_and_complete(tmp_path, capsys, shipped_re
     from windrower_verify.results import dumps
     a = tmp_path / "a.json"
     assert main(["analyze", "--json", str(a)]) == 0
-    out = capsys.readouterr().out
+    cap = capsys.readouterr()
+    out = cap.out
+    # stderr is not a terminal here: timestamped stage lines, so a CI log never looks hung
+    import re
+    stages = re.findall(r"^\[\d\d:\d\d:\d\d\] analyze: (.+)$", cap.err, re.M)
+    assert len(stages) >= 5 and "claims ledger" in stages, cap.err
     assert "Claims ledger" in out and "current" in out
     assert a.read_text() == dumps(shipped_results)
     doc = json.loads(a.read_text())

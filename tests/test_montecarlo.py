@@ -266,3 +266,37 @@ def test_cmd_writes_sorted_deterministic_json(params, tmp_path, capsys):
     assert outs[0].decode() == json.dumps(doc, sort_keys=True, indent=1) + "\n"
     assert (tmp_path / "a.svg").read_bytes() == (tmp_path / "b.svg").read_bytes()
     assert "montecarlo: 4 runs" in capsys.readouterr().out
+
+
+# --------------------------------------------------------------------------- replay of a worst run
+
+def test_worst_run_replays_exactly_through_simulate(result, tmp_path, capsys):
+    """The --set list a campaign records for its worst run, given to ``simulate
+    montecarlo-run`` through the command line, gives the run's metrics (to 1e-12)."""
+    import shlex
+    from windrower_verify.cli import main
+    for spec in ("field_band", "overshoot"):
+        (w,) = result.worst(spec, 1)
+        keys = {a.split("=", 1)[0] for a in w["replay"]}
+        assert {"montecarlo.run.delay_shift", "montecarlo.run.terrain_scale"} <= keys
+        cmd = mc.replay_command(result.params, w["run"])
+        argv = shlex.split(cmd)[1:]
+        assert argv[:2] == ["simulate", "montecarlo-run"]
+        out = tmp_path / f"{spec}.csv"
+        argv[argv.index("--out") + 1] = str(out)
+        assert main(argv) == 0
+        printed = dict(line.split(" = ", 1) for line in capsys.readouterr().out.splitlines() if " = " in line)
+        assert set(printed) == set(mc.METRICS)
+        for m in mc.METRICS:
+            got, want = float(printed[m]), w["metrics"][m]
+            assert got == pytest.approx(want, rel=1e-12, abs=1e-15), (spec, m, got, want)
+        assert out.read_text().startswith("phase,t,v_ref,v\n")
+
+
+def test_recorded_delay_shift_is_the_drawn_one(params):
+    spec = mc.campaign_spec(params, 1.0)
+    d = np.array([0.0, 0.0123456789, -0.0234567, 0.02999])
+    can, tau, real = mc._delay_parts(spec, d)
+    assert np.array_equal(real, d)                      # nothing clips: the drawn shift, bit for bit
+    can2, tau2, real2 = mc._delay_parts(spec, real)     # replaying the record realises the same run
+    assert np.array_equal(can, can2) and np.array_equal(tau, tau2)

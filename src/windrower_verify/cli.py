@@ -277,6 +277,9 @@ def _loop_name(command: str, params, args) -> str:
     """The catalogue loop of LOOP, --branch, --region, --variant (catalogue.choose), or a
     UsageError saying which of them apply."""
     from . import catalogue
+    if args.loop not in catalogue.FAMILIES and args.variant is not None:
+        raise UsageError(f"{command}: {args.loop!r} is a full loop name: --branch, --region and --variant do not "
+                         f"apply (a family such as {args.loop.split('.', 1)[0]!r} takes them)")
     try:
         return catalogue.choose(args.loop, branch=args.branch, region=args.region,
                                 variant=args.variant or "paper").name

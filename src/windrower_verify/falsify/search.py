@@ -252,10 +252,13 @@ def falsify(params: Params, reqs: Sequence[R.Requirement], budget: int, seed: in
     if "field" in by_exp:
         from ..sim import scenarios
         terrain = float(scenarios.calibrate_terrain(params)["scale"])
+    from ..progress import stage
     client, n_workers, close = _client(scheduler)
     out = {}
     try:
         for e, rs in by_exp.items():
+            stage(f"falsify: {e} experiment, {', '.join(r.id for r in rs)} ({budget} simulations each, "
+                  "random baseline then CMA-ES)")
             ev = _Evaluator(_Context(params, e, terrain if e == "field" else None), client, n_workers)
             dim = len(spaces[e].dims)
             rand = _random_search(ev, tuple(r.id for r in rs), dim, budget, seed)
