@@ -33,7 +33,7 @@ _QUIET_HELP = "no progress on stderr (stage lines or the progress bar); stdout a
 
 def _sub(sub, name: str, *, help: str, description: str, examples: str) -> argparse.ArgumentParser:
     """A subcommand with its one-paragraph description and examples (``--help`` shows both)."""
-    p = sub.add_parser(name, help=help, description=description,
+    p = sub.add_parser(name, help=help, description=textwrap.fill(description, 79),
                        epilog="examples:\n" + textwrap.indent(textwrap.dedent(examples).strip("\n"), "  "),
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     # --quiet also after the subcommand; SUPPRESS keeps the global one when it is not given here
@@ -87,9 +87,9 @@ def _scheduler(p: argparse.ArgumentParser) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     ap = _Parser(prog="windrower-verify",
-                 description="Stability and design verification of the Foster et al. (2005) windrower cascade "
-                             "controller. Every command takes --quiet (before or after its name) to silence the "
-                             "progress on stderr.",
+                 description=textwrap.fill("Stability and design verification of the Foster et al. (2005) "
+                                           "windrower cascade controller. Every command takes --quiet (before or "
+                                           "after its name) to silence the progress on stderr.", 79),
                  epilog="examples:\n  windrower-verify analyze --json results.json\n"
                         "  windrower-verify COMMAND --help",
                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -225,7 +225,7 @@ def build_parser() -> argparse.ArgumentParser:
                          "delay, the terrain's amplitude; uniform within the configured ranges) and run the "
                          "reference cascade on each: the Fig. 15 velocity step and the closed-loop field path. "
                          "Writes percentiles, the fraction of runs meeting each spec and the worst runs, each "
-                         "with the simulate command line that replays it exactly.",
+                         "with the simulate command line that replays it.",
              examples="""
                  windrower-verify montecarlo --runs 256 --seed 0 --out mc.json --plot mc.png
                  windrower-verify montecarlo --runs 4096 --out mc.json --scheduler local

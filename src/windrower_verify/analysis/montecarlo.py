@@ -262,7 +262,9 @@ def replay_run(params: Params) -> dict:
     the remainder on the sensor's time constant, as the campaign realises it) and the field
     path at ``montecarlo.run.terrain_scale`` (0: calibrated on this configuration, as the
     campaign's nominal run).  The same row builder and compiled runs as the campaign's chunks,
-    so a run replayed from :func:`replay_overrides` gives the campaign's metrics bit for bit.
+    so a run replayed from :func:`replay_overrides` gives the campaign's metrics (bit for bit
+    but for the field RMS, a mean over samples that numpy sums in another order for one run
+    than for a chunk: about 1e-15 relative).
 
     Returns ``{"metrics": {metric: float}, "params": {column: float}, "signals": ...}``."""
     from ..sim import scenarios
