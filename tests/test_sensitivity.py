@@ -115,3 +115,22 @@ def test_attach_marks_a_study_of_another_configuration_stale(tmp_path, shipped_r
     doc["config_hash"] = shipped_results["config_hash"]
     p.write_text(json.dumps(doc))
     assert S.attach(dict(shipped_results), p)["sensitivity"]["stale"] is False
+
+
+def _threshold(config_path, base, override):
+    """A fake evaluation: check x flips at stroke 45 mm, claim Y at 35 mm."""
+    v = float(override.split("=")[1]) if override else 40.0
+    return {"check x": "fail" if v >= 45 else "pass", "claim Y": "discrepancy" if v <= 35 else "reproduced"}
+
+
+def test_dask_gives_the_same_study_as_a_local_run():
+    distributed = pytest.importorskip("distributed")
+    local = S.run_sensitivity(None, keys=["cylinder.plant.stroke"], evaluate=_threshold).to_dict()
+    with distributed.Client(processes=False, n_workers=1, threads_per_worker=2, dashboard_address=None) as client:
+        on_dask = S.run_sensitivity(None, keys=["cylinder.plant.stroke"], evaluate=_threshold,
+                                    scheduler=client).to_dict()
+    assert on_dask == local
+    flips = {f["item"]: f for f in local["assumptions"][0]["flips"]}
+    assert flips["check x"]["end"] == "high" and flips["claim Y"]["end"] == "low"
+    assert flips["check x"]["holds_to"] < 45 <= flips["check x"]["at"]
+    assert flips["claim Y"]["at"] <= 35 < flips["claim Y"]["holds_to"]
