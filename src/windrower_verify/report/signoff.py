@@ -258,6 +258,7 @@ def _assumed(results: Mapping) -> list[dict]:
             how = (f"nothing flips within {a.get('stated')}" if a else "no sensitivity study in this document")
             out.append({"what": f"{key}: read by " + ", ".join(sorted(set(readers[key]))), "how": how,
                         "href": "#assumptions", "flips": False})
+    out.sort(key=lambda a: not a["flips"])  # those a verdict flips under first (stable: key order within)
     return out
 
 
