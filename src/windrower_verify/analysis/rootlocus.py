@@ -8,7 +8,6 @@ poles at each stability bound marked with their gain.
 
 from __future__ import annotations
 
-import textwrap
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -62,25 +61,142 @@ def model_for(params: Params, name: str) -> loops.LoopModel:
     return catalogue.get(name).loop_model(params)
 
 
-def locus(params: Params, name: str, n: int = 1500) -> Locus:
+#: Resolution of the locus: between consecutive gains no branch moves farther in the
+#: z-plane than ``STEP_FRACTION`` of its distance to the nearest marked point (an
+#: open-loop pole or zero, a closed-loop pole at the configured gain), and never farther
+#: than ``MAX_STEP`` nor (where it is that close) needs to be nearer than ``MIN_STEP``;
+#: a branch turns by at most ``MAX_TURN`` radians between segments longer than an eighth of
+#: that step.  ``MAX_POINTS`` caps the gains.
+MAX_STEP, MIN_STEP, STEP_FRACTION = 0.02, 0.0015, 0.1
+MAX_TURN = np.radians(12.0)
+MAX_POINTS = 2400
+#: The gain range extends (by doublings, at most ``MAX_EXTENSION`` times the range the
+#: bounds give) until each finite zero in view has a branch within ``ZERO_TOL`` of it.
+ZERO_TOL = 0.01
+MAX_EXTENSION = 1e4
+
+
+def view_limit(ol_poles, ol_zeros, poles_at_gain) -> float:
+    """Half-width of the square z-plane view of a locus figure: the unit circle, the poles,
+    the zeros within |z| < 2 and the closed-loop poles, with a margin (at most 2.2)."""
+    z = np.asarray(ol_zeros, dtype=complex)
+    pts = np.concatenate([np.asarray(ol_poles, dtype=complex), z[np.abs(z) < 2],
+                          np.asarray(poles_at_gain, dtype=complex)])
+    return float(min(max(1.15, float(np.nanmax(np.abs(pts))) * 1.1), 2.2))
+
+
+def step_limit(z, features, view: float) -> np.ndarray:
+    """The largest step allowed at locus points ``z`` (see :data:`MAX_STEP`)."""
+    z = np.asarray(z, dtype=complex)
+    f = np.asarray(features, dtype=complex)
+    d = np.min(np.abs(z[..., None] - f), axis=-1) if f.size else np.full(z.shape, np.inf)
+    return np.clip(STEP_FRACTION * d, MIN_STEP, MAX_STEP)
+
+
+def clip_to_view(z, view: float) -> np.ndarray:
+    """Locus points outside the disc of radius ``view * sqrt(2)`` (the view's corners)
+    moved radially onto it: steps out of sight need no refinement."""
+    z = np.asarray(z, dtype=complex)
+    r = view * np.sqrt(2.0)
+    a = np.abs(z)
+    return np.where(a > r, z * (r / np.where(a > 0, a, 1.0)), z)
+
+
+def _features(ol_poles, ol_zeros, design, view) -> np.ndarray:
+    f = np.concatenate([np.asarray(ol_poles, complex), np.asarray(ol_zeros, complex), np.asarray(design, complex)])
+    return f[np.isfinite(f) & (np.abs(f) < 2 * view)]
+
+
+def locus_steps(loci, features, view: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per gain interval: the largest branch step in view and the step allowed there."""
+    c = clip_to_view(loci, view)
+    step = np.abs(np.diff(c, axis=0))
+    allowed = np.minimum(step_limit(c[:-1], features, view), step_limit(c[1:], features, view))
+    return step, allowed
+
+
+def refine_gains(L, gains, features, view: float, *, max_points: int = MAX_POINTS) -> np.ndarray:
+    """Insert gains by bisection where a branch steps farther than :func:`step_limit` or
+    turns by more than :data:`MAX_TURN` (python-control's ``root_locus_map`` gives the
+    branches), until none does or ``max_points`` is reached."""
+    gains = np.unique(np.asarray(gains, dtype=float))
+    for _ in range(60):
+        loci = np.asarray(ct.root_locus_map(L, gains).loci)
+        step, allowed = locus_steps(loci, features, view)
+        bad = np.any(step > allowed, axis=1)
+        c = clip_to_view(loci, view)
+        seg = np.diff(c, axis=0)
+        a, b = seg[:-1], seg[1:]
+        long_ = (np.abs(a) > allowed[:-1] / 8) & (np.abs(b) > allowed[1:] / 8)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            turn = np.abs(np.angle(b / np.where(a == 0, 1, a)))
+        turned = np.any(long_ & (turn > MAX_TURN), axis=1)
+        bad[:-1] |= turned
+        bad[1:] |= turned
+        lo, hi = gains[:-1], gains[1:]
+        bad &= (hi - lo) > 1e-10 * np.maximum(hi, 1e-300)
+        idx = np.flatnonzero(bad)
+        room = max_points - gains.size
+        if idx.size == 0 or room <= 0:
+            break
+        if idx.size > room:  # the largest excess first
+            excess = (step / allowed).max(axis=1)[idx]
+            idx = np.sort(idx[np.argsort(-excess, kind="stable")[:room]])
+        mid = np.where(lo[idx] > 0, np.sqrt(lo[idx] * hi[idx]), 0.5 * hi[idx])
+        gains = np.unique(np.concatenate([gains, mid]))
+    return gains
+
+
+def gain_top(L, top: float, zeros, view: float) -> float:
+    """The largest gain of the locus: ``top`` doubled until every finite zero in view has a
+    closed-loop pole within :data:`ZERO_TOL` and every other closed-loop pole has left the
+    view (at most ``top * MAX_EXTENSION``)."""
+    z = np.asarray(zeros, dtype=complex)
+    r = view * np.sqrt(2.0)
+    z = z[np.isfinite(z) & (np.abs(z) < r)]
+    limit = top * MAX_EXTENSION
+    k = top
+    while k < limit:
+        poles = np.asarray(ct.root_locus_map(L, [k]).loci)[0]
+        near = np.zeros(poles.shape, bool)
+        for zz in z:
+            near[np.argmin(np.abs(poles - zz) + 1e9 * near)] = True
+        reached = all(np.min(np.abs(poles - zz)) <= ZERO_TOL for zz in z)
+        if reached and np.all(near | (np.abs(poles) > r)):
+            break
+        k *= 2.0
+    return float(min(k, limit))
+
+
+def locus(params: Params, name: str, n: int = 300, *, max_points: int = MAX_POINTS) -> Locus:
+    """The root locus of a catalogue loop: ``n`` log-spaced gains up to 1.6 times the upper
+    stability bound (10 times the gain without one), extended until the branches reach the
+    finite zeros (:func:`gain_top`), then refined (:func:`refine_gains`)."""
     entry = catalogue.get(name)
     model = entry.loop_model(params)
     gi = exact_range.gain_interval(entry.params_for(params), entry.model_name)
     top = (gi.upper if gi.upper else 10 * model.gain) * 1.6
     top = max(top, 2 * model.gain)
-    gains = np.unique(np.concatenate([[0.0], np.geomspace(top * 1e-5, top, n), [model.gain]]))
     L = model.open_loop(1.0)
+    tf = ct.tf(L)
+    ol_poles, ol_zeros = np.asarray(tf.poles()), np.asarray(tf.zeros())
+    design = np.asarray(model.char_poles())
+    view = view_limit(ol_poles, ol_zeros, design)
+    end = gain_top(L, top, ol_zeros, view)
+    per_decade = n / 5.0
+    extra = max(int(np.ceil(per_decade * np.log10(end / top))), 0)
+    gains = np.concatenate([[0.0], np.geomspace(top * 1e-5, top, n), np.geomspace(top, end, extra + 1),
+                            [model.gain]])
+    gains = refine_gains(L, gains, _features(ol_poles, ol_zeros, design, view), view, max_points=max_points)
     data = ct.root_locus_map(L, gains)
     loci = np.asarray(data.loci)
     bounds = []
     for g, kind in ((gi.lower, gi.boundary_kinds[0]), (gi.upper, gi.boundary_kinds[1])):
         if g is not None and g > 0:
             bounds.append((float(g), np.asarray(model.char_poles(g)), f"{model.gain_key.split('.')[-1]} = {g:.4g}"))
-    tf = ct.tf(L)
     zeta = params.specs.current_damping if name.startswith("current") else params.specs.cylinder_damping
-    return Locus(name, model.title, model.gain_key, model.gain, model.dt, gains, loci,
-                 np.asarray(tf.poles()), np.asarray(tf.zeros()), np.asarray(model.char_poles()),
-                 tuple(bounds), float(zeta))
+    return Locus(name, model.title, model.gain_key, model.gain, model.dt, np.asarray(data.gains, dtype=float), loci,
+                 ol_poles, ol_zeros, design, tuple(bounds), float(zeta))
 
 
 def _zeta_curve(zeta: float, n: int = 400) -> np.ndarray:
@@ -95,53 +211,214 @@ def plot_root_locus(params: Params, name: str, path: str | Path, *, zeta_spec: f
     return plot_locus(locus(params, name), path, zeta_spec=zeta_spec)
 
 
+def plot_root_loci(params: Params, names, path: str | Path, *, title: str | None = None) -> Path:
+    """Compute the loci of several loops and write them overlaid on one figure (Fig. 10:
+    the cylinder loop in regions 1A and 1B)."""
+    lcs = [locus(params, n) for n in names]
+    return plot_loci(lcs, path, labels=[overlay_label(lc) for lc in lcs], title=title or overlay_title(lcs))
+
+
+def overlay_label(lc: Locus) -> str:
+    """The legend name of one locus of an overlay: its valve region, else its loop name."""
+    parts = lc.name.split(".")
+    if len(parts) >= 3 and parts[0] == "cylinder" and parts[2] in ("A", "B"):
+        return f"region 1{parts[2]} (K{parts[2]}1)"
+    return lc.name
+
+
+def overlay_title(lcs) -> str:
+    """The title of an overlay: the loops' titles with the region named once for all."""
+    titles = [lc.title for lc in lcs]
+    if all(lc.name.startswith("cylinder.branch") for lc in lcs):
+        regions = " and ".join(overlay_label(lc).split(" ")[1] for lc in lcs)
+        head = titles[0].split(", region")[0]
+        return f"{head}, regions {regions} (cf. Fig. 10)"
+    return "; ".join(titles)
+
+
+_STYLES = ({"color": "locus", "ls": "-", "lw": 2.6, "alpha": 0.55, "design": "design", "bound": "bound",
+            "marker": "^"},
+           {"color": "locus2", "ls": (0, (4, 2)), "lw": 1.3, "alpha": 1.0, "design": "design2", "bound": "bound2",
+            "marker": "v"})
+
+
+def _unique(z, tol: float = 1e-6) -> np.ndarray:
+    out: list = []
+    for x in np.ravel(np.asarray(z, dtype=complex)):
+        if np.isfinite(x) and not any(abs(x - y) <= tol * max(1.0, abs(x)) for y in out):
+            out.append(x)
+    return np.array(out, dtype=complex)
+
+
+def cluster_box(design, markers, view: float):
+    """The zoom box (x0, x1, y0, y1) around closed-loop poles at the configured gain that sit
+    closer than 5 % of the view's width to another marked point, or None when none does."""
+    design = _unique(design)
+    markers = _unique(np.concatenate([np.asarray(markers, complex), design]))
+    near = 0.05 * 2 * view
+    crowded = []
+    for p in design[design.imag >= -1e-12]:  # the lower half mirrors the upper
+        others = markers[(np.abs(markers - p) > 1e-9) & (np.abs(markers - np.conj(p)) > 1e-9)]
+        if others.size and np.min(np.abs(others - p)) < near:
+            crowded.append(p)
+    if not crowded:
+        return None
+    crowded = np.array(crowded)
+    # a conjugate pair is zoomed on whole only when its halves are themselves close
+    pts = np.concatenate([crowded, [np.conj(p) for p in crowded if abs(p.imag) < near / 2]])
+    close = markers[np.min(np.abs(markers[:, None] - pts[None, :]), axis=1) < near]
+    pts = np.concatenate([pts, close])
+    x0, x1, y0, y1 = pts.real.min(), pts.real.max(), pts.imag.min(), pts.imag.max()
+    half = 0.5 * max(x1 - x0, y1 - y0) * 1.35 + 0.01 * view
+    cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
+    return (cx - half, cx + half, cy - half, cy + half)
+
+
 def plot_locus(lc: Locus, path: str | Path, *, zeta_spec: float | None = None) -> Path:
     """Write the root-locus figure of computed locus data; deterministic bytes."""
-    import matplotlib
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    return plot_loci([lc], path, zeta_spec=zeta_spec)
 
-    path = Path(path)
-    if path.suffix not in (".svg", ".png"):
-        raise ValueError(f"figure must end in .svg or .png, not {path.name!r}")
-    zeta_spec = zeta_spec if zeta_spec is not None else (lc.zeta_spec if lc.zeta_spec is not None else 0.707)
-    with matplotlib.rc_context({"svg.hashsalt": "windrower-verify", "font.size": 9, "font.family": "DejaVu Sans"}):
-        fig = Figure(figsize=(5.6, 5.2))
-        FigureCanvasAgg(fig)
-        ax = fig.add_subplot(1, 1, 1)
-        t = np.linspace(0, 2 * np.pi, 721)
-        ax.plot(np.cos(t), np.sin(t), color="0.55", lw=0.8, ls="--", label="unit circle")
-        zc = _zeta_curve(zeta_spec)
-        ax.plot(zc.real, zc.imag, color="0.75", lw=0.7, ls=":")
-        ax.plot(zc.real, -zc.imag, color="0.75", lw=0.7, ls=":", label=f"ζ = {zeta_spec:g}")
-        for j in range(lc.loci.shape[1]):
-            br = lc.loci[:, j]
-            ax.plot(br.real, br.imag, color="tab:blue", lw=1.3, label="root locus" if j == 0 else None)
-        ax.plot(lc.ol_poles.real, lc.ol_poles.imag, "x", color="k", ms=8, mew=1.6, label="open-loop poles")
-        if len(lc.ol_zeros):
-            ax.plot(lc.ol_zeros.real, lc.ol_zeros.imag, "o", mfc="none", mec="k", ms=7, mew=1.3, label="open-loop zeros")
-        p = lc.poles_at_gain
-        key = lc.gain_key.split(".")[-1]
-        ax.plot(p.real, p.imag, "^", color="tab:red", ms=8,
-                label=f"closed loop, {key} = {lc.gain:g}")
+
+def plot_loci(lcs, path: str | Path, *, labels=None, title: str | None = None,
+              zeta_spec: float | None = None) -> Path:
+    """Write the root-locus figure of one or two computed loci (overlaid, distinct styles) in the
+    style of Figs. 5 and 10: the z-plane with the unit circle, open-loop poles (x) and zeros
+    (o), the closed-loop poles at the configured gain (triangles, labelled beside them), the
+    poles at each stability bound (squares, labelled), the constant-damping curve of the
+    specification, the legend below the axes and, where closed-loop poles crowd other marks,
+    an inset zoomed on them with its box drawn.  Deterministic bytes."""
+    from .. import plotstyle as ps
+    from matplotlib.lines import Line2D
+
+    lcs = list(lcs)
+    if not 1 <= len(lcs) <= len(_STYLES):
+        raise ValueError(f"plot_loci draws 1 to {len(_STYLES)} loci, got {len(lcs)}")
+    path = ps.check_path(path)
+    labels = list(labels) if labels is not None else (["root locus"] if len(lcs) == 1 else [lc.name for lc in lcs])
+    first = lcs[0]
+    zeta_spec = zeta_spec if zeta_spec is not None else (first.zeta_spec if first.zeta_spec is not None else 0.707)
+    ol_poles = _unique(np.concatenate([lc.ol_poles for lc in lcs]))
+    ol_zeros = _unique(np.concatenate([lc.ol_zeros for lc in lcs]))
+    design_all = np.concatenate([lc.poles_at_gain for lc in lcs])
+    lim = max(view_limit(lc.ol_poles, lc.ol_zeros, lc.poles_at_gain) for lc in lcs)
+    bound_pts = []
+    for lc in lcs:
         for g, poles, label in lc.bounds:
             gap = np.abs(np.abs(poles) - 1)
-            on = poles[gap <= gap.min() + 1e-6]
-            ax.plot(on.real, on.imag, "s", mfc="none", mec="tab:green", ms=8, mew=1.4)
-            ax.annotate(f"stability bound\n{label}", (on[0].real, on[0].imag), textcoords="offset points",
-                        xytext=(8, 10), fontsize=8, color="tab:green")
-        pts = np.concatenate([lc.ol_poles, lc.ol_zeros[np.abs(lc.ol_zeros) < 2], p])
-        lim = min(max(1.15, float(np.nanmax(np.abs(pts))) * 1.1), 2.2)
-        ax.set_xlim(-lim, lim); ax.set_ylim(-lim, lim)
+            bound_pts.append(poles[gap <= gap.min() + 1e-6])
+    markers = np.concatenate([ol_poles, ol_zeros[np.abs(ol_zeros) < 2 * lim]] + bound_pts)
+    box = cluster_box(design_all, markers, lim)
+    C = ps.COLORS
+    with ps.context():
+        n_handles = 3 + len(lcs) * 2 + (1 if len(ol_zeros) else 0) + (1 if bound_pts else 0)
+        side, left, bottom = 5.0, 0.95, 0.85 + 0.23 * ((n_handles + 1) // 2)  # inches: the legend below
+        fig = ps.figure((ps.WIDTH, bottom + side + 0.6))
+        fw, fh = fig.get_size_inches()
+        ax = fig.add_axes((left / fw, bottom / fh, side / fw, side / fh))
+        ax.set_xlim(-lim, lim)
+        ax.set_ylim(-lim, lim)
+        axes = [ax]
+        axins = None
+        avoid: list = []
+        if box is not None:
+            f0, f1 = ps.axes_fraction(ax, (box[0], box[2])), ps.axes_fraction(ax, (box[1], box[3]))
+            keep = (f0[0] - 0.02, f0[1] - 0.02, f1[0] + 0.02, f1[1] + 0.02)
+            curves = [lc.loci[:, j] for lc in lcs for j in range(lc.loci.shape[1])]
+            rect = ps.choose_inset(ax, curves, np.concatenate([markers, design_all]), keep)
+            axins = ax.inset_axes(rect)
+            axes.append(axins)
+            # tick labels on the inset's sides that face the middle of the plane
+            if rect[0] < 0.25:
+                axins.yaxis.tick_right()
+            if rect[1] < 0.25:
+                axins.xaxis.tick_top()
+            pad = 0.08
+            avoid.append((rect[0] - pad, rect[1] - pad, rect[0] + rect[2] + pad, rect[1] + rect[3] + pad))
+        handles = []
+        t = np.linspace(0, 2 * np.pi, 721)
+        zc = _zeta_curve(zeta_spec)
+        for a in axes:
+            a.plot(np.cos(t), np.sin(t), color=C["guide"], lw=0.9, ls="--")
+            a.plot(zc.real, zc.imag, color="0.7", lw=0.8, ls=":")
+            a.plot(zc.real, -zc.imag, color="0.7", lw=0.8, ls=":")
+            a.axhline(0, color="0.85", lw=0.6, zorder=0)
+            a.axvline(0, color="0.85", lw=0.6, zorder=0)
+        handles.append(Line2D([], [], color=C["guide"], lw=0.9, ls="--", label="unit circle"))
+        handles.append(Line2D([], [], color="0.7", lw=0.8, ls=":", label=f"ζ = {zeta_spec:g}"))
+        for i, (lc, st) in enumerate(zip(lcs, _STYLES)):
+            for a in axes:
+                for j in range(lc.loci.shape[1]):
+                    br = lc.loci[:, j]
+                    a.plot(br.real, br.imag, color=C[st["color"]], lw=st["lw"], ls=st["ls"], alpha=st["alpha"],
+                           solid_capstyle="round", zorder=2 + i)
+            handles.append(Line2D([], [], color=C[st["color"]], lw=st["lw"], ls=st["ls"], alpha=st["alpha"],
+                                  label=labels[i] if len(lcs) > 1 else "root locus"))
+        for a in axes:
+            a.plot(ol_poles.real, ol_poles.imag, "x", color="k", ms=9 if a is ax else 8, mew=1.6, zorder=7)
+            if len(ol_zeros):
+                a.plot(ol_zeros.real, ol_zeros.imag, "o", mfc="none", mec="k", ms=8 if a is ax else 7, mew=1.3,
+                       zorder=7)
+        handles.append(Line2D([], [], marker="x", color="k", ms=8, mew=1.6, ls="none", label="open-loop poles"))
+        if len(ol_zeros):
+            handles.append(Line2D([], [], marker="o", mfc="none", mec="k", ms=7, mew=1.3, ls="none",
+                                  label="open-loop zeros"))
         ax.set_aspect("equal")
-        ax.axhline(0, color="0.85", lw=0.6); ax.axvline(0, color="0.85", lw=0.6)
-        ax.set_xlabel("Real axis"); ax.set_ylabel("Imaginary axis")
-        ax.set_title("\n".join(textwrap.wrap(lc.title, 62)), fontsize=8.5)
-        ax.legend(loc="lower left", fontsize=7, framealpha=0.9)
-        fig.tight_layout()
-        path.parent.mkdir(parents=True, exist_ok=True)
-        meta = {"Date": None} if path.suffix == ".svg" else {"Software": None}
-        fig.savefig(path, metadata=meta, dpi=130)
+        if axins is not None:
+            axins.set_xlim(box[0], box[1])
+            axins.set_ylim(box[2], box[3])
+            axins.set_aspect("equal")
+            axins.tick_params(labelsize=ps.TICK_SIZE - 1)
+            axins.set_facecolor("white")
+            ax.indicate_inset_zoom(axins, edgecolor="0.35", lw=0.8)
+
+        def in_box(z):
+            return box is not None and box[0] <= z.real <= box[1] and box[2] <= z.imag <= box[3]
+
+        # closed-loop poles at the configured gain, labelled beside the dominant one
+        for i, (lc, st) in enumerate(zip(lcs, _STYLES)):
+            p = lc.poles_at_gain
+            key = lc.gain_key.split(".")[-1]
+            for a in axes:
+                a.plot(p.real, p.imag, st["marker"], color=C[st["design"]], ms=8, mec="white", mew=0.5, zorder=8)
+            tag = f"{key} = {lc.gain:g}" + (f" ({labels[i].split(' ')[1]})" if len(lcs) > 1 else "")
+            handles.append(Line2D([], [], marker=st["marker"], color=C[st["design"]], ms=8, ls="none",
+                                  label=f"closed loop, {tag}"))
+            upper = p[p.imag >= -1e-12] if np.any(p.imag >= -1e-12) else p
+            dom = upper[np.argmax(np.abs(upper))]
+            target = axins if in_box(dom) else ax
+            # beside the pole, away from the real axis; two sets: one to the left, one to the right
+            d = ((-1.0, 0.6) if i == 0 else (1.0, -0.6)) if len(lcs) > 1 else (1.0, 0.6)
+            ps.annotate_beside(target, tag, (dom.real, dom.imag), direction=d, color=C[st["design"]],
+                               distance=11, avoid=avoid if target is ax else [])
+        # stability bounds: one label per crossing point, every gain that puts poles there
+        marks: list = []
+        for i, (lc, st) in enumerate(zip(lcs, _STYLES)):
+            for g, poles, label in lc.bounds:
+                gap = np.abs(np.abs(poles) - 1)
+                on = poles[gap <= gap.min() + 1e-6]
+                for a in axes:
+                    a.plot(on.real, on.imag, "s", mfc="none", mec=C[st["bound"]], ms=9 + 3 * i, mew=1.5, zorder=9)
+                top = on[np.argmax(on.imag)]
+                tag = label + (f" ({labels[i].split(' ')[1]})" if len(lcs) > 1 else "")
+                for m in marks:
+                    if abs(m["z"] - top) < 0.02 * lim:
+                        m["tags"].append(tag)
+                        break
+                else:
+                    marks.append({"z": top, "tags": [tag], "color": C[st["bound"]]})
+        if marks:
+            handles.append(Line2D([], [], marker="s", mfc="none", mec=C["bound"], ms=9, mew=1.5, ls="none",
+                                  label="poles at a stability bound"))
+        for m in marks:
+            z = m["z"]
+            d = (np.sign(z.real) or 1.0, 0.8 * (np.sign(z.imag) or 1.0))
+            ps.annotate_beside(ax, "stability bound\n" + "\n".join(m["tags"]), (z.real, z.imag), direction=d,
+                               color=m["color"] if len(m["tags"]) == 1 else "k", distance=12, avoid=avoid)
+        ax.set_xlabel("Real axis")
+        ax.set_ylabel("Imaginary axis")
+        ax.set_title(ps.wrap_title(title or first.title, 64), fontsize=ps.TITLE_SIZE)
+        ps.legend_below(ax, handles, ncol=2, bbox_to_anchor=(0.5, -0.6 / side))
+        ps.save(fig, path)
     return path
 
 
