@@ -1,5 +1,5 @@
-"""Fig. 10: root locus of the cylinder position loop in regions 1A and 1B (Eq. 5, 20 Hz),
-the same for every branch in every region it drives, and Eq. 5 with its printed sign.
+"""Fig. 10: root loci of the cylinder position loop in regions 1A and 1B (Eq. 5, 20 Hz) overlaid
+as the paper draws them, each branch in every region it drives, and Eq. 5 with its printed sign.
 
 Usage: python analyses/fig10_cylinder_root_locus.py [--config FILE]
 """
@@ -7,12 +7,12 @@ Usage: python analyses/fig10_cylinder_root_locus.py [--config FILE]
 import sys
 
 from _paths import FIGURES, run
-from windrower_verify.analysis.rootlocus import plot_root_locus
+from windrower_verify.analysis.rootlocus import plot_root_loci, plot_root_locus
 from windrower_verify.catalogue import BRANCH_REGIONS
 
 
 def draw(params):
-    yield plot_root_locus(params, "cylinder.branch1.A", FIGURES / "fig10_cylinder_root_locus.svg")
+    yield plot_root_loci(params, ["cylinder.branch1.A", "cylinder.branch1.B"], FIGURES / "fig10_cylinder_root_locus.svg")
     for b, sides in BRANCH_REGIONS.items():
         for s in sides:
             yield plot_root_locus(params, f"cylinder.branch{b}.{s}", FIGURES / f"fig10_branch{b}_region1{s}.svg")

@@ -193,6 +193,19 @@ def test_shipped_report_contents(shipped_report):
                  "cylinder.branch2.A", "cylinder.branch3.B", "cylinder.branch4.A", "cylinder.branch4.B",
                  "velocity", "velocity.with_delay"):
         assert f"rlocus.{name}.svg" in figs, name
+    # Fig. 10: the branches that drive both valve sides, regions 1A and 1B overlaid
+    for b in (1, 4):
+        svg = (out / "figures" / f"rlocus.cylinder.branch{b}.svg").read_text()
+        assert "region 1A" in svg and "region 1B" in svg
+    # one style: every figure's text in the one font family of plotstyle
+    import re
+    from windrower_verify import plotstyle
+    for f in figs:
+        fams = set(re.findall(r"font-family: ?([^;\"]+)", (out / "figures" / f).read_text()))
+        assert fams <= {f"'{plotstyle.RC['font.family']}'"}, (f, fams)
+    # the field path with Sec. 3.3's band about the setpoint
+    band = doc["figure_data"]["scenarios"]["field-path"]["meta"]["paper_band"]
+    assert f"±{band:.0%} of the setpoint (Sec. 3.3)" in (out / "figures" / "sim.field-path.svg").read_text()
     assert html.count("<svg") == len(figs)
     for f in figs:
         assert f"figures/{f}" in md and f"figures/{f}" in html

@@ -175,7 +175,10 @@ def cmd_claims(args) -> int:
 
 
 def cmd_rlocus(args) -> int:
-    from .analysis.rootlocus import loop_name, plot_root_locus
+    """One root-locus figure; the cylinder loop without ``--region`` draws every region the
+    branch drives overlaid (Fig. 10: regions 1A and 1B)."""
+    from . import catalogue
+    from .analysis.rootlocus import loop_name, plot_root_loci, plot_root_locus
 
     from .outputs import atomic_path, check_output_path
 
@@ -185,6 +188,14 @@ def cmd_rlocus(args) -> int:
         name = loop_name(params, args.loop, branch=args.branch, region=args.region, variant=args.variant)
     except ValueError as exc:
         raise UsageError(f"rlocus: {exc}") from None
+    entry = catalogue.get(name)
+    sides = catalogue.BRANCH_REGIONS.get(entry.branch, ()) if entry.family == "cylinder" else ()
+    if args.region is None and entry.variant is None and entry.base is None and len(sides) > 1:
+        names = [f"cylinder.branch{entry.branch}.{s}" for s in sides]
+        with atomic_path(out) as tmp:
+            plot_root_loci(params, names, tmp)
+        print(f"wrote {out} ({' and '.join(names)} overlaid)")
+        return 0
     with atomic_path(out) as tmp:
         plot_root_locus(params, name, tmp)
     print(f"wrote {out} ({name})")

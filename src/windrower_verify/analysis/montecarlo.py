@@ -589,9 +589,7 @@ def _labels(result: CampaignResult) -> dict:
 def plot_campaign(result: CampaignResult, path) -> Path:
     """Histograms (left) and empirical CDFs (right) of the four spec metrics, spec and nominal
     marked; ``.png`` or ``.svg`` by suffix, deterministic bytes."""
-    import matplotlib
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    from .. import plotstyle as ps
 
     path = Path(path)
     suffix = path.suffix.lower()
@@ -599,8 +597,8 @@ def plot_campaign(result: CampaignResult, path) -> Path:
         raise ConfigError(f"expected a figure file ending in .png or .svg, found {str(path)!r}", file="--plot")
     frac = result.fraction_meeting()
     labels = _labels(result)
-    with matplotlib.rc_context({"svg.hashsalt": "windrower-verify", "font.size": 8, "path.simplify": False}):
-        fig = Figure(figsize=(7.6, 9.0))
+    with ps.context():
+        fig = ps.figure((ps.WIDTH, 2.55 * len(SPECS) + 0.5))
         for row, m in enumerate(SPECS):
             title, unit, f = labels[m]
             x = np.asarray(result.metrics[m], dtype=float)
@@ -617,26 +615,28 @@ def plot_campaign(result: CampaignResult, path) -> Path:
                 ax_h.hist(fin, bins=bins, color="0.6", edgecolor="0.3", linewidth=0.4)
                 ax_c.step(fin, np.arange(1, fin.size + 1) / x.size, "k-", lw=0.9, where="post")
             for ax in (ax_h, ax_c):
-                ax.axvline(lim, color="k", ls="--", lw=1.0, label=f"spec {result.specs[m]['sense']} {lim:.3g} {unit}")
-                ax.axvline(nomv, color="0.4", ls=":", lw=1.2, label=f"configured plant {nomv:.3g} {unit}")
-                ax.grid(True, lw=0.3, color="0.85")
-                ax.set_xlabel(f"{title} ({unit})")
+                ax.axvline(lim, color="k", ls="--", lw=1.0)
+                ax.axvline(nomv, color="0.4", ls=":", lw=1.4)
+                ax.grid(True)
+            # the metric named once per row, across both panels
+            ax_h.set_xlabel(ps.wrap_title(f"{title} ({unit})", 60), x=1.1)
             ax_h.set_ylabel("runs")
             ax_c.set_ylabel("fraction of runs")
             ax_c.set_ylim(0.0, 1.02)
             note = f"{frac[m]:.1%} of {result.n_runs} runs meet the spec"
             if n_inf:
                 note += f"; {n_inf} never settle"
-            ax_h.set_title(note, fontsize=8)
-            ax_c.legend(loc="lower right", fontsize=6.5)
-        fig.suptitle(f"Monte-Carlo robustness of the reference cascade (seed {result.seed}, {result.n_runs} runs; "
-                     f"all specs met: {frac['all']:.1%})", fontsize=9)
-        fig.tight_layout(rect=(0, 0, 1, 0.97))
-        FigureCanvasAgg(fig)
-        if suffix == ".svg":
-            fig.savefig(path, format="svg", metadata={"Date": None})
-        else:
-            fig.savefig(path, format="png", dpi=120, metadata={"Software": None})
+            ax_h.set_title(note)
+            ax_c.set_title(f"spec {result.specs[m]['sense']} {lim:.3g}; configured {nomv:.3g}")
+        from matplotlib.lines import Line2D
+        fig.legend(handles=[Line2D([], [], color="k", ls="--", lw=1.0, label="spec limit"),
+                            Line2D([], [], color="0.4", ls=":", lw=1.4, label="configured plant")],
+                   loc="lower center", ncol=2, bbox_to_anchor=(0.5, 0.0))
+        fig.suptitle(ps.wrap_title(f"Monte-Carlo robustness of the reference cascade (seed {result.seed}, "
+                                   f"{result.n_runs} runs; all specs met: {frac['all']:.1%})", 72),
+                     fontsize=ps.TITLE_SIZE)
+        fig.tight_layout(rect=(0, 0.03, 1, 0.96), h_pad=1.2)
+        ps.save(fig, path)
     return path
 
 

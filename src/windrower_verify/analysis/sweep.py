@@ -704,23 +704,17 @@ def plot_sweep(result: SweepResult, path: str | Path, bounds=None) -> Path:
     (``x`` along axis0, ``y`` along axis1), as :func:`exact_bounds` returns.
     Written with matplotlib's Agg backend; ``.svg`` with a fixed hash salt and no date.
     """
-    import matplotlib
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
+
+    from .. import plotstyle as ps
 
     path = Path(path)
     fmt = path.suffix.lower().lstrip(".")
     if fmt not in ("svg", "png", "pdf"):
         raise ConfigError(f"expected a figure file ending in .svg or .png, found {str(path)!r}", file="--plot")
-    style = {"svg.hashsalt": "windrower-verify", "font.family": "serif", "font.size": 9,
-             "axes.linewidth": 0.8, "xtick.direction": "in", "ytick.direction": "in",
-             "xtick.top": True, "ytick.right": True, "mathtext.fontset": "dejavuserif",
-             "path.simplify": False}
-    with matplotlib.rc_context(style):
-        fig = Figure(figsize=(5.6, 4.2))
-        FigureCanvasAgg(fig)
+    with ps.context():
+        fig = ps.figure("wide" if result.axis1 is None else "map")
         ax = fig.add_subplot(1, 1, 1)
         handles = []
         x = np.asarray(result.axis0)
@@ -766,7 +760,7 @@ def plot_sweep(result: SweepResult, path: str | Path, bounds=None) -> Path:
                 if lv:
                     cs = ax.contour(x, y, np.where(S > 0.5, R, np.nan), levels=lv, colors="0.45",
                                     linewidths=0.5, linestyles="-", zorder=2)
-                    ax.clabel(cs, fmt="%g", fontsize=6)
+                    ax.clabel(cs, fmt="%g", fontsize=ps.TICK_SIZE - 1)
                     handles.append(Line2D([], [], color="0.45", lw=0.5,
                                           label=r"contours of largest $|z|$"))
             if isinstance(bounds, Mapping):
@@ -779,9 +773,12 @@ def plot_sweep(result: SweepResult, path: str | Path, bounds=None) -> Path:
                 for v in ival:
                     if v is not None and np.isfinite(v):
                         pt = (float(v), other) if gi == 0 else (other, float(v))
-                        ax.plot([pt[0]], [pt[1]], marker="|" if gi == 0 else "_", ms=14, mew=1.5,
-                                color="k", ls="none", zorder=4, clip_on=False)
-                handles.append(Line2D([], [], marker="|" if gi == 0 else "_", ms=10, mew=1.5, color="k",
+                        # a small open diamond on the bound (off the tick labels even on the
+                        # axis), its value beside it
+                        ax.plot([pt[0]], [pt[1]], marker="D", ms=6, mfc="white", mec="k", mew=1.3,
+                                ls="none", zorder=6, clip_on=False)
+                        ps.annotate_beside(ax, f"{float(v):.4g}", pt, direction=(1.0, 0.7), distance=7)
+                handles.append(Line2D([], [], marker="D", ms=6, mfc="white", mec="k", mew=1.3,
                                       ls="none", label="exact bounds at the design"))
             ax.plot([result.shipped[0]], [result.shipped[1]], marker="^", ms=7, mfc="k", mec="k",
                     ls="none", zorder=5)
@@ -793,16 +790,11 @@ def plot_sweep(result: SweepResult, path: str | Path, bounds=None) -> Path:
             ax.set_ylabel(_label(result.names[1]))
         ax.set_xlabel(_label(result.names[0]))
         n_st = int(np.count_nonzero(result.stable))
-        ax.set_title(f"Stability map, {result.loop}: {n_st} of {result.stable.size} grid points stable",
-                     fontsize=9)
-        ax.legend(handles=handles, loc="best", fontsize=7, frameon=True, fancybox=False,
-                  edgecolor="k", framealpha=0.9)
+        ax.set_title(ps.wrap_title(f"Stability map, {result.loop}: {n_st} of {result.stable.size} grid points "
+                                   "stable", 70))
+        ps.legend_below(ax, handles, ncol=2, bbox_to_anchor=(0.5, -0.22 if result.axis1 is None else -0.14))
         fig.tight_layout()
-        meta = {"Date": None} if fmt in ("svg", "pdf") else {"Software": None}
-        if fmt == "pdf":
-            meta["CreationDate"] = None
-            meta.pop("Date")
-        fig.savefig(path, format=fmt, metadata=meta, dpi=150)
+        ps.save(fig, path)
     return path
 
 

@@ -28,12 +28,8 @@ def check_figure_path(path, source: str = "--plot") -> Path:
 
 
 def _save(fig, path: Path) -> None:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    FigureCanvasAgg(fig)
-    if path.suffix.lower() == ".svg":
-        fig.savefig(path, format="svg", metadata={"Date": None})
-    else:
-        fig.savefig(path, format="png", dpi=120, metadata={"Software": None})
+    from .. import plotstyle as ps
+    ps.save(fig, path)
 
 
 def _running_min(xs) -> np.ndarray:
@@ -43,12 +39,11 @@ def _running_min(xs) -> np.ndarray:
 
 def plot_search(section: dict, path) -> Path:
     """Least robustness so far against simulations, CMA-ES and random, one panel per requirement."""
-    import matplotlib
-    from matplotlib.figure import Figure
+    from .. import plotstyle as ps
     path = check_figure_path(path)
     ids = list(section)
-    with matplotlib.rc_context({"svg.hashsalt": "windrower-verify", "font.size": 8, "path.simplify": False}):
-        fig = Figure(figsize=(7.0, 1.9 * len(ids) + 0.6))
+    with ps.context():
+        fig = ps.figure((ps.WIDTH, 2.3 * len(ids) + 0.6))
         for k, rid in enumerate(ids):
             e = section[rid]
             ax = fig.add_subplot(len(ids), 1, k + 1)
@@ -62,9 +57,9 @@ def plot_search(section: dict, path) -> Path:
                        else f"not falsified in {e['budget']}")
             ax.set_title(f"{rid} (Sec. {e['section']}): {verdict}; random: "
                          + (f"after {e['random']['simulations_to_violation']}" if e["random"]["falsified"]
-                            else "none"), fontsize=8)
-            ax.grid(True, lw=0.3, color="0.85")
-            ax.legend(loc="upper right", fontsize=6.5)
+                            else "none"))
+            ax.grid(True)
+            ax.legend(loc="upper right")
         fig.axes[-1].set_xlabel("simulations")
         fig.tight_layout()
         _save(fig, path)
@@ -73,14 +68,13 @@ def plot_search(section: dict, path) -> Path:
 
 def plot_replay(rep, experiment: str, path) -> Path:
     """The replayed run: setpoint and response (the monitored part shaded)."""
-    import matplotlib
-    from matplotlib.figure import Figure
+    from .. import plotstyle as ps
     path = check_figure_path(path)
     ref, sig, unit = _SIGNALS[experiment]
     c = rep.columns
     t = np.asarray(c["t"])
-    with matplotlib.rc_context({"svg.hashsalt": "windrower-verify", "font.size": 8, "path.simplify": False}):
-        fig = Figure(figsize=(6.4, 3.6))
+    with ps.context():
+        fig = ps.figure("wide")
         ax = fig.add_subplot(1, 1, 1)
         for name, style, label in (ref, sig):
             ax.plot(t, c[name], style, lw=0.9, label=label)
@@ -89,9 +83,9 @@ def plot_replay(rep, experiment: str, path) -> Path:
         ax.axvspan(t_end - (n - 1) * rep.period, t_end, color="0.92", zorder=0, label="monitored")
         ax.set_xlabel("Time (s)")
         ax.set_ylabel(unit)
-        ax.set_title(f"{rep.requirement}: replayed {rep.which}, robustness {rep.robustness:.4g}", fontsize=8)
-        ax.grid(True, lw=0.3, color="0.85")
-        ax.legend(loc="best", fontsize=6.5)
+        ax.set_title(f"{rep.requirement}: replayed {rep.which}, robustness {rep.robustness:.4g}")
+        ax.grid(True)
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=3)
         fig.tight_layout()
         _save(fig, path)
     return path

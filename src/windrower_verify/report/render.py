@@ -530,45 +530,45 @@ def _loop_obj(results: Mapping, name: str) -> Mapping:
 
 
 def _svg_rc():
-    return {"svg.hashsalt": "windrower-verify", "svg.fonttype": "none", "path.simplify": False}
+    """The rc parameters of every figure (:mod:`windrower_verify.plotstyle`)."""
+    from .. import plotstyle
+    return dict(plotstyle.RC)
 
 
 def _plot_step(data: Mapping, L: Mapping, name: str, path: Path) -> None:
     """The closed loop's linear step (``figure_data.step``) with the envelope the reported
     dominant poles predict: 1 +/- e^(-zeta wn t)/sqrt(1 - zeta^2), and the reported settling time."""
-    import matplotlib
     import numpy as np
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+
+    from .. import plotstyle as ps
 
     t = np.asarray(data["t"], dtype=float)
     y = np.asarray(data["y"], dtype=float)
     ts = L.get("settling_time_5pct")
     yf = 1.0 - float((L.get("step") or {}).get("steady_state_error") or 0.0)
     zeta, wn = L.get("damping_ratio"), L.get("natural_frequency")
-    with matplotlib.rc_context(dict(_svg_rc(), **{"font.size": 9})):
-        fig = Figure(figsize=(6.0, 3.4))
-        FigureCanvasAgg(fig)
+    with ps.context():
+        fig = ps.figure((ps.WIDTH, 4.4))
         ax = fig.add_subplot(1, 1, 1)
-        ax.step(t, y, where="post", color="k", lw=1.0, label="linear closed loop, step response")
+        ax.axhspan(0.95 * yf, 1.05 * yf, color=ps.COLORS["band"], lw=0, zorder=0, label="±5 % band")
+        ax.step(t, y, where="post", color="k", lw=1.1, label="linear closed loop, step response")
         if isinstance(zeta, (int, float)) and isinstance(wn, (int, float)) and wn > 0 and zeta > 0:
             amp = 1.0 / math.sqrt(1 - zeta ** 2) if zeta < 1 else 1.0
             env = amp * np.exp(-zeta * wn * t)
-            ax.plot(t, yf * (1 + env), color="tab:blue", lw=0.8, ls="--",
+            ax.plot(t, yf * (1 + env), color=ps.COLORS["locus"], lw=0.9, ls="--",
                     label=f"dominant-pole envelope (ζ = {zeta:.3g}, ωn = {wn:.3g} rad/s)")
-            ax.plot(t, yf * (1 - env), color="tab:blue", lw=0.8, ls="--")
-        ax.axhspan(0.95 * yf, 1.05 * yf, color="0.9", lw=0, zorder=0, label="±5 % band")
+            ax.plot(t, yf * (1 - env), color=ps.COLORS["locus"], lw=0.9, ls="--")
         if isinstance(ts, (int, float)):
-            ax.axvline(ts, color="tab:red", lw=0.8, ls=":", label=f"predicted 5 % settling, {ts:.3g} s")
+            ax.axvline(ts, color=ps.COLORS["design"], lw=0.9, ls=":", label=f"predicted 5 % settling, {ts:.3g} s")
         ax.set_xlim(0, t[-1])
         ax.set_ylim(min(0.0, float(np.nanmin(y))) - 0.05, max(1.6, float(np.nanmax(y)) * 1.05))
         ax.set_xlabel("Time (s)")
         ax.set_ylabel("Output / reference")
-        ax.set_title("\n".join(textwrap.wrap(f"Step response: {L.get('title', name)}", 80)), fontsize=8)
-        ax.legend(loc="upper right", fontsize=7)
-        ax.grid(True, lw=0.3, color="0.85")
+        ax.set_title(ps.wrap_title(f"Step response: {L.get('title', name)}", 70))
+        ps.legend_below(ax, ncol=1, bbox_to_anchor=(0.5, -0.2))
+        ax.grid(True)
         fig.tight_layout()
-        fig.savefig(path, format="svg", metadata={"Date": None})
+        ps.save(fig, path)
 
 
 def _draw(figs: dict, key: str, caption: str, draw) -> None:
@@ -587,7 +587,8 @@ def collect_figures(results: Mapping, fig_dir, *, progress=None) -> dict:
     import matplotlib
     import numpy as np
 
-    from ..analysis.rootlocus import Locus, plot_locus
+    from ..analysis.rootlocus import Locus, overlay_label, overlay_title, plot_loci, plot_locus
+    from ..catalogue import BRANCH_REGIONS
     from ..analysis.sweep import SweepResult, plot_sweep
     from ..sim.scenarios import SCENARIOS, ScenarioResult, plot_scenario
     from types import MappingProxyType
@@ -606,6 +607,21 @@ def collect_figures(results: Mapping, fig_dir, *, progress=None) -> dict:
             p = fig_dir / f"rlocus.{name}.svg"
             _draw(figs, f"rlocus.{name}", f"Root locus: {L.get('title', name)} (cf. Figs. 5 and 10)",
                   lambda d=d, p=p: plot_locus(Locus.from_dict(d), p))
+        rl = data.get("rlocus") or {}
+        for b, sides in BRANCH_REGIONS.items():  # Fig. 10: a branch's regions 1A and 1B on one plot
+            names = [f"cylinder.branch{b}.{s}" for s in sides]
+            if len(names) < 2 or not all(n in rl for n in names):
+                continue
+            step(f"root loci cylinder.branch{b}, regions overlaid")
+            p = fig_dir / f"rlocus.cylinder.branch{b}.svg"
+
+            def overlay(names=names, p=p):
+                lcs = [Locus.from_dict(rl[n]) for n in names]
+                return plot_loci(lcs, p, labels=[overlay_label(lc) for lc in lcs], title=overlay_title(lcs))
+            _draw(figs, f"rlocus.cylinder.branch{b}",
+                  f"Root loci of the cylinder loop, branch {b}, in regions {' and '.join('1' + s for s in sides)} "
+                  "overlaid (cf. Fig. 10): the same curve at different gains, each region's closed-loop poles and "
+                  "stability bound marked", overlay)
         for name, d in (data.get("step") or {}).items():
             L = _loop_obj(results, name)
             step(f"step response {name}")

@@ -181,6 +181,8 @@ def field_path(params, runs: dict | None = None) -> ScenarioResult:
     cols["dist_open"] = o["dist"][0]
     meta = {k: runs[k] for k in ("scale", "hold", "closed_band", "closed_peak", "closed_rms",
                                  "open_band", "open_peak", "open_rms")}
+    meta["paper_band"] = float(params.sim.terrain.closed_loop_error)  # Sec. 3.3's +/-4 %, drawn
+    meta["settle_time"] = float(params.sim.terrain.settle_time)
     return _result("field-path", cols, meta)
 
 
@@ -214,69 +216,74 @@ def write_csv(result: ScenarioResult, path) -> None:
 
 
 def plot_scenario(result: ScenarioResult, path) -> None:
-    """The paper-style figure of a scenario (PNG or SVG by suffix), deterministic bytes."""
-    import matplotlib
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    """The paper-style figure of a scenario (PNG or SVG by suffix), deterministic bytes; the
+    field path with Sec. 3.3's +/-4 % band about the setpoint (``meta["paper_band"]``)."""
+    from .. import plotstyle as ps
 
     c = result.columns
     suffix = Path(path).suffix.lower()
-    with matplotlib.rc_context({"svg.hashsalt": "windrower-verify", "font.size": 9,
-                                "path.simplify": False}):
+    if suffix not in (".svg", ".png"):
+        raise ValueError(f"plot file must end in .png or .svg, not {suffix!r}")
+    K, G = ps.COLORS["data"], ps.COLORS["data2"]
+    with ps.context():
         if result.name == "current-step":
-            fig = Figure(figsize=(6.4, 3.6))
+            fig = ps.figure("wide")
             ax = fig.add_subplot(1, 1, 1)
-            ax.plot(c["t"], c["i_ref"], "k--", lw=1.0, label="current setpoint")
-            ax.plot(c["t"], c["i"], "k-", lw=0.9, label="current measured (filtered, signed: A +, B -)")
+            ax.plot(c["t"], c["i_ref"], "--", color=K, lw=1.1, label="current setpoint")
+            ax.plot(c["t"], c["i"], "-", color=K, lw=1.0, label="current measured (filtered, signed: A +, B -)")
             ax.set_xlabel("Time (s)")
             ax.set_ylabel("Current (A)")
             ax.set_title("Simulation of the current control loop (cf. Fig. 11)")
-            ax.legend(loc="lower left", fontsize=7)
+            ps.legend_below(ax, ncol=2, bbox_to_anchor=(0.5, -0.2))
         elif result.name == "cylinder-steps":
-            fig = Figure(figsize=(6.4, 6.4))
+            fig = ps.figure("three")
             ax1, ax2, ax3 = (fig.add_subplot(3, 1, k) for k in (1, 2, 3))
-            ax1.plot(c["t"], c["y_ref"], "k--", lw=1.0, label="cylinder position setpoint")
-            ax1.plot(c["t"], c["y"], "k-", lw=0.9, label="cylinder position")
+            ax1.plot(c["t"], c["y_ref"], "--", color=K, lw=1.1, label="cylinder position setpoint")
+            ax1.plot(c["t"], c["y"], "-", color=K, lw=1.0, label="cylinder position")
             ax1.set_ylabel("Position (mm)")
             ax1.set_title("Cylinder position control (cf. Figs. 13-14)")
-            ax1.legend(loc="lower left", fontsize=7)
-            ax2.plot(c["t"], c["i_ref"], "k-", lw=0.8)
+            ax1.legend(loc="lower left")
+            ax2.plot(c["t"], c["i_ref"], "-", color=K, lw=0.9)
             ax2.set_ylabel("Valve current\nsetpoint (A)")
-            ax3.step(c["t"], c["branch"], "k-", lw=0.8, where="post")
+            ax3.step(c["t"], c["branch"], "-", color=K, lw=0.9, where="post")
             ax3.set_yticks([1, 2, 3, 4])
             ax3.set_ylabel("Branch")
             ax3.set_xlabel("Time (s)")
         elif result.name == "velocity-step":
-            fig = Figure(figsize=(6.4, 3.6))
+            fig = ps.figure("wide")
             ax = fig.add_subplot(1, 1, 1)
-            ax.plot(c["t"], c["v_ref"], "k--", lw=1.0, label="velocity setpoint")
-            ax.plot(c["t"], c["v"], "k-", lw=0.9, label="velocity measured (filtered)")
+            ax.plot(c["t"], c["v_ref"], "--", color=K, lw=1.1, label="velocity setpoint")
+            ax.plot(c["t"], c["v"], "-", color=K, lw=1.0, label="velocity measured (filtered)")
             ax.set_xlabel("Time (s)")
             ax.set_ylabel("Velocity (km/h)")
             ax.set_title("Undisturbed PID velocity control, simulation (cf. Fig. 15)")
-            ax.legend(loc="lower right", fontsize=7)
+            ps.legend_below(ax, ncol=2, bbox_to_anchor=(0.5, -0.2))
         elif result.name == "field-path":
-            fig = Figure(figsize=(6.4, 6.0))
+            fig = ps.figure("two")
             ax1, ax2 = fig.add_subplot(2, 1, 1), fig.add_subplot(2, 1, 2)
             m = result.meta
-            ax1.plot(c["t"], c["v_ref"], "k--", lw=1.0, label="velocity setpoint")
-            ax1.plot(c["t"], c["v"], "k-", lw=0.9, label=f"closed loop (error band {m['closed_band']:.1%})")
-            ax1.plot(c["t"], c["v_open"], "0.6", lw=0.9, label=f"cylinder held (error band {m['open_band']:.1%}, calibrated)")
+            t = np.asarray(c["t"])
+            v_ref = np.asarray(c["v_ref"])
+            band = m.get("paper_band")
+            if isinstance(band, (int, float)):
+                ax1.fill_between(t, v_ref * (1 - band), v_ref * (1 + band), color=ps.COLORS["band"], lw=0,
+                                 zorder=0, label=f"±{band:.0%} of the setpoint (Sec. 3.3)")
+            ax1.plot(t, v_ref, "--", color=K, lw=1.1, label="velocity setpoint")
+            ax1.plot(t, c["v_open"], "-", color=G, lw=0.9,
+                     label=f"cylinder held (error band {m['open_band']:.1%}, calibrated)")
+            ax1.plot(t, c["v"], "-", color=K, lw=1.0, label=f"closed loop (error band {m['closed_band']:.1%})")
             ax1.set_ylabel("Velocity (km/h)")
             ax1.set_title("Velocity control on the field path (cf. Figs. 16-17), simulation")
-            ax1.legend(loc="lower left", fontsize=7)
-            ax2.plot(c["t"], c["disturbance"], "k-", lw=0.8)
+            ax1.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2)
+            ax2.plot(t, c["disturbance"], "-", color=K, lw=0.9)
             ax2.set_ylabel("Terrain load, closed-loop\nrun (fraction of speed)")
             ax2.set_xlabel("Time (s)")
         else:  # pragma: no cover
             raise ValueError(result.name)
         for ax in fig.axes:
-            ax.grid(True, lw=0.3, color="0.85")
-        fig.tight_layout()
-        FigureCanvasAgg(fig)
-        if suffix == ".svg":
-            fig.savefig(path, format="svg", metadata={"Date": None})
-        elif suffix == ".png":
-            fig.savefig(path, format="png", dpi=120, metadata={"Software": None})
+            ax.grid(True)
+        if result.name == "field-path":
+            fig.tight_layout(h_pad=0.8)
         else:
-            raise ValueError(f"plot file must end in .png or .svg, not {suffix!r}")
+            fig.tight_layout()
+        ps.save(fig, path)
