@@ -88,6 +88,62 @@ def test_monte_carlo_batch_bit_identical_across_groups(params):
     assert np.ptp(a["v"][:, -1]) > 0.0
 
 
+def _per_lane_batch(params, mode):
+    """12 runs, each with its own reference, terrain table, plant row and sensor noise."""
+    rng = np.random.default_rng(11)
+    members = [params.with_overrides({
+        "cylinder.plant.ka1": float(params.cylinder.plant.ka1) * (0.8 + 0.4 * rng.random()),
+        "sim.terrain.segment_roughness": [x * (0.5 + rng.random()) for x in params.sim.terrain.segment_roughness],
+        "sim.terrain.roughness_wavelengths": [x * (0.5 + 1.5 * rng.random())
+                                              for x in params.sim.terrain.roughness_wavelengths]})
+        for _ in range(12)]
+    rows = layout.param_rows(members)
+    rows[:, layout.TERRAIN_SCALE] = 0.8 * rng.random(12)
+    tables = np.stack([vehicle.terrain_table(m)[0] for m in members])
+    n = int(round(8.0 / float(params.current.sample_time)))
+    lo, hi = {"velocity": (3.0, 14.0), "cylinder": (-20.0, 20.0), "current": (-1.0, 1.0)}[mode]
+    ref = np.empty((12, n))
+    for b in range(12):
+        k = int(rng.integers(50, n - 50))
+        ref[b, :k], ref[b, k:] = lo + (hi - lo) * rng.random(2)
+    amp = np.where(np.arange(12) % 3 == 0, 0.0, 1.0)[:, None]     # every third run without noise
+    nv = amp * 0.05 * rng.standard_normal((12, n))
+    ny = amp * 0.1 * rng.standard_normal((12, n))
+    return rows, ref, tables, nv, ny
+
+
+@pytest.mark.parametrize("mode", ["velocity", "cylinder", "current"])
+def test_per_run_references_terrains_and_noise_bit_identical(params, mode):
+    """One batch of runs that differ in everything (reference, terrain, plant, noise) gives
+    each run the bits of the per-run kernel run alone on its own inputs."""
+    rows, ref, tables, nv, ny = _per_lane_batch(params, mode)
+    ds = vehicle.TABLE_DS
+    kw = dict(table=tables, table_ds=ds, speed_noise=nv, position_noise=ny)
+    a = cascade.run_rows(rows, mode, ref, kernel="lanes", **kw)
+    b = cascade.run_rows(rows, mode, ref, kernel="per-run", **kw)
+    assert np.array_equal(a.data, b.data)
+    for j in (0, 4, 11):
+        one = cascade.run_rows(rows[j], mode, ref[j], table=tables[j], table_ds=ds, kernel="per-run",
+                               speed_noise=nv[j], position_noise=ny[j])
+        assert np.array_equal(one.data[0], a.data[j]), f"run {j}"
+    # the runs differ, and the noise acts (the test would pass trivially otherwise)
+    assert len({a.data[j].tobytes() for j in range(12)}) == 12
+    quiet = cascade.run_rows(rows, mode, ref, table=tables, table_ds=ds, kernel="lanes")
+    noisy = [j for j in range(12) if j % 3]
+    if mode != "current":
+        assert not np.array_equal(quiet.data[noisy], a.data[noisy])
+    # zero noise is no noise, bit for bit
+    assert np.array_equal(quiet.data[::3], a.data[::3])
+
+
+def test_per_run_inputs_rejected_with_the_wrong_shape(params):
+    rows = layout.param_rows([params] * 3)
+    with pytest.raises(ValueError, match="ref"):
+        cascade.run_rows(rows, "velocity", np.zeros((2, 50)))
+    with pytest.raises(ValueError, match="speed_noise"):
+        cascade.run_rows(rows, "velocity", np.zeros(50), speed_noise=np.zeros((3, 49)))
+
+
 def test_ideal_current_and_lifted_limits_bit_identical(params):
     rows = layout.param_rows([params] * 3)
     rows[1, layout.IDEAL_CURRENT] = 1.0

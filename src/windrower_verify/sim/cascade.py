@@ -47,7 +47,7 @@ LANES_MIN_BATCH = 8
 
 
 @njit
-def _run_one(p, mode, ref, n_steps, table, table_ds, out, decimate, init):
+def _run_one(p, mode, ref, n_steps, table, table_ds, out, decimate, init, nv, ny):
     n_sub = int(p[L.N_SUB])
     n_cyl = int(p[L.N_CYL])
     n_vel = int(p[L.N_VEL])
@@ -76,17 +76,24 @@ def _run_one(p, mode, ref, n_steps, table, table_ds, out, decimate, init):
         can[j] = u_vel
     can_head = 0
     scale = p[L.TERRAIN_SCALE]
+    noisy_v = nv.shape[0] > 0
+    noisy_y = ny.shape[0] > 0
     for k in range(n_steps):
         t = k * tc
         meas_a = current_pi.measured_current(xa, p)
         meas_b = current_pi.measured_current(xb, p)
-        y_meas = cylinder.measure_position(y, p)
-        v_meas = vf
+        y_read = y
+        if noisy_y and ny[k] != 0.0:
+            y_read = y + ny[k]
+        y_meas = cylinder.measure_position(y_read, p)
+        v_read = vf                # what the velocity PID reads: the sensor's output + its noise
+        if noisy_v and nv[k] != 0.0:
+            v_read = vf + nv[k]
         v_ref = 0.0
         if mode == 2:
             v_ref = ref[k]
             if k % n_vel == 0:
-                u_vel = velocity_pid.velocity_pid_step(s_vel, p, v_ref, v_meas)
+                u_vel = velocity_pid.velocity_pid_step(s_vel, p, v_ref, v_read)
                 can_head = (can_head + 1) % CAN_BUF
                 can[can_head] = u_vel
                 y_ref = can[(can_head - can_n) % CAN_BUF] * p[L.UNIT_MM]
@@ -112,7 +119,7 @@ def _run_one(p, mode, ref, n_steps, table, table_ds, out, decimate, init):
             out[_BRANCH, r] = branch
             out[_UC, r] = uc
             out[_VREF, r] = v_ref
-            out[_V, r] = v_meas
+            out[_V, r] = vf
             out[_VTRUE, r] = v
             out[_UVEL, r] = u_vel
             out[_DIST, r] = dist
@@ -137,43 +144,55 @@ def _run_one(p, mode, ref, n_steps, table, table_ds, out, decimate, init):
 
 
 @njit
-def _run_serial(P, mode, ref, n_steps, table, table_ds, out, decimate, init):
+def _row(X, b):
+    """Row b of a per-run array, or its one row when it is shared by the batch."""
+    i = np.int64(X.shape[0] - 1)
+    j = np.int64(b)   # a prange index is unsigned: min() of it and an int64 would be a float
+    return X[j if j < i else i]
+
+
+@njit
+def _run_serial(P, mode, ref, n_steps, table, table_ds, out, decimate, init, nv, ny):
     for b in range(P.shape[0]):
-        _run_one(P[b], mode, ref, n_steps, table, table_ds, out[b], decimate, init[b])
+        _run_one(P[b], mode, _row(ref, b), n_steps, _row(table, b), table_ds, out[b], decimate, init[b],
+                 _row(nv, b), _row(ny, b))
 
 
 @njit_parallel
-def _run_parallel(P, mode, ref, n_steps, table, table_ds, out, decimate, init):
+def _run_parallel(P, mode, ref, n_steps, table, table_ds, out, decimate, init, nv, ny):
     for b in prange(P.shape[0]):   # runs are independent: one per thread
-        _run_one(P[b], mode, ref, n_steps, table, table_ds, out[b], decimate, init[b])
+        _run_one(P[b], mode, _row(ref, b), n_steps, _row(table, b), table_ds, out[b], decimate, init[b],
+                 _row(nv, b), _row(ny, b))
 
 
-def _run_batch(P, mode, ref, n_steps, table, table_ds, out, decimate, init):
+def _run_batch(P, mode, ref, n_steps, table, table_ds, out, decimate, init, nv, ny):
     run = _run_parallel if P.shape[0] >= PARALLEL_MIN_BATCH else _run_serial
-    run(P, mode, ref, n_steps, table, table_ds, out, decimate, init)
+    run(P, mode, ref, n_steps, table, table_ds, out, decimate, init, nv, ny)
 
 
 @njit_parallel
-def _run_lanes_parallel(P, mode, ref, n_steps, table, table_ds, out, decimate, init, logcol, group):
+def _run_lanes_parallel(P, mode, ref, n_steps, table, table_ds, out, decimate, init, logcol, group, nv, ny):
     B = P.shape[0]
     n_groups = (B + group - 1) // group
     for g in prange(n_groups):   # groups of runs are independent: one per thread
         a = g * group
         b = min(B, a + group)
-        lanes.run_lanes(P[a:b], mode, ref, n_steps, table, table_ds, out[a:b], decimate, init[a:b], logcol)
+        lanes.run_lanes(P[a:b], mode, ref, n_steps, table, table_ds, out[a:b], decimate, init[a:b], logcol,
+                        nv, ny, a)
 
 
 @njit
-def _run_lanes_serial(P, mode, ref, n_steps, table, table_ds, out, decimate, init, logcol, group):
+def _run_lanes_serial(P, mode, ref, n_steps, table, table_ds, out, decimate, init, logcol, group, nv, ny):
     B = P.shape[0]
     for a in range(0, B, group):
         b = min(B, a + group)
-        lanes.run_lanes(P[a:b], mode, ref, n_steps, table, table_ds, out[a:b], decimate, init[a:b], logcol)
+        lanes.run_lanes(P[a:b], mode, ref, n_steps, table, table_ds, out[a:b], decimate, init[a:b], logcol,
+                        nv, ny, a)
 
 
-def _run_lanes_batch(P, mode, ref, n_steps, table, table_ds, out, decimate, init, logcol):
+def _run_lanes_batch(P, mode, ref, n_steps, table, table_ds, out, decimate, init, logcol, nv, ny):
     run = _run_lanes_parallel if P.shape[0] > lanes.W else _run_lanes_serial
-    run(P, mode, ref, n_steps, table, table_ds, out, decimate, init, logcol, lanes.W)
+    run(P, mode, ref, n_steps, table, table_ds, out, decimate, init, logcol, lanes.W, nv, ny)
 
 
 def _uniform_rates(rows: np.ndarray) -> bool:
@@ -196,12 +215,36 @@ class BatchResult:
         return self["t"][0]
 
 
+def _per_run(x, B: int, n: int | None, name: str) -> np.ndarray:
+    """``x`` as a C-contiguous 2-D array of one shared row or B rows (of length n if given)."""
+    x = np.ascontiguousarray(x, dtype=float)
+    if x.ndim == 1:
+        x = x[None, :]
+    if x.ndim != 2 or x.shape[0] not in (1, B) or (n is not None and x.shape[1] != n):
+        want = f"({n},) or ({B}, {n})" if n is not None else f"(m,) or ({B}, m)"
+        raise ValueError(f"{name} must have shape {want}, not {x.shape}")
+    return x
+
+
+_NO_NOISE = np.zeros((1, 0))
+
+
 def run_rows(rows: np.ndarray, mode: str, ref: np.ndarray, *, table: np.ndarray | None = None,
              table_ds: float = vehicle.TABLE_DS, decimate: int = 1,
-             init: np.ndarray | None = None, columns=None, kernel: str = "auto") -> BatchResult:
-    """Run a batch of parameter rows ``(B, N_PARAMS)`` on one reference (one value per 100 Hz step).
+             init: np.ndarray | None = None, columns=None, kernel: str = "auto",
+             speed_noise: np.ndarray | None = None, position_noise: np.ndarray | None = None) -> BatchResult:
+    """Run a batch of parameter rows ``(B, N_PARAMS)``.
 
+    ``ref``: the reference, one value per 100 Hz step: ``(n,)`` shared by every run, or
+    ``(B, n)``, one row per run.  ``table``: the terrain table (:func:`vehicle.terrain_table`),
+    ``(m,)`` shared or ``(B, m)`` one per run (one length and one ``table_ds`` for the batch).
     ``init[b] = (y0, v0)`` starts a run at a cylinder position and a speed (default rest).
+    ``speed_noise``, ``position_noise``: measurement noise added to what the controllers read,
+    ``(n,)`` or ``(B, n)`` (km/h, mm; per 100 Hz step, read at the controllers' samples): the
+    velocity PID reads the speed sensor's output plus ``speed_noise[k]``, the cylinder
+    controller the quantised ``y + position_noise[k]``; a zero sample (and None) adds nothing,
+    bit for bit.  The logged ``v`` is the sensor's output without the noise, ``y_meas`` the
+    controller's reading.
     ``columns``: the logged columns (names of :data:`COLUMNS`, in that order in the result;
     default all).  ``kernel``: one of :data:`KERNELS`; the two kernels give the same bits
     (:mod:`.lanes`), ``lanes`` is faster from a few runs on and needs numba to be fast, and
@@ -219,28 +262,32 @@ def run_rows(rows: np.ndarray, mode: str, ref: np.ndarray, *, table: np.ndarray 
     rows = np.ascontiguousarray(np.atleast_2d(rows), dtype=float)
     if mode not in MODES:
         raise ValueError(f"mode must be one of {sorted(MODES)}, not {mode!r}")
-    ref = np.ascontiguousarray(ref, dtype=float)
-    n = ref.shape[0]
+    B = rows.shape[0]
+    ref = _per_run(ref, B, None, "ref")
+    n = ref.shape[1]
     if table is None:
         table = np.zeros(2)
+    table = _per_run(table, B, None, "table")
+    if table.shape[1] < 1:
+        raise ValueError("the terrain table needs at least one sample")
+    noise = [_NO_NOISE if x is None else _per_run(x, B, n, name)
+             for x, name in ((speed_noise, "speed_noise"), (position_noise, "position_noise"))]
     decimate = int(decimate)
     if decimate < 1:
         raise ValueError("decimate must be >= 1")
-    B = rows.shape[0]
     init = np.zeros((B, 2)) if init is None else np.ascontiguousarray(np.broadcast_to(init, (B, 2)), dtype=float)
-    table = np.ascontiguousarray(table, dtype=float)
     use_lanes = kernel == "lanes" or (kernel == "auto" and HAVE_NUMBA and B >= LANES_MIN_BATCH)
     if use_lanes and _uniform_rates(rows):
         logcol = np.full(N_COLUMNS, -1, dtype=np.int64)
         for j, c in enumerate(columns):
             logcol[C[c]] = j
         out = np.zeros((B, len(columns), (n + decimate - 1) // decimate))
-        _run_lanes_batch(rows, MODES[mode], ref, n, table, float(table_ds), out, decimate, init, logcol)
+        _run_lanes_batch(rows, MODES[mode], ref, n, table, float(table_ds), out, decimate, init, logcol, *noise)
         return BatchResult(out, mode, columns)
     if kernel == "lanes":
         raise ValueError("the lanes kernel needs one sim.fine_step and one set of sample times for the batch")
     out = np.zeros((B, N_COLUMNS, (n + decimate - 1) // decimate))
-    _run_batch(rows, MODES[mode], ref, n, table, float(table_ds), out, decimate, init)
+    _run_batch(rows, MODES[mode], ref, n, table, float(table_ds), out, decimate, init, *noise)
     if columns != COLUMNS:
         out = np.ascontiguousarray(out[:, [C[c] for c in columns], :])
     return BatchResult(out, mode, columns)
@@ -248,18 +295,22 @@ def run_rows(rows: np.ndarray, mode: str, ref: np.ndarray, *, table: np.ndarray 
 
 def run_batch(params_seq, mode: str, ref: np.ndarray, *, terrain_scale=0.0, decimate: int = 1,
               overrides_rows: dict | None = None, init=None, columns=None,
-              kernel: str = "auto") -> BatchResult:
-    """Monte-Carlo entry point: many parameter sets stepped together on one reference.
+              kernel: str = "auto", speed_noise=None, position_noise=None) -> BatchResult:
+    """Monte-Carlo entry point: many parameter sets stepped together.
 
     Parameters
     ----------
     params_seq : a Params tree or a sequence of them (one run each; same rates)
     mode : 'current', 'cylinder' or 'velocity'
-    ref : reference at the 100 Hz base rate (A, mm or km/h by mode)
+    ref : reference at the 100 Hz base rate (A, mm or km/h by mode): ``(n,)`` for every
+        run or ``(B, n)``, one row per run
     terrain_scale : float or per-run sequence; 0 = no terrain load
     overrides_rows : {layout field name: value or per-run sequence} set on the rows
         (implementation options that are not config keys, e.g. ``{"IDEAL_CURRENT": 1}``)
-    init, columns, kernel : as :func:`run_rows`
+    init, columns, kernel, speed_noise, position_noise : as :func:`run_rows`
+
+    Each run's terrain table is built from its own ``sim.terrain`` (one shared table when
+    they agree, as in the Monte-Carlo campaign).
     """
     from ..config import Params  # local: avoid a cycle at import time
     if isinstance(params_seq, Params):
@@ -269,6 +320,20 @@ def run_batch(params_seq, mode: str, ref: np.ndarray, *, terrain_scale=0.0, deci
     rows[:, L.TERRAIN_SCALE] = terrain_scale
     for name, value in (overrides_rows or {}).items():
         rows[:, L.FIELDS[name]] = value
-    table, ds = vehicle.terrain_table(params_seq[0])
+    tables: dict = {}
+    which = []
+    for p in params_seq:
+        key = repr((p.sim.terrain.to_dict(), float(p.sim.vehicle.wheelbase)))
+        if key not in tables:
+            tables[key] = vehicle.terrain_table(p)
+        which.append(key)
+    if len(tables) == 1:
+        table, ds = next(iter(tables.values()))
+    else:
+        ds = next(iter(tables.values()))[1]
+        if len({t.shape for t, _ in tables.values()}) != 1:
+            raise ValueError("the runs' terrain tables differ in length (sim.terrain.segment_length): "
+                             "run them in separate batches")
+        table = np.stack([tables[k][0] for k in which])
     return run_rows(rows, mode, ref, table=table, table_ds=ds, decimate=decimate, init=init,
-                    columns=columns, kernel=kernel)
+                    columns=columns, kernel=kernel, speed_noise=speed_noise, position_noise=position_noise)

@@ -50,27 +50,54 @@ N_COLUMNS = 17      # = len(cascade.COLUMNS)
 W = 32
 # rows of the fine-step state block S[row * W + lane]
 XA0, XA1, XA2, XB0, XB1, XB2, SPOOL, Y, V, VF, DIST, RATE, UA, UB, ON_A, ON_B, IREF = range(17)
-# terrain look-up of the fine step: x = dist/ds, its fraction, inside flag, the two table indices and values
-TX, TF, TIN, TK0, TK1, T0, T1 = range(17, 24)
+# terrain look-up of the fine step: x = dist/ds, its fraction, inside flag, the two table indices,
+# the load (vehicle.terrain_load) and a spare row
+TX, TF, TIN, TK0, TK1, LOAD, T1 = range(17, 24)
 # measured currents (Gf outputs) and the current PI state (current_pi.S_U, S_E, S_CIRCUIT)
 MA, MB, CU, CE, CC = range(24, 29)
-N_S = 29
+# each lane's terrain load before the start and after the end of its table
+TFIRST, TFINAL = 29, 30
+N_S = 31
 
 
 @njit
-def run_lanes(P, mode, ref, n_steps, table, table_ds, out, decimate, init, logcol):
+def run_lanes(P, mode, ref, n_steps, table, table_ds, out, decimate, init, logcol, nv, ny, a):
     """Step the runs of ``P`` (``(B, N_PARAMS)``, B <= :data:`W`) through the same time grid.
 
     The group is padded to :data:`W` lanes with copies of the last run (whose results are
     dropped).  ``out[b, logcol[c], r]`` receives column ``c`` of :data:`cascade.COLUMNS` at
     sample ``r`` when ``logcol[c] >= 0`` (columns with ``logcol[c] < 0`` are not logged).
+    ``ref``, ``table``, ``nv`` (speed noise) and ``ny`` (position noise) are the whole
+    batch's, 2-D: one row shared by every run, or one row per run of the batch (the group's
+    runs are rows ``a`` to ``a + B - 1``); ``nv``, ``ny`` with rows of length 0: no noise.
     """
     B = P.shape[0]
+    # the row of each lane in the per-run inputs (one shared row: row 0)
+    rr = np.empty(W, dtype=np.int64)
+    tr = np.empty(W, dtype=np.int64)
+    vr = np.empty(W, dtype=np.int64)
+    yr = np.empty(W, dtype=np.int64)
+    last = table.shape[1] - 1
+    tflat = table.ravel()       # row tr[b] of the table starts at toff[b]
+    toff = np.empty(W, dtype=np.int64)
+    for b in range(W):
+        lb = a + min(b, B - 1)
+        rr[b] = lb if ref.shape[0] > 1 else 0
+        tr[b] = lb if table.shape[0] > 1 else 0
+        vr[b] = lb if nv.shape[0] > 1 else 0
+        yr[b] = lb if ny.shape[0] > 1 else 0
+        toff[b] = tr[b] * table.shape[1]
+    noisy_v = nv.shape[1] > 0
+    noisy_y = ny.shape[1] > 0
     Pp = np.empty((W, P.shape[1]))
     for b in range(W):
         Pp[b] = P[min(b, B - 1)]
     Q = np.ascontiguousarray(Pp.T).ravel()   # Q[field * W + b]: a field of all lanes is contiguous
     S = np.zeros(N_S * W)                    # S[row * W + b]: the plant state and the held inputs
+    for b in range(W):
+        S[TFIRST * W + b] = tflat[toff[b]]
+        S[TFINAL * W + b] = tflat[toff[b] + last]
+        S[LOAD * W + b] = S[TFIRST * W + b]     # x = 0 until the first look-up: terrain_load gives table[0]
     n_sub = int(P[0, L.N_SUB])
     n_cyl = int(P[0, L.N_CYL])
     n_vel = int(P[0, L.N_VEL])
@@ -117,17 +144,23 @@ def run_lanes(P, mode, ref, n_steps, table, table_ds, out, decimate, init, logco
             p = Pp[b]
             meas_a = S[MA * W + b]
             meas_b = S[MB * W + b]
-            y_meas = cylinder.measure_position(S[Y * W + b], p)
+            y_read = S[Y * W + b]
+            if noisy_y and ny[yr[b], k] != 0.0:
+                y_read = y_read + ny[yr[b], k]
+            y_meas = cylinder.measure_position(y_read, p)
             v_meas = S[VF * W + b]
+            v_read = v_meas            # what the velocity PID reads: the sensor's output + its noise
+            if noisy_v and nv[vr[b], k] != 0.0:
+                v_read = v_meas + nv[vr[b], k]
             v_ref = 0.0
             if mode == 2:
-                v_ref = ref[k]
+                v_ref = ref[rr[b], k]
                 if new_vel:
-                    u_vel[b] = velocity_pid.velocity_pid_step(s_vel[b], p, v_ref, v_meas)
+                    u_vel[b] = velocity_pid.velocity_pid_step(s_vel[b], p, v_ref, v_read)
                     can[b, can_head] = u_vel[b]
                     y_ref[b] = can[b, (can_head - int(p[L.CAN_N])) % CAN_BUF] * p[L.UNIT_MM]
             elif mode == 1:
-                y_ref[b] = ref[k]
+                y_ref[b] = ref[rr[b], k]
             if mode >= 1:
                 if k % n_cyl == 0:
                     ir, br, u = switching.cylinder_controller_step(s_cyl[b], p, y_ref[b], y_meas)
@@ -135,7 +168,7 @@ def run_lanes(P, mode, ref, n_steps, table, table_ds, out, decimate, init, logco
                     branch[b] = br
                     uc[b] = u
             else:
-                S[IREF * W + b] = ref[k]
+                S[IREF * W + b] = ref[rr[b], k]
             if log and b < B:
                 for c in range(n_log):
                     col = logc[c]
@@ -170,13 +203,12 @@ def run_lanes(P, mode, ref, n_steps, table, table_ds, out, decimate, init, logco
                     elif col == 14:
                         x = S[DIST * W + b]
                     elif col == 15:
-                        x = p[L.TERRAIN_SCALE] * vehicle.terrain_load(table, table_ds, S[DIST * W + b])
+                        x = p[L.TERRAIN_SCALE] * vehicle.terrain_load(table[tr[b]], table_ds, S[DIST * W + b])
                     else:
                         x = float(valve.region_of(S[SPOOL * W + b], p))
                     out[b, c, r] = x
         _current_pi(S, Q)           # 100 Hz current PI of every lane (after the logging: as _run_one)
         # ---- the fine steps, one vectorised pass per stage
-        last = table.shape[0] - 1
         idle_a = _idle(S, XA0, ON_A)
         idle_b = _idle(S, XB0, ON_B)
         for j in range(n_sub):
@@ -196,10 +228,13 @@ def run_lanes(P, mode, ref, n_steps, table, table_ds, out, decimate, init, logco
                 _blocked(S)
             if terrain:
                 _terrain_index(S, table_ds, last)
-                for b in range(W):        # the gather of the terrain table (scalar)
-                    S[T0 * W + b] = table[int(S[TK0 * W + b])]
-                    S[T1 * W + b] = table[int(S[TK1 * W + b])]
-            _vehicle(S, Q, h, table[0], table[last])
+                for b in range(W):        # the gather of the terrain table and the load (scalar)
+                    o = toff[b]
+                    f = S[TF * W + b]
+                    mid = tflat[o + int(S[TK0 * W + b])] * (1.0 - f) + tflat[o + int(S[TK1 * W + b])] * f
+                    S[LOAD * W + b] = S[TFIRST * W + b] if S[TX * W + b] <= 0.0 else \
+                        (mid if S[TIN * W + b] != 0.0 else S[TFINAL * W + b])
+            _vehicle(S, Q, h)
 
 
 @njit_simd
@@ -364,18 +399,15 @@ def _cylinder_linear(S, Q, h):
 
 
 @njit_simd
-def _vehicle(S, Q, h, first, final):
-    """Stroke limits, terrain load (vehicle.terrain_load from the gathered T0, T1), drivetrain,
+def _vehicle(S, Q, h):
+    """Stroke limits, terrain load (row LOAD, from the gather), drivetrain,
     speed sensor, travelled distance."""
     for b in range(W):
         yb = S[Y * W + b]
         st = Q[L.STROKE * W + b]
         yb = st if yb > st else (-st if yb < -st else yb)
         S[Y * W + b] = yb
-        f = S[TF * W + b]
-        mid = S[T0 * W + b] * (1.0 - f) + S[T1 * W + b] * f
-        load = first if S[TX * W + b] <= 0.0 else (mid if S[TIN * W + b] != 0.0 else final)
-        d = Q[L.TERRAIN_SCALE * W + b] * load
+        d = Q[L.TERRAIN_SCALE * W + b] * S[LOAD * W + b]
         target = Q[L.KV * W + b] * yb * (1.0 - d)
         vb = target + (S[V * W + b] - target) * Q[L.DRIVE_DECAY * W + b]
         S[V * W + b] = vb
