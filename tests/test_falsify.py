@@ -10,7 +10,7 @@ import pytest
 from windrower_verify.cli import main
 from windrower_verify.config import ConfigError, default_params
 from windrower_verify.falsify import requirements as R
-from windrower_verify.falsify import search, space
+from windrower_verify.falsify import experiments, search, space
 from windrower_verify.falsify.replay import read_counterexamples, replay, write_counterexamples
 
 REQS = {r.id: r for r in R.load_requirements()}
@@ -165,6 +165,54 @@ def test_centre_of_the_key_columns_is_the_configured_plant():
     assert lo["values"]["delay"] == pytest.approx(-p.velocity.delay * p.velocity.delay_rel_uncertainty)
     # a step down from the lowest speed is reflected upwards
     assert lo["scenario"]["to"] > lo["scenario"]["from"]
+
+
+def test_every_declared_uncertainty_is_searched():
+    """Every ``*_rel_uncertainty`` key of the configuration bounds some searched dimension."""
+    p = default_params()
+
+    def flat(d, prefix=""):
+        for k, v in d.items():
+            key = f"{prefix}.{k}" if prefix else k
+            yield from flat(v, key) if isinstance(v, dict) else [key]
+    declared = {k for k in flat(p.to_dict()) if k.endswith("_rel_uncertainty")}
+    assert len(declared) >= 8
+    searched = {d.range_key for e in R.EXPERIMENTS for d in space.search_space(p, e).dims if d.range_key}
+    assert declared <= searched, sorted(declared - searched)
+    # the current loop's plant acts inside the cylinder and velocity cascades too
+    for e in R.EXPERIMENTS:
+        keys = {d.key for d in space.search_space(p, e).dims}
+        assert {"current.plant_gain", "current.solenoid_pole"} <= keys, e
+
+
+def test_sensor_noise_is_searched_replays_exactly_and_zero_adds_nothing():
+    p = default_params()
+    sp = space.search_space(p, "speed-step")
+    names = sp.names
+    assert {"speed_noise", "position_noise"} <= set(names)
+    assert "speed_noise" in space.search_space(p, "field").names
+    assert "position_noise" in space.search_space(p, "cylinder-step").names
+    u = np.full(len(names), 0.5)
+    u[names.index("v_size")] = 0.0             # a 1 km/h step: the noise matters against it
+    quiet_u = u.copy()
+    quiet_u[names.index("speed_noise")] = quiet_u[names.index("position_noise")] = 0.0
+    quiet = space.decode(p, sp, quiet_u)
+    assert quiet["scenario"]["speed_noise"] == 0.0 and quiet["scenario"]["noise_seed"] == 0
+    loud = space.decode(p, sp, u)
+    assert loud["scenario"]["speed_noise"] == pytest.approx(0.025)
+    bare = {"overrides": quiet["overrides"],
+            "scenario": {k: v for k, v in quiet["scenario"].items() if "noise" not in k}}
+    a, b, c, d = experiments.run_points(p, "speed-step", [quiet, loud, bare, loud])
+    for k in a.trace:                            # zero amplitude: bit for bit no noise
+        assert np.array_equal(a.trace[k], c.trace[k])
+    assert not np.array_equal(a.trace["v"], b.trace["v"])      # the noise acts through the loop
+    for k in b.trace:                            # deterministic: the same point, the same bits
+        assert np.array_equal(b.trace[k], d.trace[k])
+    (e,) = experiments.run_points(p, "speed-step", [loud])      # alone or in a batch: the same bits
+    assert all(np.array_equal(e.trace[k], b.trace[k]) for k in b.trace)
+    other = experiments.run_points(p.with_overrides({"falsify.noise_seed": 1}), "speed-step",
+                                   [space.decode(p.with_overrides({"falsify.noise_seed": 1}), sp, u)])[0]
+    assert not np.array_equal(other.trace["v"], b.trace["v"])
 
 
 def test_bad_search_space_is_a_config_error():

@@ -209,7 +209,8 @@ _FALSIFY_KEYED = ("ka1", "kb1", "ka3", "area_ratio", "i_ap", "i_at", "i_bp", "i_
                   "solenoid_pole")
 _FALSIFY_DIMS = ("v_from", "v_size", "v_direction", "v_step_time", "y_from", "y_size", "y_direction",
                  "y_step_time", "i_from", "i_size", "i_direction", "i_step_time", "roughness_scale",
-                 "wavelength_scale", "grade_scale", "terrain_scale") + _FALSIFY_KEYED
+                 "wavelength_scale", "grade_scale", "terrain_scale", "speed_noise",
+                 "position_noise") + _FALSIFY_KEYED
 
 _DECLARED: dict[str, Domain] = {
     # current loop (paper.toml)
@@ -316,6 +317,7 @@ _DECLARED: dict[str, Domain] = {
     "falsify.cylinder_step.skip": real("s", 0.0, 600.0),
     "falsify.current_step.hold": real("s", 0.0, 60.0, lo_open=True),
     "falsify.current_step.dither_amplitude": real("A", 0.0, 10.0),
+    "falsify.noise_seed": integer("-", 0, 2**63 - 1, note="seed of the sensor-noise sequences"),
     **{f"falsify.space.{name}.{end}": real(unit, lo, hi)
        for name, unit, lo, hi in (("v_from", "km/h", 0.0, 60.0), ("v_size", "km/h", 0.0, 60.0),
                                   ("v_direction", "-", 0.0, 1.0), ("v_step_time", "s", 0.0, 600.0),
@@ -324,7 +326,8 @@ _DECLARED: dict[str, Domain] = {
                                   ("i_from", "A", -10.0, 10.0), ("i_size", "A", 0.0, 10.0),
                                   ("i_direction", "-", 0.0, 1.0), ("i_step_time", "s", 0.0, 60.0),
                                   ("roughness_scale", "-", 0.0, 10.0), ("wavelength_scale", "-", 0.01, 100.0),
-                                  ("grade_scale", "-", 0.0, 4.0))
+                                  ("grade_scale", "-", 0.0, 4.0),
+                                  ("speed_noise", "km/h", 0.0, 10.0), ("position_noise", "mm", 0.0, 10.0))
        for end in ("low", "high")},
     **{f"falsify.space.{name}.unit": text() for name in _FALSIFY_DIMS},
     **{f"falsify.space.{name}.experiments": words(*_EXPERIMENTS) for name in _FALSIFY_DIMS},
@@ -660,7 +663,7 @@ RULES: tuple[Rule, ...] = (
     *(_rule_less_equal(f"falsify.space.{name}.low", f"falsify.space.{name}.high")
       for name in ("v_from", "v_size", "v_direction", "v_step_time", "y_from", "y_size", "y_direction",
                    "y_step_time", "i_from", "i_size", "i_direction", "i_step_time", "roughness_scale",
-                   "wavelength_scale", "grade_scale")),
+                   "wavelength_scale", "grade_scale", "speed_noise", "position_noise")),
 )
 
 

@@ -15,13 +15,14 @@ field           velocity  ``sim.terrain.reference_speed`` for ``sim.terrain.dura
                           terrain at the point's scale                                ``settle_time``
 ==============  ========  ==========================================================  ============
 
-Points whose runs share the reference and the terrain table (everything but the
-parameter row) are stepped together as one batch; the parameter rows differ per point.
+All the points of one call are stepped together as one batch of the compiled cascade
+(:func:`windrower_verify.sim.cascade.run_batch`): each run has its own parameter row,
+reference, terrain table and sensor noise (:func:`noise`), bit for bit the run it would be
+alone.
 A monitored trace starts at the first instant of its controller's sample grid at or
 after the step (time 0 of the formulas) and takes the samples the controller takes, so
 that the sampling phase of the monitor does not depend on the step's timing.
-The cascade takes one reference per batch, so points that differ in their setpoints run
-as batches of one (the same compiled loop).  Each run ends two monitor samples after the
+Each run ends two monitor samples after the
 last window of its requirements so that ``next`` and bounded operators see whole windows.
 """
 
@@ -34,7 +35,7 @@ import numpy as np
 
 from ..config import ConfigError, Params
 
-__all__ = ["windows", "run_points", "Run", "CSV_COLUMNS", "MODE"]
+__all__ = ["windows", "run_points", "noise", "Run", "CSV_COLUMNS", "MODE", "NOISE_STREAMS"]
 
 MODE = {"speed-step": "velocity", "cylinder-step": "cylinder", "current-step": "current", "field": "velocity"}
 CSV_COLUMNS = {
@@ -167,8 +168,25 @@ def _trace(params: Params, experiment: str, sc: dict, cols: dict, k0: int, dec: 
     raise ValueError(experiment)
 
 
+#: Streams of the noise generator: ``default_rng([noise_seed, stream])``.
+NOISE_STREAMS = {"speed_noise": 1, "position_noise": 2}
+
+
+def noise(sc: dict, n: int) -> dict:
+    """The sensor-noise sequences of a scenario (100 Hz, ``n`` steps): ``{"speed_noise": array,
+    "position_noise": array}`` for the amplitudes that are > 0 (km/h, mm: the standard deviation
+    times ``default_rng([noise_seed, stream]).standard_normal(n)``)."""
+    out = {}
+    for name, stream in NOISE_STREAMS.items():
+        amp = float(sc.get(name, 0.0))
+        if amp != 0.0:
+            out[name] = amp * np.random.default_rng([int(sc["noise_seed"]), stream]).standard_normal(n)
+    return out
+
+
 def run_points(base: Params, experiment: str, points: Sequence[dict], *, full: bool = False) -> list[Run]:
-    """Run decoded points (:func:`windrower_verify.falsify.space.decode`) of one experiment.
+    """Run decoded points (:func:`windrower_verify.falsify.space.decode`) of one experiment,
+    all in one call of the compiled cascade (each run its own plant, reference, terrain and noise).
 
     ``full``: keep the 100 Hz columns of :data:`CSV_COLUMNS` (for the CSV and figures).
     """
@@ -184,24 +202,33 @@ def run_points(base: Params, experiment: str, points: Sequence[dict], *, full: b
                               file="falsify.toml", key=exc.key) from None
         sc = pt["scenario"]
         ref, k0, dec, m = _reference(p, experiment, sc, win)
-        terrain = tuple((k, tuple(v)) for k, v in sorted(pt["overrides"].items()) if k.startswith("sim.terrain."))
-        prepared.append((p, sc, ref, k0, dec, m, (ref.tobytes(), terrain)))
-    groups: dict = {}
-    for j, item in enumerate(prepared):
-        groups.setdefault(item[-1], []).append(j)
-    runs: list = [None] * len(points)
+        prepared.append((p, sc, ref, k0, dec, m))
+    runs: list = []
+    if not prepared:
+        return runs
+    # one batch: the references padded to the longest with their last value, the noise with
+    # zeros (a run's samples do not depend on the steps after them)
+    n = max(len(item[2]) for item in prepared)
+    B = len(prepared)
+    refs = np.empty((B, n))
+    seqs = {name: None for name in NOISE_STREAMS}
+    for j, (p, sc, ref, *_rest) in enumerate(prepared):
+        refs[j, :len(ref)] = ref
+        refs[j, len(ref):] = ref[-1]
+        for name, x in noise(sc, len(ref)).items():
+            if seqs[name] is None:
+                seqs[name] = np.zeros((B, n))
+            seqs[name][j, :len(x)] = x
+    scale = [float(item[1].get("terrain_scale", 0.0)) for item in prepared]
+    r = cascade.run_batch([item[0] for item in prepared], mode, refs, terrain_scale=scale,
+                          speed_noise=seqs["speed_noise"], position_noise=seqs["position_noise"])
     keep = CSV_COLUMNS[experiment] if full else None
-    for members in groups.values():
-        ps = [prepared[j][0] for j in members]
-        ref = prepared[members[0]][2]
-        scale = [float(prepared[j][1].get("terrain_scale", 0.0)) for j in members]
-        r = cascade.run_batch(ps, mode, ref, terrain_scale=scale)
-        for b, j in enumerate(members):
-            p, sc, _, k0, dec, m, _ = prepared[j]
-            cols = {name: r[name][b] for name in ("v", "v_ref", "y", "y_ref", "branch", "i_ref", "i")}
-            trace = _trace(p, experiment, sc, cols, k0, dec, m)
-            columns = None
-            if keep:
-                columns = {"t": r.t.copy(), **{c: np.array(r[c][b]) for c in keep if c != "t"}}
-            runs[j] = Run(MappingProxyType(trace), columns, win["period"])
+    for j, (p, sc, ref, k0, dec, m) in enumerate(prepared):
+        cols = {name: r[name][j] for name in ("v", "v_ref", "y", "y_ref", "branch", "i_ref", "i")}
+        trace = _trace(p, experiment, sc, cols, k0, dec, m)
+        columns = None
+        if keep:
+            nj = len(ref)
+            columns = {"t": r.t[:nj].copy(), **{c: np.array(r[c][j][:nj]) for c in keep if c != "t"}}
+        runs.append(Run(MappingProxyType(trace), columns, win["period"]))
     return runs

@@ -12,6 +12,9 @@ experiment run.  Two kinds of quantity:
   ``1 -/+`` a declared fraction (``relative_to`` alone): ``low + u (high - low)``.
 
 ``u = 0.5`` in every configuration column reproduces the configured plant exactly.
+The sensor-noise dimensions (:data:`NOISE_DIMS`) are scenario inputs: the standard deviation
+of the noise on the speed and position readings, with ``falsify.noise_seed`` the seed of its
+one realisation (:func:`windrower_verify.falsify.experiments.noise`).
 """
 
 from __future__ import annotations
@@ -25,9 +28,11 @@ import numpy as np
 from ..config import ConfigError, Params
 from .requirements import EXPERIMENTS
 
-__all__ = ["Dim", "SearchSpace", "search_space", "decode", "MAX_CAN_SAMPLES"]
+__all__ = ["Dim", "SearchSpace", "search_space", "decode", "MAX_CAN_SAMPLES", "NOISE_DIMS"]
 
 MAX_CAN_SAMPLES = 16     # the cascade's CAN buffer holds 17 samples
+#: Sensor-noise dimensions (scenario inputs: standard deviations of what the controllers read).
+NOISE_DIMS = ("speed_noise", "position_noise")
 _SOURCE = "falsify.toml"
 _TERRAIN_LISTS = {"roughness_scale": "sim.terrain.segment_roughness",
                   "wavelength_scale": "sim.terrain.roughness_wavelengths",
@@ -206,6 +211,11 @@ def decode(params: Params, space: SearchSpace, u: np.ndarray, terrain_scale: flo
             if name in values:
                 leaf = key.rsplit(".", 1)[1]
                 overrides[key] = [float(x) * values[name] for x in terr[leaf]]
+    noise = [n for n in NOISE_DIMS if n in values]
+    for n in noise:
+        scenario[n] = float(values[n])
+    if noise:
+        scenario["noise_seed"] = int(_num(params, "falsify.noise_seed"))
     return {"values": {k: float(v) for k, v in values.items()}, "overrides": overrides, "scenario": scenario}
 
 
