@@ -1,8 +1,8 @@
 """Falsifier against uniform random sampling: simulations to the first violation.
 
 ``bench()`` returns
-  falsify_speedup_vs_random        on the rare requirement (CYL-SMOOTH, no violation in 1000
-                                   uniform points): median over the
+  falsify_speedup_vs_random        on the rare requirement (CYL-SMOOTH; its measured rate is
+                                   falsify_random_violation_rate.CYL-SMOOTH): median over the
                                    seeds of (random's simulations to the first violation) /
                                    (CMA-ES's), each search stopped at its first violation
                                    within BUDGET simulations; a search without a violation
@@ -17,8 +17,14 @@
   falsify_bench_budget, falsify_bench_seeds
 
 The machine is slow and shared: BUDGET = 300 simulations per search, seeds 0-9, three
-requirements (CYL-TRACK: violations common; VEL-SSE and CYL-SMOOTH: rare), and
-RATE_SAMPLES = 1000 points for the rates; about 3-5 minutes on 2 cores.
+requirements (CYL-TRACK and VEL-SSE: violations common, about 8-9 % of uniform points;
+CYL-SMOOTH: rare), and RATE_SAMPLES = 1000 points for the rates; about 3-5 minutes on 2 cores.
+The search's settings (falsify.warmup, falsify.sigma0) were compared on seeds 100-109, not
+on these.
+
+  falsify_population_batch_speedup  one CMA-ES population (13 cylinder-step points) run as one
+                                   batch against one run per call (the previous evaluation),
+                                   best of 5
 """
 
 from __future__ import annotations
@@ -63,7 +69,30 @@ def bench(budget: int = BUDGET, seeds=SEEDS, reqs=REQUIREMENTS) -> dict:
         out[f"falsify_found_within_budget.{rid}"] = {m: sum(1 for x in v if x is not None) for m, v in firsts.items()}
         out[f"falsify_random_violation_rate.{rid}"] = _rate(params, rid)
     out["falsify_speedup_vs_random"] = out[f"falsify_speedup.{RARE}"]
+    out["falsify_population_batch_speedup"] = _population_speedup(params)
     return out
+
+
+def _population_speedup(params, n: int = 13, repeats: int = 5) -> float:
+    """Seconds of one population run point by point over the same points in one batch."""
+    import time
+    from windrower_verify.falsify import experiments as E
+    sp = search.S.search_space(params, "cylinder-step")
+    U = np.random.default_rng(RATE_SEED).random((n, len(sp.dims)))
+    pts = [search.S.decode(params, sp, u) for u in U]
+    E.run_points(params, "cylinder-step", pts)          # compiled before the clock
+    E.run_points(params, "cylinder-step", pts[:1])
+
+    def best(fn):
+        ts = []
+        for _ in range(repeats):
+            t = time.perf_counter()
+            fn()
+            ts.append(time.perf_counter() - t)
+        return min(ts)
+    one_by_one = best(lambda: [E.run_points(params, "cylinder-step", [q]) for q in pts])
+    batch = best(lambda: E.run_points(params, "cylinder-step", pts))
+    return one_by_one / batch
 
 
 if __name__ == "__main__":

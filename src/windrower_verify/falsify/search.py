@@ -7,10 +7,11 @@ experiment's search space (:mod:`windrower_verify.falsify.space`):
 * the falsifier: ``falsify.warmup`` uniform points (``default_rng([seed, 1])``, a stream
   apart from the baseline's), then CMA-ES (``cma``) started at the best of them with step
   ``falsify.sigma0``, bounded to the cube, seeded with ``seed + 1`` (``cma`` reads seed 0
-  as "from the clock"); a run that stops before the budget restarts at the best point so
-  far with the same step and the next seed.  Every generation is evaluated as one call of the
-  compiled cascade (one batch per shared reference, see :mod:`.experiments`), or as
-  chunks on Dask when a scheduler is given.
+  as "from the clock"); a run that stops before the budget (cma's own criteria, or
+  :data:`STALL_GENERATIONS` generations without progress) restarts at the best point so far
+  with the same step, the next seed and twice the population (IPOP).  Every generation is
+  evaluated as one call of the compiled cascade (each run its own reference, terrain and
+  noise, see :mod:`.experiments`), or as chunks on Dask when a scheduler is given.
 * The baseline: ``budget`` uniform points, ``numpy.random.default_rng(seed).random``,
   one row per simulation.  Points do not depend on the requirement, so the requirements
   of one experiment share the baseline's simulations (each is monitored on all of them).
@@ -39,8 +40,9 @@ __all__ = ["SearchResult", "falsify", "falsification_section", "falsify_checks",
            "simulations_to_first_violation",
            "CHUNK", "DIVERGED"]
 
-CHUNK = 64            # baseline points per evaluation call
+CHUNK = 64            # baseline points per evaluation call (one batch: two groups of the lanes kernel)
 DIVERGED = -1.0e6     # the fitness CMA-ES is told for a diverged run (robustness -inf)
+STALL_GENERATIONS = 20   # cma's tolstagnation: a run without progress this long restarts
 
 
 @dataclass(frozen=True)
@@ -121,7 +123,9 @@ class _Evaluator:
 
 def _cma_search(evaluate: _Evaluator, req_id: str, dim: int, budget: int, seed: int, sigma0: float,
                 popsize: int, stop_at_violation: bool = False, warmup: int = 0,
-                restart_sigma: float | None = None) -> SearchResult:
+                restart_sigma: float | None = None, ipop: bool = True) -> SearchResult:
+    """Warm-up points, then CMA-ES from the best point so far; a run that stops (or stalls)
+    restarts there with the population doubled (IPOP) when ``ipop``."""
     import cma
     rob: list[float] = []
     pts: list[tuple[float, ...]] = []
@@ -143,18 +147,21 @@ def _cma_search(evaluate: _Evaluator, req_id: str, dim: int, budget: int, seed: 
         else:
             x0, sig = [0.5] * dim, sigma0
         opts = {"bounds": [0.0, 1.0], "seed": seed + 1 + restart, "popsize": pop, "verbose": -9,
-                "verb_log": 0, "verb_disp": 0, "tolfun": 1e-9, "tolx": 1e-9}
+                "verb_log": 0, "verb_disp": 0, "tolfun": 1e-9, "tolx": 1e-9,
+                "tolstagnation": STALL_GENERATIONS}
         es = cma.CMAEvolutionStrategy(x0, sig, opts)
         while not done() and not es.stop():
             X = np.clip(np.asarray(es.ask(), dtype=float), 0.0, 1.0)
             take = min(len(X), budget - len(rob))
-            r = evaluate(X[:take], (req_id,))[req_id]
+            r = evaluate(X[:take], (req_id,))[req_id]      # the whole population: one batch
             rob.extend(float(x) for x in r)
             pts.extend(tuple(float(v) for v in x) for x in X[:take])
             if take < len(X) or done():
                 break
             es.tell(list(X), [DIVERGED if not math.isfinite(x) else float(x) for x in r])
         restart += 1
+        if ipop:
+            pop *= 2
     return SearchResult("cma-es", tuple(rob), tuple(pts))
 
 
