@@ -8,7 +8,7 @@ import pytest
 
 from windrower_verify import sensitivity as S
 from windrower_verify.cli import main
-from windrower_verify.config import assumptions, config_hash, default_params
+from windrower_verify.config import assumptions, default_params
 
 REPORTS = Path(__file__).resolve().parents[1] / "reports"
 
@@ -67,12 +67,16 @@ def test_specs_model_flips_the_hardware_current_specs(nominal_items):
     flips = {f["item"]: (f["nominal"], f["flipped"]) for f in res["assumptions"][0]["flips"]}
     assert flips["check spec.current.with_filter.damping"] == ("info", "fail")
     assert flips["check spec.current.damping"] == ("pass", "info")
-    assert res["evaluations"] == 1 and res["config_hash"] == config_hash(default_params())
+    assert res["evaluations"] == 1
+    assert res["config_hash"] == S.study_hash(default_params().to_dict(), res["skip_tables"])
 
 
 def test_skipped_tables_change_no_verdict(nominal_items):
-    """The falsify table is left out because no claim or check reads it unless a search runs."""
-    perturbed = S.decide_items(S.load_config(None, ("falsify.warmup=40",)))
+    """The falsify and montecarlo tables are left out because no claim or check reads them
+    unless a search or a campaign runs."""
+    assert set(S.load_spec().skip_tables) == {"falsify", "montecarlo"}
+    perturbed = S.decide_items(S.load_config(None, ("falsify.warmup=40", "falsify.sigma0=0.25",
+                                                    "montecarlo.runs=128")))
     assert perturbed == nominal_items
 
 
@@ -81,7 +85,7 @@ def test_committed_study_is_for_the_shipped_design():
     assert path.exists(), "reports/sensitivity.json is missing: run `windrower-verify sensitivity --scheduler local " \
                           "--out reports/sensitivity.json` and regenerate the report with --sensitivity"
     doc = S.load_sensitivity(path)
-    assert doc["config_hash"] == config_hash(default_params()), (
+    assert doc["config_hash"] == S.study_hash(default_params().to_dict(), doc["skip_tables"]), (
         "reports/sensitivity.json was computed for another configuration: rerun `windrower-verify sensitivity "
         "--scheduler local --out reports/sensitivity.json`")
     assert {a["key"] for a in doc["assumptions"]} == {
@@ -112,7 +116,11 @@ def test_attach_marks_a_study_of_another_configuration_stale(tmp_path, shipped_r
     p = tmp_path / "s.json"
     p.write_text(json.dumps(doc))
     assert S.attach(dict(shipped_results), p)["sensitivity"]["stale"] is True
-    doc["config_hash"] = shipped_results["config_hash"]
+    doc["config_hash"] = S.study_hash(shipped_results["config"], [])
+    p.write_text(json.dumps(doc))
+    assert S.attach(dict(shipped_results), p)["sensitivity"]["stale"] is False
+    doc["skip_tables"] = ["falsify"]   # compared without the tables the study leaves out
+    doc["config_hash"] = S.study_hash({k: v for k, v in shipped_results["config"].items() if k != "falsify"}, [])
     p.write_text(json.dumps(doc))
     assert S.attach(dict(shipped_results), p)["sensitivity"]["stale"] is False
 

@@ -246,7 +246,7 @@ class KeyResult:
 
 @dataclass(frozen=True)
 class SensitivityResult:
-    config_hash: str
+    config_hash: str            # study_hash: the configuration without the skipped tables
     version: str
     relative: float
     bisection_steps: int
@@ -399,15 +399,21 @@ def run_sensitivity(params_path: str | None = None, overrides: Sequence[str] = (
             results.append(KeyResult(p.key, p.nominal, p.stated,
                                      tuple((e, _round(v)) for e, v, _ in mine if v is not None),
                                      tuple((e, why) for e, _, why in mine if why), tuple(flips)))
-        return SensitivityResult(params_hash(params), __version__, spec.relative, spec.bisection_steps,
+        return SensitivityResult(study_hash(params.to_dict(), spec.skip_tables), __version__, spec.relative,
+                                 spec.bisection_steps,
                                  spec.skip_tables, runner.n, len(nominal), tuple(results))
     finally:
         runner.close()
 
 
-def params_hash(params: Params) -> str:
-    from .config import config_hash
-    return config_hash(params)
+def study_hash(config: Mapping, skip_tables: Sequence[str]) -> str:
+    """SHA-256 of the configuration the study depends on: the resolved configuration's
+    canonical JSON without the skipped tables (a change there cannot flip a verdict, which
+    a test checks, so it does not make the study stale)."""
+    import hashlib
+    from .config.loader import canonical_json
+    kept = {k: v for k, v in dict(config).items() if k not in set(skip_tables)}
+    return hashlib.sha256(canonical_json(kept).encode()).hexdigest()
 
 
 def _open_midpoints(s: dict) -> list[float]:
@@ -473,9 +479,11 @@ def load_sensitivity(path: str | Path) -> dict:
 
 def attach(results: dict, path: str | Path) -> dict:
     """``results`` with the sensitivity file as its ``sensitivity`` section; ``stale`` says
-    whether it was computed for another configuration than the document's."""
+    whether it was computed for another configuration than the document's (compared
+    without the tables the study leaves out, see :func:`study_hash`)."""
     doc = load_sensitivity(path)
-    doc = dict(doc, stale=doc["config_hash"] != results.get("config_hash"))
+    skip = doc.get("skip_tables") if isinstance(doc.get("skip_tables"), list) else []
+    doc = dict(doc, stale=doc["config_hash"] != study_hash(results.get("config") or {}, skip))
     return dict(results, sensitivity=doc)
 
 
