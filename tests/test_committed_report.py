@@ -36,16 +36,40 @@ def regenerated(tmp_path_factory, shipped_checked):
     return out
 
 
+REGENERATE = ("regenerate with `windrower-verify report --out reports --sensitivity reports/sensitivity.json` "
+              "and commit the result")
+
+
+def _first_difference(old: bytes, new: bytes) -> str:
+    """Where two files first differ, as line number and both lines (cut to 200 characters):
+    a short message, never a diff of megabytes (which pytest's assertion rewriting would
+    compute for minutes)."""
+    a, b = old.decode("utf-8", "replace").splitlines(), new.decode("utf-8", "replace").splitlines()
+    for i, (x, y) in enumerate(zip(a, b)):
+        if x != y:
+            return f"line {i + 1}: committed {x[:200]!r}, regenerated {y[:200]!r}"
+    return f"the committed file has {len(a)} lines, the regenerated one {len(b)}"
+
+
+def _check(old_path: Path, new_path: Path, shown: str) -> None:
+    if not old_path.exists():
+        pytest.fail(f"{shown} is missing: {REGENERATE}")
+    old, new = old_path.read_bytes(), new_path.read_bytes()
+    if old != new:
+        pytest.fail(f"{shown} is stale ({_first_difference(old, new)}): {REGENERATE}")
+
+
 @pytest.mark.parametrize("name", FILES)
 def test_committed_report_is_current(regenerated, name):
-    new = (regenerated / name).read_bytes()
-    old = (REPORTS / name).read_bytes()
-    assert new == old, (f"reports/{name} is stale: regenerate with `windrower-verify report --out reports` "
-                        "and commit the result")
+    if not (regenerated / name).exists():
+        pytest.fail(f"the regenerated report has no {name}")
+    _check(REPORTS / name, regenerated / name, f"reports/{name}")
 
 
 def test_committed_figures_are_current(regenerated):
     new = sorted(p.name for p in (regenerated / "figures").iterdir())
+    old = sorted(p.name for p in (REPORTS / "figures").iterdir() if p.name.split(".", 1)[0] in
+                 ("rlocus", "step", "sweep", "sim"))
+    assert new == old, f"reports/figures/ holds other figures than the report draws: {REGENERATE}"
     for name in new:
-        assert (REPORTS / "figures" / name).read_bytes() == (regenerated / "figures" / name).read_bytes(), (
-            f"reports/figures/{name} is stale: regenerate with `windrower-verify report --out reports`")
+        _check(REPORTS / "figures" / name, regenerated / "figures" / name, f"reports/figures/{name}")
