@@ -115,15 +115,20 @@ def locus_steps(loci, features, view: float) -> tuple[np.ndarray, np.ndarray]:
     return step, allowed
 
 
-def refine_gains(L, gains, features, view: float, *, max_points: int = MAX_POINTS) -> np.ndarray:
-    """Insert gains by bisection where a branch steps farther than :func:`step_limit` or
-    turns by more than :data:`MAX_TURN` (python-control's ``root_locus_map`` gives the
-    branches), until none does or ``max_points`` is reached."""
+def refine_gains(L, gains, features, view: float, *, max_points: int = MAX_POINTS,
+                 with_loci: bool = False):
+    """Insert gains where a branch steps farther than :func:`step_limit` or turns by more
+    than :data:`MAX_TURN` (python-control's ``root_locus_map`` gives the branches), until
+    none does or ``max_points`` is reached.  An interval whose step exceeds the allowed one
+    ``r`` times gets ``ceil(r) - 1`` gains (at most 7) spaced geometrically in one pass,
+    so that few passes are needed; ``with_loci`` also returns the last pass's branches."""
     gains = np.unique(np.asarray(gains, dtype=float))
+    loci = None
     for _ in range(60):
         loci = np.asarray(ct.root_locus_map(L, gains).loci)
         step, allowed = locus_steps(loci, features, view)
-        bad = np.any(step > allowed, axis=1)
+        ratio = (step / allowed).max(axis=1)
+        bad = ratio > 1
         c = clip_to_view(loci, view)
         seg = np.diff(c, axis=0)
         a, b = seg[:-1], seg[1:]
@@ -140,11 +145,21 @@ def refine_gains(L, gains, features, view: float, *, max_points: int = MAX_POINT
         if idx.size == 0 or room <= 0:
             break
         if idx.size > room:  # the largest excess first
-            excess = (step / allowed).max(axis=1)[idx]
-            idx = np.sort(idx[np.argsort(-excess, kind="stable")[:room]])
-        mid = np.where(lo[idx] > 0, np.sqrt(lo[idx] * hi[idx]), 0.5 * hi[idx])
-        gains = np.unique(np.concatenate([gains, mid]))
-    return gains
+            idx = np.sort(idx[np.argsort(-ratio[idx], kind="stable")[:room]])
+        pieces = np.clip(np.ceil(np.where(ratio[idx] > 1, ratio[idx], 2.0)), 2, 8).astype(int)
+        new = []
+        for i, m in zip(idx, pieces):
+            l, h = lo[i], hi[i]
+            t = np.arange(1, m) / m
+            new.append(l * (h / l) ** t if l > 0 else h * t)
+        new = np.concatenate(new)
+        if gains.size + new.size > max_points:
+            new = new[: max_points - gains.size]
+        gains = np.unique(np.concatenate([gains, new]))
+        loci = None
+    if loci is None:
+        loci = np.asarray(ct.root_locus_map(L, gains).loci)
+    return (gains, loci) if with_loci else gains
 
 
 def gain_top(L, top: float, zeros, view: float) -> float:
@@ -187,15 +202,14 @@ def locus(params: Params, name: str, n: int = 300, *, max_points: int = MAX_POIN
     extra = max(int(np.ceil(per_decade * np.log10(end / top))), 0)
     gains = np.concatenate([[0.0], np.geomspace(top * 1e-5, top, n), np.geomspace(top, end, extra + 1),
                             [model.gain]])
-    gains = refine_gains(L, gains, _features(ol_poles, ol_zeros, design, view), view, max_points=max_points)
-    data = ct.root_locus_map(L, gains)
-    loci = np.asarray(data.loci)
+    gains, loci = refine_gains(L, gains, _features(ol_poles, ol_zeros, design, view), view, max_points=max_points,
+                               with_loci=True)
     bounds = []
     for g, kind in ((gi.lower, gi.boundary_kinds[0]), (gi.upper, gi.boundary_kinds[1])):
         if g is not None and g > 0:
             bounds.append((float(g), np.asarray(model.char_poles(g)), f"{model.gain_key.split('.')[-1]} = {g:.4g}"))
     zeta = params.specs.current_damping if name.startswith("current") else params.specs.cylinder_damping
-    return Locus(name, model.title, model.gain_key, model.gain, model.dt, np.asarray(data.gains, dtype=float), loci,
+    return Locus(name, model.title, model.gain_key, model.gain, model.dt, np.asarray(gains, dtype=float), loci,
                  ol_poles, ol_zeros, design, tuple(bounds), float(zeta))
 
 
