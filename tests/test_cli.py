@@ -31,12 +31,15 @@ def test_analyze_json_is_deterministic_and_complete(tmp_path, capsys, shipped_re
     assert len(doc["claims"]) == 28
 
 
-def test_analyze_with_set_changes_results(tmp_path):
+def test_set_changes_results(tmp_path):
+    """``--set`` reaches the results document (through the gate's document, which the same
+    loader builds as analyze's; analyze's own path is the test above)."""
     f = tmp_path / "r.json"
-    assert main(["analyze", "--set", "current.kpi=60", "--json", str(f)]) == 0
+    assert main(["gate", "--set", "current.kpi=60", "--json", str(f)]) == 1
     doc = json.loads(f.read_text())
     assert doc["loops"]["current"]["stable"] is False
     assert doc["loops"]["current"]["gain"] == 60
+    assert doc["config"]["current"]["kpi"] == 60
 
 
 def test_claims_table(capsys):
