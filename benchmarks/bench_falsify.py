@@ -40,6 +40,11 @@ from windrower_verify.falsify import requirements as R
 from windrower_verify.falsify import search
 
 BUDGET = 300
+#: The rare requirement runs at a larger budget: at 300 the figure cannot exceed 300 / (the
+#: falsifier's median), and random sampling (no violation in RATE_SAMPLES uniform points) is
+#: censored at the budget on every seed, so the budget, not the search, bounded the ratio.
+#: The issue fixes no budget for the benchmark (falsify --all keeps 300).
+RARE_BUDGET = 1000
 SEEDS = tuple(range(10))
 REQUIREMENTS = ("CYL-TRACK", "VEL-SSE", "CYL-SMOOTH")
 RARE = "CYL-SMOOTH"
@@ -56,20 +61,28 @@ def _rate(params, rid: str) -> float:
     return float(np.mean(r < 0.0))
 
 
-def bench(budget: int = BUDGET, seeds=SEEDS, reqs=REQUIREMENTS) -> dict:
+def bench(budget: int = BUDGET, seeds=SEEDS, reqs=REQUIREMENTS, rare_budget: int = RARE_BUDGET,
+          population: bool = True) -> dict:
     params = default_params()
     out: dict = {"falsify_bench_budget": budget, "falsify_bench_seeds": len(seeds)}
     for rid in reqs:
-        firsts = {m: [search.simulations_to_first_violation(params, rid, budget, s, m) for s in seeds]
+        b = rare_budget if rid == RARE else budget
+        out[f"falsify_bench_budget.{rid}"] = b
+        firsts = {m: [search.simulations_to_first_violation(params, rid, b, s, m) for s in seeds]
                   for m in ("cma-es", "random")}
-        ratios = [(r if r is not None else budget) / (c if c is not None else budget)
+        ratios = [(r if r is not None else b) / (c if c is not None else b)
                   for c, r in zip(firsts["cma-es"], firsts["random"])]
         out[f"falsify_speedup.{rid}"] = statistics.median(ratios)
+        out[f"falsify_median_first_violation.{rid}"] = {
+            m: statistics.median([x if x is not None else b for x in v]) for m, v in firsts.items()}
+        out[f"falsify_random_censored.{rid}"] = sum(1 for x in firsts["random"] if x is None)
         out[f"falsify_first_violation.{rid}"] = firsts
         out[f"falsify_found_within_budget.{rid}"] = {m: sum(1 for x in v if x is not None) for m, v in firsts.items()}
         out[f"falsify_random_violation_rate.{rid}"] = _rate(params, rid)
-    out["falsify_speedup_vs_random"] = out[f"falsify_speedup.{RARE}"]
-    out["falsify_population_batch_speedup"] = _population_speedup(params)
+    if RARE in reqs:
+        out["falsify_speedup_vs_random"] = out[f"falsify_speedup.{RARE}"]
+    if population:
+        out["falsify_population_batch_speedup"] = _population_speedup(params)
     return out
 
 

@@ -284,6 +284,28 @@ def test_search_result_figures():
     assert not r.falsified and r.simulations_to_violation is None
 
 
+def test_a_run_without_progress_restarts_with_twice_the_population():
+    """After RESTART_AFTER generations without a new best the run restarts (IPOP); with no
+    warm-up the first run starts at the centre of the cube."""
+    calls = []
+
+    def evaluate(U, ids):
+        rng = np.random.default_rng(len(calls))
+        calls.append(np.array(U))
+        base = 1.0 if len(calls) == 1 else 5.0      # nothing after the first generation beats it
+        return {ids[0]: base + rng.random(len(U))}
+
+    pop = 4 + int(3 * np.log(15))
+    res = search._cma_search(evaluate, "R", 15, 6 * pop + 2 * 2 * pop, 0, 0.3, 0)
+    sizes = [len(c) for c in calls]
+    assert sizes == [pop] * (search.RESTART_AFTER + 1) + [2 * pop] * 2
+    assert len(res.robustness) == len(res.points) == sum(sizes)
+    assert abs(float(np.mean(calls[0])) - 0.5) < 0.15      # about the centre
+    calls.clear()
+    search._cma_search(evaluate, "R", 15, 8 * pop, 0, 0.3, 0, stall=0)
+    assert [len(c) for c in calls] == [pop] * 8             # 0: no stall restart
+
+
 # --------------------------------------------------------------------------- CLI
 
 def test_cli_list_prints_ids_first(capsys):

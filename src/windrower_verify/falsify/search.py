@@ -5,11 +5,13 @@ For one requirement the search minimises its normalised robustness
 experiment's search space (:mod:`windrower_verify.falsify.space`):
 
 * the falsifier: ``falsify.warmup`` uniform points (``default_rng([seed, 1])``, a stream
-  apart from the baseline's), then CMA-ES (``cma``) started at the best of them with step
-  ``falsify.sigma0``, bounded to the cube, seeded with ``seed + 1`` (``cma`` reads seed 0
-  as "from the clock"); a run that stops before the budget (cma's own criteria, or
-  :data:`STALL_GENERATIONS` generations without progress) restarts at the best point so far
-  with the same step, the next seed and twice the population (IPOP).  Every generation is
+  apart from the baseline's; none by default), then CMA-ES (``cma``) started at the best of
+  them (without a warm-up: at the centre of the cube, the configured plant and mid-range
+  setpoints) with step ``falsify.sigma0``, bounded to the cube, seeded with ``seed + 1``
+  (``cma`` reads seed 0 as "from the clock"); a run that stops before the budget (cma's own
+  criteria, :data:`STALL_GENERATIONS` generations without progress, or
+  :data:`RESTART_AFTER` generations without a new best of the run) restarts at the best
+  point so far with the same step, the next seed and twice the population (IPOP).  Every generation is
   evaluated as one call of the compiled cascade (each run its own reference, terrain and
   noise, see :mod:`.experiments`), or as chunks on Dask when a scheduler is given.
 * The baseline: ``budget`` uniform points, ``numpy.random.default_rng(seed).random``,
@@ -43,6 +45,7 @@ __all__ = ["SearchResult", "falsify", "falsification_section", "falsify_checks",
 CHUNK = 64            # baseline points per evaluation call (one batch: two groups of the lanes kernel)
 DIVERGED = -1.0e6     # the fitness CMA-ES is told for a diverged run (robustness -inf)
 STALL_GENERATIONS = 20   # cma's tolstagnation: a run without progress this long restarts
+RESTART_AFTER = 5        # generations without a new best of the run before it restarts (IPOP)
 
 
 @dataclass(frozen=True)
@@ -123,9 +126,13 @@ class _Evaluator:
 
 def _cma_search(evaluate: _Evaluator, req_id: str, dim: int, budget: int, seed: int, sigma0: float,
                 popsize: int, stop_at_violation: bool = False, warmup: int = 0,
-                restart_sigma: float | None = None, ipop: bool = True) -> SearchResult:
-    """Warm-up points, then CMA-ES from the best point so far; a run that stops (or stalls)
-    restarts there with the population doubled (IPOP) when ``ipop``."""
+                restart_sigma: float | None = None, ipop: bool = True,
+                stall: int | None = None) -> SearchResult:
+    """Warm-up points, then CMA-ES from the best point so far (the centre of the cube without
+    a warm-up); a run that stops, or whose best does not improve for ``stall`` generations
+    (default :data:`RESTART_AFTER`; 0: never), restarts there with the population doubled
+    (IPOP) when ``ipop``."""
+    stall = RESTART_AFTER if stall is None else stall
     import cma
     rob: list[float] = []
     pts: list[tuple[float, ...]] = []
@@ -150,6 +157,7 @@ def _cma_search(evaluate: _Evaluator, req_id: str, dim: int, budget: int, seed: 
                 "verb_log": 0, "verb_disp": 0, "tolfun": 1e-9, "tolx": 1e-9,
                 "tolstagnation": STALL_GENERATIONS}
         es = cma.CMAEvolutionStrategy(x0, sig, opts)
+        run_best, since = math.inf, 0
         while not done() and not es.stop():
             X = np.clip(np.asarray(es.ask(), dtype=float), 0.0, 1.0)
             take = min(len(X), budget - len(rob))
@@ -159,6 +167,13 @@ def _cma_search(evaluate: _Evaluator, req_id: str, dim: int, budget: int, seed: 
             if take < len(X) or done():
                 break
             es.tell(list(X), [DIVERGED if not math.isfinite(x) else float(x) for x in r])
+            gen_best = float(np.nanmin(np.where(np.isfinite(r), r, -np.inf))) if len(r) else math.inf
+            if gen_best < run_best:
+                run_best, since = gen_best, 0
+            else:
+                since += 1
+            if stall and since >= stall:
+                break
         restart += 1
         if ipop:
             pop *= 2
@@ -329,7 +344,9 @@ def section_from(params: Params, found: dict, budget: int, seed: int) -> dict:
         closest["config_hash"] = config_hash(params)
         entry = {**_figures(cma_r), "counterexample": closest if cma_r.falsified else None, "closest": closest,
                  "random": _figures(rnd), "budget": budget, "seed": seed,
-                 "method": f"{int(params.falsify.warmup)} uniform points, then CMA-ES from the best",
+                 "method": (f"{int(params.falsify.warmup)} uniform points, then CMA-ES from the best"
+                            if int(params.falsify.warmup) else "CMA-ES from the centre of the search space")
+                           + f", IPOP restarts from the best after {RESTART_AFTER} generations without progress",
                  "section": req.section, "sentence": req.sentence, "formula": req.formula,
                  "reading": req.reading, "experiment": req.experiment,
                  "robustness_unit": f"multiples of {req.scale!r}" if isinstance(req.scale, str) else
