@@ -14,13 +14,17 @@
   falsify_found_within_budget.REQ  seeds (of 10) on which each method found a violation
   falsify_random_violation_rate.REQ  fraction of RATE_SAMPLES uniform points that violate
                                    (how rare the violations are under random sampling)
-  falsify_bench_budget, falsify_bench_seeds
+  falsify_median_first_violation.REQ  {"cma-es": m, "random": m}: each method's median
+                                   simulations to the first violation (a miss counts as the budget)
+  falsify_random_censored.REQ      seeds on which random sampling found none within the budget
+                                   (its median is then a lower bound)
+  falsify_bench_budget, falsify_bench_budget.REQ, falsify_bench_seeds
 
-The machine is slow and shared: BUDGET = 300 simulations per search, seeds 0-9, three
-requirements (CYL-TRACK and VEL-SSE: violations common, about 8-9 % of uniform points;
-CYL-SMOOTH: rare), and RATE_SAMPLES = 1000 points for the rates; about 3-5 minutes on 2 cores.
-The search's settings (falsify.warmup, falsify.sigma0) were compared on seeds 100-109, not
-on these.
+The machine is slow and shared: BUDGET = 300 simulations per search for the common
+requirements (CYL-TRACK and VEL-SSE: violations common, about 8-9 % of uniform points),
+RARE_BUDGET = 1000 for the rare one (CYL-SMOOTH), seeds 0-9, and RATE_SAMPLES = 1000 points
+for the rates; about 10 minutes on 2 cores.  The search's settings (falsify.warmup,
+falsify.sigma0, search.RESTART_AFTER) were compared on seeds 100-109, not on these.
 
   falsify_population_batch_speedup  one CMA-ES population (13 cylinder-step points) run as one
                                    batch against one run per call (the previous evaluation),
