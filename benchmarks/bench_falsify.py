@@ -23,7 +23,7 @@
 The machine is slow and shared: BUDGET = 300 simulations per search for the common
 requirements (CYL-TRACK and VEL-SSE: violations common, about 8-9 % of uniform points),
 RARE_BUDGET = 1000 for the rare one (CYL-SMOOTH), seeds 0-9, and RATE_SAMPLES = 1000 points
-for the rates; about 10 minutes on 2 cores.  The search's settings (falsify.warmup,
+for the rates; about 7 minutes on 2 cores (4.4 min for CYL-SMOOTH alone).  The search's settings (falsify.warmup,
 falsify.sigma0, search.RESTART_AFTER) were compared on seeds 100-109, not on these.
 
   falsify_population_batch_speedup  one CMA-ES population (13 cylinder-step points) run as one
