@@ -312,8 +312,22 @@ def test_sensitivity_table_comes_from_the_document(tmp_path, shipped_checked):
                                            "tried": [], "limited": [], "flips": []}]}
     html = _html(tmp_path, doc)
     sec = html[html.index('<section id="sensitivity">'):]
-    assert "0.0577123" in sec and 'href="#check-stability.current"' in sec and "+15.4 %" in sec
+    assert "0.0577123" in sec and "119 items" in sec and 'href="#check-stability.current"' in sec and "+15.4 %" in sec
     assert 'id="sens-sim.switching"' in sec and "Stale" not in sec
     assert json.loads((tmp_path / "sensitivity.json").read_text())["evaluations"] == 7
     doc["sensitivity"]["stale"] = True
     assert "Stale:" in _html(tmp_path / "b", doc)
+
+
+def test_sign_off_names_the_smallest_assumption_change_that_fails_a_check(shipped_checked):
+    from windrower_verify.report.signoff import sign_off
+
+    doc = copy.deepcopy(shipped_checked)
+    doc["sensitivity"] = {"assumptions": [
+        {"key": "a.x", "flips": [{"item": "check c1", "nominal": "pass", "flipped": "fail", "margin": -0.1},
+                                 {"item": "claim K", "nominal": "reproduced", "flipped": "discrepancy", "margin": 0.01}]},
+        {"key": "b.y", "flips": [{"item": "check c2", "nominal": "pass", "flipped": "fail", "margin": 0.05},
+                                 {"item": "check c3", "nominal": "info", "flipped": "fail", "margin": 0.001}]}]}
+    near = sign_off(doc)["nearest"]
+    assert [n["short"] for n in near] == ["c2: b.y +5 %", "c1: a.x -10 %"]   # claims and info checks left out
+    assert near[0]["href"] == "#sens-b.y"

@@ -379,7 +379,7 @@ def _sensitivity_view(sec) -> dict | None:
                          "change": f"{f.get('nominal')} → {f.get('flipped')}",
                          "at": scalar_text(f.get("at")), "holds_to": scalar_text(f.get("holds_to")),
                          "margin": (f"{100 * f['margin']:+.3g} %" if isinstance(f.get("margin"), (int, float)) else "—")})
-    return {"rows": rows, "quiet": quiet, "evaluations": sec.get("evaluations"), "items": sec.get("items_decided"),
+    return {"rows": rows, "quiet": quiet, "evaluations": sec.get("evaluations"), "n_items": sec.get("items_decided"),
             "flipped": len(sec.get("items_flipped") or []), "stale": bool(sec.get("stale")),
             "relative": sec.get("relative"), "steps": sec.get("bisection_steps"),
             "skip": ", ".join(sec.get("skip_tables") or []), "config_hash": sec.get("config_hash")}

@@ -304,6 +304,33 @@ def _not_covered(results: Mapping) -> list[dict]:
     return out
 
 
+def _nearest_gate_flips(results: Mapping, n: int = 4) -> list[dict]:
+    """The ``n`` smallest relative assumption changes (sensitivity study) under which a gate
+    check that passes fails: how close the design is to a red gate."""
+    sens = results.get("sensitivity")
+    if not isinstance(sens, Mapping):
+        return []
+    found = []
+    for a in sens.get("assumptions") or []:
+        if not isinstance(a, Mapping):
+            continue
+        for f in a.get("flips") or []:
+            if (isinstance(f, Mapping) and str(f.get("item", "")).startswith("check ") and f.get("nominal") == "pass"
+                    and f.get("flipped") in ("fail", "inconclusive") and isinstance(f.get("margin"), (int, float))):
+                found.append((abs(f["margin"]), str(a.get("key")), f))
+    found.sort(key=lambda t: (t[0], t[1], str(t[2].get("item"))))
+    out, seen = [], set()
+    for m, key, f in found:
+        check = str(f["item"]).split(" ", 1)[1]
+        if check in seen:
+            continue
+        seen.add(check)
+        out.append({"short": f"{check}: {key} {100 * f['margin']:+.3g} %", "href": "#" + _anchor("sens", key)})
+        if len(out) == n:
+            break
+    return out
+
+
 #: The at-a-glance rows of the attention list: (group, heading, text when empty).
 ATTENTION_GROUPS = (("gate", "Failing or inconclusive gate checks", "none"),
                     ("claims", "The paper's statements found in disagreement (claims ledger)", "none"),
@@ -317,7 +344,8 @@ def sign_off(results: Mapping) -> dict:
     assumed = _assumed(results)
     glance = [{"title": title, "empty": empty, "items": [a for a in attention if a.get("group") == g]}
               for g, title, empty in ATTENTION_GROUPS]
-    return {"verdict": _verdict(results), "attention": attention, "glance": glance, "proved": proved,
+    return {"verdict": _verdict(results), "attention": attention, "glance": glance,
+            "nearest": _nearest_gate_flips(results), "proved": proved,
             "numeric": numeric + _simulated(results), "assumed": assumed,
             "assumed_flipping": sum(1 for a in assumed if a.get("flips")),
             "sensitivity": isinstance(results.get("sensitivity"), Mapping), "not_covered": _not_covered(results)}
