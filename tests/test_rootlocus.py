@@ -152,3 +152,22 @@ def test_annotation_beside_its_marker_and_off_the_avoided_box():
         dist = max(0.0, bb.x0 - mx, mx - bb.x1) + max(0.0, bb.y0 - my, my - bb.y1)
         assert dist < 30  # pixels: beside the marker
         assert len(avoid) == 2  # later labels avoid this one
+
+
+@pytest.mark.parametrize("name", ["current", "current.with_filter", "cylinder.branch1.B", "velocity.with_delay"])
+def test_refinement_branches_are_python_controls(name):
+    """The refinement passes' stacked-eigenvalue branches equal python-control's
+    root_locus_map (roots and their sorting into branches), so they choose the gains the
+    final python-control locus would."""
+    import control as ct
+    import numpy as np
+    from windrower_verify import catalogue
+    from windrower_verify.analysis.rootlocus import _branches
+    from windrower_verify.config import default_params
+
+    L = catalogue.get(name).loop_model(default_params()).open_loop(1.0)
+    gains = np.concatenate([[0.0], np.geomspace(1e-4, 1e3, 80)])
+    ours = _branches(L)(gains)
+    ref = np.asarray(ct.root_locus_map(L, gains).loci)
+    assert ours.shape == ref.shape
+    np.testing.assert_allclose(ours, ref, rtol=0, atol=1e-12)

@@ -115,6 +115,40 @@ def locus_steps(loci, features, view: float) -> tuple[np.ndarray, np.ndarray]:
     return step, allowed
 
 
+def _branches(L):
+    """``gains -> loci`` for the refinement passes: the roots of den + k num for a batch of
+    gains from one stacked eigenvalue call (companion matrices, as ``numpy.roots`` builds
+    them), sorted into branches the way python-control's root locus sorts them (each root
+    to the nearest free branch of the previous gain).  The final locus is python-control's
+    (``root_locus_map``); this only chooses where to insert gains, several times faster.
+    None when the leading coefficient can vanish (a biproper loop): python-control then."""
+    tf = ct.tf(L)
+    num = np.trim_zeros(np.atleast_1d(np.asarray(tf.num[0][0], dtype=float)), "f")
+    den = np.trim_zeros(np.atleast_1d(np.asarray(tf.den[0][0], dtype=float)), "f")
+    n = den.size - 1
+    if n < 1 or num.size > n or not np.all(np.isfinite(num)) or not np.all(np.isfinite(den)):
+        return None
+    num = np.concatenate([np.zeros(n + 1 - num.size), num])
+
+    def loci(gains):
+        g = np.asarray(gains, dtype=float)
+        P = den[None, :] + g[:, None] * num[None, :]
+        C = np.zeros((g.size, n, n))
+        C[:, 0, :] = -P[:, 1:] / P[:, :1]
+        if n > 1:
+            C[:, np.arange(1, n), np.arange(n - 1)] = 1.0
+        R = np.sort(np.linalg.eigvals(C), axis=1)
+        out = np.empty_like(R)
+        out[0] = R[0]
+        for i in range(1, g.size):
+            prev, free = out[i - 1], list(range(n))
+            for elem in R[i]:
+                j = int(np.argmin(np.abs(elem - prev[free])))
+                out[i, free.pop(j)] = elem
+        return out
+    return loci
+
+
 def refine_gains(L, gains, features, view: float, *, max_points: int = MAX_POINTS,
                  with_loci: bool = False):
     """Insert gains where a branch steps farther than :func:`step_limit` or turns by more
@@ -123,9 +157,10 @@ def refine_gains(L, gains, features, view: float, *, max_points: int = MAX_POINT
     ``r`` times gets ``ceil(r) - 1`` gains (at most 7) spaced geometrically in one pass,
     so that few passes are needed; ``with_loci`` also returns the last pass's branches."""
     gains = np.unique(np.asarray(gains, dtype=float))
+    fast = _branches(L)
     loci = None
     for _ in range(60):
-        loci = np.asarray(ct.root_locus_map(L, gains).loci)
+        loci = fast(gains) if fast is not None else np.asarray(ct.root_locus_map(L, gains).loci)
         step, allowed = locus_steps(loci, features, view)
         ratio = (step / allowed).max(axis=1)
         bad = ratio > 1
@@ -157,7 +192,7 @@ def refine_gains(L, gains, features, view: float, *, max_points: int = MAX_POINT
             new = new[: max_points - gains.size]
         gains = np.unique(np.concatenate([gains, new]))
         loci = None
-    if loci is None:
+    if loci is None or fast is not None:  # the locus itself is python-control's
         loci = np.asarray(ct.root_locus_map(L, gains).loci)
     return (gains, loci) if with_loci else gains
 
