@@ -61,7 +61,9 @@ def decide(params: Params, *, regions: Mapping | None = None, lmi: Mapping | Non
     for entry in out:
         reqs = FALSIFICATION_CITES.get(entry["id"])
         if reqs:
-            entry["note"] += " " + falsification_citation(falsification, reqs)
+            note = str(entry.get("note") or "").rstrip()
+            sep = " " if not note or note.endswith((".", "!", "?", ";", ":")) else ". "
+            entry["note"] = note + sep + falsification_citation(falsification, reqs)
     return out
 
 
