@@ -95,7 +95,9 @@ def test_committed_study_is_for_the_shipped_design():
 @pytest.mark.parametrize("text, words", [
     ("{", "cannot read"),
     ('{"schema": 9}', "schema 1"),
-    ('{"schema": 1, "config_hash": "x", "assumptions": {}, "evaluations": 1, "items_flipped": []}', "assumptions"),
+    ('{"schema": 1, "config_hash": "x", "assumptions": {}, "evaluations": 1, "items_decided": 1, "items_flipped": []}',
+     "assumptions"),
+    ('{"schema": 1, "config_hash": "x", "assumptions": [], "evaluations": 1, "items_flipped": []}', "items_decided"),
 ])
 def test_bad_sensitivity_file_is_exit_2(tmp_path, capsys, text, words):
     bad = tmp_path / "s.json"
@@ -112,7 +114,8 @@ def test_unknown_assumption_key_is_exit_2(capsys):
 
 
 def test_attach_marks_a_study_of_another_configuration_stale(tmp_path, shipped_results):
-    doc = {"schema": 1, "config_hash": "0" * 64, "assumptions": [], "evaluations": 0, "items_flipped": []}
+    doc = {"schema": 1, "config_hash": "0" * 64, "assumptions": [], "evaluations": 0, "items_decided": 0,
+           "items_flipped": []}
     p = tmp_path / "s.json"
     p.write_text(json.dumps(doc))
     assert S.attach(dict(shipped_results), p)["sensitivity"]["stale"] is True
@@ -142,3 +145,41 @@ def test_dask_gives_the_same_study_as_a_local_run():
     assert flips["check x"]["end"] == "high" and flips["claim Y"]["end"] == "low"
     assert flips["check x"]["holds_to"] < 45 <= flips["check x"]["at"]
     assert flips["claim Y"]["at"] <= 35 < flips["claim Y"]["holds_to"]
+
+
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+_json = st.recursive(st.none() | st.booleans() | st.integers(-5, 5) | st.floats(allow_nan=False, allow_infinity=False)
+                     | st.text(max_size=6), lambda c: st.lists(c, max_size=3) | st.dictionaries(st.text(max_size=6), c,
+                                                                                             max_size=4), max_leaves=12)
+_flip = st.fixed_dictionaries({"item": st.sampled_from(["check x", "claim Y", "check"]), "nominal": st.text(max_size=5),
+                               "flipped": st.text(max_size=5)},
+                              optional={"margin": _json, "at": _json, "holds_to": _json, "end": _json})
+_assumption = st.fixed_dictionaries({"key": st.text(max_size=8), "flips": st.lists(_flip | _json, max_size=3)},
+                                    optional={"tried": _json, "limited": _json, "nominal": _json, "stated": _json})
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(doc=st.fixed_dictionaries({"schema": st.just(1), "config_hash": st.text(max_size=4),
+                                  "assumptions": st.lists(_assumption | _json, max_size=3),
+                                  "evaluations": st.integers(0, 9), "items_decided": st.integers(0, 9),
+                                  "items_flipped": st.lists(_json, max_size=2)},
+                                 optional={"skip_tables": _json, "relative": _json, "bisection_steps": _json}))
+def test_fuzz_sensitivity_files_are_refused_or_shown(tmp_path_factory, doc):
+    """Any JSON shaped roughly like a study is either refused (exit-2 error naming the key) or
+    rendered by the report's view and the sign-off without an exception."""
+    from windrower_verify.config import ConfigError
+    from windrower_verify.report.render import _sensitivity_view
+    from windrower_verify.report.signoff import _assumed, _nearest_gate_flips
+    p = tmp_path_factory.mktemp("s") / "s.json"
+    p.write_text(json.dumps(doc))
+    try:
+        loaded = S.load_sensitivity(p)
+    except ConfigError as exc:
+        assert str(p) in str(exc)
+        return
+    results = {"sensitivity": dict(loaded, stale=False), "assumptions": {"a": "why"}}
+    _sensitivity_view(results["sensitivity"])
+    _nearest_gate_flips(results)
+    _assumed(results)
+    S.format_table(loaded)

@@ -468,12 +468,28 @@ def load_sensitivity(path: str | Path) -> dict:
     if not isinstance(doc, dict) or doc.get("schema") != SCHEMA:
         raise ConfigError(f"expected a sensitivity document with schema {SCHEMA} (from `windrower-verify "
                           "sensitivity --out FILE`)", file=where)
-    for k, typ in (("config_hash", str), ("assumptions", list), ("evaluations", int), ("items_flipped", list)):
-        if not isinstance(doc.get(k), typ):
-            raise ConfigError(f"expected {typ.__name__}", file=where, key=k)
+    for k, typ in (("config_hash", str), ("assumptions", list), ("evaluations", int), ("items_decided", int),
+                   ("items_flipped", list)):
+        if not isinstance(doc.get(k), typ) or isinstance(doc.get(k), bool):
+            raise ConfigError(f"expected {'an integer' if typ is int else typ.__name__}", file=where, key=k)
+    if not isinstance(doc.get("skip_tables", []), list) or not all(isinstance(t, str)
+                                                                   for t in doc.get("skip_tables", [])):
+        raise ConfigError("expected a list of table names", file=where, key="skip_tables")
+    if not all(isinstance(i, str) for i in doc["items_flipped"]):
+        raise ConfigError("expected a list of item names", file=where, key="items_flipped")
     for i, a in enumerate(doc["assumptions"]):
         if not isinstance(a, dict) or not isinstance(a.get("key"), str) or not isinstance(a.get("flips"), list):
             raise ConfigError("expected an object with 'key' and 'flips'", file=where, key=f"assumptions[{i}]")
+        for name in ("tried", "limited"):
+            if not isinstance(a.get(name, []), list) or not all(isinstance(x, dict) for x in a.get(name, [])):
+                raise ConfigError("expected a list of objects", file=where, key=f"assumptions[{i}].{name}")
+        for j, f in enumerate(a["flips"]):
+            if (not isinstance(f, dict) or not all(isinstance(f.get(k), str) for k in ("item", "nominal", "flipped"))
+                    or not (f.get("margin") is None or (isinstance(f.get("margin"), (int, float))
+                                                        and not isinstance(f.get("margin"), bool)
+                                                        and math.isfinite(f["margin"])))):
+                raise ConfigError("expected an object with text 'item', 'nominal', 'flipped' and a finite or null "
+                                  "'margin'", file=where, key=f"assumptions[{i}].flips[{j}]")
     return doc
 
 
@@ -495,19 +511,19 @@ def format_table(doc: Mapping) -> str:
     lines = [f"{doc['evaluations']} configurations decided; {len(doc['items_flipped'])} of "
              f"{doc['items_decided']} claim verdicts and gate checks flip under some assumption."]
     for a in doc["assumptions"]:
-        head = f"{a['key']} = {_text(a['nominal'])} ({a['stated']})"
+        head = f"{a['key']} = {_text(a.get('nominal'))} ({a.get('stated', '')})"
         if not a["flips"]:
             lines.append(f"  {head}: nothing flips")
             continue
         lines.append(f"  {head}:")
         for f in a["flips"]:
             m = f" (margin {100 * f['margin']:+.3g} %)" if f.get("margin") is not None else ""
-            lines += textwrap.wrap(f"{f['item']}: {f['nominal']} -> {f['flipped']} at {_text(f['at'])}{m}, "
-                                   f"holds to {_text(f['holds_to'])}", 96, initial_indent="    - ",
+            lines += textwrap.wrap(f"{f['item']}: {f['nominal']} -> {f['flipped']} at {_text(f.get('at'))}{m}, "
+                                   f"holds to {_text(f.get('holds_to'))}", 96, initial_indent="    - ",
                                    subsequent_indent="      ")
-        for lim in a["limited"]:
-            lines += textwrap.wrap(f"{lim['end']} end limited: {lim['reason']}", 96, initial_indent="    ! ",
-                                   subsequent_indent="      ")
+        for lim in a.get("limited") or []:
+            lines += textwrap.wrap(f"{lim.get('end', '')} end limited: {lim.get('reason', '')}", 96,
+                                   initial_indent="    ! ", subsequent_indent="      ")
     return "\n".join(lines) + "\n"
 
 
