@@ -171,7 +171,7 @@ def build_parser() -> argparse.ArgumentParser:
                          "DIR/report.md, DIR/results.json and DIR/figures/. The folder is replaced whole, so an "
                          "interrupted run leaves the previous report.",
              examples="""
-                 windrower-verify report --out reports
+                 windrower-verify report --out reports --sensitivity reports/sensitivity.json
                  windrower-verify report --config gains.toml --out /tmp/report --quiet
              """)
     _add_config(p)
