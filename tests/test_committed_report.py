@@ -15,7 +15,7 @@ import pytest
 from windrower_verify.report import render_report
 
 REPORTS = Path(__file__).resolve().parents[1] / "reports"
-FILES = ("index.html", "report.md", "results.json", "sensitivity.json")
+FILES = ("index.html", "report.md", "results.json", "sensitivity.json", "falsification.json")
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +32,17 @@ def regenerated(tmp_path_factory, shipped_checked):
     if (REPORTS / "sensitivity.json").exists():  # the committed study, as `report --sensitivity` attaches it
         from windrower_verify.sensitivity import attach
         doc = attach(doc, REPORTS / "sensitivity.json")
-    render_report(doc, out)
+    extra = {}
+    if (REPORTS / "falsification.json").exists():  # the committed search, as `report --falsification` attaches it
+        from windrower_verify.config import default_params
+        from windrower_verify.gate import run_gate
+        from windrower_verify.results import attach_falsification
+        path = REPORTS / "falsification.json"
+        doc = attach_falsification(default_params(), doc, path)
+        from windrower_verify.report.render import FALSIFICATION_FILE
+        doc = run_gate(default_params(), results=doc, replay_file=FALSIFICATION_FILE).results_with_checks()
+        extra["falsification.json"] = path.read_bytes()
+    render_report(doc, out, extra_files=extra)
     return out
 
 

@@ -331,3 +331,41 @@ def test_sign_off_names_the_smallest_assumption_change_that_fails_a_check(shippe
     near = sign_off(doc)["nearest"]
     assert [n["short"] for n in near] == ["c2: b.y +5 %", "c1: a.x -10 %"]   # claims and info checks left out
     assert near[0]["href"] == "#sens-b.y"
+
+
+def test_falsification_file_in_the_report(tmp_path, shipped_checked, capsys):
+    """`report --falsification FILE`: the section comes from the file, the claims cite it, the
+    gate's falsify checks name the report's copy, the sign-off says the other checks pass."""
+    from windrower_verify.cli import main
+    from windrower_verify.config import default_params
+    from windrower_verify.falsify.replay import write_counterexamples
+    from windrower_verify.gate import run_gate
+    from windrower_verify.report.signoff import sign_off
+    from windrower_verify.results import attach_falsification
+
+    point = {"experiment": "speed-step", "overrides": {}, "scenario": {}, "config_overrides": [], "robustness": -2.5,
+             "config_hash": shipped_checked["config_hash"]}
+    sec = {"VEL-FIELD-BAND": {"falsified": True, "simulations_to_violation": 3, "budget": 20, "seed": 0,
+                              "min_robustness": -2.5, "counterexample": point, "closest": point,
+                              "robustness_unit": "multiples of 'field_band'",
+                              "random": {"falsified": False, "min_robustness": 0.4}}}
+    f = write_counterexamples(sec, tmp_path / "cex.json", budget=20, seed=0)
+    doc = attach_falsification(default_params(), copy.deepcopy(shipped_checked), f)
+    note = next(c["note"] for c in doc["claims"] if c["id"] == "VEL-FIELD")
+    assert "VEL-FIELD-BAND falsified after 3 of 20" in note
+    doc = run_gate(default_params(), results=doc, replay_file="falsification.json").results_with_checks()
+    fc = next(c for c in doc["checks"] if c["id"] == "falsify.VEL-FIELD-BAND")
+    assert fc["status"] == "fail" and "falsification.json" in fc["detail"]
+    so = sign_off(doc)
+    assert not so["verdict"]["ok"] and "counterexamples of the falsification search" in so["verdict"]["detail"]
+    assert not any("stale" in a["what"] for a in so["attention"])
+    for k in ("counterexample", "closest"):   # searched on another configuration
+        doc["falsification"]["VEL-FIELD-BAND"][k]["config_hash"] = "0" * 64
+    assert any("falsification search is stale" in a["what"] for a in sign_off(doc)["attention"])
+    # the command line: both sources at once, or a file that is not a counterexample file, is exit 2
+    assert main(["report", "--falsification", str(f), "--falsify-budget", "5", "--out", str(tmp_path / "r")]) == 2
+    assert "choose one" in capsys.readouterr().err
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"schema": "nope"}')
+    assert main(["report", "--falsification", str(bad), "--out", str(tmp_path / "r")]) == 2
+    assert str(bad) in capsys.readouterr().err and not (tmp_path / "r").exists()

@@ -177,6 +177,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_config(p)
     _add_falsify_budget(p)
     _add_sensitivity(p)
+    _add_falsification(p)
     p.add_argument("--out", metavar="DIR", default="reports", help="output folder (default: reports)")
 
     from .sim import SCENARIOS
@@ -277,6 +278,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scheduler", metavar="ADDR", default=None,
                    help="run on Dask: 'local' (a LocalCluster) or a scheduler address tcp://host:8786")
     return ap
+
+
+def _add_falsification(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--falsification", metavar="FILE.json", default=None,
+                   help="put a `falsify --out` file into the results as its falsification section (the claims "
+                        "cite it, the gate checks it, the report shows it and keeps the file); not with "
+                        "--falsify-budget")
 
 
 def _add_sensitivity(p: argparse.ArgumentParser) -> None:
@@ -458,7 +466,11 @@ def gate_files(argv: Sequence[str] | None = None) -> int:
 
 def cmd_report(args) -> int:
     from .report import cmd_report as run_report
-    return run_report(_params(args), args.out, falsify_budget=_falsify_budget(args), sensitivity=args.sensitivity)
+    if args.falsification is not None and _falsify_budget(args) is not None:
+        raise UsageError("report: --falsification FILE and --falsify-budget N both give the falsification "
+                         "section; choose one")
+    return run_report(_params(args), args.out, falsify_budget=_falsify_budget(args), sensitivity=args.sensitivity,
+                      falsification=args.falsification)
 
 
 def cmd_sensitivity(args) -> int:

@@ -212,6 +212,22 @@ def build_results(params: Params, *, progress: Callable[[str], None] | None = No
     return _clean(doc)
 
 
+def attach_falsification(params: Params, results: Mapping, path: str | Path) -> dict:
+    """``results`` with a ``falsify --out`` file as its ``falsification`` section, and the
+    claims ledger decided again with it (VEL-SIM and VEL-FIELD cite what the search found).
+    The file is checked first (:func:`~windrower_verify.falsify.replay.read_counterexamples`);
+    whether it was searched on this configuration is each point's ``config_hash``."""
+    from . import claims as claims_mod
+    from .falsify.replay import read_counterexamples
+    section = _clean(read_counterexamples(path))
+    doc = dict(results)
+    doc["falsification"] = section
+    if results.get("claims"):
+        doc["claims"] = _clean(claims_mod.decide(params, regions=doc.get("regions"), lmi=doc.get("lmi"),
+                                                 falsification=section))
+    return doc
+
+
 def _clean(obj: Any) -> Any:
     if isinstance(obj, Mapping):
         return {str(k): _clean(v) for k, v in obj.items()}

@@ -780,10 +780,12 @@ def _robustness_figure(results: Mapping, fig_dir: Path, step) -> dict:
     return figs
 
 
-REPORT_ENTRIES = ("index.html", "report.md", "results.json", "sensitivity.json", "figures")
+#: The falsification file a report keeps beside its index.html (``report --falsification FILE``).
+FALSIFICATION_FILE = "falsification.json"
+REPORT_ENTRIES = ("index.html", "report.md", "results.json", "sensitivity.json", FALSIFICATION_FILE, "figures")
 
 
-def render_report(results: Mapping, out_dir, *, progress=None) -> None:
+def render_report(results: Mapping, out_dir, *, progress=None, extra_files: Mapping[str, bytes] | None = None) -> None:
     """Draw the figures from the results document and write the report into ``out_dir``
     (``results`` must carry ``figure_data`` and, for the gate table, ``checks``).
 
@@ -796,10 +798,14 @@ def render_report(results: Mapping, out_dir, *, progress=None) -> None:
         figures = collect_figures(results, tmp, progress=progress)
         with atomic_directory(out_dir, allowed=REPORT_ENTRIES, what="--out") as new:
             write_report(dict(results), new, figures)
+            for name, data in sorted((extra_files or {}).items()):  # e.g. the falsification file, verbatim
+                if name not in REPORT_ENTRIES:
+                    raise ValueError(f"{name!r} is not a report entry")
+                (Path(new) / name).write_bytes(data)
 
 
 def cmd_report(params, out_dir, *, pinned_versions: dict | None = None, falsify_budget: int | None = None,
-               sensitivity=None) -> int:
+               sensitivity=None, falsification=None) -> int:
     """``windrower-verify report``: the results document (every analysis, once), the gate's
     checks over it, then the report drawn from it; 0 when written.
 
@@ -814,6 +820,11 @@ def cmd_report(params, out_dir, *, pinned_versions: dict | None = None, falsify_
     if sensitivity is not None:  # read (and checked) before the work, too
         from ..sensitivity import load_sensitivity
         load_sensitivity(sensitivity)
+    extra = {}
+    if falsification is not None:
+        from ..falsify.replay import read_counterexamples
+        read_counterexamples(falsification)
+        extra[FALSIFICATION_FILE] = Path(falsification).read_bytes()
     from ..progress import stage
     stage("results (every analysis)")
     results = build_results(params, progress=stage, falsify_budget=falsify_budget)
@@ -822,8 +833,14 @@ def cmd_report(params, out_dir, *, pinned_versions: dict | None = None, falsify_
     if sensitivity is not None:
         from ..sensitivity import attach
         results = attach(results, sensitivity)
+    if falsification is not None:
+        from ..results import attach_falsification
+        stage("claims ledger with the falsification file")
+        results = attach_falsification(params, results, falsification)
     stage("gate checks")
-    results = run_gate(params, results=results).results_with_checks()
-    render_report(results, out_dir, progress=lambda msg: stage(f"figure: {msg}"))
+    # the failing falsify checks name the copy the report keeps beside index.html
+    results = run_gate(params, results=results,
+                       replay_file=FALSIFICATION_FILE if falsification is not None else None).results_with_checks()
+    render_report(results, out_dir, progress=lambda msg: stage(f"figure: {msg}"), extra_files=extra)
     stage(f"written to {out_dir}")
     return 0

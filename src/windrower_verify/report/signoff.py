@@ -72,10 +72,19 @@ def _verdict(results: Mapping) -> dict:
         return {"ok": False, "text": "Not signable: the results document carries no gate checks.",
                 "detail": "Run `windrower-verify report` (which runs the gate) or `gate --json`.", "counts": n}
     if n["fail"] or n["inconclusive"]:
+        bad = [c for c in checks if c.get("status") in ("fail", "inconclusive")]
+        searched = [c for c in bad if str(c.get("id", "")).startswith("falsify.")]
+        detail = "Each is listed below under “needs attention”, with a link to its row."
+        if searched and len(searched) == len(bad):
+            gated = [c for c in checks if c.get("status") != "info" and not str(c.get("id", "")).startswith("falsify.")]
+            detail = (f"All {len(searched)} are counterexamples of the falsification search to the paper's requirements "
+                      f"(each replays with windrower-verify simulate --replay); the other {len(gated)} gated checks "
+                      "(stability, robustness, margins, specs, certificate, validation: the gate without "
+                      "--falsify-budget) pass. " + detail)
         return {"ok": False, "counts": n,
                 "text": f"Not ready to sign: {n['fail']} gate check{'s' * (n['fail'] != 1)} failed and "
                         f"{n['inconclusive']} inconclusive (of {len(checks)}).",
-                "detail": "Each is listed below under “needs attention”, with a link to its row."}
+                "detail": detail}
     return {"ok": True, "counts": n,
             "text": f"The gate passes: {n['pass']} gated checks hold, on the hardware models and over the declared "
                     f"plant uncertainty, with the reference implementation's responses"
@@ -120,6 +129,13 @@ def _attention(results: Mapping) -> list[dict]:
                             f"least robustness {_num(e.get('min_robustness'))} after "
                             f"{e.get('simulations_to_violation')} simulations", "href": "#falsification",
                             "group": "simulation", "short": f"{rid} falsified"})
+    if isinstance(fal, Mapping):
+        hashes = {pt.get("config_hash") for e in fal.values() if isinstance(e, Mapping)
+                  for pt in (e.get("counterexample") or e.get("closest"),) if isinstance(pt, Mapping)}
+        if hashes and hashes != {results.get("config_hash")}:
+            out.append({"what": "the falsification search is stale", "detail": "its points were searched on another "
+                        "configuration; rerun `windrower-verify falsify --all`", "href": "#falsification",
+                        "group": "gate", "short": "falsification search stale"})
     sens = results.get("sensitivity")
     if isinstance(sens, Mapping) and sens.get("stale"):
         out.append({"what": "the sensitivity study is stale", "detail": "it was computed for another configuration "
