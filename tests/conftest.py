@@ -39,3 +39,36 @@ def shipped_checked(shipped_results):
     from windrower_verify.config import default_params
     from windrower_verify.gate import run_gate
     return run_gate(default_params(), results=copy.deepcopy(shipped_results)).results_with_checks()
+
+
+@pytest.fixture(scope="session")
+def committed_render(tmp_path_factory, shipped_checked):
+    """The report of the shipped design rendered from this session's results document, with
+    the tool versions the committed report records (so that only a change of code or
+    configuration makes it stale)."""
+    import copy
+    import json
+    from pathlib import Path
+    from windrower_verify.report import render_report
+    REPORTS = Path(__file__).resolve().parents[1] / "reports"
+    if not (REPORTS / "results.json").exists():
+        pytest.fail("reports/results.json is missing: run `windrower-verify report --out reports` and commit it")
+    committed = json.loads((REPORTS / "results.json").read_text())
+    out = tmp_path_factory.mktemp("report")
+    doc = copy.deepcopy(shipped_checked)
+    doc["versions"] = committed["versions"]
+    if (REPORTS / "sensitivity.json").exists():  # the committed study, as `report --sensitivity` attaches it
+        from windrower_verify.sensitivity import attach
+        doc = attach(doc, REPORTS / "sensitivity.json")
+    extra = {}
+    if (REPORTS / "falsification.json").exists():  # the committed search, as `report --falsification` attaches it
+        from windrower_verify.config import default_params
+        from windrower_verify.gate import run_gate
+        from windrower_verify.results import attach_falsification
+        path = REPORTS / "falsification.json"
+        doc = attach_falsification(default_params(), doc, path)
+        from windrower_verify.report.render import FALSIFICATION_FILE
+        doc = run_gate(default_params(), results=doc, replay_file=FALSIFICATION_FILE).results_with_checks()
+        extra["falsification.json"] = path.read_bytes()
+    render_report(doc, out, extra_files=extra)
+    return out

@@ -1,6 +1,8 @@
 """The committed report under reports/ is the report of the shipped design.
 
-CI regenerates it and fails when the committed one is stale.  The tool and
+CI regenerates it and fails when the committed one is stale.  This is also the report's
+determinism test: a render in this process must give the bytes a render in an earlier
+process (the one that wrote reports/) gave.  The tool and
 library versions are taken from the committed results.json, so that a different patch
 release of a dependency does not count as staleness; any change of code, configuration
 or numbers does.
@@ -19,31 +21,10 @@ FILES = ("index.html", "report.md", "results.json", "sensitivity.json", "falsifi
 
 
 @pytest.fixture(scope="module")
-def regenerated(tmp_path_factory, shipped_checked):
-    """The report of the shipped design rendered from this session's results document, with
-    the tool versions the committed report records (so that only a change of code or
-    configuration makes it stale)."""
-    if not (REPORTS / "results.json").exists():
-        pytest.fail("reports/results.json is missing: run `windrower-verify report --out reports` and commit it")
-    committed = json.loads((REPORTS / "results.json").read_text())
-    out = tmp_path_factory.mktemp("report")
-    doc = copy.deepcopy(shipped_checked)
-    doc["versions"] = committed["versions"]
-    if (REPORTS / "sensitivity.json").exists():  # the committed study, as `report --sensitivity` attaches it
-        from windrower_verify.sensitivity import attach
-        doc = attach(doc, REPORTS / "sensitivity.json")
-    extra = {}
-    if (REPORTS / "falsification.json").exists():  # the committed search, as `report --falsification` attaches it
-        from windrower_verify.config import default_params
-        from windrower_verify.gate import run_gate
-        from windrower_verify.results import attach_falsification
-        path = REPORTS / "falsification.json"
-        doc = attach_falsification(default_params(), doc, path)
-        from windrower_verify.report.render import FALSIFICATION_FILE
-        doc = run_gate(default_params(), results=doc, replay_file=FALSIFICATION_FILE).results_with_checks()
-        extra["falsification.json"] = path.read_bytes()
-    render_report(doc, out, extra_files=extra)
-    return out
+def regenerated(committed_render):
+    """The report of the shipped design rendered in this session as the committed one is
+    (conftest's ``committed_render``)."""
+    return committed_render
 
 
 REGENERATE = ("regenerate with `windrower-verify report --out reports --sensitivity reports/sensitivity.json` "

@@ -174,12 +174,9 @@ def test_write_report_is_deterministic_and_drops_stale_figures(tmp_path):
 # --------------------------------------------------------------------------- the shipped design
 
 @pytest.fixture(scope="module")
-def shipped_report(tmp_path_factory, shipped_checked):
-    from windrower_verify.report import render_report
-
-    out = tmp_path_factory.mktemp("report")
-    render_report(copy.deepcopy(shipped_checked), out)
-    return out
+def shipped_report(committed_render):
+    """The shipped design's report as the committed one is rendered (conftest), once per session."""
+    return committed_render
 
 
 def test_shipped_report_contents(shipped_report):
@@ -225,17 +222,15 @@ def test_shipped_report_contents(shipped_report):
     assert render.poles_text(cur["poles"]) in html
 
 
-def test_report_is_deterministic(shipped_report, shipped_checked, tmp_path):
-    """The same results document renders to the same bytes (the document's own determinism
-    is test_cli's)."""
-    from windrower_verify.report import render_report
-
-    again = tmp_path / "again"
-    render_report(copy.deepcopy(shipped_checked), again)
-    files = sorted(p.relative_to(shipped_report) for p in shipped_report.rglob("*") if p.is_file())
-    assert files == sorted(p.relative_to(again) for p in again.rglob("*") if p.is_file())
-    for f in files:
-        assert (shipped_report / f).read_bytes() == (again / f).read_bytes(), str(f)
+def test_report_is_deterministic(shipped_report):
+    """The same results document renders to the same bytes: tests/test_committed_report.py
+    compares this session's render with the committed one, which an earlier process wrote
+    (the document's own determinism is test_cli's).  Here: the render names no temporary path
+    and no date, which would differ from process to process."""
+    for f in sorted(p for p in shipped_report.rglob("*") if p.is_file() and p.suffix in (".html", ".md", ".json")):
+        text = f.read_text(encoding="utf-8")
+        assert "/tmp/" not in text and "pytest-of-" not in text, f.name
+        assert "· generated" not in text, f.name   # a date only with SOURCE_DATE_EPOCH
 
 
 # --------------------------------------------------------------------------- sign-off
