@@ -183,3 +183,16 @@ def test_fuzz_sensitivity_files_are_refused_or_shown(tmp_path_factory, doc):
     _nearest_gate_flips(results)
     _assumed(results)
     S.format_table(loaded)
+
+
+def test_analyze_refuses_a_bad_study_before_the_work(tmp_path, capsys, monkeypatch):
+    """`analyze --sensitivity FILE` reads the file before any analysis runs."""
+    import windrower_verify.results as results_mod
+
+    def no_work(*a, **k):
+        raise AssertionError("the analyses ran before the file was checked")
+    monkeypatch.setattr(results_mod, "build_results", no_work)
+    bad = tmp_path / "s.json"
+    bad.write_text("[]")
+    assert main(["analyze", "--sensitivity", str(bad)]) == 2
+    assert str(bad) in capsys.readouterr().err

@@ -331,6 +331,9 @@ def cmd_analyze(args) -> int:
     if args.json:
         check_output_path(args.json, suffixes=(".json",), what="--json")
     params = _params(args)
+    if args.sensitivity:  # read and checked before the work, not after
+        from .sensitivity import load_sensitivity
+        load_sensitivity(args.sensitivity)
     doc = build_results(params, progress=stage, falsify_budget=_falsify_budget(args))
     if args.sensitivity:
         from .sensitivity import attach
