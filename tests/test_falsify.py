@@ -320,7 +320,7 @@ def test_cli_list_prints_ids_first(capsys):
     (["falsify", "--all", "--budget", "3", "--out", "x.txt"], "--out"),
     (["falsify", "--budget", "3", "--out", "x.json"], "--all"),
     (["falsify", "--all", "--budget", "3", "--out", "x.json", "--set", "falsify.sigma0=2.0"], "sigma0"),
-    (["simulate", "--replay", "missing.json"], "missing.json: file not found"),
+    (["simulate", "--replay", "missing.json"], "missing.json: counterexample file not found"),
 ])
 def test_cli_errors_exit_2(argv, message, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)

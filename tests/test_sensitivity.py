@@ -196,3 +196,33 @@ def test_analyze_refuses_a_bad_study_before_the_work(tmp_path, capsys, monkeypat
     bad.write_text("[]")
     assert main(["analyze", "--sensitivity", str(bad)]) == 2
     assert str(bad) in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("option", ["--sensitivity", "--falsification"])
+@pytest.mark.parametrize("kind", ["fifo", "directory", "nan", "huge integer"])
+def test_hostile_report_inputs_are_exit_2_without_waiting(tmp_path, capsys, option, kind):
+    """A FIFO is refused without waiting for a writer; a directory, NaN or a 5000-digit integer
+    is an error naming the file, never a traceback."""
+    import os
+    p = tmp_path / "in.json"
+    if kind == "fifo":
+        os.mkfifo(p)
+    elif kind == "directory":
+        p.mkdir()
+    elif kind == "nan":
+        p.write_text('{"schema": 1, "config_hash": "x", "assumptions": [], "evaluations": NaN, '
+                     '"items_decided": 1, "items_flipped": []}')
+    else:
+        p.write_text('{"schema": 1, "evaluations": ' + "9" * 5000 + "}")
+    assert main(["report", option, str(p), "--out", str(tmp_path / "rep")]) == 2
+    err = capsys.readouterr().err
+    assert str(p) in err and "Traceback" not in err
+    assert not (tmp_path / "rep").exists()
+
+
+def test_replay_of_a_fifo_is_exit_2(tmp_path, capsys):
+    import os
+    p = tmp_path / "cex.json"
+    os.mkfifo(p)
+    assert main(["simulate", "--replay", str(p)]) == 2
+    assert "FIFO" in capsys.readouterr().err

@@ -460,11 +460,14 @@ def _margin(nominal: Any, at: Any) -> float | None:
 def load_sensitivity(path: str | Path) -> dict:
     """A ``sensitivity --out`` file, checked for its shape (exit 2 naming what is wrong)."""
     import json
+    from .config import read_input_text
+    from .config.domains import MAX_BASELINE_BYTES
     where = str(path)
+    text = read_input_text(path, what="sensitivity", max_bytes=MAX_BASELINE_BYTES, key="--sensitivity")
     try:
-        doc = json.loads(Path(path).read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ConfigError(f"cannot read the sensitivity file ({exc})", file=where) from None
+        doc = json.loads(text, parse_constant=_no_constant)
+    except (json.JSONDecodeError, ValueError, RecursionError) as exc:
+        raise ConfigError(f"cannot read the sensitivity file ({str(exc)[:120]})", file=where) from None
     if not isinstance(doc, dict) or doc.get("schema") != SCHEMA:
         raise ConfigError(f"expected a sensitivity document with schema {SCHEMA} (from `windrower-verify "
                           "sensitivity --out FILE`)", file=where)
@@ -491,6 +494,10 @@ def load_sensitivity(path: str | Path) -> dict:
                 raise ConfigError("expected an object with text 'item', 'nominal', 'flipped' and a finite or null "
                                   "'margin'", file=where, key=f"assumptions[{i}].flips[{j}]")
     return doc
+
+
+def _no_constant(name: str):
+    raise ValueError(f"{name} is not a JSON number")
 
 
 def attach(results: dict, path: str | Path) -> dict:

@@ -56,17 +56,17 @@ def write_counterexamples(section: dict, path, *, budget: int, seed: int) -> Pat
 
 def read_counterexamples(path) -> dict:
     """The file's ``requirements`` table; ConfigError (file, key) when it is not a replay file."""
+    from ..config import read_input_text
+    from ..config.domains import MAX_BASELINE_BYTES
     src = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError("file not found", file=src) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"cannot be read ({exc})", file=src) from None
+    # a regular file of bounded size (a FIFO is refused without waiting for a writer)
+    text = read_input_text(path, what="counterexample", max_bytes=MAX_BASELINE_BYTES)
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
         raise ConfigError(f"malformed JSON: {exc.msg}", file=src, line=exc.lineno) from None
+    except (ValueError, RecursionError) as exc:  # e.g. an integer beyond Python's digit limit
+        raise ConfigError(f"malformed JSON ({str(exc)[:120]})", file=src) from None
     if not isinstance(doc, dict) or doc.get("schema") != SCHEMA:
         raise ConfigError(f"expected a counterexample file (schema {SCHEMA!r}, written by windrower-verify falsify)",
                           file=src, key="schema")

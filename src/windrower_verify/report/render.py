@@ -823,7 +823,7 @@ def cmd_report(params, out_dir, *, pinned_versions: dict | None = None, falsify_
     extra = {}
     if falsification is not None:
         from ..falsify.replay import read_counterexamples
-        read_counterexamples(falsification)
+        read_counterexamples(falsification)  # a regular file, checked (never a FIFO)
         extra[FALSIFICATION_FILE] = Path(falsification).read_bytes()
     from ..progress import stage
     stage("results (every analysis)")
