@@ -275,8 +275,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="FILE.json", help="write the sensitivity document (JSON)")
     p.add_argument("--key", metavar="KEY", action="append", default=None,
                    help="perturb only this assumption (repeatable; default: every assumption)")
-    p.add_argument("--scheduler", metavar="ADDR", default=None,
-                   help="run on Dask: 'local' (a LocalCluster) or a scheduler address tcp://host:8786")
+    _scheduler(p)
     return ap
 
 

@@ -20,6 +20,7 @@ round.  The result is the same in either case.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -267,31 +268,13 @@ class SensitivityResult:
 # --------------------------------------------------------------------------- the search
 
 class _Runner:
-    """Evaluates batches of overrides, locally or on Dask; counts the evaluations."""
+    """Evaluates batches of overrides, locally or on one Dask client kept for every round
+    (:func:`windrower_verify.scaleout.dask_client`); counts the evaluations."""
 
-    def __init__(self, config_path: str | None, base: tuple, scheduler=None, evaluate: Callable | None = None):
+    def __init__(self, config_path: str | None, base: tuple, client=None, evaluate: Callable | None = None):
         self.config_path, self.base, self.n = config_path, tuple(base), 0
         self.evaluate = evaluate or _evaluate
-        self.client = self.cluster = None
-        if scheduler is not None:
-            try:
-                from distributed import Client, LocalCluster
-            except ImportError as exc:  # pragma: no cover - optional dependency
-                raise ConfigError(f"the Dask scheduler needs dask[distributed] ({exc})", file="--scheduler") from None
-            from .scaleout import ADDRESS_PREFIXES
-            import os
-            if not isinstance(scheduler, str):
-                self.client = scheduler
-            elif scheduler == "local":
-                self.cluster = LocalCluster(n_workers=max(1, min(os.cpu_count() or 1, 4)), threads_per_worker=1,
-                                            processes=True, dashboard_address=None)
-                self.client = Client(self.cluster)
-            elif scheduler.startswith(ADDRESS_PREFIXES):
-                self.client = Client(scheduler)
-            else:
-                raise ConfigError(f"expected 'local' or an address like 'tcp://host:8786', found {scheduler!r}",
-                                  file="--scheduler")
-        self._own = isinstance(scheduler, str)
+        self.client = client
 
     def run(self, overrides: list[str | None]) -> list[dict]:
         self.n += len(overrides)
@@ -299,12 +282,6 @@ class _Runner:
             return [self.evaluate(self.config_path, self.base, o) for o in overrides]
         from .scaleout import run_chunks
         return run_chunks(self.client, self.evaluate, [(self.config_path, self.base, o) for o in overrides])
-
-    def close(self):
-        if self._own and self.client is not None:
-            self.client.close()
-        if self.cluster is not None:
-            self.cluster.close()
 
 
 def _valid_end(config_path, base, p: Perturbation, end: Any) -> tuple[Any, str | None]:
@@ -344,15 +321,21 @@ def run_sensitivity(params_path: str | None = None, overrides: Sequence[str] = (
     if unknown:
         raise ConfigError(f"not an assumption (a key of the [assumptions] tables): {unknown[0]!r}", file="--key")
     perts = perturbations(params, chosen, spec)
-    runner = _Runner(params_path, base, scheduler, evaluate)
-    try:
+    with contextlib.ExitStack() as stack:
+        client = None
+        if scheduler is not None:
+            from .scaleout import dask_client
+            client = stack.enter_context(dask_client(scheduler))
+        runner = _Runner(params_path, base, client, evaluate)
         say(f"nominal configuration and {sum(len(p.ends()) for p in perts)} perturbed ends of {len(perts)} assumptions")
         plan: list[tuple[Perturbation, str, Any, str | None]] = []
         for p in perts:
             for end, value in p.ends():
-                v, why = (_valid_end(params_path, base, p, value) if p.kind == "relative"
-                          else ((value, None) if _valid(params_path, base, f"{p.key}={_toml(value)}") is None
-                                else (None, _valid(params_path, base, f"{p.key}={_toml(value)}"))))
+                if p.kind == "relative":
+                    v, why = _valid_end(params_path, base, p, value)
+                else:  # a stated value is tried as it is, or not at all
+                    why = _valid(params_path, base, f"{p.key}={_toml(value)}")
+                    v = value if why is None else None
                 plan.append((p, end, v, why))
         batch = ([] if nominal is not None else [None]) + [f"{p.key}={_toml(v)}" for p, _, v, _ in plan if v is not None]
         outs = runner.run(batch)
@@ -402,8 +385,6 @@ def run_sensitivity(params_path: str | None = None, overrides: Sequence[str] = (
         return SensitivityResult(study_hash(params.to_dict(), spec.skip_tables), __version__, spec.relative,
                                  spec.bisection_steps,
                                  spec.skip_tables, runner.n, len(nominal), tuple(results))
-    finally:
-        runner.close()
 
 
 def study_hash(config: Mapping, skip_tables: Sequence[str]) -> str:
