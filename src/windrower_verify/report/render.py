@@ -30,7 +30,7 @@ TEMPLATES = Path(__file__).resolve().parent / "templates"
 FIGURE_SECTIONS = ("current", "cylinder", "velocity", "validation", "other")
 
 from ..claims.vocabulary import RANK as _VERDICT_ORDER  # the one order of verdicts, worst first
-from .signoff import sign_off
+from .signoff import anchor, sign_off
 
 
 # --------------------------------------------------------------------------- formatting
@@ -375,7 +375,7 @@ def _sensitivity_view(sec) -> dict | None:
             rows.append({"key": a.get("key"), "first": i == 0, "span": len(flips),
                          "nominal": scalar_text(a.get("nominal")), "stated": a.get("stated"), "tried": tried,
                          "limited": limited, "item": item,
-                         "href": "#" + ("claim-" if kind == "claim" else "check-") + re.sub(r"[^A-Za-z0-9_.-]", "_", ident),
+                         "href": "#" + anchor("claim" if kind == "claim" else "check", ident),
                          "change": f"{f.get('nominal')} → {f.get('flipped')}",
                          "at": scalar_text(f.get("at")), "holds_to": scalar_text(f.get("holds_to")),
                          "margin": (f"{100 * f['margin']:+.3g} %" if isinstance(f.get("margin"), (int, float)) else "—")})
@@ -538,7 +538,7 @@ def _env():
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATES)), autoescape=jinja2.select_autoescape(
         enabled_extensions=("html", "html.j2"), default_for_string=False), trim_blocks=True, lstrip_blocks=True,
         keep_trailing_newline=True, undefined=jinja2.StrictUndefined)
-    env.filters.update(num=num, pct=pct, md=_md_cell, scalar=scalar_text)
+    env.filters.update(num=num, pct=pct, md=_md_cell, scalar=scalar_text, anchor=anchor)
     return env
 
 

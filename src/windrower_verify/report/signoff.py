@@ -44,7 +44,9 @@ def _num(x: Any, digits: int = 4) -> str:
     return f"{float(x):.{digits}g}"
 
 
-def _anchor(kind: str, ident: str) -> str:
+def anchor(kind: str, ident: str) -> str:
+    """The HTML id of a report row (``check-ID``, ``claim-ID``, ``validation-ID``, ``sens-KEY``):
+    one spelling for the rows (the templates' ``anchor`` filter) and the links to them."""
     import re
     return f"{kind}-" + re.sub(r"[^A-Za-z0-9_.-]", "_", str(ident))
 
@@ -98,19 +100,19 @@ def _attention(results: Mapping) -> list[dict]:
     for c in _checks(results):
         if c.get("status") in ("fail", "inconclusive"):
             out.append({"what": f"gate check {c.get('id')}: {c.get('status')}", "detail": c.get("detail", ""),
-                        "href": "#" + _anchor("check", c.get("id")), "group": "gate",
+                        "href": "#" + anchor("check", c.get("id")), "group": "gate",
                         "short": f"{c.get('id')} ({c.get('status')})"})
     for c in results.get("claims") or []:
         if isinstance(c, Mapping) and c.get("verdict") in ("discrepancy", "not-checkable"):
             out.append({"what": f"claim {c.get('id')}: {c.get('verdict')}", "detail": c.get("computed", ""),
-                        "href": "#" + _anchor("claim", c.get("id")), "group": "claims",
+                        "href": "#" + anchor("claim", c.get("id")), "group": "claims",
                         "short": str(c.get("id")) + (" (not checkable)" if c.get("verdict") == "not-checkable" else "")})
     for e in results.get("validation") or []:
         if isinstance(e, Mapping) and not e.get("agrees"):
             gated = e.get("gating") is not False
             out.append({"what": f"validation {e.get('id')}: disagrees" + ("" if gated else " (informational: "
                         "compares with the paper's identified model or experiment)"),
-                        "detail": e.get("note", ""), "href": "#" + _anchor("validation", e.get("id")),
+                        "detail": e.get("note", ""), "href": "#" + anchor("validation", e.get("id")),
                         "group": "simulation", "short": f"{e.get('id')}" + ("" if gated else " (informational)")})
     rob = results.get("robustness")
     if isinstance(rob, Mapping):
@@ -154,7 +156,7 @@ def _proved(results: Mapping) -> tuple[list[dict], list[dict]]:
             continue
         sym = _symbol(L.get("gain_key"))
         methods = [m for m in L.get("gain_interval_methods") or [] if m]
-        href = "#" + _anchor("check", f"stability.{e.check_id}")
+        href = "#" + anchor("check", f"stability.{e.check_id}")
         if methods and all(m in _EXACT for m in methods):
             proved.append({"what": f"{e.label}: stable for {_interval(L.get('gain_interval'), sym)}, the design "
                                    f"{sym} = {_num(L.get('gain'))} {'inside' if L.get('gain_in_interval') else 'OUTSIDE'}",
@@ -166,7 +168,7 @@ def _proved(results: Mapping) -> tuple[list[dict], list[dict]]:
                     + ", ".join(f"{k} in [{_num(v[0])}, {_num(v[1])}]" for k, v in sorted((rob.get("box") or {}).items())
                                 if isinstance(v, (list, tuple)) and len(v) == 2))
             item = {"what": text if rob.get("box") else f"{e.label}: {rob.get('method', '')}",
-                    "how": rob.get("method", ""), "href": "#" + _anchor("check", f"robust_stability.{e.check_id}")}
+                    "how": rob.get("method", ""), "href": "#" + anchor("check", f"robust_stability.{e.check_id}")}
             (numeric if "numerical" in str(rob.get("method", "")) else proved).append(item)
     for name, r in sorted((results.get("regions") or {}).items()):
         if isinstance(r, Mapping) and r.get("verdict"):
@@ -201,7 +203,7 @@ def _proved(results: Mapping) -> tuple[list[dict], list[dict]]:
                 numeric.append({"what": f"{e.label}: gain margin {_num(m.get('gain_margin_db'), 3)} dB, phase margin "
                                         f"{_num(m.get('phase_margin_deg'), 3)}°",
                                 "how": "frequency response of the sampled loop (python-control)",
-                                "href": "#" + _anchor("check", f"gain_margin.{e.check_id}")})
+                                "href": "#" + anchor("check", f"gain_margin.{e.check_id}")})
     return proved, numeric
 
 
@@ -215,7 +217,7 @@ def _simulated(results: Mapping) -> list[dict]:
     for c in _checks(results):
         if str(c.get("id", "")).startswith("spec.cascade."):
             out.append({"what": f"{c.get('id')}: {c.get('status')}", "how": c.get("detail", ""),
-                        "href": "#" + _anchor("check", c.get("id"))})
+                        "href": "#" + anchor("check", c.get("id"))})
     lmi = results.get("lmi")
     sim = (lmi or {}).get("simulation") if isinstance(lmi, Mapping) else None
     if isinstance(sim, Mapping) and sim:
@@ -269,7 +271,7 @@ def _assumed(results: Mapping) -> list[dict]:
                     f"{nearest.get('item')} ({nearest.get('nominal')} → {nearest.get('flipped')}) at "
                     f"{_num(nearest.get('at'))}" + (f", {100 * nearest['margin']:+.3g} %" if
                                                      isinstance(nearest.get("margin"), (int, float)) else ""))
-            out.append({"what": what, "how": "sensitivity study", "href": "#" + _anchor("sens", key), "flips": True})
+            out.append({"what": what, "how": "sensitivity study", "href": "#" + anchor("sens", key), "flips": True})
         elif key in readers:
             how = (f"nothing flips within {a.get('stated')}" if a else "no sensitivity study in this document")
             out.append({"what": f"{key}: read by " + ", ".join(sorted(set(readers[key]))), "how": how,
@@ -298,15 +300,15 @@ def _not_covered(results: Mapping) -> list[dict]:
             rob = (L or {}).get("robust") if isinstance(L, Mapping) else None
             if isinstance(rob, Mapping) and "no declared uncertainty" in str(rob.get("method", "")):
                 out.append({"what": f"{e.label}: no plant uncertainty is declared, so its robust interval is the "
-                                    "nominal one", "href": "#" + _anchor("check", f"robust_stability.{e.check_id}")})
+                                    "nominal one", "href": "#" + anchor("check", f"robust_stability.{e.check_id}")})
     for c in results.get("claims") or []:
         if isinstance(c, Mapping) and c.get("verdict") == "not-checkable":
             out.append({"what": f"claim {c.get('id')}: not checkable ({c.get('note', '')})",
-                        "href": "#" + _anchor("claim", c.get("id"))})
+                        "href": "#" + anchor("claim", c.get("id"))})
     for e in results.get("validation") or []:
         if isinstance(e, Mapping) and e.get("gating") is False:
             out.append({"what": f"validation {e.get('id')} compares with the paper's identified model or experiment "
-                                "and is reported, not gated", "href": "#" + _anchor("validation", e.get("id"))})
+                                "and is reported, not gated", "href": "#" + anchor("validation", e.get("id"))})
     for sec, text, cmd in (("falsification", "no falsification search", "report --falsify-budget N"),
                            ("sensitivity", "no assumption sensitivity study", "sensitivity --out FILE; report "
                                                                               "--sensitivity FILE"),
@@ -341,7 +343,7 @@ def _nearest_gate_flips(results: Mapping, n: int = 4) -> list[dict]:
         if check in seen:
             continue
         seen.add(check)
-        out.append({"short": f"{check}: {key} {100 * f['margin']:+.3g} %", "href": "#" + _anchor("sens", key)})
+        out.append({"short": f"{check}: {key} {100 * f['margin']:+.3g} %", "href": "#" + anchor("sens", key)})
         if len(out) == n:
             break
     return out
