@@ -44,8 +44,10 @@ def shipped_checked(shipped_results):
 @pytest.fixture(scope="session")
 def committed_render(tmp_path_factory, shipped_checked):
     """The report of the shipped design rendered from this session's results document, with
-    the tool versions the committed report records (so that only a change of code or
-    configuration makes it stale)."""
+    the run's own keys of ``versions`` (git commit, tool version) taken from the committed
+    report, so that a new commit alone does not make it stale; the environment's versions
+    stay this environment's (tests/test_committed_report.py compares bytes when they equal
+    the committed ones, numbers within tolerances when they do not)."""
     import copy
     import json
     from pathlib import Path
@@ -56,7 +58,8 @@ def committed_render(tmp_path_factory, shipped_checked):
     committed = json.loads((REPORTS / "results.json").read_text())
     out = tmp_path_factory.mktemp("report")
     doc = copy.deepcopy(shipped_checked)
-    doc["versions"] = committed["versions"]
+    from windrower_verify.environment import RUN_KEYS
+    doc["versions"] = {**doc["versions"], **{k: committed.get("versions", {}).get(k) for k in RUN_KEYS}}
     if (REPORTS / "sensitivity.json").exists():  # the committed study, as `report --sensitivity` attaches it
         from windrower_verify.sensitivity import attach
         doc = attach(doc, REPORTS / "sensitivity.json")

@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import json
 import math
-import platform
-from importlib import metadata
 from pathlib import Path
 from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping
@@ -19,6 +17,7 @@ import numpy as np
 
 from . import __version__
 from .config import Params, assumptions, config_hash
+from .environment import versions
 from . import catalogue
 from .analysis.loop_analysis import LoopResult, analyze_loop, worst_region
 
@@ -114,16 +113,6 @@ def loop_object(params: Params, name: str, *, robust: bool | None = None) -> dic
 def loops_result(params: Params, progress: Callable[[str], None] | None = None, *, variants: bool = True) -> dict:
     """The contract's loops; ``variants=False`` leaves out the other readings."""
     return loops_section(params, analyze_loops(params, progress, variants=variants))
-
-
-def versions() -> dict:
-    out = {"python": platform.python_version(), "windrower_verify": __version__}
-    for pkg in ("control", "sympy", "cvxpy", "clarabel", "numpy", "scipy", "matplotlib"):
-        try:
-            out[pkg] = metadata.version(pkg)
-        except metadata.PackageNotFoundError:
-            out[pkg] = None
-    return out
 
 
 def stability_sections(params: Params, *, scope: str = "full") -> tuple[dict, dict, dict]:

@@ -115,6 +115,37 @@ def locus_steps(loci, features, view: float) -> tuple[np.ndarray, np.ndarray]:
     return step, allowed
 
 
+#: Leading numerator coefficients below this fraction of the largest are the round-off of
+#: python-control's state-space to transfer-function conversion, not a zero: a loop whose
+#: delay is a whole number of samples has num = [2.7e-15, -3.7e-15, 4.7e-16, 3.09, -5.82, 2.74],
+#: whose three "zeros" at |z| ~ 1e5 are cube roots of noise (they moved from 1.9e5 to 1.05e5
+#: between two dependency sets and drew a marker 22000 px outside the figure).
+NEGLIGIBLE_COEFFICIENT = 1e-12
+
+
+def open_loop_polynomials(L) -> tuple[np.ndarray, np.ndarray]:
+    """(numerator, denominator) of a SISO loop in descending powers of z, each without
+    leading coefficients that are zero or negligible (:data:`NEGLIGIBLE_COEFFICIENT`,
+    relative to the polynomial's largest coefficient)."""
+    tf = ct.tf(L)
+
+    def trimmed(c):
+        c = np.atleast_1d(np.asarray(c, dtype=float))
+        scale = float(np.max(np.abs(c))) if c.size and np.all(np.isfinite(c)) else 0.0
+        k = 0
+        while k < c.size - 1 and abs(c[k]) <= NEGLIGIBLE_COEFFICIENT * scale:
+            k += 1
+        return c[k:]
+    return trimmed(tf.num[0][0]), trimmed(tf.den[0][0])
+
+
+def open_loop_zeros(L) -> np.ndarray:
+    """The finite zeros of a SISO loop: the roots of its trimmed numerator
+    (:func:`open_loop_polynomials`); zeros at infinity are not listed."""
+    num, _ = open_loop_polynomials(L)
+    return np.roots(num) if num.size > 1 else np.zeros(0, dtype=complex)
+
+
 def _branches(L):
     """``gains -> loci`` for the refinement passes: the roots of den + k num for a batch of
     gains from one stacked eigenvalue call (companion matrices, as ``numpy.roots`` builds
@@ -122,9 +153,7 @@ def _branches(L):
     to the nearest free branch of the previous gain).  The final locus is python-control's
     (``root_locus_map``); this only chooses where to insert gains, several times faster.
     None when the leading coefficient can vanish (a biproper loop): python-control then."""
-    tf = ct.tf(L)
-    num = np.trim_zeros(np.atleast_1d(np.asarray(tf.num[0][0], dtype=float)), "f")
-    den = np.trim_zeros(np.atleast_1d(np.asarray(tf.den[0][0], dtype=float)), "f")
+    num, den = open_loop_polynomials(L)
     n = den.size - 1
     if n < 1 or num.size > n or not np.all(np.isfinite(num)) or not np.all(np.isfinite(den)):
         return None
@@ -229,7 +258,7 @@ def locus(params: Params, name: str, n: int = 300, *, max_points: int = MAX_POIN
     top = max(top, 2 * model.gain)
     L = model.open_loop(1.0)
     tf = ct.tf(L)
-    ol_poles, ol_zeros = np.asarray(tf.poles()), np.asarray(tf.zeros())
+    ol_poles, ol_zeros = np.asarray(tf.poles()), np.asarray(open_loop_zeros(L), dtype=complex)
     design = np.asarray(model.char_poles())
     view = view_limit(ol_poles, ol_zeros, design)
     end = gain_top(L, top, ol_zeros, view)

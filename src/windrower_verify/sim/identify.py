@@ -3,7 +3,7 @@
 * :func:`step_delay`: time from a step of the input until the output has moved by a
   fraction (default 5 %) of its final change.
 * :func:`rls_forgetting`: recursive least squares with exponential forgetting
-  (Salgado et al. 1988 without the resetting) on the ARX form of a first-order model with
+  (Salgado et al. 1988 without the resetting), in square-root form on the ARX form of a first-order model with
   the delay found by the step test, at the velocity sample time Ts::
 
       v[k] = a v[k-1] + b u[k-1-d] + c        =>  tau = -Ts / ln a,  K = b / (1 - a)
@@ -56,21 +56,57 @@ def tangent_delay(t: np.ndarray, y: np.ndarray, t_step: float, t_end: float | No
 
 
 def rls_forgetting(phi: np.ndarray, y: np.ndarray, lam: float = 0.995, p0: float = 1e4) -> tuple[np.ndarray, np.ndarray]:
-    """RLS with forgetting factor ``lam``: returns (final theta, theta history (N, n))."""
+    """RLS with forgetting factor ``lam``: returns (final theta, theta history (N, n)).
+
+    The estimate is that of the textbook recursion (theta_0 = 0, P_0 = p0 I,
+    ``g = P f / (lam + f'P f)``, ``P <- (P - g f'P) / lam``), i.e. the minimiser of
+    ``sum_k lam^(N-k) (y_k - f_k theta)^2 + lam^N |theta|^2 / p0``, but computed in square-root
+    (QR) form: the information matrix is kept as R'R with R upper triangular and R theta = z;
+    each sample scales [R | z] by sqrt(lam) and is rotated in with Givens rotations
+    (Haykin, Adaptive Filter Theory, the QR-RLS algorithm).  The covariance form loses
+    digits on noise-free data, where the forgetting winds P up along the unexcited
+    directions: there the estimate depended on the BLAS kernel in its last three digits
+    (gain 5.8436 with OpenBLAS's Haswell kernel, 5.8402 with its Prescott kernel; 5.85 on the
+    machine that wrote the 0.2 report).  The square-root form is backward stable, and it is
+    written in plain float arithmetic (no BLAS call), so it gives the same bits on every
+    IEEE machine.
+    """
     phi = np.asarray(phi, float)
     y = np.asarray(y, float)
     n = phi.shape[1]
-    theta = np.zeros(n)
-    P = np.eye(n) * p0
+    r0 = 1.0 / math.sqrt(p0)
+    R = [[r0 if i == j else 0.0 for j in range(n)] for i in range(n)]
+    z = [0.0] * n
+    s = math.sqrt(lam)
     hist = np.zeros((len(y), n))
-    for k in range(len(y)):
-        f = phi[k]
-        Pf = P @ f
-        g = Pf / (lam + f @ Pf)
-        theta = theta + g * (y[k] - f @ theta)
-        P = (P - np.outer(g, Pf)) / lam
+    rows, ys = phi.tolist(), y.tolist()
+    for k in range(len(ys)):
+        f, e = list(rows[k]), ys[k]
+        for i in range(n):
+            Ri = R[i]
+            for j in range(i, n):
+                Ri[j] *= s
+            z[i] *= s
+        for i in range(n):
+            a, b = R[i][i], f[i]
+            if b == 0.0:
+                continue
+            h = math.hypot(a, b)
+            c, sn = a / h, b / h
+            Ri = R[i]
+            for j in range(i, n):
+                rij, fj = Ri[j], f[j]
+                Ri[j] = c * rij + sn * fj
+                f[j] = c * fj - sn * rij
+            z[i], e = c * z[i] + sn * e, c * e - sn * z[i]
+        theta = [0.0] * n
+        for i in range(n - 1, -1, -1):
+            acc = z[i]
+            for j in range(i + 1, n):
+                acc -= R[i][j] * theta[j]
+            theta[i] = acc / R[i][i]
         hist[k] = theta
-    return theta, hist
+    return (hist[-1].copy() if len(ys) else np.zeros(n)), hist
 
 
 def fit_first_order(u: np.ndarray, v: np.ndarray, ts: float, delay_samples: int,
