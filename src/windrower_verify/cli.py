@@ -93,7 +93,7 @@ def build_parser() -> argparse.ArgumentParser:
                  epilog="examples:\n  windrower-verify analyze --json results.json\n"
                         "  windrower-verify COMMAND --help",
                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    from . import __version__
+    from .version import __version__
     ap.add_argument("--version", action="version", version=f"windrower-verify {__version__}",
                     help="print the package version and exit")
     ap.add_argument("-q", "--quiet", action="store_true", default=False, help=_QUIET_HELP)

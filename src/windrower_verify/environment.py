@@ -21,7 +21,7 @@ import subprocess
 from importlib import metadata
 from pathlib import Path
 
-from . import __version__
+from .version import __version__
 
 #: The distributions whose version can change a number of the results (or a byte of the
 #: report): the numerical stack, the JIT compiler of the reference implementation and its

@@ -15,7 +15,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from . import __version__
+from .version import __version__
 from .config import Params, assumptions, config_hash
 from .environment import versions
 from . import catalogue

@@ -310,7 +310,7 @@ def run_sensitivity(params_path: str | None = None, overrides: Sequence[str] = (
     ``nominal`` gives the configuration's own items when they are known already
     (:func:`items_of` of its results document); ``evaluate(config_path, overrides,
     override)`` replaces the evaluation of one configuration (tests)."""
-    from . import __version__
+    from .version import __version__
     from .config import assumptions, config_hash
     say = progress or (lambda _m: None)
     spec = spec or load_spec()

@@ -12,6 +12,7 @@ prints, is :func:`windrower_verify.cli.cmd_gate`.
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import Mapping
 
@@ -94,3 +95,16 @@ def run_gate(params: Params | None, *, results: Mapping, config_path: str | Path
 
 from .outputs import (format_table, github_annotations, junit_xml, print_table,  # noqa: E402
                       summary_markdown, write_junit, write_results_json, write_summary)
+
+
+class _GateModule(type(sys.modules[__name__])):
+    """``windrower_verify.gate`` is this package and the API's function at once: once the
+    package is imported it shadows the function of the same name on ``windrower_verify``, so
+    the package itself is callable as :func:`windrower_verify.api.gate`."""
+
+    def __call__(self, results, *, policy=None):
+        from ..api import gate as _gate
+        return _gate(results, policy=policy)
+
+
+sys.modules[__name__].__class__ = _GateModule
