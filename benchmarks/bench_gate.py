@@ -1,6 +1,7 @@
 """Whole-process command times against processes that only import the commands' dependencies.
 
-gate_over_import   median wall time of ``windrower-verify gate`` on the shipped design
+gate_over_import   median wall time of ``windrower-verify gate`` on the shipped design, cold
+                   (no step cache)
                    (a fresh interpreter each time: ``python -m windrower_verify.cli gate``),
                    divided by the median wall time of a fresh interpreter that imports
                    exactly the modules the gate process had loaded when it finished (read
@@ -50,18 +51,26 @@ for n in names:
 """
 
 
-def _env() -> dict:
+def _env(cache_dir: str | None = None) -> dict:
+    """The processes' environment: no progress output, and no step cache (the cold figures)
+    unless ``cache_dir`` names one."""
     env = dict(os.environ)
     env["CI"] = "true"  # no progress output
     env.pop("GITHUB_ACTIONS", None)
     env.pop("GITHUB_STEP_SUMMARY", None)
+    if cache_dir is None:
+        env["WINDROWER_VERIFY_CACHE"] = "off"
+        env.pop("WINDROWER_VERIFY_CACHE_DIR", None)
+    else:
+        env.pop("WINDROWER_VERIFY_CACHE", None)
+        env["WINDROWER_VERIFY_CACHE_DIR"] = cache_dir
     return env
 
 
-def _run(code: str, *args: str) -> tuple[float, int]:
+def _run(code: str, *args: str, cache_dir: str | None = None) -> tuple[float, int]:
     t0 = time.perf_counter()
     p = subprocess.run([sys.executable, "-c", code, *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                       env=_env(), text=True)
+                       env=_env(cache_dir), text=True)
     dt = time.perf_counter() - t0
     if p.returncode not in (0, 1):
         raise RuntimeError(f"process failed with exit code {p.returncode}: {p.stderr[-2000:]}")

@@ -10,7 +10,8 @@ under ``"skipped"`` in the JSON); the exit code is then 1.
 The contract keys (shared/spec/interface.md): sweep_points_per_s,
 sweep_ratio_vs_python_control, sim_realtime_factor, batch_sim_seconds_per_s,
 lmi_exact_s, gate_over_import, montecarlo_sim_seconds_per_s, sweep_points_per_s_delay,
-exact_interval_worst_s, analyze_over_import, report_over_import, falsify_speedup_vs_random.
+exact_interval_worst_s, analyze_over_import, report_over_import, falsify_speedup_vs_random,
+help_cpu_s, gate_warm_one_key_over_import, sensitivity_study_cpu_s.
 """
 
 from __future__ import annotations
@@ -27,7 +28,8 @@ HERE = Path(__file__).resolve().parent
 CONTRACT_KEYS = ("sweep_points_per_s", "sweep_ratio_vs_python_control", "sim_realtime_factor",
                  "batch_sim_seconds_per_s", "lmi_exact_s", "gate_over_import",
                  "montecarlo_sim_seconds_per_s", "sweep_points_per_s_delay", "exact_interval_worst_s",
-                 "analyze_over_import", "report_over_import", "falsify_speedup_vs_random")
+                 "analyze_over_import", "report_over_import", "falsify_speedup_vs_random",
+                 "help_cpu_s", "gate_warm_one_key_over_import", "sensitivity_study_cpu_s")
 
 
 def _load(path: Path):

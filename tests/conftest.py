@@ -5,6 +5,8 @@ import pytest
 
 matplotlib.use("Agg")
 os.environ.setdefault("CI", "true")  # no progress output in tests
+# the commands compute every step in tests (the step cache is tested on its own, tests/test_cache.py)
+os.environ["WINDROWER_VERIFY_CACHE"] = "off"
 
 
 @pytest.fixture(scope="session")
@@ -75,3 +77,12 @@ def committed_render(tmp_path_factory, shipped_checked):
         extra["falsification.json"] = path.read_bytes()
     render_report(doc, out, extra_files=extra)
     return out
+
+
+@pytest.fixture(scope="session")
+def retuned_gate_document():
+    """The gate's results document (scope "gate") of the shipped design with
+    ``current.kpi = 12``, computed fresh once per session (the API and the cache tests)."""
+    from windrower_verify.config import load_config
+    from windrower_verify.results import build_results
+    return build_results(load_config(None, ("current.kpi=12",)), scope="gate")

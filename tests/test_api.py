@@ -62,12 +62,17 @@ def test_gate_over_results_is_the_gates(committed, shipped_checked):
     assert "GateReport(" in repr(report) and "<table>" in report._repr_html_()
 
 
-def test_analyze_through_the_api(shipped_results):
+def test_analyze_through_the_api(shipped_results, retuned_gate_document):
+    from windrower_verify.environment import RUN_KEYS
     r = wv.analyze(overrides={"current.kpi": 12.0}, scope="gate")  # as --set current.kpi=12
     assert r.loops["current"].gain == 12.0 and r.config["current"]["kpi"] == 12.0
     # the interval does not depend on the configured gain (Sec. 2.3, 0 < Kpi < 56)
     assert r.loops["current"].gain_interval == tuple(shipped_results["loops"]["current"]["gain_interval"])
-    assert r.loops["current"].poles != tuple(complex(*p) for p in shipped_results["loops"]["current"]["poles"])
+    # the API's document is the results builder's, member for member (the run's own keys aside)
+    doc = r.to_dict()
+    for d in (doc, retuned_gate_document):
+        d["versions"] = {k: v for k, v in d["versions"].items() if k not in RUN_KEYS}
+    assert doc == json.loads(json.dumps(retuned_gate_document))
 
 
 def test_bad_input_is_a_config_error(tmp_path):

@@ -117,6 +117,7 @@ def build_parser() -> argparse.ArgumentParser:
                                                   "for the same inputs)")
     _add_falsify_budget(p)
     _add_sensitivity(p)
+    _add_cache(p)
 
     p = _sub(sub, "claims", help="the claims ledger as a table",
              description="Decide every claim of spec/claims.toml (the paper's printed statements checked against "
@@ -164,6 +165,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--summary", metavar="PATH", help="write a Markdown summary (also appended to $GITHUB_STEP_SUMMARY)")
     p.add_argument("--json", metavar="PATH", help="write the results document with its checks")
     _add_falsify_budget(p)
+    _add_cache(p)
 
     p = _sub(sub, "report", help="the stability report: index.html, report.md, results.json, figures/",
              description="Build the results document (every analysis, once), run the gate's checks over it and "
@@ -178,6 +180,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_falsify_budget(p)
     _add_sensitivity(p)
     _add_falsification(p)
+    _add_cache(p)
     p.add_argument("--out", metavar="DIR", default="reports", help="output folder (default: reports)")
 
     from .sim import SCENARIOS
@@ -276,6 +279,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--key", metavar="KEY", action="append", default=None,
                    help="perturb only this assumption (repeatable; default: every assumption)")
     _scheduler(p)
+    _add_cache(p)
     return ap
 
 
@@ -290,6 +294,34 @@ def _add_sensitivity(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sensitivity", metavar="FILE.json", default=None,
                    help="put a `sensitivity --out` document into the results (the report shows its table; "
                         "it is marked stale when computed for another configuration)")
+
+
+def _add_cache(p: argparse.ArgumentParser) -> None:
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--cache-dir", metavar="DIR", default=None,
+                   help="keep each analysis step's result here, keyed by the config keys it read, the code and "
+                        "the environment (default: $WINDROWER_VERIFY_CACHE_DIR, else the user cache directory, "
+                        "~/.cache/windrower_verify); a step whose keys kept their values is not computed again")
+    g.add_argument("--no-cache", action="store_true", help="compute every step (and keep nothing)")
+
+
+def _cache(args):
+    """The step cache the options ask for (None: none); ``WINDROWER_VERIFY_CACHE=off`` switches
+    the default off (the tests do)."""
+    import os
+    if getattr(args, "no_cache", False):
+        return None
+    directory = getattr(args, "cache_dir", None)
+    if directory is None and os.environ.get("WINDROWER_VERIFY_CACHE", "").lower() in ("off", "0", "no", "false"):
+        return None
+    from .cache import StepCache
+    if directory is not None:
+        d = Path(directory)
+        if d.exists() and not d.is_dir():
+            raise UsageError(f"--cache-dir {directory}: not a directory")
+        if not d.exists() and not d.parent.is_dir():
+            raise UsageError(f"--cache-dir {directory}: its parent directory {d.parent} does not exist")
+    return StepCache(directory)
 
 
 def _params(args):
@@ -333,7 +365,7 @@ def cmd_analyze(args) -> int:
     if args.sensitivity:  # read and checked before the work, not after
         from .sensitivity import load_sensitivity
         load_sensitivity(args.sensitivity)
-    doc = build_results(params, progress=stage, falsify_budget=_falsify_budget(args))
+    doc = build_results(params, progress=stage, falsify_budget=_falsify_budget(args), cache=_cache(args))
     if args.sensitivity:
         from .sensitivity import attach
         doc = attach(doc, args.sensitivity)
@@ -415,7 +447,7 @@ def cmd_gate(args) -> int:
     budget = _falsify_budget(args)
     stage("results " + ("(every analysis, for the baseline)" if baseline is not None else "(what the gate checks)"))
     results = build_results(params, scope="full" if baseline is not None else "gate", falsify_budget=budget,
-                            progress=stage)
+                            progress=stage, cache=_cache(args))
     replay_file = None
     if budget is not None:
         from .falsify.replay import write_counterexamples
@@ -472,13 +504,13 @@ def cmd_report(args) -> int:
         raise UsageError("report: --falsification FILE and --falsify-budget N both give the falsification "
                          "section; choose one")
     return run_report(_params(args), args.out, falsify_budget=_falsify_budget(args), sensitivity=args.sensitivity,
-                      falsification=args.falsification)
+                      falsification=args.falsification, cache=_cache(args))
 
 
 def cmd_sensitivity(args) -> int:
     from .sensitivity import cmd_sensitivity as run_sensitivity
     return run_sensitivity(getattr(args, "config", None), tuple(args.set or ()), args.out, args.scheduler,
-                           keys=args.key, progress=stage)
+                           keys=args.key, progress=stage, cache=_cache(args))
 
 
 def _scenarios() -> dict:

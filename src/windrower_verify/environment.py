@@ -99,15 +99,19 @@ def git_commit(start: Path | None = None) -> tuple[str | None, bool | None]:
     return commit, (None if status is None else bool(status))
 
 
-def versions() -> dict:
-    """The ``versions`` object of the results document."""
-    commit, dirty = git_commit()
-    out: dict = {"python": platform.python_version(), "windrower_verify": __version__,
-                 "machine": platform.machine() or None, "blas": blas(),
-                 "git_commit": commit, "git_dirty": dirty}
+def environment_versions() -> dict:
+    """What of ``versions`` names the environment: Python, the machine, the BLAS and every
+    package of :data:`PACKAGES` (no git, no tool version)."""
+    out: dict = {"python": platform.python_version(), "machine": platform.machine() or None, "blas": blas()}
     for pkg in PACKAGES:
         out[pkg] = package_version(pkg)
     return out
+
+
+def versions() -> dict:
+    """The ``versions`` object of the results document."""
+    commit, dirty = git_commit()
+    return {"windrower_verify": __version__, "git_commit": commit, "git_dirty": dirty, **environment_versions()}
 
 
 def fingerprint(versions_obj: dict) -> dict:

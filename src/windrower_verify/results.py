@@ -17,6 +17,7 @@ import numpy as np
 
 from .version import __version__
 from .config import Params, assumptions, config_hash
+from .cache import StepCache, run_step
 from .environment import versions
 from . import catalogue
 from .analysis.loop_analysis import LoopResult, analyze_loop, worst_region
@@ -43,11 +44,16 @@ def _pair(z: complex) -> list:
     return [_num(z.real), _num(z.imag if abs(z.imag) > 1e-14 else 0.0)]
 
 
+def _analyze_entry(params: Params, name: str) -> LoopResult:
+    return analyze_loop(params, catalogue.get(name))
+
+
 def analyze_loops(params: Params, progress: Callable[[str], None] | None = None, *,
-                  variants: bool = True) -> dict[str, LoopResult]:
+                  variants: bool = True, cache: StepCache | None = None) -> dict[str, LoopResult]:
     """Every catalogue loop that exists for this configuration, analysed once:
     ``{name: LoopResult}``; branch objects (the worst region) under ``cylinder.branchN``.
-    ``variants=False`` keeps the gated entries only (the gate's scope)."""
+    ``variants=False`` keeps the gated entries only (the gate's scope); ``cache`` keeps each
+    entry's analysis (:mod:`windrower_verify.cache`)."""
     say = progress or (lambda _msg: None)
     out: dict[str, LoopResult] = {}
     for e in catalogue.active(params):
@@ -55,7 +61,7 @@ def analyze_loops(params: Params, progress: Callable[[str], None] | None = None,
             continue
         say(e.label)
         try:
-            out[e.name] = analyze_loop(params, e)
+            out[e.name] = run_step(cache, f"loop:{e.name}", params, _analyze_entry, e.name)
         except NUMERIC_ERRORS as exc:
             out[e.name] = LoopFailure(e.name, e.gain_key, float(params.get_path(e.gain_key)),
                                       f"{type(exc).__name__}: {exc}")
@@ -110,9 +116,10 @@ def loop_object(params: Params, name: str, *, robust: bool | None = None) -> dic
     return _clean(analyze_loop(params, catalogue.get(name), robust=robust).to_dict())
 
 
-def loops_result(params: Params, progress: Callable[[str], None] | None = None, *, variants: bool = True) -> dict:
+def loops_result(params: Params, progress: Callable[[str], None] | None = None, *, variants: bool = True,
+                 cache: StepCache | None = None) -> dict:
     """The contract's loops; ``variants=False`` leaves out the other readings."""
-    return loops_section(params, analyze_loops(params, progress, variants=variants))
+    return loops_section(params, analyze_loops(params, progress, variants=variants, cache=cache))
 
 
 def stability_sections(params: Params, *, scope: str = "full") -> tuple[dict, dict, dict]:
@@ -147,13 +154,16 @@ SCOPES = ("full", "gate", "verdicts")
 
 
 def build_results(params: Params, *, progress: Callable[[str], None] | None = None, scope: str = "full",
-                  falsify_budget: int | None = None, falsify_seed: int = 0) -> dict:
+                  falsify_budget: int | None = None, falsify_seed: int = 0, cache: StepCache | None = None) -> dict:
     """Every analysis of the suite on one parameter tree.
 
     ``scope="gate"`` leaves out what the gate does not check (the claims ledger, the
     per-region arguments, the velocity saturation study, the LMI's side studies);
     ``scope="verdicts"`` keeps every analysis and the claims ledger but leaves out the
     Monte-Carlo campaign and the figure data; the document says which in ``scope``.
+    ``cache`` (:class:`~windrower_verify.cache.StepCache`) keeps each step's result by the
+    keys it read: a step whose keys kept their values is not computed again (the document
+    is the same, byte for byte).
     """
     if scope not in SCOPES:
         raise ValueError(f"scope must be one of {SCOPES}, not {scope!r}")
@@ -168,16 +178,17 @@ def build_results(params: Params, *, progress: Callable[[str], None] | None = No
         "versions": versions(),
         "scope": scope,
     }
-    doc["loops"] = loops_result(params, say, variants=scope != "gate")
+    doc["loops"] = loops_result(params, say, variants=scope != "gate", cache=cache)
     say("valve regions and switched-system LMI")
-    doc["regions"], doc["lmi"], sat = stability_sections(params, scope="gate" if scope == "gate" else "full")
+    doc["regions"], doc["lmi"], sat = run_step(cache, "stability_sections", params, stability_sections,
+                                               scope="gate" if scope == "gate" else "full")
     if sat:
         doc["loops"]["velocity"]["saturation"] = sat
     say("reference implementation: validation runs")
-    doc["validation"] = validation(params)
+    doc["validation"] = run_step(cache, "validation", params, validation)
     from .validation import cascade_responses
     try:
-        doc["cascade"] = cascade_responses(params)
+        doc["cascade"] = run_step(cache, "cascade_responses", params, cascade_responses)
     except NUMERIC_ERRORS as exc:
         doc["cascade"] = {"error": f"{type(exc).__name__}: {exc}"}
     if falsify_budget is not None:
@@ -186,14 +197,17 @@ def build_results(params: Params, *, progress: Callable[[str], None] | None = No
         doc["falsification"] = falsification_section(params, [], int(falsify_budget), int(falsify_seed))
     if scope == "full":
         say("Monte-Carlo robustness of the reference implementation")
-        doc["robustness"] = robustness(params)
+        doc["robustness"] = run_step(cache, "robustness", params, robustness)
         from .figure_data import figure_data
         say("figure data")
-        doc["figure_data"] = figure_data(params, doc["loops"], progress=say)
+        doc["figure_data"] = run_step(cache, "figure_data", params,
+                                      lambda p, loops: figure_data(p, loops, progress=say), doc["loops"])
     if scope != "gate":
         say("claims ledger")
-        doc["claims"] = claims_mod.decide(params, regions=doc["regions"], lmi=doc["lmi"],
-                                          falsification=doc.get("falsification"))
+        doc["claims"] = run_step(cache, "claims", params,
+                                 lambda p, regions, lmi, falsification: claims_mod.decide(
+                                     p, regions=regions, lmi=lmi, falsification=falsification),
+                                 doc["regions"], doc["lmi"], doc.get("falsification"))
     else:
         doc["claims"] = []
     doc["checks"] = []

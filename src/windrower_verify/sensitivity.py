@@ -21,6 +21,8 @@ round.  The result is the same in either case.
 from __future__ import annotations
 
 import contextlib
+import functools
+import time
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -186,22 +188,25 @@ def items_of(results: Mapping) -> dict[str, str]:
     return items
 
 
-def decide_items(params: Params) -> dict[str, str]:
+def decide_items(params: Params, cache_dir: str | None = None) -> dict[str, str]:
     """The claim verdicts and gate check statuses of one configuration (every analysis
-    the claims and the gate read; no Monte-Carlo campaign, no figure data)."""
+    the claims and the gate read; no Monte-Carlo campaign, no figure data); with
+    ``cache_dir``, the analysis steps whose keys the perturbation did not reach are read
+    from the step cache (:mod:`windrower_verify.cache`)."""
+    from .cache import StepCache
     from .gate import run_gate
     from .results import build_results
-    doc = build_results(params, scope="verdicts")
+    doc = build_results(params, scope="verdicts", cache=StepCache(cache_dir) if cache_dir else None)
     return items_of(run_gate(params, results=doc).results_with_checks())
 
 
-def _evaluate(config_path: str | None, base: tuple, override: str | None) -> dict:
+def _evaluate(config_path: str | None, base: tuple, override: str | None, cache_dir: str | None = None) -> dict:
     """One configuration's items, or ``{"__error__": message}`` when it is not valid."""
     try:
         params = load_config(config_path, tuple(base) + ((override,) if override else ()))
     except ConfigError as exc:
         return {"__error__": str(exc)}
-    return decide_items(params)
+    return decide_items(params, cache_dir)
 
 
 def _valid(config_path: str | None, base: tuple, override: str) -> str | None:
@@ -271,15 +276,24 @@ class _Runner:
     """Evaluates batches of overrides, locally or on one Dask client kept for every round
     (:func:`windrower_verify.scaleout.dask_client`); counts the evaluations."""
 
-    def __init__(self, config_path: str | None, base: tuple, client=None, evaluate: Callable | None = None):
+    def __init__(self, config_path: str | None, base: tuple, client=None, evaluate: Callable | None = None,
+                 cache_dir: str | None = None, progress: Callable[[str], None] | None = None):
         self.config_path, self.base, self.n = config_path, tuple(base), 0
-        self.evaluate = evaluate or _evaluate
+        self.evaluate = evaluate or functools.partial(_evaluate, cache_dir=cache_dir)
         self.client = client
+        self.say = progress or (lambda _m: None)
 
     def run(self, overrides: list[str | None]) -> list[dict]:
         self.n += len(overrides)
         if self.client is None:
-            return [self.evaluate(self.config_path, self.base, o) for o in overrides]
+            out, t0 = [], time.process_time()
+            for i, o in enumerate(overrides):
+                out.append(self.evaluate(self.config_path, self.base, o))
+                spent = time.process_time() - t0
+                left = spent / (i + 1) * (len(overrides) - i - 1)
+                self.say(f"configuration {i + 1}/{len(overrides)} of this round ({o or 'nominal'}): "
+                         f"{spent:.0f} CPU-s so far, about {left:.0f} CPU-s left in the round")
+            return out
         from .scaleout import run_chunks
         return run_chunks(self.client, self.evaluate, [(self.config_path, self.base, o) for o in overrides])
 
@@ -303,13 +317,15 @@ def _valid_end(config_path, base, p: Perturbation, end: Any) -> tuple[Any, str |
 def run_sensitivity(params_path: str | None = None, overrides: Sequence[str] = (), *, keys: Sequence[str] | None = None,
                     spec: SensitivitySpec | None = None, scheduler=None,
                     progress: Callable[[str], None] | None = None, nominal: Mapping[str, str] | None = None,
-                    evaluate: Callable | None = None) -> SensitivityResult:
+                    evaluate: Callable | None = None, cache_dir: str | None = None) -> SensitivityResult:
     """Perturb each assumption (or only ``keys``) of the configuration ``params_path`` +
     ``overrides`` and bracket where each claim verdict or gate check flips.
 
     ``nominal`` gives the configuration's own items when they are known already
     (:func:`items_of` of its results document); ``evaluate(config_path, overrides,
-    override)`` replaces the evaluation of one configuration (tests)."""
+    override)`` replaces the evaluation of one configuration (tests); ``cache_dir`` keeps the
+    analysis steps a perturbation does not reach (:mod:`windrower_verify.cache`), so each
+    configuration recomputes only what its key changes."""
     from .version import __version__
     from .config import assumptions, config_hash
     say = progress or (lambda _m: None)
@@ -326,7 +342,7 @@ def run_sensitivity(params_path: str | None = None, overrides: Sequence[str] = (
         if scheduler is not None:
             from .scaleout import dask_client
             client = stack.enter_context(dask_client(scheduler))
-        runner = _Runner(params_path, base, client, evaluate)
+        runner = _Runner(params_path, base, client, evaluate, cache_dir, say)
         say(f"nominal configuration and {sum(len(p.ends()) for p in perts)} perturbed ends of {len(perts)} assumptions")
         plan: list[tuple[Perturbation, str, Any, str | None]] = []
         for p in perts:
@@ -516,13 +532,14 @@ def format_table(doc: Mapping) -> str:
 
 
 def cmd_sensitivity(config: str | None, overrides: Sequence[str], out: str | None, scheduler, *,
-                    keys: Sequence[str] | None = None, progress=None, stdout=None) -> int:
+                    keys: Sequence[str] | None = None, progress=None, stdout=None, cache=None) -> int:
     import sys
     from .outputs import atomic_write_text, check_output_path
     from .results import dumps
     if out:
         check_output_path(out, suffixes=(".json",), what="--out")
-    res = run_sensitivity(config, overrides, keys=keys, scheduler=scheduler, progress=progress).to_dict()
+    res = run_sensitivity(config, overrides, keys=keys, scheduler=scheduler, progress=progress,
+                          cache_dir=str(cache.directory) if cache is not None else None).to_dict()
     if out:
         atomic_write_text(Path(out), dumps(res), what="--out")
     (stdout or sys.stdout).write(format_table(res))

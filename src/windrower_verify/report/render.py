@@ -805,7 +805,7 @@ def render_report(results: Mapping, out_dir, *, progress=None, extra_files: Mapp
 
 
 def cmd_report(params, out_dir, *, pinned_versions: dict | None = None, falsify_budget: int | None = None,
-               sensitivity=None, falsification=None) -> int:
+               sensitivity=None, falsification=None, cache=None) -> int:
     """``windrower-verify report``: the results document (every analysis, once), the gate's
     checks over it, then the report drawn from it; 0 when written.
 
@@ -827,7 +827,7 @@ def cmd_report(params, out_dir, *, pinned_versions: dict | None = None, falsify_
         extra[FALSIFICATION_FILE] = Path(falsification).read_bytes()
     from ..progress import stage
     stage("results (every analysis)")
-    results = build_results(params, progress=stage, falsify_budget=falsify_budget)
+    results = build_results(params, progress=stage, falsify_budget=falsify_budget, cache=cache)
     if pinned_versions is not None:
         results["versions"] = dict(pinned_versions)
     if sensitivity is not None:

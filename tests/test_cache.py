@@ -1,0 +1,104 @@
+"""The step cache (windrower_verify.cache): a cached result is the fresh one, byte for byte;
+a step is recomputed exactly when a key it read, the code or the environment changes."""
+
+import json
+
+import pytest
+
+from windrower_verify import cache as cache_mod
+from windrower_verify.cache import StepCache, TracedParams, Tracer
+from windrower_verify.config import default_params, load_config
+from windrower_verify.results import build_results, dumps
+
+
+def test_tracing_records_what_a_step_reads(params):
+    t = Tracer()
+    tp = TracedParams(params, t)
+    assert tp.current.kpi == params.current.kpi
+    _ = tp["cylinder"]["branch1"].kcp
+    assert set(t.reads) == {"current.kpi", "cylinder.branch1.kcp"}
+    t2 = Tracer()
+    TracedParams(params, t2).velocity.to_dict()  # a section read whole
+    assert "velocity.kp" in t2.reads and all(k.startswith("velocity.") for k in t2.reads)
+
+
+def test_a_derived_tree_records_the_keys_it_was_derived_from(params):
+    t = Tracer()
+    tp = TracedParams(params, t)
+    q = tp.with_overrides({"current.kpi": 2.0 * tp.current.kpi})
+    assert q.current.kpi == 2.0 * params.current.kpi
+    assert q.current.zero == params.current.zero
+    # the overridden key itself is not a dependency (its value came from current.kpi, read),
+    # the unchanged one read through the derived tree is
+    assert "current.zero" in t.reads and t.reads["current.kpi"] == json.dumps(params.current.kpi)
+
+
+def _square_gain(p, factor):
+    return {"value": p.current.kpi * factor}
+
+
+def test_hits_misses_and_invalidation(tmp_path, params, monkeypatch):
+    c = StepCache(tmp_path)
+    assert c.run("s", params, _square_gain, 2.0) == {"value": params.current.kpi * 2.0}
+    assert c.run("s", params, _square_gain, 2.0) == {"value": params.current.kpi * 2.0}
+    assert c.stats.misses == ["s"] and c.stats.hits == ["s"]
+    # a key the step did not read: still a hit
+    assert c.run("s", params.with_overrides({"velocity.kp": 0.2}), _square_gain, 2.0)
+    assert c.stats.hits == ["s", "s"]
+    # a key it read, another argument: recomputed
+    c.run("s", params.with_overrides({"current.kpi": 12.0}), _square_gain, 2.0)
+    c.run("s", params, _square_gain, 3.0)
+    assert c.stats.misses == ["s", "s", "s"]
+    # another code version or environment: recomputed
+    monkeypatch.setattr(cache_mod, "_CODE_VERSION", "another code version")
+    c.run("s", params, _square_gain, 2.0)
+    monkeypatch.setattr(cache_mod, "_ENVIRONMENT", "another environment")
+    c.run("s", params, _square_gain, 2.0)
+    assert c.stats.misses == ["s"] * 5
+
+
+def test_an_unreadable_entry_is_a_miss(tmp_path, params):
+    c = StepCache(tmp_path)
+    c.run("s", params, _square_gain, 2.0)
+    for f in tmp_path.rglob("value-*.pickle"):
+        f.write_bytes(b"not a pickle")
+    assert c.run("s", params, _square_gain, 2.0) == {"value": params.current.kpi * 2.0}
+    assert c.stats.misses == ["s", "s"]
+
+
+def test_arguments_must_be_data(tmp_path, params):
+    with pytest.raises(TypeError, match="must be data"):
+        StepCache(tmp_path).run("s", params, lambda p, f: 0, object())
+
+
+@pytest.fixture(scope="module")
+def gate_documents(tmp_path_factory, retuned_gate_document):
+    """The gate's document of the shipped design computed fresh (with a cold cache) and
+    again (warm), and of a one-key retune computed warm and fresh."""
+    d = tmp_path_factory.mktemp("cache")
+    base, retuned = default_params(), load_config(None, ("current.kpi=12",))
+    cold = StepCache(d)
+    docs = {"cold": dumps(build_results(base, scope="gate", cache=cold))}
+    warm = StepCache(d)
+    docs["warm"] = dumps(build_results(base, scope="gate", cache=warm))
+    one = StepCache(d)
+    docs["one_key_warm"] = dumps(build_results(retuned, scope="gate", cache=one))
+    docs["one_key_fresh"] = dumps(retuned_gate_document)
+    return docs, cold.stats, warm.stats, one.stats
+
+
+def test_cached_documents_are_byte_identical(gate_documents):
+    docs, cold, warm, one = gate_documents
+    assert not cold.hits and len(cold.misses) >= 13  # every step: the ten gated loops, LMI, validation, cascade
+    assert docs["warm"] == docs["cold"] and sorted(warm.hits) == sorted(cold.misses) and not warm.misses
+    assert docs["one_key_warm"] == docs["one_key_fresh"]
+
+
+def test_a_one_key_change_recomputes_only_the_steps_it_reaches(gate_documents):
+    _, cold, _, one = gate_documents
+    # current.kpi enters the current loops and the cascade runs, not the cylinder or velocity
+    # loops (their models take the current loop as ideal) nor the switched-system LMI
+    assert "loop:current" in one.misses and "loop:current.with_filter" in one.misses
+    assert "validation" in one.misses
+    assert not any(s.startswith(("loop:cylinder", "loop:velocity")) for s in one.misses)
+    assert "stability_sections" in one.hits
