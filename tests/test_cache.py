@@ -8,7 +8,13 @@ import pytest
 from windrower_verify import cache as cache_mod
 from windrower_verify.cache import StepCache, TracedParams, Tracer
 from windrower_verify.config import default_params, load_config
+from windrower_verify.environment import RUN_KEYS
 from windrower_verify.results import build_results, dumps
+
+
+def _doc_bytes(doc):
+    """The document's bytes less the run's own keys (the commit may move during a session)."""
+    return dumps({**doc, "versions": {k: v for k, v in doc["versions"].items() if k not in RUN_KEYS}})
 
 
 def test_tracing_records_what_a_step_reads(params):
@@ -78,12 +84,12 @@ def gate_documents(tmp_path_factory, retuned_gate_document):
     d = tmp_path_factory.mktemp("cache")
     base, retuned = default_params(), load_config(None, ("current.kpi=12",))
     cold = StepCache(d)
-    docs = {"cold": dumps(build_results(base, scope="gate", cache=cold))}
+    docs = {"cold": _doc_bytes(build_results(base, scope="gate", cache=cold))}
     warm = StepCache(d)
-    docs["warm"] = dumps(build_results(base, scope="gate", cache=warm))
+    docs["warm"] = _doc_bytes(build_results(base, scope="gate", cache=warm))
     one = StepCache(d)
-    docs["one_key_warm"] = dumps(build_results(retuned, scope="gate", cache=one))
-    docs["one_key_fresh"] = dumps(retuned_gate_document)
+    docs["one_key_warm"] = _doc_bytes(build_results(retuned, scope="gate", cache=one))
+    docs["one_key_fresh"] = _doc_bytes(retuned_gate_document)
     return docs, cold.stats, warm.stats, one.stats
 
 

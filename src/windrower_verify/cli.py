@@ -392,13 +392,13 @@ def cmd_rlocus(args) -> int:
     """One root-locus figure; the cylinder loop without ``--region`` draws every region the
     branch drives overlaid (Fig. 10: regions 1A and 1B)."""
     from . import catalogue
-    from .analysis.rootlocus import plot_root_loci, plot_root_locus
 
     from .outputs import atomic_path, check_output_path
 
     params = _params(args)
     out = check_output_path(args.out, suffixes=(".svg", ".png"), what="--out")
     name = _loop_name("rlocus", params, args)
+    from .analysis.rootlocus import plot_root_loci, plot_root_locus  # after the usage checks: heavy
     entry = catalogue.get(name)
     sides = catalogue.BRANCH_REGIONS.get(entry.branch, ()) if entry.family == "cylinder" else ()
     if args.region is None and entry.variant is None and entry.base is None and len(sides) > 1:
@@ -687,10 +687,10 @@ LONG_COMMANDS = ("analyze", "report", "gate", "sweep", "montecarlo", "falsify", 
 
 def main(argv: list[str] | None = None) -> int:
     import warnings
-    from scipy.signal import BadCoefficients
     # python-control's ss->tf of the filter loop leaves a ~1e-17 leading numerator
-    # coefficient; scipy's warning about it says nothing actionable to a user
-    warnings.filterwarnings("ignore", category=BadCoefficients)
+    # coefficient; scipy's warning about it says nothing actionable to a user (matched by its
+    # text, so that parsing and --help import no scipy)
+    warnings.filterwarnings("ignore", message="Badly conditioned filter coefficients")
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser()
     try:

@@ -184,7 +184,10 @@ def build_results(params: Params, *, progress: Callable[[str], None] | None = No
                                                scope="gate" if scope == "gate" else "full")
     if sat:
         doc["loops"]["velocity"]["saturation"] = sat
-    say("reference implementation: validation runs")
+    from .sim._jit import cold_cache
+    say("reference implementation: validation runs" + (
+        " (numba compiles the implementation on this first run, about a minute of CPU; it is cached afterwards)"
+        if cold_cache() else ""))
     doc["validation"] = run_step(cache, "validation", params, validation)
     from .validation import cascade_responses
     try:

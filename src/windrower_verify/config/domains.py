@@ -31,10 +31,20 @@ from typing import Any, Callable, Iterator, Mapping
 
 from .errors import ConfigError
 
-try:
-    from numpy import bool_ as np_bool
-except ImportError:  # pragma: no cover - numpy is a dependency
-    np_bool = bool
+
+
+def _is_bool(v: Any) -> bool:
+    """A Python or numpy boolean (numpy's recognised without importing numpy: the command
+    line parses and checks its configuration before any heavy import)."""
+    t = type(v)
+    return isinstance(v, bool) or (t.__name__ == "bool_" and t.__module__ == "numpy")
+
+
+def __getattr__(name: str):
+    if name == "np_bool":  # numpy's boolean, for modules that import numpy anyway
+        from numpy import bool_
+        return bool_
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 # --------------------------------------------------------------------------- limits
 
@@ -349,7 +359,7 @@ DOMAINS: Mapping[str, Domain] = dict(sorted(_DECLARED.items()))
 
 def _is_number(v: Any) -> bool:
     """A real number (Python's or numpy's), not a boolean."""
-    return isinstance(v, numbers.Real) and not isinstance(v, (bool, np_bool))
+    return isinstance(v, numbers.Real) and not _is_bool(v)
 
 
 def _found(v: Any) -> str:
@@ -391,7 +401,7 @@ def check_value(key: str, value: Any, d: Domain | None = None) -> Any:
     """
     d = d or DOMAINS[key]
     if d.kind == BOOLEAN:
-        if not isinstance(value, (bool, np_bool)):
+        if not _is_bool(value):
             raise ValueError(f"expected a boolean (true or false), found {_found(value)}")
         return bool(value)
     if d.kind == CHOICE:
@@ -424,7 +434,7 @@ def check_value(key: str, value: Any, d: Domain | None = None) -> Any:
             out.append(x)
         return out
     if d.kind == INTEGER:
-        if isinstance(value, (bool, np_bool)) or not isinstance(value, numbers.Integral):
+        if _is_bool(value) or not isinstance(value, numbers.Integral):
             raise ValueError(f"expected an integer in {_bound_text(d)} (integers are written without a "
                              f"decimal point), found {_found(value)}")
         if not d.contains(value):

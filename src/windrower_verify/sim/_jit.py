@@ -39,3 +39,18 @@ except ImportError:  # pragma: no cover
     njit_simd = njit
     njit_simd_inline = njit
     prange = range
+
+
+def cold_cache() -> bool:
+    """Whether numba has no compiled functions of this package cached yet (the first run
+    after an install compiles them, about a minute of CPU; later runs load them): an
+    index file (``*.nbi``) in ``$NUMBA_CACHE_DIR`` or beside the sources."""
+    if not HAVE_NUMBA:
+        return False
+    import glob
+    import os
+    here = os.path.dirname(os.path.abspath(__file__))
+    places = [os.path.join(here, "__pycache__")]
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        places.append(os.environ["NUMBA_CACHE_DIR"])
+    return not any(glob.glob(os.path.join(p, "**", "*.nbi"), recursive=True) for p in places)
