@@ -97,8 +97,9 @@ def test_public_names_have_numpydoc_docstrings():
             assert "Parameters\n----------" in doc and "Returns\n-------" in doc, name
             for p in params:
                 assert p in doc, f"{name}: parameter {p!r} undocumented"
-    for name in ("analyze", "load_results", "gate"):
+    for name in ("analyze", "load_results"):
         assert inspect.getdoc(getattr(wv, name)), name
+    assert callable(wv.gate) and inspect.getdoc(wv.gate)
 
 
 def test_the_example_script_runs(capsys):

@@ -18,13 +18,12 @@ def load_results(path):
     return _load(path)
 
 
-def gate(results, *, policy=None):
-    """The gate's checks over a Results: :func:`windrower_verify.api.gate`."""
-    from .api import gate as _gate
-    return _gate(results, policy=policy)
-
-
 def __getattr__(name):
+    # ``windrower_verify.gate`` is the gate package, callable as the API's function
+    # (``wv.gate(results, policy=None)``: windrower_verify.gate._GateModule)
+    if name == "gate":
+        import importlib
+        return importlib.import_module(".gate", __name__)
     # the record types, loaded with the API on first use (``import windrower_verify`` stays
     # light: the command line's --help must not import the numerical stack)
     if name in ("Results", "LoopRecord", "GateReport", "CheckRecord"):
