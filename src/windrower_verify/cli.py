@@ -8,6 +8,7 @@ Exit codes: 0 done (gate: all checks passed), 1 gate check failed or inconclusiv
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 import textwrap
@@ -28,6 +29,55 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(f"{self.prog}: {message}")
 
 
+def _in_domain(option: str):
+    """argparse ``type=``: the option's value checked against its declared domain
+    (:data:`windrower_verify.config.domains.ARGUMENTS`)."""
+    def parse(text: str):
+        from .config import domains as D
+        try:
+            return D.check_argument(option, text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+    parse.__name__ = option.lstrip("-").replace("-", "_")
+    parse.domain_option = option          # the fuzz harness finds the option's domain here
+    return parse
+
+
+def _path_arg(text: str) -> str:
+    """argparse ``type=`` of every file or directory option: a non-empty name (what it may
+    be is checked by the command before any work: an input is read by
+    :func:`~windrower_verify.config.read_input_text`, an output by :mod:`windrower_verify.outputs`)."""
+    if not text or not text.strip():
+        raise argparse.ArgumentTypeError("expected a path, found an empty string")
+    if "\0" in text:
+        raise argparse.ArgumentTypeError("expected a path, found a NUL character in it")
+    if len(text) > 4096:
+        raise argparse.ArgumentTypeError(f"expected a path of at most 4096 characters, found {len(text)}")
+    return text
+
+
+def _scheduler_arg(text: str) -> str:
+    """argparse ``type=`` of ``--scheduler``: 'local' or an address, with the optional
+    dependency installed (else the install hint)."""
+    import importlib.util
+    from .config import domains as D
+    from .scaleout import ADDRESS_PREFIXES
+    if text != "local" and not text.startswith(ADDRESS_PREFIXES):
+        shown = text if len(text) <= 60 else text[:57] + "..."
+        raise argparse.ArgumentTypeError(f"expected 'local' or an address like 'tcp://host:8786', found {shown!r}")
+    module, hint = D.OPTIONAL["--scheduler"]
+    try:
+        found = importlib.util.find_spec(module) is not None
+    except (ImportError, ValueError):
+        found = False
+    if not found:
+        raise argparse.ArgumentTypeError(f"needs the optional dependency {module!r}, which is not installed: {hint}")
+    return text
+
+
+_path_arg.path_option = True
+_scheduler_arg.scheduler_option = True
+
 _QUIET_HELP = "no progress on stderr (stage lines or the progress bar); stdout and the output files are unchanged"
 
 
@@ -43,13 +93,13 @@ def _sub(sub, name: str, *, help: str, description: str, examples: str) -> argpa
 
 def _add_config(p: argparse.ArgumentParser, positional: bool = False) -> None:
     if not positional:
-        p.add_argument("--config", metavar="FILE", help="TOML file merged over the shipped paper design")
+        p.add_argument("--config", metavar="FILE", type=_path_arg, help="TOML file merged over the shipped paper design")
     p.add_argument("--set", metavar="KEY=VALUE", action="append", default=[],
                    help="override one config key by its dotted name, e.g. current.kpi=12 (repeatable)")
 
 
 def _add_falsify_budget(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--falsify-budget", metavar="N", type=int, default=None,
+    p.add_argument("--falsify-budget", metavar="N", type=_in_domain("--falsify-budget"), default=None,
                    help="also search the reference cascade for violations of each requirement of "
                         "spec/requirements.toml (N simulations each, seed 0); the results get a falsification "
                         "section and the claims VEL-SIM and VEL-FIELD cite it")
@@ -81,7 +131,7 @@ def _add_loop_options(p: argparse.ArgumentParser) -> None:
 
 
 def _scheduler(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--scheduler", metavar="ADDR", default=None,
+    p.add_argument("--scheduler", metavar="ADDR", default=None, type=_scheduler_arg,
                    help="run on Dask: 'local' (a LocalCluster) or a scheduler address tcp://host:8786")
 
 
@@ -113,7 +163,7 @@ def build_parser() -> argparse.ArgumentParser:
                  windrower-verify analyze --config gains.toml --falsify-budget 50 --json results.json
              """)
     _add_config(p)
-    p.add_argument("--json", metavar="PATH", help="write the results document (JSON, sorted keys, same bytes "
+    p.add_argument("--json", metavar="PATH", type=_path_arg, help="write the results document (JSON, sorted keys, same bytes "
                                                   "for the same inputs)")
     _add_falsify_budget(p)
     _add_sensitivity(p)
@@ -141,7 +191,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("loop", choices=LOOPS, help="the loop family: current, cylinder or velocity")
     _add_loop_options(p)
     _add_config(p)
-    p.add_argument("--out", metavar="FILE", required=True, help="figure path ending in .svg or .png")
+    p.add_argument("--out", metavar="FILE", required=True, type=_path_arg, help="figure path ending in .svg or .png")
 
     p = _sub(sub, "gate", help="the CI gate: stability and specs of a gain file (exit 1 when a check fails)",
              description="Check a gain file (TOML; partial files allowed, --set adds overrides) against "
@@ -154,15 +204,17 @@ def build_parser() -> argparse.ArgumentParser:
                  windrower-verify gate --set cylinder.branch1.kcp=40 --junit gate.xml --summary gate.md
                  windrower-verify gate gains.toml --baseline reports/results.json --json checked.json
              """)
-    p.add_argument("file", nargs="?", metavar="FILE", help="gain file (TOML; partial files allowed)")
+    p.add_argument("file", nargs="?", metavar="FILE", type=_path_arg, help="gain file (TOML; partial files allowed)")
     p.add_argument("--set", metavar="KEY=VALUE", action="append", default=[],
                    help="override one config key by its dotted name (repeatable)")
-    p.add_argument("--baseline", metavar="PATH", help="a results.json to compare every reported number with")
-    p.add_argument("--policy", metavar="FILE", help="the gate's thresholds (a TOML file with a [specs] table only); "
+    p.add_argument("--baseline", metavar="PATH", type=_path_arg, help="a results.json to compare every reported number with")
+    p.add_argument("--policy", metavar="FILE", type=_path_arg, help="the gate's thresholds (a TOML file with a [specs] table only); "
                                                     "a gain file or --set may not set specs.*")
-    p.add_argument("--junit", metavar="PATH", help="write JUnit XML, one testcase per check")
-    p.add_argument("--summary", metavar="PATH", help="write a Markdown summary (also appended to $GITHUB_STEP_SUMMARY)")
-    p.add_argument("--json", metavar="PATH", help="write the results document with its checks")
+    p.add_argument("--junit", metavar="PATH", type=_path_arg, help="write JUnit XML, one testcase per check")
+    p.add_argument("--summary", metavar="PATH", type=_path_arg, help="write a Markdown summary (also appended to $GITHUB_STEP_SUMMARY)")
+    p.add_argument("--json", metavar="PATH", type=_path_arg,
+                   help="write the results document with its checks (with --falsify-budget also the "
+                        "counterexamples, to PATH's name ending in .counterexamples.json instead of .json)")
     _add_falsify_budget(p)
 
     p = _sub(sub, "report", help="the stability report: index.html, report.md, results.json, figures/",
@@ -178,7 +230,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_falsify_budget(p)
     _add_sensitivity(p)
     _add_falsification(p)
-    p.add_argument("--out", metavar="DIR", default="reports", help="output folder (default: reports)")
+    p.add_argument("--out", metavar="DIR", default="reports", type=_path_arg, help="output folder (default: reports)")
 
     from .sim import SCENARIOS
     p = _sub(sub, "simulate", help="run the reference cascade implementation on a named scenario",
@@ -198,9 +250,9 @@ def build_parser() -> argparse.ArgumentParser:
                                                "(see --list)")
     p.add_argument("--list", action="store_true", help="name the scenarios and exit")
     _add_config(p)
-    p.add_argument("--out", metavar="FILE.csv", help="CSV of the run (t, signals; units in the README)")
-    p.add_argument("--plot", metavar="FILE.png", help="paper-style figure (.png or .svg)")
-    p.add_argument("--replay", metavar="FILE.json", help="replay the counterexamples of `falsify --out FILE.json`")
+    p.add_argument("--out", metavar="FILE.csv", type=_path_arg, help="CSV of the run (t, signals; units in the README)")
+    p.add_argument("--plot", metavar="FILE.png", type=_path_arg, help="paper-style figure (.png or .svg)")
+    p.add_argument("--replay", metavar="FILE.json", type=_path_arg, help="replay the counterexamples of `falsify --out FILE.json`")
 
     p = _sub(sub, "falsify", help="search the reference cascade for violations of the paper's requirements (STL)",
              description="Search the inputs of the reference cascade (steps, terrain, plant parameters within "
@@ -216,11 +268,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--all", action="store_true", help="every requirement")
     p.add_argument("--list", action="store_true", help="name the requirements and exit")
     _add_config(p)
-    p.add_argument("--budget", metavar="N", type=int, default=None,
+    p.add_argument("--budget", metavar="N", type=_in_domain("--budget"), default=None,
                    help="simulations per requirement (default: falsify.budget)")
-    p.add_argument("--seed", metavar="S", type=int, default=None, help="random seed (default 0)")
-    p.add_argument("--out", metavar="FILE.json", help="the counterexamples (replay with simulate --replay)")
-    p.add_argument("--plot", metavar="FIG", help="least robustness against simulations (.png or .svg)")
+    p.add_argument("--seed", metavar="S", type=_in_domain("--seed"), default=None, help="random seed (default 0)")
+    p.add_argument("--out", metavar="FILE.json", type=_path_arg, help="the counterexamples (replay with simulate --replay)")
+    p.add_argument("--plot", metavar="FIG", type=_path_arg, help="least robustness against simulations (.png or .svg)")
     _scheduler(p)
 
     p = _sub(sub, "montecarlo", help="Monte-Carlo robustness of the reference implementation",
@@ -234,10 +286,10 @@ def build_parser() -> argparse.ArgumentParser:
                  windrower-verify montecarlo --runs 4096 --out mc.json --scheduler local
              """)
     _add_config(p)
-    p.add_argument("--runs", metavar="N", type=int, default=None, help="number of runs (default: montecarlo.runs)")
-    p.add_argument("--seed", metavar="S", type=int, default=0, help="random seed (default 0)")
-    p.add_argument("--out", metavar="FILE.json", required=True, help="campaign summary (JSON)")
-    p.add_argument("--plot", metavar="FIG", help="distributions with the spec limits (.png or .svg)")
+    p.add_argument("--runs", metavar="N", type=_in_domain("--runs"), default=None, help="number of runs (default: montecarlo.runs)")
+    p.add_argument("--seed", metavar="S", type=_in_domain("--seed"), default=0, help="random seed (default 0)")
+    p.add_argument("--out", metavar="FILE.json", required=True, type=_path_arg, help="campaign summary (JSON)")
+    p.add_argument("--plot", metavar="FIG", type=_path_arg, help="distributions with the spec limits (.png or .svg)")
     _scheduler(p)
 
     p = _sub(sub, "sweep", help="stability map over one or two config keys",
@@ -257,8 +309,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a swept config key and its linear grid (give one or two)")
     _add_loop_options(p)
     _add_config(p)
-    p.add_argument("--out", metavar="FILE", required=True, help=".npz or .json")
-    p.add_argument("--plot", metavar="FIG", help="also draw the map with its exact bounds (.svg or .png)")
+    p.add_argument("--out", metavar="FILE", required=True, type=_path_arg, help=".npz or .json")
+    p.add_argument("--plot", metavar="FIG", type=_path_arg, help="also draw the map with its exact bounds (.svg or .png)")
 
     p = _sub(sub, "sensitivity", help="which claim verdicts and gate checks flip when an assumption moves",
              description="Move each assumption of the [assumptions] tables (a value the paper does not print), "
@@ -272,7 +324,7 @@ def build_parser() -> argparse.ArgumentParser:
                  windrower-verify sensitivity --key current.plant_gain --key specs.model
              """)
     _add_config(p)
-    p.add_argument("--out", metavar="FILE.json", help="write the sensitivity document (JSON)")
+    p.add_argument("--out", metavar="FILE.json", type=_path_arg, help="write the sensitivity document (JSON)")
     p.add_argument("--key", metavar="KEY", action="append", default=None,
                    help="perturb only this assumption (repeatable; default: every assumption)")
     _scheduler(p)
@@ -280,14 +332,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _add_falsification(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--falsification", metavar="FILE.json", default=None,
+    p.add_argument("--falsification", metavar="FILE.json", default=None, type=_path_arg,
                    help="put a `falsify --out` file into the results as its falsification section (the claims "
                         "cite it, the gate checks it, the report shows it and keeps the file); not with "
                         "--falsify-budget")
 
 
 def _add_sensitivity(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--sensitivity", metavar="FILE.json", default=None,
+    p.add_argument("--sensitivity", metavar="FILE.json", default=None, type=_path_arg,
                    help="put a `sensitivity --out` document into the results (the report shows its table; "
                         "it is marked stale when computed for another configuration)")
 
@@ -390,9 +442,9 @@ def cmd_gate(args) -> int:
     import time
 
     from .gate import load_baseline, run_gate
-    from .gate.outputs import github_annotations, print_table, write_junit, write_results_json, write_summary
+    from .gate.outputs import github_annotations, junit_xml, print_table, summary_markdown
 
-    from .outputs import check_output_path
+    from .outputs import append_text, atomic_write_many, check_append_path
 
     t0 = time.perf_counter()
     file = getattr(args, "file", None)
@@ -402,13 +454,12 @@ def cmd_gate(args) -> int:
     params = load_config(file, sets, allow_specs=False, policy=getattr(args, "policy", None))
     _check_key_use(params, args)
     baseline = None
-    if getattr(args, "baseline", None):
+    if getattr(args, "baseline", None) is not None:
         baseline = load_baseline(args.baseline)
-    suffixes = {"junit": None, "summary": None, "json": (".json",)}
-    for opt in ("junit", "summary", "json"):
-        target = getattr(args, opt, None)
-        if target:
-            check_output_path(target, suffixes=suffixes[opt], what=f"--{opt}")
+    outs = _gate_outputs(args)
+    step = os.environ.get("GITHUB_STEP_SUMMARY")
+    if step is not None:
+        check_append_path(step, what="$GITHUB_STEP_SUMMARY")
     from .results import build_results
     # without a baseline the gate needs only what it checks (no claims ledger, no per-region
     # arguments, no LMI side studies); with one, every number for drift
@@ -416,33 +467,62 @@ def cmd_gate(args) -> int:
     stage("results " + ("(every analysis, for the baseline)" if baseline is not None else "(what the gate checks)"))
     results = build_results(params, scope="full" if baseline is not None else "gate", falsify_budget=budget,
                             progress=stage)
-    replay_file = None
-    if budget is not None:
-        from .falsify.replay import write_counterexamples
-        replay_file = str(Path(getattr(args, "json", None) or "x").resolve().parent / "falsify-counterexamples.json")
-        write_counterexamples(results["falsification"], replay_file, budget=budget, seed=0)
+    replay_file = outs.get("counterexamples")
     stage("gate checks")
     res = run_gate(params, results=results, config_path=file, baseline=baseline, replay_file=replay_file)
     elapsed = time.perf_counter() - t0
     stage("done")
     print_table(res)
-    if getattr(args, "junit", None):
-        write_junit(res, args.junit, elapsed=elapsed)
-    if getattr(args, "summary", None):
-        write_summary(res, args.summary)
-    step = os.environ.get("GITHUB_STEP_SUMMARY")
-    if step:
+    # every output or none (a full disk leaves the previous files, not a mix)
+    files = []
+    if outs.get("junit") is not None:
+        files.append((outs["junit"], junit_xml(res, elapsed=elapsed), "--junit"))
+    if outs.get("summary") is not None:
+        files.append((outs["summary"], summary_markdown(res).encode("utf-8"), "--summary"))
+    if outs.get("json") is not None:
+        from .results import dumps
+        files.append((outs["json"], dumps(res.results_with_checks()).encode("utf-8"), "--json"))
+    if replay_file is not None:
+        from .falsify.replay import counterexamples_text
+        files.append((replay_file, counterexamples_text(results["falsification"], budget=budget, seed=0).encode(),
+                      "--json (its counterexamples file)"))
+    atomic_write_many(files)
+    if step is not None:
         try:
-            write_summary(res, step, append=True)
-        except OSError as exc:
-            print(f"windrower-verify gate: cannot append to GITHUB_STEP_SUMMARY ({exc})", file=sys.stderr)
+            append_text(step, summary_markdown(res), what="$GITHUB_STEP_SUMMARY")
+        except ConfigError as exc:
+            print(f"windrower-verify gate: {_one_line(str(exc))}", file=sys.stderr)
     if os.environ.get("GITHUB_ACTIONS"):
         for line in github_annotations(res):
             print(line)
-    if getattr(args, "json", None):
-        write_results_json(res, args.json)
     sys.stdout.flush()
     return res.exit_code
+
+
+#: The file ``gate --falsify-budget N --json PATH`` writes the counterexamples to, beside
+#: PATH: ``PATH`` without ``.json`` + this suffix (without ``--json`` none is written).
+COUNTEREXAMPLES_SUFFIX = ".counterexamples.json"
+
+
+def _gate_outputs(args) -> dict:
+    """The gate's output files, checked before any work: ``{"junit", "summary", "json",
+    "counterexamples"}`` -> path (absent when not asked for)."""
+    from .outputs import check_distinct, check_output_path
+    suffixes = {"junit": None, "summary": None, "json": (".json",)}
+    outs = {}
+    for opt in ("junit", "summary", "json"):
+        target = getattr(args, opt, None)
+        if target is not None:
+            outs[opt] = str(check_output_path(target, suffixes=suffixes[opt], what=f"--{opt}"))
+    if getattr(args, "falsify_budget", None) is not None and "json" in outs:
+        j = outs["json"]
+        cex = j[:-len(".json")] + COUNTEREXAMPLES_SUFFIX
+        outs["counterexamples"] = str(check_output_path(cex, what="--json (its counterexamples file)"))
+    names = {"junit": "--junit", "summary": "--summary", "json": "--json",
+             "counterexamples": "--json (its counterexamples file)"}
+    step = os.environ.get("GITHUB_STEP_SUMMARY")
+    check_distinct({**{names[k]: v for k, v in outs.items()}, "$GITHUB_STEP_SUMMARY": step or None})
+    return outs
 
 
 def gate_files(argv: Sequence[str] | None = None) -> int:
@@ -555,10 +635,11 @@ def cmd_simulate(args) -> int:
                          "--out writes its signals)")
     if not args.out:
         raise UsageError("simulate: --out FILE.csv is required")
-    from .outputs import atomic_path, check_output_path
+    from .outputs import atomic_path, check_distinct, check_output_path
     check_output_path(args.out, suffixes=(".csv",), what="--out")
-    if args.plot:
+    if args.plot is not None:
         check_output_path(args.plot, suffixes=(".png", ".svg"), what="--plot")
+    check_distinct({"--out": args.out, "--plot": args.plot})
     params = _params(args)
     stage(f"running {args.scenario}")
     if replay:
@@ -635,10 +716,11 @@ def cmd_falsify(args) -> int:
 def cmd_sweep(args) -> int:
     from .analysis.sweep import cmd_sweep as run_sweep
 
-    from .outputs import check_output_path
+    from .outputs import check_distinct, check_output_path
     check_output_path(args.out, suffixes=(".npz", ".json"), what="--out")
-    if args.plot:
+    if args.plot is not None:
         check_output_path(args.plot, suffixes=(".png", ".svg"), what="--plot")
+    check_distinct({"--out": args.out, "--plot": args.plot})
     params = _params(args)
     loop = _loop_name("sweep", params, args)
     stage(f"{loop} over {' x '.join(g.split('=', 1)[0] for g in args.grid)}")
@@ -672,10 +754,36 @@ def main(argv: list[str] | None = None) -> int:
         with exit_on_signals(), progress.session(args.command, quiet=quiet):
             return COMMANDS[args.command](args)
     except (ConfigError, UsageError) as exc:
-        sys.stderr.write(f"error: {exc}\n")
+        sys.stderr.write(f"error: {_one_line(str(exc))}\n")
         return 2
+    except KeyboardInterrupt:  # a SIGINT before the handler was installed
+        return _interrupted(argv, "SIGINT", 130)
+    except SystemExit as exc:
+        from .outputs import Interrupted
+        if isinstance(exc, Interrupted):
+            return _interrupted(argv, exc.name, int(exc.code))
+        raise
     except BrokenPipeError:  # pragma: no cover
         return 0
+
+
+def _interrupted(argv, name: str, code: int) -> int:
+    """One line on stderr for a run ended by a signal (its outputs were left as they were)."""
+    cmd = next((a for a in argv if a in COMMANDS), "")
+    with contextlib.suppress(OSError, ValueError):
+        sys.stderr.write(f"\nwindrower-verify{' ' + cmd if cmd else ''}: interrupted by {name}; "
+                         f"outputs not yet written are left as they were (exit {code})\n")
+        sys.stderr.flush()
+    return code
+
+
+#: Longest error line printed (a 200,000-character key is not echoed whole).
+MAX_MESSAGE_CHARS = 600
+
+
+def _one_line(text: str) -> str:
+    text = " ".join(text.split("\n"))
+    return text if len(text) <= MAX_MESSAGE_CHARS else text[:MAX_MESSAGE_CHARS - 3] + "..."
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -4,6 +4,9 @@
   :class:`~windrower_verify.config.ConfigError` (exit code 2) *before* any analysis runs
   when an output cannot be written (missing or unwritable directory, wrong suffix, a
   directory where a file is expected).
+* :func:`check_distinct` refuses two outputs naming one file; :func:`check_append_path`
+  checks a file appended to (``$GITHUB_STEP_SUMMARY``), never blocking on a FIFO.
+* :func:`atomic_write_many` writes several files all or none (a command's outputs).
 * :func:`atomic_write_bytes`, :func:`atomic_write_text` and :func:`atomic_path` write a
   temporary file in the destination's directory, ``fsync`` it and ``os.replace`` it over
   the destination: a reader (or a run killed at any moment) sees the previous file or
@@ -16,7 +19,7 @@
   :func:`atomic_directory` on the same destination restores it (the new tree if it was
   complete, else the previous one).
 * :func:`temporary_directory` is removed on exit, on an exception and, inside
-  :func:`exit_on_signals`, on SIGTERM / SIGHUP (SIGINT raises KeyboardInterrupt anyway);
+  :func:`exit_on_signals`, on SIGINT / SIGTERM / SIGHUP (exit 130 / 143 / 129);
   a directory left by a run killed with SIGKILL is removed by the next run (it is named
   after its process, which must be gone, and untouched for :data:`STALE_SECONDS`).
 
@@ -41,12 +44,13 @@ import tempfile
 import threading
 import time
 from pathlib import Path
-from typing import Iterable, Iterator
+from typing import Iterable, Iterator, Mapping, Sequence
 
 from .config.errors import ConfigError
 
-__all__ = ["check_output_path", "check_output_dir", "atomic_write_bytes", "atomic_write_text", "atomic_path",
-           "atomic_directory", "temporary_directory", "exit_on_signals", "STALE_SECONDS"]
+__all__ = ["check_output_path", "check_output_dir", "check_distinct", "check_append_path", "atomic_write_bytes",
+           "atomic_write_text", "atomic_write_many", "append_text", "atomic_path", "atomic_directory",
+           "temporary_directory", "exit_on_signals", "Interrupted", "SIGNAL_EXIT", "STALE_SECONDS"]
 
 #: A leftover temporary of a dead process is removed once untouched this long (seconds).
 STALE_SECONDS = 600.0
@@ -141,6 +145,72 @@ def check_output_path(path: str | os.PathLike, *, suffixes: Iterable[str] | None
                               file=str(p), key=what)
     _check_parent(p, what)
     return p
+
+
+def check_distinct(paths: Mapping[str, str | os.PathLike | None]) -> None:
+    """ConfigError when two outputs name one file.
+
+    ``paths`` maps the option (e.g. ``"--json"``) to its path (``None``: not given).  Paths
+    are compared after resolving symbolic links and ``..``, so ``a.json`` and ``./x/../a.json``
+    are one file; without this check the last writer would silently win.
+    """
+    seen: dict[str, str] = {}
+    for what, path in paths.items():
+        if path is None:
+            continue
+        real = os.path.realpath(os.fspath(path))
+        if real in seen:
+            raise ConfigError(f"names the same file as {seen[real]}; give each output its own path",
+                              file=os.fspath(path), key=what)
+        seen[real] = what
+
+
+def check_append_path(path: str | os.PathLike, *, what: str) -> Path:
+    """A file that output is appended to (``$GITHUB_STEP_SUMMARY``), checked before any work.
+
+    It may be missing (it is created) or a regular file; a FIFO, a directory or a device is
+    refused (appending to a FIFO would wait for a reader), and so is a missing or
+    unwritable directory.  Appending is not atomic: :func:`append_text` writes one block.
+    """
+    text = os.fspath(path)
+    if not text or not text.strip():
+        raise ConfigError("expected a file name, found an empty string", file="<empty>", key=what)
+    p = Path(text)
+    try:
+        st = os.stat(p)
+    except (FileNotFoundError, NotADirectoryError):
+        st = None
+    except OSError as exc:
+        raise ConfigError(f"cannot be used as an output ({exc.strerror})", file=str(p), key=what) from None
+    if st is not None and not stat.S_ISREG(st.st_mode):
+        raise ConfigError(f"is {_kind(st.st_mode)}, expected a regular file to append to", file=str(p), key=what)
+    if st is not None and not os.access(p, os.W_OK):
+        raise ConfigError("is not writable", file=str(p), key=what)
+    _check_parent(p, what)
+    return p
+
+
+def append_text(path: str | os.PathLike, text: str, *, what: str) -> None:
+    """Append ``text`` to a regular file (created if missing), never blocking on a FIFO."""
+    flags = os.O_WRONLY | os.O_APPEND | os.O_CREAT | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
+    try:
+        fd = os.open(os.fspath(path), flags, 0o666)
+    except OSError as exc:
+        why = "a FIFO (named pipe) without a reader" if exc.errno == errno.ENXIO else exc.strerror
+        raise ConfigError(f"cannot be appended to ({why})", file=os.fspath(path), key=what) from None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise ConfigError(f"is {_kind(st.st_mode)}, expected a regular file to append to",
+                              file=os.fspath(path), key=what)
+        data = text.encode("utf-8")
+        while data:
+            n = os.write(fd, data)
+            data = data[n:]
+    except OSError as exc:
+        raise ConfigError(f"cannot be appended to ({exc.strerror})", file=os.fspath(path), key=what) from None
+    finally:
+        os.close(fd)
 
 
 def check_output_dir(path: str | os.PathLike, *, allowed: Iterable[str] | None = None,
@@ -335,6 +405,50 @@ def atomic_write_text(path: str | os.PathLike, text: str, *, encoding: str = "ut
     return atomic_write_bytes(path, text.encode(encoding), what=what)
 
 
+def atomic_write_many(items: Sequence[tuple[str | os.PathLike, bytes, str]]) -> list[Path]:
+    """Write several files all or none: ``[(path, data, what), ...]``.
+
+    Every file is written to a temporary beside its destination and synced first; only
+    when all are on disk are they moved into place, one ``os.replace`` each (a rename,
+    which needs no space).  A full disk or any other error while writing leaves every
+    destination as it was and removes the temporaries.
+
+    Raises
+    ------
+    ConfigError
+        Naming the file that could not be written (and its option).
+    """
+    staged: list[tuple[Path, Path, str]] = []
+    try:
+        for path, data, what in items:
+            dest = Path(path)
+            directory = dest.parent if str(dest.parent) else Path(".")
+            tmp = directory / f".{dest.stem}.{_tag(_TMP)}{dest.suffix}"
+            staged.append((tmp, dest, what))
+            try:
+                fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0), 0o600)
+                with os.fdopen(fd, "wb") as fh:
+                    fh.write(data)
+                    fh.flush()
+                    os.fsync(fh.fileno())
+                os.chmod(tmp, 0o666 & ~_umask())
+            except OSError as exc:
+                raise ConfigError(f"cannot be written ({exc.strerror or exc}); no output was replaced",
+                                  file=str(dest), key=what) from None
+        for tmp, dest, what in staged:
+            try:
+                os.replace(tmp, dest)
+            except OSError as exc:
+                raise ConfigError(f"cannot be written ({exc.strerror or exc})", file=str(dest), key=what) from None
+            _fsync_dir(dest.parent if str(dest.parent) else Path("."))
+        return [dest for _, dest, _ in staged]
+    finally:
+        for tmp, _, _ in staged:
+            with contextlib.suppress(OSError):
+                if tmp.exists():
+                    tmp.unlink()
+
+
 def _exchange(a: Path, b: Path) -> bool:
     """Atomically exchange two paths (Linux ``renameat2``); False where unsupported."""
     try:
@@ -459,24 +573,45 @@ def temporary_directory(prefix: str = "wv-", *, dir: str | os.PathLike | None = 
         shutil.rmtree(path, ignore_errors=True)
 
 
-class _Terminated(SystemExit):
-    pass
+#: The exit code of each signal :func:`exit_on_signals` handles (128 + the signal's number).
+SIGNAL_EXIT = {signal.SIGINT: 130, signal.SIGTERM: 143, signal.SIGHUP: 129}
+
+
+class Interrupted(SystemExit):
+    """Raised in the main thread by a handled signal: ``code`` is 128 + its number."""
+
+    def __init__(self, signum: int):
+        super().__init__(128 + signum)
+        self.signum = signum
+
+    @property
+    def name(self) -> str:
+        try:
+            return signal.Signals(self.signum).name
+        except ValueError:  # pragma: no cover
+            return f"signal {self.signum}"
 
 
 @contextlib.contextmanager
-def exit_on_signals(signals: Iterable[int] = (signal.SIGTERM, signal.SIGHUP)) -> Iterator[None]:
-    """Turn the given signals into ``SystemExit(128 + signum)`` so that cleanup code runs.
+def exit_on_signals(signals: Iterable[int] = tuple(SIGNAL_EXIT)) -> Iterator[None]:
+    """Turn SIGINT, SIGTERM and SIGHUP into :class:`Interrupted` (``SystemExit(128 + signum)``)
+    so that every ``finally`` block (temporaries, half-written outputs) runs.
 
     Without it SIGTERM ends Python without running ``finally`` blocks, leaking
-    temporaries.  Installed only in the main thread; the previous handlers are restored.
-    (SIGINT already raises ``KeyboardInterrupt``.)
+    temporaries, and SIGINT prints a ``KeyboardInterrupt`` traceback.  A second signal
+    while the first unwinds is ignored, so that the cleanup it started completes.
+    Installed only in the main thread; the previous handlers are restored.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
+    fired: list[int] = []
 
     def handler(signum, _frame):
-        raise _Terminated(128 + signum)
+        if fired:
+            return                       # already unwinding: let the cleanup finish
+        fired.append(signum)
+        raise Interrupted(signum)
 
     previous = {}
     for s in signals:

@@ -97,13 +97,16 @@ def check_path(path, suffixes=(".svg", ".png")) -> Path:
     return path
 
 
-def save(fig, path) -> Path:
+def save(fig, path, *, what: str = "--plot") -> Path:
     """Write ``fig`` by the path's suffix (``.svg``, ``.png``, ``.pdf``) with deterministic bytes."""
     path = Path(path)
     fmt = path.suffix.lower().lstrip(".")
     meta = {"svg": {"Date": None}, "pdf": {"CreationDate": None}, "png": {"Software": None}}[fmt]
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, format=fmt, metadata=meta, dpi=DPI)
+    # written atomically (a temporary beside it, then a rename); its directory must exist:
+    # a missing one is an input error (checked before the work by the commands), never created
+    from .outputs import atomic_path
+    with atomic_path(path, what=what) as tmp:
+        fig.savefig(tmp, format=fmt, metadata=meta, dpi=DPI)
     return path
 
 

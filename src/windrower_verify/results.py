@@ -252,5 +252,4 @@ def write_json(doc: dict, path: str | Path) -> Path:
     """Write atomically (a temporary file in the same directory, then a rename)."""
     from .outputs import atomic_write_text
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     return atomic_write_text(path, dumps(doc), what="--json")

@@ -730,10 +730,11 @@ def cmd_montecarlo(params: Params, runs: int | None, seed: int, out: str, plot: 
     from ..progress import stage
     n = _check_int("--runs", params.montecarlo.runs if runs is None else runs, 1)
     s = _check_int("--seed", seed, 0)
-    if Path(out).suffix.lower() != ".json":
-        raise ConfigError(f"expected an output file ending in .json, found {out!r}", file="--out")
-    if plot is not None and Path(plot).suffix.lower() not in (".svg", ".png"):
-        raise ConfigError(f"expected a figure file ending in .svg or .png, found {plot!r}", file="--plot")
+    from ..outputs import atomic_write_text, check_distinct, check_output_path
+    check_output_path(out, suffixes=(".json",), what="--out")
+    if plot is not None:
+        check_output_path(plot, suffixes=(".svg", ".png"), what="--plot")
+    check_distinct({"--out": out, "--plot": plot})
     if scheduler is not None and not isinstance(scheduler, str):
         raise ConfigError(f"expected a scheduler address, found {scheduler!r}", file="--scheduler")
     if scheduler is not None and scheduler != "local" and not scheduler.startswith(
@@ -744,7 +745,7 @@ def cmd_montecarlo(params: Params, runs: int | None, seed: int, out: str, plot: 
     result = campaign(params, n, seed=s, scheduler=scheduler)
     stage(f"writing {out}")
     text = json.dumps(result.to_dict(), sort_keys=True, indent=1, allow_nan=False)
-    Path(out).write_text(text + "\n", encoding="utf-8")
+    atomic_write_text(out, text + "\n", what="--out")
     if plot is not None:
         plot_campaign(result, plot)
     frac = result.fraction_meeting()

@@ -568,12 +568,13 @@ _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
 
 def write_sweep(result: SweepResult, path: str | Path) -> Path:
-    """Write ``.npz`` or ``.json`` (deterministic bytes; JSON keys sorted)."""
+    """Write ``.npz`` or ``.json`` (deterministic bytes; JSON keys sorted), atomically."""
+    from ..outputs import atomic_write_bytes, atomic_write_text
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix == ".json":
         text = json.dumps(result.to_dict(), sort_keys=True, separators=(",", ":"), allow_nan=False)
-        path.write_text(text + "\n", encoding="utf-8")
+        atomic_write_text(path, text + "\n")
         return path
     if suffix != ".npz":
         raise ConfigError(f"expected an output file ending in .npz or .json, found {str(path)!r}", file="--out")
@@ -583,7 +584,8 @@ def write_sweep(result: SweepResult, path: str | Path) -> Path:
               "loop": np.array(result.loop), "shipped": np.array(result.shipped, float)}
     if result.axis1 is not None:
         arrays["axis1"] = np.asarray(result.axis1, float)
-    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_STORED) as zf:
+    data = io.BytesIO()
+    with zipfile.ZipFile(data, "w", compression=zipfile.ZIP_STORED) as zf:
         for name in sorted(arrays):
             buf = io.BytesIO()
             np.lib.format.write_array(buf, np.ascontiguousarray(arrays[name]), allow_pickle=False)
@@ -591,6 +593,7 @@ def write_sweep(result: SweepResult, path: str | Path) -> Path:
             info.external_attr = 0o644 << 16
             info.create_system = 3
             zf.writestr(info, buf.getvalue())
+    atomic_write_bytes(path, data.getvalue())
     return path
 
 

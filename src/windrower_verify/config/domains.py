@@ -339,6 +339,32 @@ _DECLARED: dict[str, Domain] = {
        for name in _FALSIFY_KEYED + ("terrain_scale",)},
 }
 
+#: The domains of the commands' numeric options, declared like the configuration keys
+#: (the parser checks each value before any work; a value outside is exit 2).
+ARGUMENTS: Mapping[str, Domain] = {
+    "--seed": integer("-", 0, 2**32 - 1, note="numpy's and CMA-ES's seed range"),
+    "--budget": integer("simulations", 1, 100_000, note="per requirement, as falsify.budget"),
+    "--falsify-budget": integer("simulations", 1, 100_000, note="per requirement, as falsify.budget"),
+    "--runs": integer("runs", 1, 100_000, note="as montecarlo.runs"),
+}
+
+#: Optional dependencies an option needs: option -> (importable module, the install hint).
+OPTIONAL = {"--scheduler": ("distributed", "pip install 'windrower-verify[dask]' (or: pip install 'dask[distributed]')")}
+
+
+def check_argument(option: str, text: str) -> Any:
+    """The command-line value ``text`` of ``option`` parsed and checked against
+    :data:`ARGUMENTS`, or ``ValueError(message)``."""
+    d = ARGUMENTS[option]
+    if d.kind != INTEGER:  # pragma: no cover - only integers are declared
+        raise ValueError(f"undeclared argument kind {d.kind}")
+    t = text.strip()
+    if len(t) > 40 or not t.lstrip("+-").isdigit():
+        shown = t if len(t) <= 40 else t[:37] + "..."
+        raise ValueError(f"expected an integer in {_bound_text(d)}, found {shown!r}")
+    return check_value(option, int(t), d)
+
+
 #: Keys declared ahead of the shipped files (names fixed by the interface's additions).
 ANNOUNCED: frozenset[str] = frozenset()
 

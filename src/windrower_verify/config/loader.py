@@ -296,6 +296,8 @@ def did_you_mean(key: str, candidates) -> str:
 
 
 def _suggest(key: str, candidates) -> str:
+    if len(key) > 200:                  # no configuration key is this long: nothing to suggest
+        return ""
     candidates = list(candidates)
     close = difflib.get_close_matches(key, candidates, n=1, cutoff=0.6)
     if not close:
@@ -507,7 +509,9 @@ def _walk_user(user: Mapping[str, Any], flat: Mapping[str, Any], *, source: str,
     """
     tables = _tables(flat)
     out = []
-    errors: list[ConfigError] = []
+    # (line, make the error): messages are made for the one error raised only, so that a
+    # file of thousands of unknown keys costs one suggestion search, not thousands
+    errors: list[tuple[int | None, Callable[[], ConfigError]]] = []
     stack = [("", user)]
     while stack:
         prefix, node = stack.pop()
@@ -515,8 +519,9 @@ def _walk_user(user: Mapping[str, Any], flat: Mapping[str, Any], *, source: str,
             dotted = f"{prefix}.{k}" if prefix else k
             line = _line_of(lines, dotted)
 
-            def fail(msg: str) -> None:
-                errors.append(ConfigError(msg, file=source, line=line, key=dotted))
+            def fail(msg, line=line, dotted=dotted) -> None:
+                errors.append((line, lambda: ConfigError(msg() if callable(msg) else msg, file=source, line=line,
+                                                         key=dotted)))
             why = refuse(dotted)
             if why:
                 fail(why)
@@ -530,16 +535,18 @@ def _walk_user(user: Mapping[str, Any], flat: Mapping[str, Any], *, source: str,
                     kind = D.type_name(D.DOMAINS[dotted]) if dotted in D.DOMAINS else _type_name(flat[dotted])
                     fail(f"is a single value of the configuration ({kind}), found a table")
                 else:
-                    fail("unknown table" + _suggest(dotted, sorted(tables) or flat))
+                    fail(lambda dotted=dotted: "unknown table" + _suggest(dotted, sorted(tables) or flat))
             elif dotted in tables:
                 fail(f"is a table of the configuration, found a single value ({_short(v)})")
+            elif dotted not in flat:
+                fail(lambda dotted=dotted: "unknown key" + _suggest(dotted, flat))
             else:
                 try:
                     out.append((dotted, _check_known(dotted, v, flat, source=source, line=line), line))
                 except ConfigError as exc:
-                    errors.append(exc)
+                    errors.append((exc.line, lambda exc=exc: exc))
     if errors:
-        raise min(errors, key=lambda e: (e.line is None, e.line or 0))
+        raise min(errors, key=lambda e: (e[0] is None, e[0] or 0))[1]()
     out.sort(key=lambda e: (e[2] is None, e[2] or 0))
     return out
 

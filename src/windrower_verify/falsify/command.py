@@ -21,11 +21,6 @@ def cmd_list() -> int:
     return 0
 
 
-def _check_out(path, suffixes, source) -> None:
-    if path is not None and Path(path).suffix.lower() not in suffixes:
-        raise ConfigError(f"expected a file ending in {' or '.join(suffixes)}, found {str(path)!r}", file=source)
-
-
 def cmd_falsify(params: Params, ids: Sequence[str] = (), *, all_: bool = False, list_: bool = False,
                 budget: int | None = None, seed: int = 0, out: str | None = None, plot: str | None = None,
                 scheduler: str | None = None) -> int:
@@ -37,12 +32,14 @@ def cmd_falsify(params: Params, ids: Sequence[str] = (), *, all_: bool = False, 
     from .search import _check_int, falsify, section_from
     if list_:
         return cmd_list()
+    from ..outputs import check_distinct, check_output_path
     reqs = R.select(tuple(ids), all_)
     if out is None:
         raise ConfigError("--out FILE.json is required (the counterexamples, for simulate --replay)", file="falsify")
-    _check_out(out, (".json",), "--out")
+    check_output_path(out, suffixes=(".json",), what="--out")
     if plot is not None:
-        check_figure_path(plot)
+        check_output_path(check_figure_path(plot), suffixes=(".png", ".svg"), what="--plot")
+    check_distinct({"--out": out, "--plot": plot})
     if scheduler is not None and not isinstance(scheduler, str):
         raise ConfigError(f"expected a scheduler address, found {scheduler!r}", file="--scheduler")
     n = _check_int("--budget", params.falsify.budget if budget is None else budget, 1)
@@ -77,17 +74,27 @@ def cmd_replay(path: str, out: str | None = None, plot: str | None = None) -> in
     ``.REQ`` before the suffix.  Exit 0 when every robustness agrees to 1e-9, 1 otherwise.
     """
     from .. import sim
+    from ..outputs import check_distinct, check_output_path
     from .plot import check_figure_path, plot_replay
     from .replay import REPLAY_TOL, read_counterexamples, replay
-    _check_out(out, (".csv",), "--out")
+    if out is not None:
+        check_output_path(out, suffixes=(".csv",), what="--out")
     if plot is not None:
-        check_figure_path(plot)
+        check_output_path(check_figure_path(plot), suffixes=(".png", ".svg"), what="--plot")
     entries = read_counterexamples(path)
+    # the files written: with several requirements each name gets ``.REQ`` before its suffix
+    targets = {}
+    for rid in entries:
+        suffix = "" if len(entries) == 1 else f".{rid}"
+        for opt, given in (("--out", out), ("--plot", plot)):
+            if given is not None:
+                p = Path(given)
+                targets[(rid, opt)] = str(check_output_path(p.with_name(p.stem + suffix + p.suffix), what=opt))
+    check_distinct({f"{opt} ({rid})": t for (rid, opt), t in targets.items()} | {"--replay": str(path)})
     by_id = {r.id: r for r in R.load_requirements()}
     ok = True
     for rid, entry in entries.items():
         rep = replay(entry, rid, source=str(path))
-        suffix = "" if len(entries) == 1 else f".{rid}"
         msg = (f"{rid}: replayed the {rep.which}, robustness {_fmt(rep.robustness if rep.robustness > -1e308 else None)}"
                f" (recorded {_fmt(rep.recorded)}): " + ("agrees" if rep.agrees else f"DIFFERS by more than {REPLAY_TOL:g}"))
         if not rep.config_hash_matches:
@@ -95,15 +102,13 @@ def cmd_replay(path: str, out: str | None = None, plot: str | None = None) -> in
         ok &= rep.agrees
         wrote = []
         if out is not None:
-            p = Path(out)
-            target = p.with_name(p.stem + suffix + p.suffix)
+            target = targets[(rid, "--out")]
             res = sim.ScenarioResult(f"falsify:{rid}", f"replay of {rid}'s {rep.which}",
                                      MappingProxyType(dict(rep.columns)))
             sim.write_csv(res, target)
             wrote.append(str(target))
         if plot is not None:
-            p = Path(plot)
-            target = p.with_name(p.stem + suffix + p.suffix)
+            target = targets[(rid, "--plot")]
             plot_replay(rep, by_id[rid].experiment, target)
             wrote.append(str(target))
         print(msg + (f"; wrote {', '.join(wrote)}" if wrote else ""))

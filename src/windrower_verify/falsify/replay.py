@@ -46,12 +46,16 @@ class Replay:
         return math.isfinite(self.robustness) and abs(self.robustness - self.recorded) <= REPLAY_TOL
 
 
-def write_counterexamples(section: dict, path, *, budget: int, seed: int) -> Path:
-    """The falsification section as a replay file (sorted keys, deterministic)."""
-    path = Path(path)
+def counterexamples_text(section: dict, *, budget: int, seed: int) -> str:
+    """The falsification section as a replay file's text (sorted keys, deterministic)."""
     doc = {"schema": SCHEMA, "budget": int(budget), "seed": int(seed), "requirements": section}
-    path.write_text(json.dumps(doc, sort_keys=True, indent=1, allow_nan=False) + "\n", encoding="utf-8")
-    return path
+    return json.dumps(doc, sort_keys=True, indent=1, allow_nan=False) + "\n"
+
+
+def write_counterexamples(section: dict, path, *, budget: int, seed: int, what: str = "--out") -> Path:
+    """The falsification section as a replay file, written atomically."""
+    from ..outputs import atomic_write_text
+    return atomic_write_text(path, counterexamples_text(section, budget=budget, seed=seed), what=what)
 
 
 def read_counterexamples(path) -> dict:

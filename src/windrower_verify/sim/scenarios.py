@@ -198,9 +198,9 @@ def run_scenario(params, name: str) -> ScenarioResult:
 
 # --------------------------------------------------------------------------- output
 
-def write_csv(result: ScenarioResult, path, *, int_columns: tuple[str, ...] = ()) -> None:
+def write_csv(result: ScenarioResult, path, *, int_columns: tuple[str, ...] = (), what: str = "--out") -> None:
     """Header row, then one row per sample; fixed float format (%.6f), integers for codes
-    (and for ``int_columns``)."""
+    (and for ``int_columns``); written atomically."""
     names = list(result.columns)
     cols = [result.columns[k] for k in names]
     lines = [",".join(names)]
@@ -213,7 +213,8 @@ def write_csv(result: ScenarioResult, path, *, int_columns: tuple[str, ...] = ()
                 v = float(x)
                 cells.append("%.6f" % (0.0 if v == 0.0 else v))
         lines.append(",".join(cells))
-    Path(path).write_bytes(("\n".join(lines) + "\n").encode("ascii"))
+    from ..outputs import atomic_write_bytes
+    atomic_write_bytes(path, ("\n".join(lines) + "\n").encode("ascii"), what=what)
 
 
 def plot_scenario(result: ScenarioResult, path) -> None:

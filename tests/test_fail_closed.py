@@ -1,0 +1,270 @@
+"""Issue 26: every surface fails closed (exit 2 with one line, 130/143/129 on a signal).
+
+Outputs are checked before any work and written atomically, all or none; arguments
+have declared domains; a signal ends a run with one line and no debris.  Every test
+here fails before the analyses run (or runs none), so the file is cheap.
+"""
+
+import argparse
+import errno
+import os
+import re
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from windrower_verify import cli, outputs
+from windrower_verify.config import ConfigError
+from windrower_verify.config import domains as D
+
+
+def _run(argv, capsys):
+    code = cli.main(argv)
+    err = capsys.readouterr().err
+    return code, err
+
+
+def _one_clear_line(err: str) -> None:
+    """One line besides the progress's timestamped stage lines, and no traceback."""
+    lines = [ln for ln in err.splitlines() if ln.strip() and not re.match(r"^\[\d\d:\d\d:\d\d\] ", ln)]
+    assert len(lines) == 1, err
+    assert "Traceback" not in err
+
+
+# --------------------------------------------------------------------------- outputs
+
+@pytest.fixture
+def fifo(tmp_path):
+    p = tmp_path / "pipe.json"
+    os.mkfifo(p)
+    return p
+
+
+@pytest.mark.parametrize("argv", [
+    ["falsify", "VEL-SSE", "--budget", "2", "--out", "{missing}/cex.json"],
+    ["falsify", "VEL-SSE", "--budget", "2", "--out", "{dir}"],
+    ["falsify", "VEL-SSE", "--budget", "2", "--out", "{fifo}"],
+    ["falsify", "VEL-SSE", "--budget", "2", "--out", "{tmp}/cex.json", "--plot", "{missing}/f.png"],
+    ["montecarlo", "--runs", "2", "--out", "{missing}/mc.json"],
+    ["montecarlo", "--runs", "2", "--out", "{fifo}"],
+    ["montecarlo", "--runs", "2", "--out", "{tmp}/mc.json", "--plot", "{missing}/mc.png"],
+    ["simulate", "--replay", "{cex}", "--out", "{missing}/r.csv"],
+    ["simulate", "--replay", "{cex}", "--out", "{dir}"],
+    ["simulate", "--replay", "{cex}", "--plot", "{missing}/r.png"],
+    ["gate", "--json", "{missing}/g.json"],
+    ["gate", "--json", "{fifo}"],
+    ["gate", "--junit", "{dir}"],
+    ["gate", "--json", ""],
+    ["analyze", "--json", ""],
+    ["gate", "--json", "{tmp}/same.json", "--junit", "{tmp}/same.json"],
+    ["gate", "--summary", "{tmp}/same.md", "--junit", "{tmp}/./same.md"],
+    ["simulate", "velocity-step", "--out", "{tmp}/s.csv", "--plot", "{tmp}/s.csv"],
+    ["sweep", "current", "--grid", "current.kpi=0:1:3", "--out", "{tmp}/m.json", "--plot", "{missing}/m.png"],
+])
+def test_unusable_outputs_are_refused_before_any_work(argv, tmp_path, fifo, capsys):
+    """A missing directory, a directory, a FIFO, an empty name or two options naming one
+    file: exit 2 with one line, nothing written, no directory created (issue 26, part 2)."""
+    (tmp_path / "adir").mkdir()
+    cex = Path(__file__).resolve().parents[1] / "reports" / "falsification.json"
+    subs = {"missing": str(tmp_path / "missing"), "dir": str(tmp_path / "adir"), "fifo": str(fifo),
+            "tmp": str(tmp_path), "cex": str(cex)}
+    before = sorted(os.listdir(tmp_path))
+    t0 = time.process_time()
+    code, err = _run([a.format(**subs) for a in argv], capsys)
+    assert code == 2, err
+    _one_clear_line(err)
+    assert sorted(os.listdir(tmp_path)) == before
+    assert time.process_time() - t0 < 5.0          # refused before the work, not after it
+
+
+def test_gate_step_summary_fifo_is_refused_before_the_checks(fifo, capsys, monkeypatch):
+    monkeypatch.setenv("GITHUB_STEP_SUMMARY", str(fifo))
+    code, err = _run(["gate"], capsys)
+    assert code == 2 and "GITHUB_STEP_SUMMARY" in err and "FIFO" in err, err
+    _one_clear_line(err)
+
+
+def test_check_distinct_resolves_links_and_dots(tmp_path):
+    (tmp_path / "d").mkdir()
+    link = tmp_path / "link.json"
+    link.symlink_to(tmp_path / "a.json")
+    outputs.check_distinct({"--json": tmp_path / "a.json", "--junit": tmp_path / "b.xml", "--summary": None})
+    with pytest.raises(ConfigError, match="same file as --json"):
+        outputs.check_distinct({"--json": tmp_path / "a.json", "--junit": tmp_path / "d" / ".." / "a.json"})
+    with pytest.raises(ConfigError, match="same file as --json"):
+        outputs.check_distinct({"--json": tmp_path / "a.json", "--summary": link})
+
+
+def test_append_path_refuses_fifo_and_directory_and_appends_to_a_file(tmp_path, fifo):
+    with pytest.raises(ConfigError, match="FIFO"):
+        outputs.check_append_path(fifo, what="$GITHUB_STEP_SUMMARY")
+    with pytest.raises(ConfigError, match="directory"):
+        outputs.check_append_path(tmp_path, what="$GITHUB_STEP_SUMMARY")
+    with pytest.raises(ConfigError, match="does not exist"):
+        outputs.check_append_path(tmp_path / "no" / "s.md", what="$GITHUB_STEP_SUMMARY")
+    with pytest.raises(ConfigError, match="FIFO"):       # and the write itself never blocks
+        outputs.append_text(fifo, "x", what="$GITHUB_STEP_SUMMARY")
+    f = tmp_path / "s.md"
+    outputs.append_text(f, "a\n", what="s")
+    outputs.append_text(f, "b\n", what="s")
+    assert f.read_text() == "a\nb\n"
+
+
+def test_atomic_write_many_is_all_or_none_on_a_full_disk(tmp_path, monkeypatch):
+    """The gate's outputs on a full disk: every previous file kept, no temporary left."""
+    old = {n: f"old {n}".encode() for n in ("g.xml", "g.md", "g.json")}
+    for n, b in old.items():
+        (tmp_path / n).write_bytes(b)
+    real_fsync, calls = os.fsync, []
+
+    def full(fd):
+        calls.append(fd)
+        if len(calls) == 3:                        # the third file does not fit
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real_fsync(fd)
+    monkeypatch.setattr(os, "fsync", full)
+    with pytest.raises(ConfigError, match="No space left on device.*no output was replaced"):
+        outputs.atomic_write_many([(tmp_path / n, b"new", f"--{n}") for n in old])
+    monkeypatch.setattr(os, "fsync", real_fsync)
+    assert {n: (tmp_path / n).read_bytes() for n in old} == old
+    assert sorted(os.listdir(tmp_path)) == sorted(old)
+    outputs.atomic_write_many([(tmp_path / n, b"new", f"--{n}") for n in old])
+    assert all((tmp_path / n).read_bytes() == b"new" for n in old)
+
+
+def test_gate_falsify_budget_writes_nothing_unasked(tmp_path, monkeypatch):
+    """``gate --falsify-budget N`` writes its counterexamples beside --json only (named
+    from it), never into the working directory."""
+    monkeypatch.chdir(tmp_path)
+    ns = argparse.Namespace(junit=None, summary=None, json=None, falsify_budget=3)
+    assert cli._gate_outputs(ns) == {}
+    ns.json = str(tmp_path / "checked.json")
+    assert cli._gate_outputs(ns)["counterexamples"] == str(tmp_path / "checked.counterexamples.json")
+    ns.junit = str(tmp_path / "checked.counterexamples.json")
+    with pytest.raises(ConfigError, match="same file"):
+        cli._gate_outputs(ns)
+
+
+def test_figures_never_create_a_directory(tmp_path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from windrower_verify import plotstyle
+    fig = plt.figure()
+    with pytest.raises(ConfigError, match="cannot be written"):
+        plotstyle.save(fig, tmp_path / "missing" / "f.png")
+    assert not (tmp_path / "missing").exists()
+    plotstyle.save(fig, tmp_path / "f.svg")
+    plt.close(fig)
+    assert sorted(os.listdir(tmp_path)) == ["f.svg"]
+
+
+# --------------------------------------------------------------------------- arguments
+
+def _numeric_options():
+    """(command, option, domain) of every option whose parser type is a declared domain."""
+    out = []
+    for name, sub in cli.build_parser()._subparsers._group_actions[0].choices.items():
+        for act in sub._actions:
+            opt = getattr(act.type, "domain_option", None)
+            if opt is not None:
+                out.append((name, act.option_strings[-1], D.ARGUMENTS[opt]))
+    return out
+
+
+def _required(command: str) -> list[str]:
+    """The least arguments the command's parser requires (placeholders, not checked yet)."""
+    sub = cli.build_parser()._subparsers._group_actions[0].choices[command]
+    out = []
+    for act in sub._actions:
+        if act.required and act.option_strings:
+            out += [act.option_strings[-1], "current.kpi=0:1:2" if act.dest == "grid" else "x.json"]
+        elif act.required and not act.option_strings and act.nargs is None:
+            out.append(next(iter(act.choices)) if act.choices else "current")
+    return out
+
+
+def test_every_numeric_option_has_a_declared_domain():
+    found = _numeric_options()
+    assert {o for _, o, _ in found} == set(D.ARGUMENTS)
+    for name, sub in cli.build_parser()._subparsers._group_actions[0].choices.items():
+        for act in sub._actions:
+            if not act.choices:            # a choice bounds itself (--branch 1 to 4)
+                assert act.type not in (int, float), f"{name} {act.option_strings}: a bare {act.type.__name__}"
+
+
+@pytest.mark.parametrize("command,option,domain", _numeric_options())
+def test_numeric_options_refuse_values_outside_their_domain(command, option, domain, capsys):
+    """Each end of the domain plus one, 1e300, NaN, a 400-digit integer, text: exit 2
+    at the parser (issue 26: ``falsify --seed 4294967296`` traced back in numpy)."""
+    for bad in (str(domain.lo - 1), str(domain.hi + 1), "1e300", "nan", "1" * 400, "many", "2.5"):
+        parser = cli.build_parser()
+        with pytest.raises(cli.UsageError, match=f"argument {option}: expected an integer in"):
+            parser.parse_args([command, option, bad])
+    for good in (domain.lo, domain.hi):
+        ns = cli.build_parser().parse_args([command, *_required(command), option, str(good)])
+        assert getattr(ns, option.lstrip("-").replace("-", "_")) == good
+
+
+def test_scheduler_without_distributed_gives_the_install_hint(monkeypatch, capsys):
+    import importlib.util
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "distributed" else real(name, *a))
+    code, err = _run(["montecarlo", "--scheduler", "local", "--out", "x.json"], capsys)
+    assert code == 2 and "pip install" in err and "distributed" in err, err
+    _one_clear_line(err)
+    code, err = _run(["falsify", "--all", "--scheduler", "nowhere", "--out", "x.json"], capsys)
+    assert code == 2 and "expected 'local' or an address" in err, err
+
+
+def test_a_huge_unknown_key_is_not_echoed_whole_and_many_are_cheap(tmp_path, capsys):
+    f = tmp_path / "many.toml"
+    f.write_text("[current]\n" + "".join(f"bogus_{i} = 1\n" for i in range(5000)), encoding="utf-8")
+    t0 = time.process_time()
+    code, err = _run(["claims", "--config", str(f)], capsys)
+    assert code == 2 and "bogus_0" in err and time.process_time() - t0 < 5.0, err
+    f.write_text("k" * 200_000 + " = 1\n", encoding="utf-8")
+    code, err = _run(["claims", "--config", str(f)], capsys)
+    assert code == 2 and len(err) <= cli.MAX_MESSAGE_CHARS + 10, len(err)
+
+
+# --------------------------------------------------------------------------- signals
+
+_SCRIPT = textwrap.dedent("""
+    import sys, time
+    from pathlib import Path
+    from windrower_verify import cli, outputs
+
+    def slow(args):
+        with outputs.atomic_path(Path(sys.argv[1]) / "out.json") as tmp:
+            tmp.write_text("partial")
+            print("ready", flush=True)
+            time.sleep(60)
+        return 0
+    cli.COMMANDS["claims"] = slow
+    sys.exit(cli.main(["claims"]))
+""")
+
+
+@pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143), (signal.SIGHUP, 129)])
+def test_signals_end_with_one_line_and_no_debris(tmp_path, sig, code):
+    """Ctrl-C (SIGINT) 130, SIGTERM 143, SIGHUP 129: one line on stderr, no traceback, the
+    temporary removed and the output not written (issue 26, part 5)."""
+    proc = subprocess.Popen([sys.executable, "-c", _SCRIPT, str(tmp_path)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "ready"
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == code, err
+    _one_clear_line(err)
+    assert f"interrupted by {signal.Signals(sig).name}" in err and f"exit {code}" in err
+    assert os.listdir(tmp_path) == []
