@@ -268,3 +268,103 @@ def test_signals_end_with_one_line_and_no_debris(tmp_path, sig, code):
     _one_clear_line(err)
     assert f"interrupted by {signal.Signals(sig).name}" in err and f"exit {code}" in err
     assert os.listdir(tmp_path) == []
+
+
+# --------------------------------------------------------------------------- inputs
+
+REPORTS = Path(__file__).resolve().parents[1] / "reports"
+_EXAMPLES = {"results": REPORTS / "results.json", "falsification": REPORTS / "falsification.json",
+             "sensitivity": REPORTS / "sensitivity.json"}
+
+
+def test_every_document_kind_has_a_schema_and_its_example_validates():
+    from windrower_verify.results_schema import DOCUMENTS, read_document
+    assert set(DOCUMENTS) == set(_EXAMPLES)
+    for kind in DOCUMENTS:
+        assert isinstance(read_document(_EXAMPLES[kind], kind), dict)
+
+
+def _mutated(path, value):
+    import copy
+    import json
+    doc = copy.deepcopy(json.loads(_EXAMPLES["falsification"].read_text()))
+    node = doc
+    for k in path[:-1]:
+        node = node[k]
+    if value == "__delete__":
+        del node[path[-1]]
+    else:
+        node[path[-1]] = value
+    return doc
+
+
+_CEX = ("requirements", "VEL-SSE", "counterexample")
+
+
+@pytest.mark.parametrize("path,value,named", [
+    (_CEX + ("scenario", "step_time"), 1e7, "scenario.step_time': expected a number in [0, 600]"),
+    (_CEX + ("scenario", "step_time"), "1", "scenario.step_time'"),
+    (_CEX + ("scenario", "step_time"), None, "scenario.step_time'"),
+    (_CEX + ("scenario", "step_time"), 1e308, "scenario.step_time'"),
+    (_CEX + ("scenario", "step_time"), "__delete__", "scenario.step_time' is missing"),
+    (_CEX + ("scenario", "from"), "__delete__", "scenario.from' is missing"),
+    (_CEX + ("scenario", "to"), "x", "scenario.to'"),
+    (_CEX + ("scenario", "noise_seed"), -1, "scenario.noise_seed'"),
+    (_CEX + ("overrides",), "x", "counterexample.overrides'"),
+    (_CEX + ("overrides",), [1], "counterexample.overrides'"),
+    (_CEX + ("overrides",), {"current.kpi": 1e300}, "overrides.current.kpi'"),
+    (_CEX + ("config_overrides",), {"bogus.key": 1}, "config_overrides.bogus.key': its name is not a configuration key"),
+    (_CEX + ("robustness",), "x", "counterexample.robustness'"),
+    (("requirements", "VEL-SSE", "falsified"), False, "VEL-SSE.falsified': expected true"),
+    (("requirements", "VEL-SSE", "random"), None, "VEL-SSE.random'"),
+    (("requirements", "NOPE"), {}, "requirements.NOPE': its name is not a known requirement id"),
+    (("requirements",), {}, "'requirements': expected an object of at least one"),
+])
+def test_counterexample_files_are_checked_before_any_replay(tmp_path, capsys, path, value, named):
+    """The audit's mutations of a counterexample file (issue 26: 23 of 67 traced back and a
+    step time of 1e7 s tried to allocate 7.45 GiB): exit 2 naming the JSON path, no run."""
+    import json
+    f = tmp_path / "cex.json"
+    f.write_text(json.dumps(_mutated(path, value)))
+    t0 = time.process_time()
+    code, err = _run(["simulate", "--replay", str(f)], capsys)
+    assert code == 2 and named in err and str(f) in err, err
+    _one_clear_line(err)
+    assert time.process_time() - t0 < 2.0
+
+
+def test_a_falsification_file_marked_not_falsified_is_not_believed(tmp_path, shipped_checked):
+    """Every requirement edited to "not falsified" (figures made consistent, counterexamples
+    removed): the closest points no longer replay to their recorded robustness, exit 2; the
+    configuration hash of another design is refused too (issue 26, part 6)."""
+    import json
+    from windrower_verify.config import default_params
+    from windrower_verify.results import attach_falsification
+    doc = json.loads(_EXAMPLES["falsification"].read_text())
+    for e in doc["requirements"].values():
+        if e["falsified"]:
+            e.update(falsified=False, counterexample=None, simulations_to_violation=None, min_robustness=0.5)
+            e["closest"]["robustness"] = 0.5
+    f = tmp_path / "edited.json"
+    f.write_text(json.dumps(doc))
+    with pytest.raises(ConfigError, match="does not replay"):
+        attach_falsification(default_params(), dict(shipped_checked), f)
+    with pytest.raises(ConfigError, match="searched on another configuration"):
+        attach_falsification(default_params().with_overrides({"current.kpi": 12.0}), dict(shipped_checked),
+                             _EXAMPLES["falsification"])
+
+
+def test_a_sensitivity_study_that_contradicts_itself_is_refused(tmp_path, capsys):
+    import json
+    doc = json.loads(_EXAMPLES["sensitivity"].read_text())
+    doc["items_flipped"] = doc["items_flipped"][1:] + ["check that never flipped"]
+    f = tmp_path / "s.json"
+    f.write_text(json.dumps(doc))
+    from windrower_verify.sensitivity import load_sensitivity
+    with pytest.raises(ConfigError, match="'items_flipped': expected the items the assumptions' flips name"):
+        load_sensitivity(f)
+    doc = json.loads(_EXAMPLES["sensitivity"].read_text())
+    doc["relative"] = None
+    f.write_text(json.dumps(doc))
+    with pytest.raises(ConfigError, match="'relative': expected a number in"):
+        load_sensitivity(f)

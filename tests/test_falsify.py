@@ -250,12 +250,18 @@ def test_closest_point_replays_to_1e9(small_section, tmp_path):
     assert rep.config_hash_matches
     assert abs(rep.robustness - small_section["CYL-TRACK"]["min_robustness"]) <= 1e-9
     assert rep.agrees
-    # a tampered file does not replay: exit 1
+    # a tampered file does not replay: exit 1; one that contradicts itself is not read: exit 2
     doc = json.loads(path.read_text())
     e = doc["requirements"]["CYL-TRACK"]
     pt = e["counterexample"] or e["closest"]
     pt["robustness"] += 1e-6
     bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(doc))
+    assert main(["simulate", "--replay", str(bad)]) == 2          # the point's robustness is not the least
+    for p in (e["counterexample"], e["closest"]):
+        if p is not None:
+            p["robustness"] = pt["robustness"]
+    e["min_robustness"] = pt["robustness"]
     bad.write_text(json.dumps(doc))
     assert main(["simulate", "--replay", str(bad)]) == 1
     assert main(["simulate", "--replay", str(path), "--out", str(tmp_path / "r.csv")]) == 0
@@ -320,7 +326,7 @@ def test_cli_list_prints_ids_first(capsys):
     (["falsify", "--all", "--budget", "3", "--out", "x.txt"], "--out"),
     (["falsify", "--budget", "3", "--out", "x.json"], "--all"),
     (["falsify", "--all", "--budget", "3", "--out", "x.json", "--set", "falsify.sigma0=2.0"], "sigma0"),
-    (["simulate", "--replay", "missing.json"], "missing.json: counterexample file not found"),
+    (["simulate", "--replay", "missing.json"], "missing.json: falsification file not found"),
 ])
 def test_cli_errors_exit_2(argv, message, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)

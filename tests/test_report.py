@@ -15,6 +15,7 @@ import pytest
 
 from windrower_verify.report import render
 from windrower_verify.report import write_report
+from windrower_verify.config import ConfigError
 
 TEMPLATES = Path(render.__file__).resolve().parent / "templates"
 
@@ -338,16 +339,22 @@ def test_falsification_file_in_the_report(tmp_path, shipped_checked, capsys):
     from windrower_verify.report.signoff import sign_off
     from windrower_verify.results import attach_falsification
 
-    point = {"experiment": "speed-step", "overrides": {}, "scenario": {}, "config_overrides": [], "robustness": -2.5,
-             "config_hash": shipped_checked["config_hash"]}
+    # a file that does not replay is refused (issue 26: handed-in files are re-checked, not believed)
+    point = {"experiment": "field", "overrides": {}, "scenario": {"experiment": "field", "terrain_scale": 1.0},
+             "config_overrides": {}, "robustness": -2.5, "config_hash": shipped_checked["config_hash"]}
     sec = {"VEL-FIELD-BAND": {"falsified": True, "simulations_to_violation": 3, "budget": 20, "seed": 0,
                               "min_robustness": -2.5, "counterexample": point, "closest": point,
                               "robustness_unit": "multiples of 'field_band'",
-                              "random": {"falsified": False, "min_robustness": 0.4}}}
+                              "random": {"falsified": False, "min_robustness": 0.4, "simulations_to_violation": None}}}
     f = write_counterexamples(sec, tmp_path / "cex.json", budget=20, seed=0)
+    with pytest.raises(ConfigError, match="VEL-FIELD-BAND.counterexample.robustness.*does not replay"):
+        attach_falsification(default_params(), copy.deepcopy(shipped_checked), f)
+    # the committed search replays: its section, and the claims cite it
+    f = Path(__file__).resolve().parents[1] / "reports" / "falsification.json"
     doc = attach_falsification(default_params(), copy.deepcopy(shipped_checked), f)
+    e = doc["falsification"]["VEL-FIELD-BAND"]
     note = next(c["note"] for c in doc["claims"] if c["id"] == "VEL-FIELD")
-    assert "VEL-FIELD-BAND falsified after 3 of 20" in note
+    assert f"VEL-FIELD-BAND falsified after {e['simulations_to_violation']} of {e['budget']}" in note
     doc = run_gate(default_params(), results=doc, replay_file="falsification.json").results_with_checks()
     fc = next(c for c in doc["checks"] if c["id"] == "falsify.VEL-FIELD-BAND")
     assert fc["status"] == "fail" and "falsification.json" in fc["detail"]

@@ -93,8 +93,8 @@ def test_committed_study_is_for_the_shipped_design():
 
 
 @pytest.mark.parametrize("text, words", [
-    ("{", "cannot read"),
-    ('{"schema": 9}', "schema 1"),
+    ("{", "is not JSON"),
+    ('{"schema": 9}', "'schema': expected an integer in [1, 1], found 9"),
     ('{"schema": 1, "config_hash": "x", "assumptions": {}, "evaluations": 1, "items_decided": 1, "items_flipped": []}',
      "assumptions"),
     ('{"schema": 1, "config_hash": "x", "assumptions": [], "evaluations": 1, "items_flipped": []}', "items_decided"),

@@ -212,14 +212,20 @@ def build_results(params: Params, *, progress: Callable[[str], None] | None = No
     return _clean(doc)
 
 
-def attach_falsification(params: Params, results: Mapping, path: str | Path) -> dict:
+def attach_falsification(params: Params, results: Mapping, path: str | Path, *, verified: Mapping | None = None) -> dict:
     """``results`` with a ``falsify --out`` file as its ``falsification`` section, and the
     claims ledger decided again with it (VEL-SIM and VEL-FIELD cite what the search found).
-    The file is checked first (:func:`~windrower_verify.falsify.replay.read_counterexamples`);
-    whether it was searched on this configuration is each point's ``config_hash``."""
+    The file is checked first (:func:`~windrower_verify.falsify.replay.read_counterexamples`),
+    then re-checked, not believed: each point's ``config_hash`` must be this configuration's
+    and each point must replay to its recorded robustness
+    (:func:`~windrower_verify.falsify.replay.verify_counterexamples`), else exit 2.
+    ``verified``: the file's requirements when the caller has just read and verified them."""
     from . import claims as claims_mod
-    from .falsify.replay import read_counterexamples
-    section = _clean(read_counterexamples(path))
+    from .falsify.replay import read_counterexamples, verify_counterexamples
+    if verified is None:
+        verified = verify_counterexamples(read_counterexamples(path, what="--falsification"), params,
+                                          source=str(path))
+    section = _clean(verified)
     doc = dict(results)
     doc["falsification"] = section
     if results.get("claims"):

@@ -439,42 +439,11 @@ def _margin(nominal: Any, at: Any) -> float | None:
 # --------------------------------------------------------------------------- reading it back
 
 def load_sensitivity(path: str | Path) -> dict:
-    """A ``sensitivity --out`` file, checked for its shape (exit 2 naming what is wrong)."""
-    import json
-    from .config import read_input_text
-    from .config.domains import MAX_BASELINE_BYTES
-    where = str(path)
-    text = read_input_text(path, what="sensitivity", max_bytes=MAX_BASELINE_BYTES, key="--sensitivity")
-    try:
-        doc = json.loads(text, parse_constant=_no_constant)
-    except (json.JSONDecodeError, ValueError, RecursionError) as exc:
-        raise ConfigError(f"cannot read the sensitivity file ({str(exc)[:120]})", file=where) from None
-    if not isinstance(doc, dict) or doc.get("schema") != SCHEMA:
-        raise ConfigError(f"expected a sensitivity document with schema {SCHEMA} (from `windrower-verify "
-                          "sensitivity --out FILE`)", file=where)
-    for k, typ in (("config_hash", str), ("assumptions", list), ("evaluations", int), ("items_decided", int),
-                   ("items_flipped", list)):
-        if not isinstance(doc.get(k), typ) or isinstance(doc.get(k), bool):
-            raise ConfigError(f"expected {'an integer' if typ is int else typ.__name__}", file=where, key=k)
-    if not isinstance(doc.get("skip_tables", []), list) or not all(isinstance(t, str)
-                                                                   for t in doc.get("skip_tables", [])):
-        raise ConfigError("expected a list of table names", file=where, key="skip_tables")
-    if not all(isinstance(i, str) for i in doc["items_flipped"]):
-        raise ConfigError("expected a list of item names", file=where, key="items_flipped")
-    for i, a in enumerate(doc["assumptions"]):
-        if not isinstance(a, dict) or not isinstance(a.get("key"), str) or not isinstance(a.get("flips"), list):
-            raise ConfigError("expected an object with 'key' and 'flips'", file=where, key=f"assumptions[{i}]")
-        for name in ("tried", "limited"):
-            if not isinstance(a.get(name, []), list) or not all(isinstance(x, dict) for x in a.get(name, [])):
-                raise ConfigError("expected a list of objects", file=where, key=f"assumptions[{i}].{name}")
-        for j, f in enumerate(a["flips"]):
-            if (not isinstance(f, dict) or not all(isinstance(f.get(k), str) for k in ("item", "nominal", "flipped"))
-                    or not (f.get("margin") is None or (isinstance(f.get("margin"), (int, float))
-                                                        and not isinstance(f.get("margin"), bool)
-                                                        and math.isfinite(f["margin"])))):
-                raise ConfigError("expected an object with text 'item', 'nominal', 'flipped' and a finite or null "
-                                  "'margin'", file=where, key=f"assumptions[{i}].flips[{j}]")
-    return doc
+    """A ``sensitivity --out`` file, read and checked by the one input layer
+    (:func:`windrower_verify.results_schema.read_document`, kind ``"sensitivity"``): exit 2
+    naming the file and the JSON path of what is wrong."""
+    from .results_schema import read_document
+    return read_document(path, "sensitivity", what="--sensitivity")
 
 
 def _no_constant(name: str):

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
 
-from ..config import ConfigError, config_hash, default_params, did_you_mean
+from ..config import ConfigError, config_hash, default_params
 from . import experiments as E
 from . import requirements as R
 
@@ -58,37 +58,16 @@ def write_counterexamples(section: dict, path, *, budget: int, seed: int, what: 
     return atomic_write_text(path, counterexamples_text(section, budget=budget, seed=seed), what=what)
 
 
-def read_counterexamples(path) -> dict:
-    """The file's ``requirements`` table; ConfigError (file, key) when it is not a replay file."""
-    from ..config import read_input_text
-    from ..config.domains import MAX_BASELINE_BYTES
-    src = str(path)
-    # a regular file of bounded size (a FIFO is refused without waiting for a writer)
-    text = read_input_text(path, what="counterexample", max_bytes=MAX_BASELINE_BYTES)
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ConfigError(f"malformed JSON: {exc.msg}", file=src, line=exc.lineno) from None
-    except (ValueError, RecursionError) as exc:  # e.g. an integer beyond Python's digit limit
-        raise ConfigError(f"malformed JSON ({str(exc)[:120]})", file=src) from None
-    if not isinstance(doc, dict) or doc.get("schema") != SCHEMA:
-        raise ConfigError(f"expected a counterexample file (schema {SCHEMA!r}, written by windrower-verify falsify)",
-                          file=src, key="schema")
-    reqs = doc.get("requirements")
-    if not isinstance(reqs, dict) or not reqs:
-        raise ConfigError("expected a non-empty table of requirements", file=src, key="requirements")
-    known = {r.id for r in R.load_requirements()}
-    for rid, e in reqs.items():
-        if rid not in known:
-            raise ConfigError(f"unknown requirement {rid!r}" + did_you_mean(rid, known), file=src,
-                              key=f"requirements.{rid}")
-        pt = e.get("counterexample") or e.get("closest") if isinstance(e, dict) else None
-        if not isinstance(pt, dict):
-            raise ConfigError("expected a counterexample or closest point", file=src, key=f"requirements.{rid}")
-        for k in ("experiment", "overrides", "scenario", "config_overrides", "robustness"):
-            if k not in pt:
-                raise ConfigError(f"missing '{k}'", file=src, key=f"requirements.{rid}.{k}")
-    return reqs
+def read_counterexamples(path, *, what: str | None = None) -> dict:
+    """The file's ``requirements`` table, read and checked by the one input layer
+    (:func:`windrower_verify.results_schema.read_document`, kind ``"falsification"``): every
+    member's type, the scenario's numbers inside the search space's domains (a step time of
+    1e7 s is refused before any array is made), the configuration keys and values in their
+    domains, and the figures consistent with each other (``falsified`` exactly when the
+    least robustness is negative and a counterexample is given); ConfigError (exit 2)
+    naming the file and the JSON path otherwise."""
+    from ..results_schema import read_document
+    return read_document(path, "falsification", what=what)["requirements"]
 
 
 def replay(entry: dict, requirement: str, *, source: str = "<replay>") -> Replay:
@@ -112,3 +91,29 @@ def replay(entry: dict, requirement: str, *, source: str = "<replay>") -> Replay
     rob = R.robustness(req, run.trace, run.period, win)
     return Replay(requirement, which, pt["robustness"], rob, MappingProxyType(run.columns),
                   MappingProxyType(dict(run.trace)), run.period, MappingProxyType(win), hash_ok)
+
+
+def verify_counterexamples(reqs: dict, params, *, source: str) -> dict:
+    """``reqs`` (a file's ``requirements``) once each point replays and belongs to ``params``.
+
+    Before a falsification file may stand for a search of ``params`` (``report
+    --falsification``): every requirement's configuration hash must be that of ``params``
+    (else the search was of another design), and its counterexample (or closest point) is
+    replayed and must give the recorded robustness to :data:`REPLAY_TOL` (else the file was
+    edited or the implementation changed).  ConfigError (exit 2) naming the file and the
+    requirement otherwise.
+    """
+    want = config_hash(params)
+    for rid, entry in reqs.items():
+        which = "counterexample" if entry.get("counterexample") else "closest"
+        got = entry[which].get("config_hash")
+        if got != want:
+            raise ConfigError(f"was searched on another configuration (hash {str(got)[:12]}..., this one "
+                              f"{want[:12]}...): rerun `windrower-verify falsify` on this configuration",
+                              file=source, key=f"requirements.{rid}.{which}.config_hash")
+        rep = replay(entry, rid, source=source)
+        if not rep.agrees:
+            raise ConfigError(f"does not replay: recorded robustness {rep.recorded!r}, replayed {rep.robustness!r} "
+                              f"(more than {REPLAY_TOL:g} apart); the file is not believed",
+                              file=source, key=f"requirements.{rid}.{which}.robustness")
+    return reqs

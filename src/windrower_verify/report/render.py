@@ -821,10 +821,16 @@ def cmd_report(params, out_dir, *, pinned_versions: dict | None = None, falsify_
         from ..sensitivity import load_sensitivity
         load_sensitivity(sensitivity)
     extra = {}
-    if falsification is not None:
-        from ..falsify.replay import read_counterexamples
-        read_counterexamples(falsification)  # a regular file, checked (never a FIFO)
-        extra[FALSIFICATION_FILE] = Path(falsification).read_bytes()
+    verified = None
+    if falsification is not None:  # read once, checked, replayed and kept as it was read
+        from ..config import read_input_text
+        from ..falsify.replay import verify_counterexamples
+        from ..results_schema import DOCUMENTS, parse_document
+        text = read_input_text(falsification, what="falsification", key="--falsification",
+                               max_bytes=DOCUMENTS["falsification"].max_bytes)
+        doc = parse_document(text, "falsification", file=str(falsification), what="--falsification")
+        verified = verify_counterexamples(doc["requirements"], params, source=str(falsification))
+        extra[FALSIFICATION_FILE] = text.encode("utf-8")
     from ..progress import stage
     stage("results (every analysis)")
     results = build_results(params, progress=stage, falsify_budget=falsify_budget)
@@ -836,7 +842,7 @@ def cmd_report(params, out_dir, *, pinned_versions: dict | None = None, falsify_
     if falsification is not None:
         from ..results import attach_falsification
         stage("claims ledger with the falsification file")
-        results = attach_falsification(params, results, falsification)
+        results = attach_falsification(params, results, falsification, verified=verified)
     stage("gate checks")
     # the failing falsify checks name the copy the report keeps beside index.html
     results = run_gate(params, results=results,
