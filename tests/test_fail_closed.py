@@ -368,3 +368,52 @@ def test_a_sensitivity_study_that_contradicts_itself_is_refused(tmp_path, capsys
     f.write_text(json.dumps(doc))
     with pytest.raises(ConfigError, match="'relative': expected a number in"):
         load_sensitivity(f)
+
+
+# --------------------------------------------------------------------------- drift coverage
+
+def _drift(results, baseline):
+    from windrower_verify.gate import drift
+    return {c.id: c for c in drift._drift_checks(results, baseline, None)}
+
+
+def _shipped_doc():
+    import json
+    return json.loads(_EXAMPLES["results"].read_text())
+
+
+@pytest.mark.parametrize("mutate,failing", [
+    (lambda d: d["loops"]["current"]["robust"]["worst_case"].update({"current.plant_gain": float("nan")}),
+     "drift.loops.current.robust.worst_case.current.plant_gain"),
+    (lambda d: d["loops"]["cylinder"]["branches"]["1"]["regions"]["1A"].update(gain_scaling="replaced"),
+     "drift.loops.cylinder.branches.1.regions.1A.gain_scaling"),
+    (lambda d: d["loops"]["current"]["robust"].update(gain_interval=[0.0, 40.0]),
+     "drift.loops.current.robust.gain_interval"),
+    (lambda d: d["lmi"].update(certificate_verified=False), "drift.lmi.certificate_verified"),
+    (lambda d: d["regions"]["1A"].update(robust=False), "drift.regions.1A.robust"),
+    (lambda d: d["regions"]["1A"].update(verdict="unstable"), "drift.regions.1A.verdict"),
+])
+def test_drift_compares_every_member_the_baseline_holds(mutate, failing):
+    """Members the audit changed unnoticed (38 of 40): each now a failing drift check."""
+    base = _shipped_doc()
+    new = _shipped_doc()
+    mutate(new)
+    ids = _drift(new, base)
+    assert failing in ids and ids[failing].status == "fail", sorted(i for i, c in ids.items() if c.status == "fail")
+    assert all(c.status == "pass" for c in _drift(base, _shipped_doc()).values())
+
+
+def test_a_baseline_leaving_out_a_section_does_not_cover_it():
+    """A baseline listing no claims, or with the LMI reduced to its status: the change of a
+    claim verdict or an LMI number is not silently passed (issue 26, part 7)."""
+    new = _shipped_doc()
+    new["claims"][0]["verdict"] = "changed"
+    new["lmi"]["margin"] = new["lmi"]["margin"] * 2 if new["lmi"].get("margin") else 1.0
+    base = _shipped_doc()
+    base["claims"] = []
+    ids = _drift(new, base)
+    assert ids["drift.coverage.claims"].status == "fail" and "holds no claims" in ids["drift.coverage.claims"].detail
+    base = _shipped_doc()
+    base["lmi"] = {"status": base["lmi"]["status"]}
+    ids = _drift(new, base)
+    assert ids["drift.coverage.lmi"].status == "fail" and "leaves out" in ids["drift.coverage.lmi"].detail

@@ -156,6 +156,144 @@ def _drift_checks(results: Mapping, baseline: Mapping, blame: _Blame) -> list[Ch
         st = PASS if a == b else FAIL
         out.append(Check(f"drift.claims.{cid_}", st, f"claim {cid_}: verdict {b!r}" +
                          ("" if st == PASS else f", baseline {a!r}"), b, a, None))
+    out.extend(_member_checks(results, baseline, set(old)))
+    return out
+
+
+#: The sections of a results document drift compares: every member the baseline holds in
+#: them (numbers within their tolerance, lists of numbers element by element, text, flags
+#: and nulls equal).  The others are inputs (``config``, ``assumptions``), the environment
+#: (``versions``), drawing data (``figure_data``), the gate's own output (``checks``) or
+#: files handed in (``falsification``, ``sensitivity``, compared by their own re-checks).
+DRIFT_SECTIONS = ("loops", "regions", "lmi", "cascade", "validation", "robustness", "claims")
+
+#: Members that are prose (their numbers are compared where they are numbers) or inputs.
+_PROSE = frozenset({"note", "what", "source", "method", "title", "computed", "paper", "printed", "reason",
+                    "replay", "analysis", "simulation", "reading", "joint_reason", "margin_definition",
+                    "clarabel", "cvxpy", "scs", "solver", "problem", "conditions", "distribution", "detail",
+                    "argument"})
+_ABSENT = object()
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _numbers(v) -> list | None:
+    """The numbers of a (nested) list of numbers and nulls, flattened; None if it is not one."""
+    if not isinstance(v, list):
+        return None
+    flat = []
+    for x in v:
+        if isinstance(x, list):
+            sub = _numbers(x)
+            if sub is None:
+                return None
+            flat.extend(sub)
+        elif _is_number(x) or x is None:
+            flat.append(x)
+        else:
+            return None
+    return flat
+
+
+def members(doc, prefix: str = "") -> dict:
+    """{JSON path: leaf} of a section: a list of numbers is one leaf, prose is left out."""
+    out: dict = {}
+    if isinstance(doc, Mapping):
+        for k in sorted(doc, key=str):
+            if k in _PROSE or k in _NOT_DRIFT:
+                continue
+            out.update(members(doc[k], f"{prefix}.{k}" if prefix else str(k)))
+    elif isinstance(doc, list) and _numbers(doc) is not None and doc:
+        out[prefix] = doc
+    elif isinstance(doc, list):
+        for i, x in enumerate(doc):
+            out.update(members(x, f"{prefix}[{i}]"))
+    else:
+        out[prefix] = doc
+    return out
+
+
+def _claim_members(claims) -> dict:
+    """Claims keyed by id (their order may change): {claims.ID.member: leaf}."""
+    out = {}
+    for c in claims or []:
+        if isinstance(c, Mapping) and isinstance(c.get("id"), str):
+            out.update(members({k: v for k, v in c.items() if k != "id"}, f"claims.{c['id']}"))
+    return out
+
+
+def _same(path: str, old, new) -> tuple[bool, str]:
+    """(equal within the path's tolerance, what differs)."""
+    if new is _ABSENT:
+        return False, "missing from the new results"
+    name, (rel, ab) = _tolerance(path)
+    ab = 0.0 if ab == "dt" else float(ab)
+    if _is_number(old) and _is_number(new):
+        d = abs(float(new) - float(old))
+        return d <= ab + rel * abs(float(old)), f"{fmt(old)} -> {fmt(new)} (tolerance {name})"
+    on, nn = _numbers(old), _numbers(new)
+    if on is not None and nn is not None:
+        if len(on) != len(nn):
+            return False, f"{len(on)} numbers -> {len(nn)}"
+        worst = 0.0
+        for a, b in zip(on, nn):
+            if (a is None) != (b is None):
+                return False, f"{fmt(a)} -> {fmt(b)}"
+            if a is not None:
+                if abs(b - a) > ab + rel * abs(a):
+                    return False, f"an element {fmt(a)} -> {fmt(b)} (tolerance {name})"
+                worst = max(worst, abs(b - a))
+        return True, ""
+    if type(old) is not type(new) and not (_is_number(old) and _is_number(new)):
+        return False, f"{_short(old, 40)} -> {_short(new, 40)}"
+    if isinstance(old, float) and isinstance(new, float) and math.isnan(old) and math.isnan(new):
+        return True, ""
+    return old == new, f"{_short(old, 40)} -> {_short(new, 40)}"
+
+
+def _member_checks(results: Mapping, baseline: Mapping, numbered: set) -> list[Check]:
+    """Every member of :data:`DRIFT_SECTIONS` the baseline holds, beyond the numbers checked
+    one by one above; and a failing ``drift.coverage.SECTION`` where the baseline leaves out
+    members (or a whole section) the new results have: their drift would not be seen."""
+    covered = set(numbered)
+    for p in numbered:                       # "loops.x.gain_interval.lower" covers "loops.x.gain_interval"
+        parts = p.rsplit(".", 1)
+        if len(parts) == 2 and parts[1] in ("lower", "upper"):
+            covered.add(parts[0])
+    out = []
+    for section in DRIFT_SECTIONS:
+        if section == "claims":
+            old, new = _claim_members(baseline.get("claims")), _claim_members(results.get("claims"))
+            old = {k: v for k, v in old.items() if not k.endswith(".verdict")}   # compared above
+            new_all = {k for k in _claim_members(results.get("claims"))}
+            old_all = {k for k in _claim_members(baseline.get("claims"))}
+        else:
+            old, new = members(baseline.get(section), section), members(results.get(section), section)
+            new_all, old_all = set(new), set(old)
+        old = {k: v for k, v in old.items() if k not in covered}
+        same, bad = 0, []
+        for path in sorted(old):
+            ok, why = _same(path, old[path], new.get(path, _ABSENT))
+            if ok:
+                same += 1
+            else:
+                bad.append(Check(f"drift.{path}", FAIL, f"{path}: {why} against the baseline", None, None, None))
+        out.extend(bad)
+        if same:
+            out.append(Check(f"drift.{section}.members", PASS, f"{same} further members of {section} as in the "
+                             "baseline (numbers within their tolerance, text, flags and nulls equal)", same, None))
+        if new_all:
+            left = sorted(new_all - old_all)
+            if left:
+                whole = not old_all
+                out.append(Check(f"drift.coverage.{section}", FAIL,
+                                 (f"the baseline holds no {section}: " if whole else
+                                  f"the baseline leaves out {len(left)} members of {section} the results have "
+                                  f"(e.g. {', '.join(left[:3])}): ")
+                                 + "their drift is not covered; regenerate the baseline with this version",
+                                 len(left), None))
     return out
 
 
