@@ -417,3 +417,91 @@ def test_a_baseline_leaving_out_a_section_does_not_cover_it():
     base["lmi"] = {"status": base["lmi"]["status"]}
     ids = _drift(new, base)
     assert ids["drift.coverage.lmi"].status == "fail" and "leaves out" in ids["drift.coverage.lmi"].detail
+
+
+# --------------------------------------------------------------------------- thresholds
+
+@pytest.mark.parametrize("gain_file,key", [
+    ("[falsify]\nfield_excursion = 99\n[sim.terrain]\nerror_tolerance = 1\n", "falsify.field_excursion"),
+    ("[sim.cylinder]\nposition_resolution = 10.0\n", "sim.cylinder.position_resolution"),
+    ("[sim.vehicle]\nspeed_per_mm = 100.0\n", "sim.vehicle.speed_per_mm"),
+])
+def test_a_gain_file_cannot_move_a_threshold(tmp_path, capsys, gain_file, key):
+    """The audit's gain files that relaxed the gate without touching specs.* (issue 26,
+    part 3): exit 2 naming the key; the same values from --policy are accepted."""
+    f = tmp_path / "gains.toml"
+    f.write_text(gain_file)
+    code, err = _run(["gate", str(f)], capsys)
+    assert code == 2 and f"key '{key}': is a threshold input of the gate" in err and "--policy" in err, err
+    _one_clear_line(err)
+    code, err = _run(["gate", "--set", f"{key}=1.0"], capsys)
+    assert code == 2 and "threshold input" in err, err
+    from windrower_verify.config import load_config, load_policy
+    pol = tmp_path / "policy.toml"
+    pol.write_text(gain_file)
+    assert set(load_policy(pol)) >= {key}
+    assert load_config(None, (), allow_specs=False, policy=pol).get_path(key) == load_policy(pol)[key]
+
+
+def _ends(key, nominal):
+    """The values of ``key`` at its domain's ends (just inside an open bound)."""
+    import math
+    d = D.DOMAINS[key]
+    if d.kind == D.BOOLEAN:
+        return [not nominal]
+    if d.kind == D.CHOICE:
+        return [c for c in d.choices if c != nominal]
+    if d.kind not in (D.REAL, D.INTEGER, D.REAL_LIST):
+        return []
+    lo = -1e300 if d.lo is None else math.nextafter(d.lo, math.inf) if d.lo_open else d.lo
+    hi = 1e300 if d.hi is None else math.nextafter(d.hi, -math.inf) if d.hi_open else d.hi
+    if d.kind == D.INTEGER:
+        lo, hi = int(math.ceil(lo)), int(math.floor(hi))
+    if d.kind == D.REAL_LIST:
+        return [[float(lo)] * len(nominal), [float(hi)] * len(nominal)]
+    return [lo, hi]
+
+
+def test_no_check_limit_moves_with_a_key_outside_the_policy(shipped_checked):
+    """Every key outside specs.* and the threshold inputs at each end of its domain: the gate
+    over the same results gives every check the limit of the shipped design (the limits
+    are read from specs.* and the policy only).  Limits the analyses write into the results
+    (the steady-state limit) read the threshold inputs, which the gate refuses above."""
+    from windrower_verify import gate as G
+    from windrower_verify.config import default_params
+    from windrower_verify.config.loader import _defaults_flat
+    base = default_params()
+    flat = _defaults_flat()
+    nominal = {c.id: c.limit for c in G.run_gate(base, results=shipped_checked).checks}
+    tried = 0
+    for key in sorted(D.DOMAINS):
+        if key.startswith("specs.") or key in D.THRESHOLD_INPUTS or key not in flat:
+            continue
+        for end in _ends(key, flat[key]):
+            p = base.with_overrides({key: end}, check_domain=False)
+            moved = {c.id: (nominal.get(c.id), c.limit) for c in G.run_gate(p, results=shipped_checked).checks
+                     if c.limit != nominal.get(c.id)}
+            assert not moved, (key, end, moved)
+            tried += 1
+    assert tried > 200
+
+
+def test_the_limit_check_fails_on_a_limit_read_from_a_gain_key(shipped_checked, monkeypatch):
+    """The test above can fail: a check whose limit reads a plant key is caught."""
+    from windrower_verify import gate as G
+    from windrower_verify.config import default_params
+    import windrower_verify.gate.checks as C
+    real = C._margin_check
+
+    def leaky(lid, L, blame, specs, which, _real=real):
+        c = _real(lid, L, blame, specs, which)
+        if c.limit is not None:
+            import dataclasses
+            c = dataclasses.replace(c, limit=c.limit * blame.params.current.plant_gain / 0.05)
+        return c
+    monkeypatch.setattr(C, "_margin_check", leaky)
+    monkeypatch.setattr(G, "_margin_check", leaky)
+    a = {c.id: c.limit for c in G.run_gate(default_params(), results=shipped_checked).checks}
+    b = {c.id: c.limit for c in G.run_gate(default_params().with_overrides({"current.plant_gain": 0.06}),
+                                           results=shipped_checked).checks}
+    assert a != b

@@ -339,6 +339,28 @@ _DECLARED: dict[str, Domain] = {
        for name in _FALSIFY_KEYED + ("terrain_scale",)},
 }
 
+#: Keys outside ``specs.*`` that enter a limit a gate check compares with: {key: the
+#: checks whose limit it moves}.  The gate takes them, like ``specs.*``, from the shipped
+#: design or from ``--policy`` only; a gain file or ``--set`` that sets one is refused
+#: (issue 26: ``[falsify] field_excursion = 99`` with ``[sim.terrain] error_tolerance = 1``
+#: flipped ``falsify.VEL-FIELD-BAND``; ``sim.cylinder.position_resolution`` and
+#: ``sim.vehicle.speed_per_mm`` widened the steady-state limit from 0.265 % to 8,850 %).
+THRESHOLD_INPUTS: Mapping[str, str] = {
+    "sim.cylinder.position_resolution": "spec.cascade.velocity.steady_state_error, falsify.VEL-SSE, "
+                                        "falsify.CYL-CHATTER (one position-resolution step)",
+    "sim.vehicle.speed_per_mm": "spec.cascade.velocity.steady_state_error, falsify.VEL-SSE (one resolution step "
+                                "in km/h)",
+    "sim.terrain.closed_loop_error": "validation of the field run, falsify.VEL-FIELD-BAND (the band)",
+    "sim.terrain.error_tolerance": "validation of the field run, falsify.VEL-FIELD-BAND (the band)",
+    "falsify.field_excursion": "falsify.VEL-FIELD-BAND (the excursion allowed outside the band)",
+    "falsify.speed_step.hold": "falsify.VEL-OVERSHOOT, falsify.VEL-SSE (the monitored window)",
+    "falsify.cylinder_step.hold": "falsify.CYL-* (the monitored window)",
+    "falsify.cylinder_step.settle": "falsify.CYL-TRACK (the settling allowed)",
+    "falsify.cylinder_step.skip": "falsify.CYL-* (the samples not monitored)",
+    "falsify.current_step.hold": "falsify.CUR-SETTLE (the monitored window)",
+}
+
+
 #: The domains of the commands' numeric options, declared like the configuration keys
 #: (the parser checks each value before any work; a value outside is exit 2).
 ARGUMENTS: Mapping[str, Domain] = {

@@ -472,6 +472,15 @@ _SPECS_REFUSED = ("the gate's thresholds (specs.*) are not read from the file un
                   "pass them with --policy FILE")
 
 
+def _threshold_refused(dotted: str) -> str | None:
+    """Why the gate refuses ``dotted`` from the file under test (a key, or a table holding
+    threshold inputs only) or None."""
+    if dotted in D.THRESHOLD_INPUTS:
+        return (f"is a threshold input of the gate (it moves the limit of {D.THRESHOLD_INPUTS[dotted]}); the "
+                "file under test and --set may not change it: pass it with --policy FILE")
+    return None
+
+
 def _parse_toml(text: str, source: str) -> dict:
     try:
         return tomllib.loads(text)
@@ -563,8 +572,9 @@ def load_config(path: str | Path | None = None, overrides: list[str] | tuple[str
     overrides : sequence of str
         ``KEY=VALUE`` items (``--set``), applied after the file.
     allow_specs : bool
-        ``False`` (the gate) refuses any ``specs.*`` key in the file or the overrides:
-        the file under test may not relax the thresholds it is checked against.
+        ``False`` (the gate) refuses any ``specs.*`` key and every threshold input
+        (:data:`~windrower_verify.config.domains.THRESHOLD_INPUTS`) in the file or the
+        overrides: the file under test may not relax the thresholds it is checked against.
     policy : str or Path, optional
         A policy file (:func:`load_policy`): its ``specs.*`` values are applied last.
 
@@ -582,6 +592,8 @@ def load_config(path: str | Path | None = None, overrides: list[str] | tuple[str
     def refuse_specs(dotted: str) -> str | None:
         if not allow_specs and (dotted == SPECS_TABLE or dotted.startswith(SPECS_TABLE + ".")):
             return _SPECS_REFUSED
+        if not allow_specs and _threshold_refused(dotted):
+            return _threshold_refused(dotted)
         if dotted == ASSUMPTIONS_TABLE:
             return "the assumptions table belongs to the shipped design; a user file sets values only"
         return None
@@ -619,10 +631,12 @@ def _load_policy_entries(path: str | Path) -> tuple[dict[str, Any], dict[str, in
 
     def only_specs(dotted: str) -> str | None:
         top = dotted.split(".", 1)[0]
-        if top != SPECS_TABLE:
-            return (f"a policy file sets only the gate's thresholds (the [{SPECS_TABLE}] table), "
-                    f"found '{dotted}'")
-        return None
+        if top == SPECS_TABLE or dotted in D.THRESHOLD_INPUTS:
+            return None
+        if any(k.startswith(dotted + ".") for k in D.THRESHOLD_INPUTS):
+            return None                    # a table on the way to a threshold input
+        return (f"a policy file sets only the gate's thresholds (the [{SPECS_TABLE}] table and the threshold "
+                f"inputs {', '.join(sorted(D.THRESHOLD_INPUTS))}), found '{dotted}'")
     try:
         entries = _walk_user(user, flat, source=source, lines=lines, refuse=only_specs)
     except RecursionError:
@@ -633,7 +647,8 @@ def _load_policy_entries(path: str | Path) -> tuple[dict[str, Any], dict[str, in
 def load_policy(path: str | Path) -> dict[str, Any]:
     """The gate's thresholds from a policy file: ``{"specs.x": value}``, each in its domain.
 
-    A policy file may set only ``specs.*`` keys (a ``[specs]`` table); anything else, an
+    A policy file may set only ``specs.*`` keys (a ``[specs]`` table) and the threshold
+    inputs (:data:`~windrower_verify.config.domains.THRESHOLD_INPUTS`); anything else, an
     unknown key or a value outside its domain is a :class:`ConfigError` naming the file,
     line and key.
     """
