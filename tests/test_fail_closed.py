@@ -505,3 +505,29 @@ def test_the_limit_check_fails_on_a_limit_read_from_a_gain_key(shipped_checked, 
     b = {c.id: c.limit for c in G.run_gate(default_params().with_overrides({"current.plant_gain": 0.06}),
                                            results=shipped_checked).checks}
     assert a != b
+
+
+# --------------------------------------------------------------------------- an instant command line
+
+_LIGHT = textwrap.dedent("""
+    import contextlib, io, sys
+    from windrower_verify import cli
+    heavy = ("numba", "scipy", "control", "sympy", "cvxpy", "matplotlib")
+    for argv in (["--help"], ["--version"], ["gate", "--help"], ["rlocus", "current", "--branch", "2", "--out", "x.svg"],
+                 ["sweep", "current", "--branch", "2", "--grid", "current.kpi=0:1:3", "--out", "x.json"],
+                 ["gate", "--set", "bogus=1"], ["analyze", "--json", "/nonexistent/x.json"], ["claims", "--set", "x=1"],
+                 ["falsify", "--seed", "-1", "--out", "x.json"], ["montecarlo", "--out", "/nonexistent/x.json"],
+                 ["simulate", "--replay", "/nonexistent.json"], ["sensitivity", "--key", "bogus"]):
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+            code = cli.main(argv)
+        assert code in (0, 2), (argv, code)
+        loaded = [m for m in heavy if m in sys.modules]
+        assert not loaded, (argv, loaded)
+    print("light")
+""")
+
+
+def test_help_version_and_usage_errors_import_nothing_heavy():
+    """Issue 24, part 1: parsing, --help, --version and usage errors before any heavy import."""
+    r = subprocess.run([sys.executable, "-c", _LIGHT], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and r.stdout.strip() == "light", r.stderr[-2000:]

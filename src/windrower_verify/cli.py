@@ -375,9 +375,6 @@ def _loop_name(command: str, params, args) -> str:
 # --------------------------------------------------------------------------- commands
 
 def cmd_analyze(args) -> int:
-    from .results import build_results, write_json
-    from .summary import format_summary
-
     from .outputs import check_output_path
     if args.json:
         check_output_path(args.json, suffixes=(".json",), what="--json")
@@ -385,6 +382,8 @@ def cmd_analyze(args) -> int:
     if args.sensitivity:  # read and checked before the work, not after
         from .sensitivity import load_sensitivity
         load_sensitivity(args.sensitivity)
+    from .results import build_results, write_json   # after every usage check
+    from .summary import format_summary
     doc = build_results(params, progress=stage, falsify_budget=_falsify_budget(args))
     if args.sensitivity:
         from .sensitivity import attach
@@ -400,10 +399,9 @@ def cmd_analyze(args) -> int:
 
 
 def cmd_claims(args) -> int:
-    from .claims import decide
-    from .summary import format_claims
-
     params = _params(args)
+    from .claims import decide   # after every usage check
+    from .summary import format_claims
     sys.stdout.write(format_claims(decide(params)))
     return 0
 
@@ -412,13 +410,13 @@ def cmd_rlocus(args) -> int:
     """One root-locus figure; the cylinder loop without ``--region`` draws every region the
     branch drives overlaid (Fig. 10: regions 1A and 1B)."""
     from . import catalogue
-    from .analysis.rootlocus import plot_root_loci, plot_root_locus
 
     from .outputs import atomic_path, check_output_path
 
     params = _params(args)
     out = check_output_path(args.out, suffixes=(".svg", ".png"), what="--out")
     name = _loop_name("rlocus", params, args)
+    from .analysis.rootlocus import plot_root_loci, plot_root_locus   # after every usage check
     entry = catalogue.get(name)
     sides = catalogue.BRANCH_REGIONS.get(entry.branch, ()) if entry.family == "cylinder" else ()
     if args.region is None and entry.variant is None and entry.base is None and len(sides) > 1:
@@ -714,8 +712,6 @@ def cmd_falsify(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from .analysis.sweep import cmd_sweep as run_sweep
-
     from .outputs import check_distinct, check_output_path
     check_output_path(args.out, suffixes=(".npz", ".json"), what="--out")
     if args.plot is not None:
@@ -723,6 +719,7 @@ def cmd_sweep(args) -> int:
     check_distinct({"--out": args.out, "--plot": args.plot})
     params = _params(args)
     loop = _loop_name("sweep", params, args)
+    from .analysis.sweep import cmd_sweep as run_sweep   # after every usage check
     stage(f"{loop} over {' x '.join(g.split('=', 1)[0] for g in args.grid)}")
     return run_sweep(params, loop, args.grid, args.out, args.plot)
 
@@ -735,12 +732,15 @@ COMMANDS = {"analyze": cmd_analyze, "claims": cmd_claims, "rlocus": cmd_rlocus, 
 LONG_COMMANDS = ("analyze", "report", "gate", "sweep", "montecarlo", "falsify", "simulate", "sensitivity")
 
 
-def main(argv: list[str] | None = None) -> int:
+def _quiet_scipy_warning() -> None:
+    """python-control's ss->tf of the filter loop leaves a ~1e-17 leading numerator
+    coefficient; scipy's warning about it (``BadCoefficients``) says nothing actionable to a
+    user.  Matched by its message, so that parsing and usage errors import no scipy."""
     import warnings
-    from scipy.signal import BadCoefficients
-    # python-control's ss->tf of the filter loop leaves a ~1e-17 leading numerator
-    # coefficient; scipy's warning about it says nothing actionable to a user
-    warnings.filterwarnings("ignore", category=BadCoefficients)
+    warnings.filterwarnings("ignore", message="Badly conditioned filter coefficients")
+
+
+def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser()
     try:
@@ -748,6 +748,7 @@ def main(argv: list[str] | None = None) -> int:
             args = parser.parse_args(argv)
         except SystemExit as exc:  # --help, --version
             return int(exc.code or 0)
+        _quiet_scipy_warning()
         from .outputs import exit_on_signals
         from . import progress
         quiet = bool(getattr(args, "quiet", False)) or args.command not in LONG_COMMANDS

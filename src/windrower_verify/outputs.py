@@ -231,10 +231,16 @@ def check_output_dir(path: str | os.PathLike, *, allowed: Iterable[str] | None =
     text = os.fspath(path) if not isinstance(path, str) else path
     if not text or not str(text).strip():
         raise ConfigError("expected a directory name, found an empty string", file="<empty>", key=what)
-    p = _real_dir(Path(text))
-    if p.exists():
-        if not p.is_dir():
-            raise ConfigError("exists and is not a directory", file=str(text), key=what)
+    try:
+        p = _real_dir(Path(text))
+        st = os.stat(p)
+    except (FileNotFoundError, NotADirectoryError):
+        st = None
+    except OSError as exc:
+        raise ConfigError(f"cannot be used as an output directory ({exc.strerror})", file=str(text), key=what) from None
+    if st is not None:
+        if not stat.S_ISDIR(st.st_mode):
+            raise ConfigError(f"exists and is {_kind(st.st_mode)}, not a directory", file=str(text), key=what)
         _check_entries(p, allowed, str(text), what)
     _check_parent(p, what)
     return Path(text)

@@ -488,11 +488,11 @@ def cmd_sensitivity(config: str | None, overrides: Sequence[str], out: str | Non
                     keys: Sequence[str] | None = None, progress=None, stdout=None) -> int:
     import sys
     from .outputs import atomic_write_text, check_output_path
-    from .results import dumps
     if out:
         check_output_path(out, suffixes=(".json",), what="--out")
     res = run_sensitivity(config, overrides, keys=keys, scheduler=scheduler, progress=progress).to_dict()
     if out:
+        from .results import dumps   # after the checks: a usage error imports no analysis
         atomic_write_text(Path(out), dumps(res), what="--out")
     (stdout or sys.stdout).write(format_table(res))
     return 0

@@ -18,7 +18,7 @@ lanes (the batch kernel with the run axis innermost, bit-identical to cascade's 
 from __future__ import annotations
 
 _EXPORTS = {
-    "SCENARIOS": "scenarios", "COLUMN_UNITS": "scenarios", "ScenarioResult": "scenarios",
+    "SCENARIOS": "names", "COLUMN_UNITS": "scenarios", "ScenarioResult": "scenarios",
     "run_scenario": "scenarios", "write_csv": "scenarios", "plot_scenario": "scenarios",
     "run_batch": "cascade", "run_rows": "cascade", "BatchResult": "cascade",
 }
