@@ -349,6 +349,54 @@ _DECLARED: dict[str, Domain] = {
        for name in _FALSIFY_KEYED + ("terrain_scale",)},
 }
 
+#: Keys outside ``specs.*`` that enter a limit a gate check compares with: {key: the
+#: checks whose limit it moves}.  The gate takes them, like ``specs.*``, from the shipped
+#: design or from ``--policy`` only; a gain file or ``--set`` that sets one is refused
+#: (issue 26: ``[falsify] field_excursion = 99`` with ``[sim.terrain] error_tolerance = 1``
+#: flipped ``falsify.VEL-FIELD-BAND``; ``sim.cylinder.position_resolution`` and
+#: ``sim.vehicle.speed_per_mm`` widened the steady-state limit from 0.265 % to 8,850 %).
+THRESHOLD_INPUTS: Mapping[str, str] = {
+    "sim.cylinder.position_resolution": "spec.cascade.velocity.steady_state_error, falsify.VEL-SSE, "
+                                        "falsify.CYL-CHATTER (one position-resolution step)",
+    "sim.vehicle.speed_per_mm": "spec.cascade.velocity.steady_state_error, falsify.VEL-SSE (one resolution step "
+                                "in km/h)",
+    "sim.terrain.closed_loop_error": "validation of the field run, falsify.VEL-FIELD-BAND (the band)",
+    "sim.terrain.error_tolerance": "validation of the field run, falsify.VEL-FIELD-BAND (the band)",
+    "falsify.field_excursion": "falsify.VEL-FIELD-BAND (the excursion allowed outside the band)",
+    "falsify.speed_step.hold": "falsify.VEL-OVERSHOOT, falsify.VEL-SSE (the monitored window)",
+    "falsify.cylinder_step.hold": "falsify.CYL-* (the monitored window)",
+    "falsify.cylinder_step.settle": "falsify.CYL-TRACK (the settling allowed)",
+    "falsify.cylinder_step.skip": "falsify.CYL-* (the samples not monitored)",
+    "falsify.current_step.hold": "falsify.CUR-SETTLE (the monitored window)",
+}
+
+
+#: The domains of the commands' numeric options, declared like the configuration keys
+#: (the parser checks each value before any work; a value outside is exit 2).
+ARGUMENTS: Mapping[str, Domain] = {
+    "--seed": integer("-", 0, 2**32 - 1, note="numpy's and CMA-ES's seed range"),
+    "--budget": integer("simulations", 1, 100_000, note="per requirement, as falsify.budget"),
+    "--falsify-budget": integer("simulations", 1, 100_000, note="per requirement, as falsify.budget"),
+    "--runs": integer("runs", 1, 100_000, note="as montecarlo.runs"),
+}
+
+#: Optional dependencies an option needs: option -> (importable module, the install hint).
+OPTIONAL = {"--scheduler": ("distributed", "pip install 'windrower-verify[dask]' (or: pip install 'dask[distributed]')")}
+
+
+def check_argument(option: str, text: str) -> Any:
+    """The command-line value ``text`` of ``option`` parsed and checked against
+    :data:`ARGUMENTS`, or ``ValueError(message)``."""
+    d = ARGUMENTS[option]
+    if d.kind != INTEGER:  # pragma: no cover - only integers are declared
+        raise ValueError(f"undeclared argument kind {d.kind}")
+    t = text.strip()
+    if len(t) > 40 or not t.lstrip("+-").isdigit():
+        shown = t if len(t) <= 40 else t[:37] + "..."
+        raise ValueError(f"expected an integer in {_bound_text(d)}, found {shown!r}")
+    return check_value(option, int(t), d)
+
+
 #: Keys declared ahead of the shipped files (names fixed by the interface's additions).
 ANNOUNCED: frozenset[str] = frozenset()
 

@@ -296,6 +296,8 @@ def did_you_mean(key: str, candidates) -> str:
 
 
 def _suggest(key: str, candidates) -> str:
+    if len(key) > 200:                  # no configuration key is this long: nothing to suggest
+        return ""
     candidates = list(candidates)
     close = difflib.get_close_matches(key, candidates, n=1, cutoff=0.6)
     if not close:
@@ -470,6 +472,15 @@ _SPECS_REFUSED = ("the gate's thresholds (specs.*) are not read from the file un
                   "pass them with --policy FILE")
 
 
+def _threshold_refused(dotted: str) -> str | None:
+    """Why the gate refuses ``dotted`` from the file under test (a key, or a table holding
+    threshold inputs only) or None."""
+    if dotted in D.THRESHOLD_INPUTS:
+        return (f"is a threshold input of the gate (it moves the limit of {D.THRESHOLD_INPUTS[dotted]}); the "
+                "file under test and --set may not change it: pass it with --policy FILE")
+    return None
+
+
 def _parse_toml(text: str, source: str) -> dict:
     try:
         return tomllib.loads(text)
@@ -507,7 +518,9 @@ def _walk_user(user: Mapping[str, Any], flat: Mapping[str, Any], *, source: str,
     """
     tables = _tables(flat)
     out = []
-    errors: list[ConfigError] = []
+    # (line, make the error): messages are made for the one error raised only, so that a
+    # file of thousands of unknown keys costs one suggestion search, not thousands
+    errors: list[tuple[int | None, Callable[[], ConfigError]]] = []
     stack = [("", user)]
     while stack:
         prefix, node = stack.pop()
@@ -515,8 +528,9 @@ def _walk_user(user: Mapping[str, Any], flat: Mapping[str, Any], *, source: str,
             dotted = f"{prefix}.{k}" if prefix else k
             line = _line_of(lines, dotted)
 
-            def fail(msg: str) -> None:
-                errors.append(ConfigError(msg, file=source, line=line, key=dotted))
+            def fail(msg, line=line, dotted=dotted) -> None:
+                errors.append((line, lambda: ConfigError(msg() if callable(msg) else msg, file=source, line=line,
+                                                         key=dotted)))
             why = refuse(dotted)
             if why:
                 fail(why)
@@ -530,16 +544,18 @@ def _walk_user(user: Mapping[str, Any], flat: Mapping[str, Any], *, source: str,
                     kind = D.type_name(D.DOMAINS[dotted]) if dotted in D.DOMAINS else _type_name(flat[dotted])
                     fail(f"is a single value of the configuration ({kind}), found a table")
                 else:
-                    fail("unknown table" + _suggest(dotted, sorted(tables) or flat))
+                    fail(lambda dotted=dotted: "unknown table" + _suggest(dotted, sorted(tables) or flat))
             elif dotted in tables:
                 fail(f"is a table of the configuration, found a single value ({_short(v)})")
+            elif dotted not in flat:
+                fail(lambda dotted=dotted: "unknown key" + _suggest(dotted, flat))
             else:
                 try:
                     out.append((dotted, _check_known(dotted, v, flat, source=source, line=line), line))
                 except ConfigError as exc:
-                    errors.append(exc)
+                    errors.append((exc.line, lambda exc=exc: exc))
     if errors:
-        raise min(errors, key=lambda e: (e.line is None, e.line or 0))
+        raise min(errors, key=lambda e: (e[0] is None, e[0] or 0))[1]()
     out.sort(key=lambda e: (e[2] is None, e[2] or 0))
     return out
 
@@ -556,8 +572,9 @@ def load_config(path: str | Path | None = None, overrides: list[str] | tuple[str
     overrides : sequence of str
         ``KEY=VALUE`` items (``--set``), applied after the file.
     allow_specs : bool
-        ``False`` (the gate) refuses any ``specs.*`` key in the file or the overrides:
-        the file under test may not relax the thresholds it is checked against.
+        ``False`` (the gate) refuses any ``specs.*`` key and every threshold input
+        (:data:`~windrower_verify.config.domains.THRESHOLD_INPUTS`) in the file or the
+        overrides: the file under test may not relax the thresholds it is checked against.
     policy : str or Path, optional
         A policy file (:func:`load_policy`): its ``specs.*`` values are applied last.
 
@@ -575,6 +592,8 @@ def load_config(path: str | Path | None = None, overrides: list[str] | tuple[str
     def refuse_specs(dotted: str) -> str | None:
         if not allow_specs and (dotted == SPECS_TABLE or dotted.startswith(SPECS_TABLE + ".")):
             return _SPECS_REFUSED
+        if not allow_specs and _threshold_refused(dotted):
+            return _threshold_refused(dotted)
         if dotted == ASSUMPTIONS_TABLE:
             return "the assumptions table belongs to the shipped design; a user file sets values only"
         return None
@@ -612,10 +631,12 @@ def _load_policy_entries(path: str | Path) -> tuple[dict[str, Any], dict[str, in
 
     def only_specs(dotted: str) -> str | None:
         top = dotted.split(".", 1)[0]
-        if top != SPECS_TABLE:
-            return (f"a policy file sets only the gate's thresholds (the [{SPECS_TABLE}] table), "
-                    f"found '{dotted}'")
-        return None
+        if top == SPECS_TABLE or dotted in D.THRESHOLD_INPUTS:
+            return None
+        if any(k.startswith(dotted + ".") for k in D.THRESHOLD_INPUTS):
+            return None                    # a table on the way to a threshold input
+        return (f"a policy file sets only the gate's thresholds (the [{SPECS_TABLE}] table and the threshold "
+                f"inputs {', '.join(sorted(D.THRESHOLD_INPUTS))}), found '{dotted}'")
     try:
         entries = _walk_user(user, flat, source=source, lines=lines, refuse=only_specs)
     except RecursionError:
@@ -626,7 +647,8 @@ def _load_policy_entries(path: str | Path) -> tuple[dict[str, Any], dict[str, in
 def load_policy(path: str | Path) -> dict[str, Any]:
     """The gate's thresholds from a policy file: ``{"specs.x": value}``, each in its domain.
 
-    A policy file may set only ``specs.*`` keys (a ``[specs]`` table); anything else, an
+    A policy file may set only ``specs.*`` keys (a ``[specs]`` table) and the threshold
+    inputs (:data:`~windrower_verify.config.domains.THRESHOLD_INPUTS`); anything else, an
     unknown key or a value outside its domain is a :class:`ConfigError` naming the file,
     line and key.
     """
