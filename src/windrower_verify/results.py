@@ -146,6 +146,16 @@ def robustness(params: Params) -> dict:
 ROBUSTNESS_SEED = 0
 
 
+def cascade_linear(params: Params) -> dict:
+    """``cascade.linear``: the lifted cascade per branch and region (both scopes: the gate
+    checks it on every gain change)."""
+    from .analysis.cascade import analyze_cascade
+    try:
+        return analyze_cascade(params).to_dict()
+    except NUMERIC_ERRORS as exc:
+        return {"error": f"{type(exc).__name__}: {exc}"}
+
+
 def validation(params: Params) -> list:
     """Analysis predictions checked by running the reference implementation."""
     from .validation import validate
@@ -191,6 +201,8 @@ def build_results(params: Params, *, progress: Callable[[str], None] | None = No
         doc["cascade"] = cascade_responses(params)
     except NUMERIC_ERRORS as exc:
         doc["cascade"] = {"error": f"{type(exc).__name__}: {exc}"}
+    say("the lifted cascade: stability of the three loops together")
+    doc["cascade"]["linear"] = cascade_linear(params)
     if falsify_budget is not None:
         from .falsify import falsification_section
         say(f"falsification search, {falsify_budget} simulations per requirement")

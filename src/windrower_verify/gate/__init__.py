@@ -18,6 +18,7 @@ from typing import Mapping
 from ..config import Params
 from .blame import Blame
 from .checks import (gated_loops, mark_derived, _falsify_checks, _cascade_checks, _lmi_check, _margin_check, _robust_check,
+                     _linear_cascade_checks,
                      _robust_margin_check, _spec_checks, _stability_check, _validation_checks)
 from .drift import DRIFT_TOLERANCES, _drift_checks, load_baseline, reported_numbers
 from .records import FAIL, INCONCLUSIVE, INFO, PASS, Check, GateResult, fmt
@@ -70,6 +71,7 @@ def run_gate(params: Params | None, *, results: Mapping, config_path: str | Path
     for lid, L in loops:
         checks.extend(_spec_checks(lid, L, blame, specs))
     checks.extend(_cascade_checks(results, blame, specs))
+    checks.extend(_linear_cascade_checks(results, blame))
     checks.append(_lmi_check(results, blame))
     checks.extend(_validation_checks(results))
     checks.extend(_falsify_checks(results, replay_file))
