@@ -221,3 +221,25 @@ def test_gate_checks_pass_on_the_shipped_design_and_fail_at_kpi_46(params, shipp
     # no robust result: fails, never passes silently
     assert all(c.status == "fail" for c in bad if c.id.startswith("robust_stability.cascade."))
     assert _linear_cascade_checks({"cascade": {}}, Blame(p, None))[0].status == "fail"
+
+
+def test_eq12_against_the_linearised_cascade(params, shipped_results):
+    """Issue 23 (4): Eq. 12 (Sec. 2.6: Gv = 6 e^-0.15s/(0.85 s + 1)) against the cascade's own
+    linearisation.  The DC gain is the drivetrain's speed_per_mm times Gv's input unit (the
+    cylinder loop has unit DC gain: an integrator inside it), to 1e-9; the reduction's total
+    lag lies within 10 % of Eq. 12's 1.0 s; a slower drivetrain moves the time constant
+    outside the identification's 25 % and the comparison fails."""
+    from windrower_verify.validation import gv_cascade_agrees
+    red = ca.eq12_reduction(params)
+    v = params.sim.vehicle
+    assert red.gain == pytest.approx(v.speed_per_mm * params.velocity.input_unit_mm, rel=1e-9)
+    assert red.delay + red.time_constant == pytest.approx(1.0, rel=0.1)
+    assert red.delay > red.can_delay > 0
+    slow = params.with_overrides({"sim.vehicle.drive_time_constant": 2.0})
+    red_slow = ca.eq12_reduction(slow)
+    assert not gv_cascade_agrees(slow, red_slow)[1]
+    by = {e["id"]: e for e in shipped_results["validation"]}
+    assert by["VEL-GV-CASCADE"]["gating"] is False
+    assert f"{red.time_constant:.3f}" in by["VEL-GV-CASCADE"]["simulation"]
+    note = next(c for c in shipped_results["claims"] if c["id"] == "VEL-MODEL")["note"]
+    assert "VEL-GV-CASCADE" in note and f"{red.delay:.3f}" in note

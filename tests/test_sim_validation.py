@@ -26,7 +26,7 @@ def test_validate_entries_computed(shipped_results):
     assert len(set(ids)) == len(ids)
     for e in entries:
         assert set(e) == {"id", "analysis", "simulation", "agrees", "note", "gating"}
-        assert e["gating"] is (e["id"] not in ("VEL-STEP-POLES", "VEL-GV-ID", "VEL-FIELD-SIM"))
+        assert e["gating"] is (e["id"] not in ("VEL-STEP-POLES", "VEL-GV-ID", "VEL-GV-CASCADE", "VEL-FIELD-SIM"))
         assert isinstance(e["agrees"], bool)
     by = {e["id"]: e for e in entries}
     # the exact discretisations must coincide with the linear models

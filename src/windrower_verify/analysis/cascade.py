@@ -959,3 +959,60 @@ class CascadeLinear:
 def analyze_cascade(params: Params, *, robust: bool = True) -> CascadeLinear:
     """Every combination of :func:`combinations` analysed (pure; no output)."""
     return CascadeLinear({cid: analyze_combination(params, b, s, robust=robust) for cid, b, s in combinations()})
+
+
+# --------------------------------------------------------------------------- Eq. 12
+
+#: Length of the step response the reduction reads (s): many times Eq. 12's time constant.
+EQ12_DURATION = 10.0
+
+
+@dataclass(frozen=True)
+class Eq12Reduction:
+    """The linearised cascade from the velocity module's output (the cylinder reference, in
+    Gv's input unit, over the CAN bus) to the filtered speed, reduced to first order plus
+    delay as Sec. 2.6 identified Gv: the delay by the Ziegler-Nichols tangent of the step
+    response (:func:`windrower_verify.sim.identify.tangent_delay`), the gain as the exact DC
+    gain of the lifted model, the time constant as the 63.2 % time less the delay."""
+
+    combination: str
+    gain: float
+    time_constant: float
+    delay: float
+    can_delay: float
+    kappa_eq12: float                 # Eq. 13's index of Eq. 12 on the cascade's step response
+    kappa_reduced: float              # ... of the reduced model
+    paper: Mapping[str, float]        # Eq. 12's gain, time constant, delay (the config)
+
+    def to_dict(self) -> dict:
+        return {"combination": self.combination, "gain": self.gain, "time_constant": self.time_constant,
+                "delay": self.delay, "can_delay": self.can_delay, "kappa_eq12": self.kappa_eq12,
+                "kappa_reduced": self.kappa_reduced, "paper": dict(self.paper),
+                "method": ("step of the lifted cascade (branch 1, region 1A, velocity loop open) from the velocity "
+                           "module's output through the CAN delay to the filtered speed; delay: Ziegler-Nichols "
+                           "tangent; gain: exact DC gain; time constant: 63.2 % time less the delay")}
+
+
+def eq12_reduction(params: Params, branch: int = 1, side: str = "A") -> Eq12Reduction:
+    from ..sim import identify
+    model = lifted_model(params, branch, side, outer="cylinder")
+    T = model.frame
+    n = int(round(EQ12_DURATION / T))
+    can_n = int(round(float(params.sim.vehicle.can_delay) / float(params.velocity.sample_time)))
+    unit = float(params.velocity.input_unit_mm)
+    u = np.where(np.arange(n) >= can_n, unit, 0.0)          # one unit of Gv's input, over the CAN bus
+    X = model.response(u)[:n]
+    vf = X[:, model.states.index("vf")]
+    t = np.arange(n) * T
+    dc = np.linalg.solve(np.eye(len(model.states)) - model.A, model.B)[model.states.index("vf")] * unit
+    delay = identify.tangent_delay(t, vf, 0.0)
+    k63 = int(np.argmax(vf >= 0.632 * dc))
+    t63 = t[k63 - 1] + (0.632 * dc - vf[k63 - 1]) / (vf[k63] - vf[k63 - 1]) * T
+    tau = float(t63 - delay)
+    v = params.velocity
+    ones = np.ones(n)
+    y_eq12 = identify.simulate_fopdt(t, ones, float(v.plant_gain), float(v.time_constant), float(v.delay), u0=0.0)
+    y_red = identify.simulate_fopdt(t, ones, float(dc), tau, float(delay), u0=0.0)
+    return Eq12Reduction(model.combination, float(dc), tau, float(delay), can_n * float(v.sample_time),
+                         identify.kappa(vf, y_eq12), identify.kappa(vf, y_red),
+                         {"gain": float(v.plant_gain), "time_constant": float(v.time_constant), "delay": float(v.delay)})

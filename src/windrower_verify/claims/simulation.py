@@ -19,6 +19,23 @@ def _verdict(ok: bool, interpreted: bool) -> str:
     return "reproduced-with-interpretation" if interpreted else "reproduced"
 
 
+def _gv_cascade_note(params: Params, runs: Runs) -> str:
+    """Eq. 12 against the linearised cascade (validation VEL-GV-CASCADE), with its numbers."""
+    from ..validation import gv_cascade, gv_cascade_agrees
+    red = gv_cascade(runs)
+    ok = gv_cascade_agrees(params, red)
+    v = params.velocity
+    word = ("consistent with" if all(ok) else "not consistent with")
+    return (f"Against the cascade's own linearisation (the lifted model of the inner loops, branch 1 region 1A, CAN "
+            f"delay {red.can_delay:g} s; VEL-GV-CASCADE): gain {red.gain:.3f} (Eq. 12: {v.plant_gain:g}), time "
+            f"constant {red.time_constant:.3f} s ({v.time_constant:g} s), delay {red.delay:.3f} s ({v.delay:g} s), "
+            f"total lag {red.delay + red.time_constant:.3f} s ({v.delay + v.time_constant:.3f} s); kappa of Eq. 12 on "
+            f"its step {red.kappa_eq12:.1f}: Eq. 12 is {word} its own inner loops within the identification's "
+            f"tolerances ({ID_GAIN_TOL:.0%} gain, {ID_TAU_TOL:.0%} time constant, {ID_DELAY_SAMPLES} sample delay)"
+            + ("" if all(ok) else ", outside on the " + ", ".join(n for n, o in zip(("gain", "time constant", "delay"), ok)
+                                                                   if not o)) + ".")
+
+
 def sim_claims(params: Params) -> dict:
     """Computed verdicts of CUR-SIM-VS-EXP, CYL-SWITCHING, CYL-TRACKING, VEL-SIM, VEL-FIELD,
     VEL-MODEL, and of the deadzone equations DZ-EQ6/7/8 (:func:`.deadzone.deadzone_claims`)."""
@@ -117,6 +134,6 @@ def sim_claims(params: Params) -> dict:
                      f"{idr['kappa_paper']:.1f} (paper's Gv)"),
         "note": ("the first-order-plus-delay structure fits the cascade (kappa of the paper's Gv on simulated data); the "
                  "drivetrain is an assumption chosen for this, so the printed kappa 78.9 (noisy vehicle data) is not "
-                 "checkable by a noise-free simulation"),
+                 "checkable by a noise-free simulation. " + _gv_cascade_note(params, runs)),
     }
     return out

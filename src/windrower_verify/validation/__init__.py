@@ -124,7 +124,7 @@ def runs_for(params: Params) -> Runs:
 #: (Gv of Eq. 12, the field test) rather than the suite's own analysis of the configured
 #: loops: their disagreement is a finding about the paper (the claims ledger reports it),
 #: so the gate reports them without gating on them ("gating": false).
-PAPER_COMPARISONS = frozenset({"VEL-STEP-POLES", "VEL-GV-ID", "VEL-FIELD-SIM"})
+PAPER_COMPARISONS = frozenset({"VEL-STEP-POLES", "VEL-GV-ID", "VEL-GV-CASCADE", "VEL-FIELD-SIM"})
 
 
 @dataclass(frozen=True)
@@ -549,7 +549,43 @@ def velocity_entries(runs: Runs) -> list[ValidationEntry]:
         f"tolerances: gain {ID_GAIN_TOL:.0%}, time constant {ID_TAU_TOL:.0%}, delay {ID_DELAY_SAMPLES} sample; the "
         f"drivetrain was chosen to make the chain close to Gv, so this checks the chain and the procedure; "
         f"noise-free data give kappa far above the printed 78.9, which reflects the vehicle's noise and disturbances."))
+    out.append(gv_cascade_entry(runs))
     return out
+
+
+def gv_cascade(runs: Runs):
+    """Eq. 12 against the linearised cascade (:func:`windrower_verify.analysis.cascade.eq12_reduction`)."""
+    from ..analysis.cascade import eq12_reduction
+    return runs.get("gv-cascade", lambda: eq12_reduction(runs.params))
+
+
+def gv_cascade_agrees(params: Params, red) -> tuple[bool, bool, bool]:
+    """(gain, time constant, delay) of the reduced cascade within the identification's
+    tolerances of Eq. 12 (ID_GAIN_TOL, ID_TAU_TOL, ID_DELAY_SAMPLES velocity samples)."""
+    v = params.velocity
+    return (abs(red.gain - v.plant_gain) <= ID_GAIN_TOL * v.plant_gain,
+            abs(red.time_constant - v.time_constant) <= ID_TAU_TOL * v.time_constant,
+            abs(red.delay - v.delay) <= ID_DELAY_SAMPLES * v.sample_time + 1e-12)
+
+
+def gv_cascade_entry(runs: Runs) -> ValidationEntry:
+    params = runs.params
+    red = gv_cascade(runs)
+    ok = gv_cascade_agrees(params, red)
+    v = params.velocity
+    return _entry(
+        "VEL-GV-CASCADE",
+        f"Gv(s) = {v.plant_gain:g} e^-{v.delay:g}s/({v.time_constant:g}s + 1) (Eq. 12): total lag "
+        f"{v.delay + v.time_constant:.3f} s",
+        f"the lifted linear cascade ({red.combination}, velocity loop open, CAN delay {red.can_delay:g} s) reduced "
+        f"to first order plus delay: gain {red.gain:.3f}, time constant {red.time_constant:.3f} s, delay "
+        f"{red.delay:.3f} s (total lag {red.delay + red.time_constant:.3f} s); kappa (Eq. 13) of Eq. 12 on the "
+        f"cascade's step {red.kappa_eq12:.1f}, of the reduction {red.kappa_reduced:.1f}",
+        all(ok),
+        f"tolerances as VEL-GV-ID: gain {ID_GAIN_TOL:.0%}, time constant {ID_TAU_TOL:.0%}, delay {ID_DELAY_SAMPLES} "
+        f"velocity sample; {'every one holds' if all(ok) else 'outside: ' + ', '.join(n for n, o in zip(('gain', 'time constant', 'delay'), ok) if not o)}. "
+        "The cascade's own inner loops (current loop, spool, cylinder loop) and the CAN bus add delay that a "
+        "first-order-plus-delay fit books partly as dead time; a finding about the paper's model, reported, not gated.")
 
 
 def field(runs: Runs) -> dict:
