@@ -243,3 +243,21 @@ def test_eq12_against_the_linearised_cascade(params, shipped_results):
     assert f"{red.time_constant:.3f}" in by["VEL-GV-CASCADE"]["simulation"]
     note = next(c for c in shipped_results["claims"] if c["id"] == "VEL-MODEL")["note"]
     assert "VEL-GV-CASCADE" in note and f"{red.delay:.3f}" in note
+
+
+def test_rlocus_variant_cascade(params, tmp_path):
+    """`rlocus ... --variant cascade` (interface.md): the gain's locus inside the lifted cascade
+    beside the loop's own; its poles at the configured gain are the lifted model's, its bound
+    the cascade interval's; options that do not apply exit 2."""
+    from windrower_verify.analysis import rootlocus as rl
+    from windrower_verify.cli import main
+    lc = rl.cascade_locus(params, "cylinder.branch1.A", n=40)
+    assert np.allclose(np.sort_complex(lc.poles_at_gain), ca.lifted_model(params, 1, "A").poles())
+    (g, poles, _), = lc.bounds
+    rng = next(x for x in ca.gain_ranges(params, 1, "A") if x.gain_key == "cylinder.branch1.kcp")
+    assert g == rng.cascade[1] and abs(np.max(np.abs(poles)) - 1.0) < 1e-6
+    own = rl.on_frame(rl.locus(params, "current.with_filter", n=20), 0.05)
+    assert own.dt == 0.05
+    out = tmp_path / "c.svg"
+    assert main(["rlocus", "velocity", "--variant", "cascade", "--out", str(out)]) == 0 and out.stat().st_size > 0
+    assert main(["rlocus", "velocity", "--variant", "cascade", "--branch", "2", "--out", str(out)]) == 2

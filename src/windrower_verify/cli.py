@@ -65,7 +65,7 @@ def _falsify_budget(args) -> int | None:
 def _add_loop_options(p: argparse.ArgumentParser) -> None:
     """--branch, --region, --variant: their choices from the loop catalogue."""
     from . import catalogue
-    variants = sorted({v for fam in catalogue.FAMILIES for v in catalogue.variants_of(fam)})
+    variants = sorted({v for fam in catalogue.FAMILIES for v in catalogue.variants_of(fam)} | {"cascade"})
     p.add_argument("--branch", type=int, default=None, choices=tuple(catalogue.BRANCH_REGIONS),
                    help="cylinder loop only: the Fig. 9 branch (default 1)")
     p.add_argument("--region", choices=("A", "B"), default=None,
@@ -77,7 +77,8 @@ def _add_loop_options(p: argparse.ArgumentParser) -> None:
                        for fam in catalogue.FAMILIES if len(catalogue.variants_of(fam)) > 1)
                    + " (with_filter: the anti-aliasing filter kept; with_delay: the transport delay kept "
                      "exactly; whole_samples: rounded to whole samples; eq5_as_printed: branch 1's zero with "
-                     "Eq. 5's printed sign)")
+                     "Eq. 5's printed sign; cascade (rlocus): the gain's locus inside the lifted cascade beside "
+                     "the loop's own)")
 
 
 def _scheduler(p: argparse.ArgumentParser) -> None:
@@ -366,6 +367,16 @@ def cmd_rlocus(args) -> int:
 
     params = _params(args)
     out = check_output_path(args.out, suffixes=(".svg", ".png"), what="--out")
+    if args.variant == "cascade":
+        from .analysis.rootlocus import cascade_loop_name, plot_cascade_locus
+        try:
+            name = cascade_loop_name(args.loop, branch=args.branch, region=args.region)
+        except ValueError as exc:
+            raise UsageError(f"rlocus: {exc}") from None
+        with atomic_path(out) as tmp:
+            plot_cascade_locus(params, name, tmp)
+        print(f"wrote {out} ({name} inside the cascade, beside the loop alone)")
+        return 0
     name = _loop_name("rlocus", params, args)
     entry = catalogue.get(name)
     sides = catalogue.BRANCH_REGIONS.get(entry.branch, ()) if entry.family == "cylinder" else ()

@@ -475,3 +475,90 @@ def loop_name(params: Params, loop: str, *, branch: int | None = None, region: s
               variant: str = "paper") -> str:
     """The catalogue name of a loop chosen on the command line (:func:`catalogue.choose`)."""
     return catalogue.choose(loop, branch=branch, region=region, variant=variant).name
+
+
+# --------------------------------------------------------------------------- inside the cascade
+
+#: The loop each family's gain is drawn beside inside the cascade (the hardware models the
+#: lifted cascade contains, :func:`windrower_verify.analysis.cascade.loop_entries`).
+CASCADE_LOOPS = {"current": "current.with_filter", "velocity": "velocity.with_delay"}
+
+
+def _sorted_branches(R: np.ndarray) -> np.ndarray:
+    """Eigenvalues per gain (rows) sorted into continuous branches (each root to the nearest
+    free branch of the previous gain, as :func:`_branches`)."""
+    out = np.empty_like(R)
+    out[0] = np.sort_complex(R[0])
+    n = R.shape[1]
+    for i in range(1, R.shape[0]):
+        prev, free = out[i - 1], list(range(n))
+        for elem in R[i]:
+            j = int(np.argmin(np.abs(elem - prev[free])))
+            out[i, free.pop(j)] = elem
+    return out
+
+
+def cascade_locus(params: Params, name: str, n: int = 300) -> Locus:
+    """The locus of a catalogue loop's gain inside the lifted cascade
+    (:mod:`windrower_verify.analysis.cascade`): the eigenvalues of the lifted matrix on ``n``
+    log-spaced gains up to 1.6 times the cascade's upper bound, every other gain as
+    configured, on the cascade's frame (z of the frame period).  The cylinder loop's branch and
+    region choose the combination; the current and velocity loops are drawn in branch 1,
+    region 1A."""
+    from . import cascade as ca
+    entry = catalogue.get(name)
+    branch, side = (entry.branch, entry.side) if entry.family == "cylinder" else (1, "A")
+    key = entry.gain_key
+    at = ca.matrix_of_gain(params, branch, side, key)
+    rng = next(g for g in ca.gain_ranges(params, branch, side) if g.gain_key == key)
+    k0 = float(params.get_path(key))
+    top = 1.6 * (rng.cascade[1] if not rng.empty and rng.cascade[1] else 10 * k0)
+    gains = np.unique(np.concatenate([[0.0], np.geomspace(top * 1e-5, top, n), [k0]]))
+    R = np.array([np.linalg.eigvals(at(g)) for g in gains])
+    loci = _sorted_branches(R)
+    frame = ca.lifted_model(params, branch, side).frame
+    bounds = []
+    for g in rng.cascade if not rng.empty else ():
+        if g is not None and g > 0:
+            bounds.append((float(g), np.linalg.eigvals(at(g)), f"{key.split('.')[-1]} = {g:.4g}"))
+    zeta = params.specs.current_damping if entry.family == "current" else params.specs.cylinder_damping
+    title = (f"{key} inside the cascade (branch {branch}, region 1{side}, lifted to {frame:g} s) beside "
+             f"the {entry.label} loop alone")
+    return Locus(f"cascade.branch{branch}.1{side}.{key}", title, key, k0, frame, gains, loci,
+                 np.linalg.eigvals(at(0.0)), np.zeros(0, dtype=complex), np.linalg.eigvals(at(k0)), tuple(bounds),
+                 float(zeta))
+
+
+def on_frame(lc: Locus, frame: float) -> Locus:
+    """A locus at sample time ``dt`` drawn on the z-plane of a longer ``frame`` (a whole
+    multiple): every pole z becomes z^(frame/dt), the same s-plane point (s = ln z / T)."""
+    m = int(round(frame / lc.dt))
+    if m == 1:
+        return lc
+    from dataclasses import replace
+    pw = lambda z: np.asarray(z) ** m  # noqa: E731
+    return replace(lc, dt=frame, loci=pw(lc.loci), ol_poles=pw(lc.ol_poles), ol_zeros=pw(lc.ol_zeros),
+                   poles_at_gain=pw(lc.poles_at_gain),
+                   bounds=tuple((g, pw(p), lbl) for g, p, lbl in lc.bounds),
+                   title=lc.title + f" (poles raised to the power {m}: the z-plane of {frame:g} s)")
+
+
+def plot_cascade_locus(params: Params, name: str, path: str | Path) -> Path:
+    """The gain's locus inside the cascade beside (overlaid on) the loop's own, on the
+    cascade's frame (:func:`cascade_locus`, :func:`on_frame`)."""
+    cas = cascade_locus(params, name)
+    own = on_frame(locus(params, name), cas.dt)
+    # the overlay tags each mark with its label's second word: "(alone)", "(cascade)"
+    return plot_loci([own, cas], path, labels=["loop alone", "in cascade"], title=cas.title)
+
+
+def cascade_loop_name(loop: str, *, branch: int | None = None, region: str | None = None) -> str:
+    """The catalogue loop whose gain ``rlocus LOOP --variant cascade`` draws."""
+    if loop in CASCADE_LOOPS:
+        if branch is not None or region is not None:
+            raise ValueError("--branch and --region apply to the cylinder loop only; the current and velocity "
+                             "loops are drawn inside the cascade in branch 1, region 1A")
+        return CASCADE_LOOPS[loop]
+    if loop == "cylinder":
+        return catalogue.choose("cylinder", branch=branch, region=region).name
+    raise ValueError(f"--variant cascade takes a family (current, cylinder, velocity), not {loop!r}")
