@@ -364,3 +364,22 @@ def test_falsification_file_in_the_report(tmp_path, shipped_checked, capsys):
     bad.write_text('{"schema": "nope"}')
     assert main(["report", "--falsification", str(bad), "--out", str(tmp_path / "r")]) == 2
     assert str(bad) in capsys.readouterr().err and not (tmp_path / "r").exists()
+
+
+def test_cascade_section_reads_the_document(tmp_path, shipped_checked):
+    """Issue 23: the report shows each gain's interval alone and inside the cascade and the
+    time-scale separation, every number from ``cascade.linear``; absent, it says so."""
+    doc = copy.deepcopy(shipped_checked)
+    c = doc["cascade"]["linear"]["combinations"]["branch1.1A"]
+    c["intervals"]["cylinder.branch1.kcp"]["cascade"] = [0.0, 123.456]
+    c["time_scales"]["cascade_over_outer"] = 7.654321
+    write_report(doc, tmp_path / "r", {})
+    md = (tmp_path / "r" / "report.md").read_text()
+    html = (tmp_path / "r" / "index.html").read_text()
+    for text in (md, html):
+        sec = text[text.index("The cascade as one system"):]
+        assert "123.456" in sec and "7.654" in sec and "branch4.1B" in sec
+        assert "808.04" in sec            # the loop alone beside it
+    del doc["cascade"]["linear"]
+    write_report(doc, tmp_path / "s", {})
+    assert "no lifted cascade" in (tmp_path / "s" / "report.md").read_text()

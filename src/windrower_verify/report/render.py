@@ -467,6 +467,30 @@ def _flat_config(config: Mapping, prefix: str = "") -> list[tuple[str, Any]]:
     return out
 
 
+def _cascade_linear_view(results: Mapping) -> dict | None:
+    """The lifted cascade's rows (``cascade.linear``): each gain's interval alone and inside
+    the cascade, and the time-scale separation; formatted, never computed."""
+    lin = (results.get("cascade") or {}).get("linear") if isinstance(results.get("cascade"), Mapping) else None
+    if not isinstance(lin, Mapping) or not isinstance(lin.get("combinations"), Mapping):
+        return None
+    rows, scales = [], []
+    for cid, c in lin["combinations"].items():
+        if not isinstance(c, Mapping):
+            continue
+        stable = {True: "yes (proved)", False: "NO (proved)"}.get(c.get("stable"), "undecided")
+        for key, g in sorted((c.get("intervals") or {}).items()):
+            rows.append({"combination": cid, "stable": stable, "rho": num(c.get("spectral_radius")),
+                         "gain": f"{key} = {num(g.get('gain'))}", "alone": interval_text(g.get("alone"), key),
+                         "cascade": ("no stable gain" if g.get("empty") else interval_text(g.get("cascade"), key)),
+                         "method": str(g.get("method", "")).split(":")[0].split(" (")[0]})
+        ts = c.get("time_scales") or {}
+        own = ", ".join(f"{k} {num((v or {}).get('rate'))}" for k, v in (ts.get("loops") or {}).items())
+        sep = ", ".join(f"{k}: {num(v)}" for k, v in (ts.get("separation") or {}).items())
+        scales.append({"combination": cid, "own": own, "cascade": num((ts.get("cascade") or {}).get("rate")),
+                       "separation": sep, "over_outer": num(ts.get("cascade_over_outer"))})
+    return {"rows": rows, "scales": scales}
+
+
 def build_view(results: Mapping, figures: dict) -> dict:
     """Everything the templates print, read from the results document and formatted."""
     loops = results.get("loops") or {}
@@ -514,6 +538,7 @@ def build_view(results: Mapping, figures: dict) -> dict:
         "saturation": {"proved": list(sat.get("proved") or []), "not_proved": list(sat.get("not_proved") or []),
                        "rows": flat_scalars(sat, skip=("proved", "not_proved"), depth=3)} if sat else None,
         "validation": [e for e in results.get("validation") or [] if isinstance(e, Mapping)],
+        "cascade_linear": _cascade_linear_view(results),
         "robustness": _robustness_view(results.get("robustness")),
         "falsification": _falsification_view(results.get("falsification")),
         "claims": claims,
