@@ -261,3 +261,34 @@ def test_rlocus_variant_cascade(params, tmp_path):
     out = tmp_path / "c.svg"
     assert main(["rlocus", "velocity", "--variant", "cascade", "--out", str(out)]) == 0 and out.stat().st_size > 0
     assert main(["rlocus", "velocity", "--variant", "cascade", "--branch", "2", "--out", str(out)]) == 2
+
+
+@pytest.mark.parametrize("kpi,oscillates", [(9.4, False), (30.0, False), (46.0, True), (50.0, True)])
+def test_describing_function_against_the_implementation(params, kpi, oscillates):
+    """Issue 23 (3): PWM saturation of the current loop (duty in [0, sim.current.u_max]).
+    At two gains below the filter loop's bound 44.15 no cycle is predicted and none is
+    measured; at two above it the describing function (Gelb & Vander Velde 1968; Khalil,
+    Nonlinear Systems, Sec. 7.2) predicts the implementation's cycle within 10 % in amplitude
+    and 1 Hz in frequency (harmonic balance neglects the harmonics; the FFT bin is 0.4 Hz)."""
+    from windrower_verify.analysis.limit_cycles import current_saturation
+    from windrower_verify.validation import Runs, current_limit_cycle_entry, measured_current_oscillation
+    p = params.with_overrides({"current.kpi": kpi})
+    lc = current_saturation(p)
+    m = measured_current_oscillation(p)
+    assert lc.exists is oscillates and m["sustained"] is oscillates
+    if oscillates:
+        assert lc.amplitude == pytest.approx(m["amplitude"], rel=0.10)
+        assert abs(lc.frequency_hz - m["frequency_hz"]) <= 1.0
+    assert current_limit_cycle_entry(Runs(p)).agrees
+
+
+def test_limit_cycle_entry_fails_when_the_analysis_misses_an_oscillation(params, monkeypatch):
+    """The one-sided entry is not a check that cannot fail: a prediction of no cycle against
+    a measured one disagrees."""
+    from windrower_verify.analysis import limit_cycles
+    from windrower_verify.validation import Runs, current_limit_cycle_entry
+    p = params.with_overrides({"current.kpi": 50.0})
+    real = limit_cycles.current_saturation(p)
+    from dataclasses import replace
+    monkeypatch.setattr(limit_cycles, "current_saturation", lambda _p: replace(real, exists=False))
+    assert not current_limit_cycle_entry(Runs(p)).agrees

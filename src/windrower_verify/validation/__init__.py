@@ -35,6 +35,9 @@ ID_DELAY_SAMPLES = 1        # identified delay within one velocity sample of 0.1
 SS_TOL_CURRENT = 0.005      # A: 'feedback eliminates steady-state errors'
 OSC_MIN_SWITCHES = 2        # circuit changes in a hold window that make 'oscillation' ...
 OSC_MIN_PTP_MM = 0.1        # ... with a visible amplitude: peak-to-peak above two 0.05 mm resolution steps
+LC_MIN_AMPLITUDE_A = 0.02   # A: a sustained coil-current oscillation (dither off) above 4 % of the 0.55 A operating point
+LC_SUSTAINED = 0.8          # ... 'sustained': the last quarter's amplitude at least 0.8 of the quarter before
+LC_HOLD_S = 5.0             # s: the hold the oscillation is measured on (the last half)
 
 
 # --------------------------------------------------------------------------- helpers
@@ -193,6 +196,57 @@ def current_step_runs(params: Params, kpis, filt: bool, n: int, i0=0.5, i1=0.55,
     return r["i"], r.t
 
 
+def measured_current_oscillation(params: Params) -> dict:
+    """The implementation's coil-current oscillation about the A-side cracking current (the
+    operating point of region 1A at rest): a hold of LC_HOLD_S s with the dither off; the
+    amplitude (half peak to peak) and the FFT peak frequency over the last half."""
+    tc = float(params.current.sample_time)
+    n = int(round(LC_HOLD_S / tc))
+    r = cascade.run_batch(quiet_params(params), "current", np.full(n, float(params.cylinder.valve.i_ap)))
+    i = r["i_true"][0]
+    q = n // 4
+    last, prev = i[-q:], i[-2 * q:-q]
+    if not np.all(np.isfinite(i)):
+        return {"amplitude": math.inf, "frequency_hz": None, "sustained": True}
+    amp, amp_prev = 0.5 * float(np.ptp(last)), 0.5 * float(np.ptp(prev))
+    x = i[n // 2:] - np.mean(i[n // 2:])
+    spec = np.abs(np.fft.rfft(x))
+    f = np.fft.rfftfreq(len(x), tc)
+    sustained = amp > LC_MIN_AMPLITUDE_A and amp >= LC_SUSTAINED * amp_prev
+    return {"amplitude": amp, "frequency_hz": float(f[1 + int(np.argmax(spec[1:]))]), "sustained": bool(sustained)}
+
+
+def current_limit_cycle_entry(runs: Runs) -> ValidationEntry:
+    """LC-CURRENT-PWM: the describing function's prediction of the current loop's limit cycle
+    under PWM saturation (:func:`windrower_verify.analysis.limit_cycles.current_saturation`)
+    against the implementation's measured oscillation; one-sided: it may not miss one."""
+    from ..analysis.limit_cycles import current_saturation
+    params = runs.params
+    lc = current_saturation(params)
+    m = runs.get("lc-current", lambda: measured_current_oscillation(params))
+    if lc.exists:
+        ana = (f"describing function: a limit cycle of {lc.amplitude:.3f} A (coil current, fundamental) at "
+               f"{lc.frequency_hz:.2f} Hz ({lc.gain_key} = {lc.gain:g} above the bound {lc.critical_gain:.4g}; duty "
+               f"amplitude {lc.input_amplitude:.3g} against the saturation level {lc.level:.3g})")
+    else:
+        ana = (f"describing function: no limit cycle ({lc.gain_key} = {lc.gain:g} below the bound "
+               f"{lc.critical_gain:.4g}: N(A) <= 1 cannot balance)" if lc.critical_gain is not None else
+               "describing function: no limit cycle (no complex-pair crossing)")
+    if m["sustained"]:
+        sim = f"sustained oscillation of {m['amplitude']:.3f} A (half peak to peak) at {m['frequency_hz']:.2f} Hz"
+        if lc.exists and math.isfinite(m["amplitude"]):
+            sim += (f"; prediction off by {abs(lc.amplitude - m['amplitude']) / m['amplitude']:.1%} in amplitude, "
+                    f"{abs(lc.frequency_hz - m['frequency_hz']):.2f} Hz in frequency")
+    else:
+        sim = f"no sustained oscillation (amplitude {m['amplitude']:.2g} A over the last {LC_HOLD_S / 4:g} s)"
+    agrees = lc.exists or not m["sustained"]
+    return _entry("LC-CURRENT-PWM", ana, sim, agrees,
+                  f"one-sided: the analysis may not miss an oscillation the implementation shows; hold at "
+                  f"cylinder.valve.i_ap = {float(params.cylinder.valve.i_ap):g} A on solenoid A, dither off, "
+                  f"{LC_HOLD_S:g} s; 'sustained' = above {LC_MIN_AMPLITUDE_A:g} A and not decaying (last quarter at "
+                  f"least {LC_SUSTAINED:g} of the one before). {lc.method}.")
+
+
 def converges(e: np.ndarray, tol: float) -> bool:
     n = len(e)
     tail = np.abs(e[int(0.8 * n):])
@@ -236,6 +290,7 @@ def current_entries(runs: Runs) -> list[ValidationEntry]:
             f"{what}: poles {pole_txt}, overshoot {os_mod:.1%}, 5% settling {_pole_settling(poles, model.dt):.3f} s (pole radius)",
             f"overshoot {os_sim:.1%}, 5% settling {ts_sim:.3f} s",
             dev <= LINEAR_MATCH_TOL, note))
+    out.append(current_limit_cycle_entry(runs))
     # stability bound without the filter (the paper's analysis) and the implementation's own
     b_lin = linear_bound(lin)
     rad_lo = _spectral_radius(lin, (1 - BOUND_MARGIN) * b_lin)
