@@ -567,7 +567,9 @@ def _mutation_run(shipped_doc, params, seed: int, n: int):
         res = _gate(p, shipped_doc, list(change))
         cfg = p.to_dict()
         for c in res.checks:
-            if not c.id.startswith("stability."):
+            # the single loops' checks; the lifted cascade's (stability.cascade.*) are not rebuilt by
+            # _doc_with and have their own eigenvalue cross-check (tests/test_cascade_linear.py)
+            if not c.id.startswith("stability.") or c.id.startswith("stability.cascade."):
                 continue
             loop_id = c.id.removeprefix("stability.")
             rho = _independent_rho(cfg, loop_id)
