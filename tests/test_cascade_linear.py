@@ -292,3 +292,32 @@ def test_limit_cycle_entry_fails_when_the_analysis_misses_an_oscillation(params,
     from dataclasses import replace
     monkeypatch.setattr(limit_cycles, "current_saturation", lambda _p: replace(real, exists=False))
     assert not current_limit_cycle_entry(Runs(p)).agrees
+
+
+@pytest.mark.parametrize("kcp,oscillates", [(35.1, False), (100.0, False), (700.0, True), (780.0, True)])
+def test_quantisation_describing_function_against_the_implementation(params, kcp, oscillates):
+    """Issue 23 (3): the position sensor's rounding quantiser (0.05 mm) on branch 1 (ideal
+    current loop, linear valve).  No cycle at the shipped 35.1 and at 100; at 700 and 780
+    (below the bound 808, above 808/(4/pi) = 635) the describing function predicts the
+    implementation's amplitude within 10 %.  Its frequency is the bound's z = -1 crossing
+    (10 Hz, the 20 Hz loop's Nyquist frequency); the implementation's cycle runs at 7.5-8.5 Hz,
+    a sampled cycle can only approximate a period of two frames: within 2.5 Hz."""
+    from windrower_verify.analysis.limit_cycles import position_quantisation
+    from windrower_verify.validation import Runs, measured_position_oscillation, position_limit_cycle_entry
+    p = params.with_overrides({"cylinder.branch1.kcp": kcp})
+    lc = position_quantisation(p)
+    m = measured_position_oscillation(p)
+    assert lc.exists is oscillates and m["sustained"] is oscillates
+    if oscillates:
+        assert lc.amplitude == pytest.approx(m["amplitude"], rel=0.10)
+        assert abs(lc.frequency_hz - m["frequency_hz"]) <= 2.5
+    assert position_limit_cycle_entry(Runs(p)).agrees
+
+
+def test_quantisation_entry_reports_the_cycle_the_describing_function_misses(params):
+    """At Kcp = 300 the implementation hunts by about 0.026 mm at 2.5 Hz (an integrator and a
+    bias across one quantisation step) where the single-sinusoid balance predicts nothing
+    (808/300 = 2.7 > 4/pi): the one-sided entry disagrees, as it must."""
+    from windrower_verify.validation import Runs, position_limit_cycle_entry
+    e = position_limit_cycle_entry(Runs(params.with_overrides({"cylinder.branch1.kcp": 300.0})))
+    assert not e.agrees and "sustained oscillation" in e.simulation and "no limit cycle" in e.analysis

@@ -75,11 +75,16 @@ def combination_keys(branch: int, side: str) -> tuple[str, ...]:
     keys = ["current.kpi", f"cylinder.branch{branch}.kcp"]
     if velocity_closed(branch):
         keys.append("velocity.kp")
+    valve = (["cylinder.valve.i_ap", "cylinder.valve.i_ap_max", "cylinder.valve.uc_max"] if side == "A" else
+             ["cylinder.valve.i_bp", "cylinder.valve.i_bp_max", "cylinder.valve.uc_min"])
+    band = {2: ["cylinder.delta2"], 3: ["cylinder.delta2"], 4: ["cylinder.delta3"]}.get(branch, [])
     keys += ["current.zero", "current.plant_gain", "current.solenoid_pole", "current.filter_num",
-             "current.filter_den", "current.sample_time", f"cylinder.branch{branch}.zero",
-             f"cylinder.branch{branch}.pole", "cylinder.sample_time", plant, "sim.valve.spool_time_constant"]
+             "current.filter_den", "current.sample_time", "sim.current.measurement_filter",
+             f"cylinder.branch{branch}.zero", f"cylinder.branch{branch}.pole", "cylinder.sample_time", plant,
+             *valve, *band, "sim.valve.spool_time_constant"]
     if velocity_closed(branch):
-        keys += ["velocity.tau_i", "velocity.tau_d", "velocity.sample_time", "sim.vehicle.can_delay"]
+        keys += ["velocity.tau_i", "velocity.tau_d", "velocity.sample_time", "velocity.input_unit_mm",
+                 "sim.vehicle.can_delay"]
     keys += ["sim.vehicle.speed_per_mm", "sim.vehicle.drive_time_constant", "sim.vehicle.sensor_time_constant",
              "sim.fine_step"]
     return tuple(keys)
@@ -109,8 +114,20 @@ class _Floats:
 
     @staticmethod
     def expm(rows):
-        from scipy.linalg import expm
-        return expm(np.array(rows, dtype=float))
+        """e^M by scaling and squaring of an 18-term Taylor series (the 4x4 solenoid + filter
+        block: a few microseconds where scipy's Pade expm costs milliseconds per call)."""
+        M = np.array(rows, dtype=float)
+        norm = float(np.max(np.sum(np.abs(M), axis=1)))
+        s = max(0, int(math.ceil(math.log2(norm))) + 1) if norm > 0 else 0
+        X = M / 2.0 ** s
+        E = np.eye(M.shape[0])
+        term = np.eye(M.shape[0])
+        for j in range(1, 19):
+            term = term @ X / j
+            E = E + term
+        for _ in range(s):
+            E = E @ E
+        return E
 
     @staticmethod
     def mul(a, b):
@@ -289,7 +306,8 @@ def _consts(params: Params, branch: int, side: str, be) -> _Consts:
 
 
 def _eye_rows(n: int, be) -> list:
-    return [[be.num(1) if i == j else be.num(0) for j in range(n)] for i in range(n)]
+    one, zero = be.num(1), be.num(0)
+    return [[one if i == j else zero for j in range(n)] for i in range(n)]
 
 
 @dataclass(frozen=True)
@@ -346,9 +364,13 @@ def _plant(params: Params, branch: int, side: str, be, outer: str) -> _Plant:
     fine = be.mat(ops[0])
     for op in ops[1:]:
         fine = be.mul(be.mat(op), fine)
-    period = fine
-    for _ in range(k.n_sub - 1):
-        period = be.mul(fine, period)
+    period, power, m = None, fine, k.n_sub          # fine ** n_sub by squaring
+    while m:
+        if m & 1:
+            period = power if period is None else be.mul(power, period)
+        m >>= 1
+        if m:
+            power = be.mul(power, power)
     return _Plant(k, L, period, closed, be, branch)
 
 
@@ -956,9 +978,22 @@ class CascadeLinear:
                 "combinations": {k: v.to_dict() for k, v in self.combinations.items()}}
 
 
+_MEMO: dict = {}
+_MEMO_SIZE = 4
+
+
 def analyze_cascade(params: Params, *, robust: bool = True) -> CascadeLinear:
-    """Every combination of :func:`combinations` analysed (pure; no output)."""
-    return CascadeLinear({cid: analyze_combination(params, b, s, robust=robust) for cid, b, s in combinations()})
+    """Every combination of :func:`combinations` analysed (pure; no output).  The last few
+    configurations' records are kept (a frozen record of a pure function: the gate, the
+    document and the tests ask for the same configuration several times)."""
+    from ..config import config_hash
+    key = (config_hash(params), robust)
+    if key not in _MEMO:
+        if len(_MEMO) >= _MEMO_SIZE:
+            _MEMO.pop(next(iter(_MEMO)))
+        _MEMO[key] = CascadeLinear({cid: analyze_combination(params, b, s, robust=robust)
+                                    for cid, b, s in combinations()})
+    return _MEMO[key]
 
 
 # --------------------------------------------------------------------------- Eq. 12

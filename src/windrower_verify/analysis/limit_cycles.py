@@ -109,3 +109,57 @@ def current_saturation(params: Params) -> LimitCycle:
     g = abs(complex(coil(np.exp(1j * theta))))
     return LimitCycle("PWM saturation", name, lm.gain_key, k, gi.upper, True, g * saturation_df(a, d) * a,
                       "coil current", freq, a, d, method)
+
+
+# --------------------------------------------------------------------------- position quantisation
+
+def quantiser_df(a: float, q: float) -> float:
+    """Describing function of the rounding (midtread) quantiser of step ``q`` at amplitude ``a``
+    (Gelb and Vander Velde 1968): 0 below q/2, else
+    ``4 q/(pi a) sum_{i=1}^{n} sqrt(1 - ((2 i - 1) q/(2 a))^2)``, ``n = floor(a/q + 1/2)``."""
+    if a < q / 2:
+        return 0.0
+    n = int(math.floor(a / q + 0.5))
+    return 4 * q / (math.pi * a) * sum(math.sqrt(max(0.0, 1 - ((2 * i - 1) * q / (2 * a)) ** 2))
+                                       for i in range(1, n + 1))
+
+
+def quantiser_peak(q: float) -> tuple[float, float]:
+    """(largest value of :func:`quantiser_df`, the amplitude where it is reached): 4/pi at q/sqrt(2)."""
+    return 4.0 / math.pi, q / math.sqrt(2.0)
+
+
+def position_quantisation(params: Params, branch: int = 1, side: str = "A") -> LimitCycle:
+    """The cylinder loop's limit cycle under the position sensor's quantisation
+    (``sim.cylinder.position_resolution``): the catalogue's loop of the branch (ideal current
+    loop, region 1), harmonic balance ``Kcp N(A) = K_crit`` at the loop's upper bound, on the
+    stable side of the describing function's peak (N falling with A).  A single-sinusoid
+    balance: it does not see the slow 'hunting' cycles an integrator and a bias across a
+    quantisation step can sustain at lower gains (the validation entry is one-sided)."""
+    name = f"cylinder.branch{branch}.{side}"
+    lm = catalogue.get(name).loop_model(params)
+    k = float(lm.gain)
+    q = float(params.sim.cylinder.position_resolution)
+    gi = exact_range.gain_interval(params, name)
+    method = (f"describing function of the rounding quantiser (step {q:g} mm) on the {name} loop; harmonic balance "
+              "at its upper stability bound, single sinusoid")
+    if q <= 0 or gi.upper is None or gi.empty or k <= 0:
+        return LimitCycle("position quantisation", name, lm.gain_key, k, gi.upper, False, None, "cylinder position",
+                          None, None, q, method + ": no quantisation or no bound, no cycle")
+    poles = lm.char_poles(gi.upper)
+    zc = poles[int(np.argmin(np.abs(np.abs(poles) - 1.0)))]
+    freq = abs(float(np.angle(zc))) / (2 * math.pi * lm.dt)
+    peak, a_peak = quantiser_peak(q)
+    target = gi.upper / k
+    if target >= peak:
+        return LimitCycle("position quantisation", name, lm.gain_key, k, gi.upper, False, None, "cylinder position",
+                          freq, None, q, method + f": K_crit/K = {target:.3g} above the peak 4/pi, no balance")
+    lo, hi = a_peak, a_peak
+    while quantiser_df(hi, q) > target:
+        hi *= 1.5
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if quantiser_df(mid, q) > target else (lo, mid)
+    a = 0.5 * (lo + hi)
+    return LimitCycle("position quantisation", name, lm.gain_key, k, gi.upper, True, a, "cylinder position", freq, a,
+                      q, method)

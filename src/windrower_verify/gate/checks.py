@@ -515,34 +515,55 @@ def _falsify_checks(results: Mapping, replay_file: str | None) -> list[Check]:
 
 # --------------------------------------------------------------------------- the lifted cascade
 
+def _pair_of(x) -> tuple:
+    """(lo, hi) of a two-item list of numbers (None where absent or not a number)."""
+    if isinstance(x, (list, tuple)) and len(x) == 2:
+        return _num(x[0]), _num(x[1])
+    return None, None
+
+
+def _mapping(x) -> Mapping:
+    return x if isinstance(x, Mapping) else {}
+
+
 def _cascade_gain_text(c: Mapping) -> str:
     """The gains outside their stable interval inside the cascade (or every gain, inside)."""
     parts, outside = [], []
-    for key, g in sorted((c.get("intervals") or {}).items()):
+    for key, g in sorted(_mapping(c.get("intervals")).items()):
         if not isinstance(g, Mapping):
             continue
-        lo, hi = (_num(x) for x in (g.get("cascade") or [None, None]))
-        if g.get("empty"):
-            txt = f"{key} = {_val(g.get('gain'))}: no stable {_symbol(key)} in the cascade with the other gains as configured"
+        sym = _symbol(str(key))
+        lo, hi = _pair_of(g.get("cascade"))
+        if g.get("empty") is True:
+            txt = f"{key} = {_val(g.get('gain'))}: no stable {sym} in the cascade with the other gains as configured"
         else:
-            txt = f"{key} = {_val(g.get('gain'))} in the cascade's {_interval_text(lo, hi, _symbol(key))}"
-        alone = g.get("alone") or [None, None]
-        txt += f" (alone {_interval_text(_num(alone[0]), _num(alone[1]), _symbol(key))})"
-        (parts if g.get("inside") else outside).append(txt)
+            txt = f"{key} = {_val(g.get('gain'))} in the cascade's {_interval_text(lo, hi, sym)}"
+        alo, ahi = _pair_of(g.get("alone"))
+        txt += f" (alone {_interval_text(alo, ahi, sym)})"
+        (parts if g.get("inside") is True else outside).append(txt)
     return "; ".join(outside) if outside else "; ".join(parts)
+
+
+def _box_text(box: Mapping) -> str:
+    items = []
+    for k, v in sorted(box.items()):
+        lo, hi = _pair_of(v)
+        items.append(f"{k} in [{fmt(lo)}, {fmt(hi)}]")
+    return ", ".join(items) or "no box"
 
 
 def _linear_cascade_checks(results: Mapping, blame: Blame) -> list[Check]:
     """``stability.cascade.COMB`` and ``robust_stability.cascade.COMB`` for every combination of
     branch and valve region of ``cascade.linear`` (:mod:`windrower_verify.analysis.cascade`): the
     three loops together, proved stable at the configured gains, and over the declared box."""
-    cas = results.get("cascade") if isinstance(results.get("cascade"), Mapping) else {}
+    cas = _mapping(results.get("cascade"))
     lin = cas.get("linear")
     if not isinstance(lin, Mapping):
         return [Check("stability.cascade", FAIL, "the results document has no 'cascade.linear' section: the "
                       "three loops' stability together was not checked")]
     if lin.get("error"):
-        return [Check("stability.cascade", INCONCLUSIVE, f"the lifted cascade could not be analysed: {lin['error']}")]
+        return [Check("stability.cascade", INCONCLUSIVE, f"the lifted cascade could not be analysed: "
+                      f"{short(lin['error'])}")]
     combos = lin.get("combinations")
     if not isinstance(combos, Mapping) or not combos:
         return [Check("stability.cascade", FAIL, "cascade.linear reports no combination of branch and region")]
@@ -550,19 +571,20 @@ def _linear_cascade_checks(results: Mapping, blame: Blame) -> list[Check]:
     for cid, c in combos.items():
         if not isinstance(c, Mapping):
             out.append(Check(f"stability.cascade.{cid}", INCONCLUSIVE, "malformed cascade.linear entry"))
+            out.append(Check(f"robust_stability.cascade.{cid}", INCONCLUSIVE, "malformed cascade.linear entry"))
             continue
-        keys = [k for k in (c.get("keys") or []) if isinstance(k, str)]
+        keys = [k for k in (c.get("keys") if isinstance(c.get("keys"), list) else []) if isinstance(k, str)]
         key, line = blame.pick(keys)
-        where = f"branch {c.get('branch')} in region {c.get('region')}"
-        what = ("current, cylinder and velocity loops together" if c.get("velocity_closed")
+        where = f"branch {_val(c.get('branch'))} in region {_val(c.get('region'))}"
+        what = ("current, cylinder and velocity loops together" if c.get("velocity_closed") is True
                 else "current and cylinder loops together (branch 4: r = 0, velocity loop open)")
         rho = _num(c.get("spectral_radius"))
         gains = _cascade_gain_text(c)
         stable = c.get("stable")
-        cert = c.get("certificate") or {}
+        cert = _mapping(c.get("certificate"))
         if stable is True:
             st, msg = PASS, (f"the {what} in {where} are proved stable at the configured gains (ball arithmetic, "
-                             f"{cert.get('prec')} bits; spectral radius {fmt(rho)}): {gains}")
+                             f"{_val(cert.get('prec'))} bits; spectral radius {fmt(rho)}): {gains}")
         elif stable is False:
             st, msg = FAIL, (f"the machine's {what} in {where} are unstable at the configured gains although each "
                              f"loop may be stable alone (lifted cascade, spectral radius {fmt(rho)}, proved in ball "
@@ -577,19 +599,20 @@ def _linear_cascade_checks(results: Mapping, blame: Blame) -> list[Check]:
             out.append(Check(rid, FAIL, f"the lifted cascade in {where}: no robust result, robustness over the "
                              "declared plant uncertainty was not checked", None, 1.0, key, line))
             continue
-        box = rob.get("box") or {}
-        box_txt = ", ".join(f"{k} in [{fmt(v[0])}, {fmt(v[1])}]" for k, v in sorted(box.items())) or "no box"
-        worst = ", ".join(f"{k} = {fmt(v)}" for k, v in sorted((rob.get("worst_case") or {}).items()))
+        box = _mapping(rob.get("box"))
+        box_txt = _box_text(box)
+        worst = ", ".join(f"{k} = {fmt(_num(v))}" for k, v in sorted(_mapping(rob.get("worst_case")).items()))
         wr = _num(rob.get("worst_spectral_radius"))
-        rkey, rline = blame.pick(sorted(box) + keys)
+        method = short(rob.get("method", ""))
+        rkey, rline = blame.pick(sorted(str(k) for k in box) + keys)
         if rob.get("stable") is True:
             out.append(Check(rid, PASS, f"the {what} in {where} stay stable for every plant with {box_txt} "
-                             f"({rob.get('method')}; worst spectral radius {fmt(wr)} at {worst})", wr, 1.0, key, line))
+                             f"({method}; worst spectral radius {fmt(wr)} at {worst})", wr, 1.0, key, line))
         elif rob.get("stable") is False:
             out.append(Check(rid, FAIL, f"the machine's {what} in {where} lose stability for a plant of the declared "
-                             f"box ({box_txt}): spectral radius {fmt(wr)} at {worst} ({rob.get('method')})",
+                             f"box ({box_txt}): spectral radius {fmt(wr)} at {worst} ({method})",
                              wr, 1.0, rkey, rline))
         else:
             out.append(Check(rid, INCONCLUSIVE, f"the robustness of the {what} in {where} over {box_txt} was not "
-                             f"decided ({rob.get('method')})", wr, 1.0, rkey, rline))
+                             f"decided ({method})", wr, 1.0, rkey, rline))
     return out

@@ -38,6 +38,8 @@ OSC_MIN_PTP_MM = 0.1        # ... with a visible amplitude: peak-to-peak above t
 LC_MIN_AMPLITUDE_A = 0.02   # A: a sustained coil-current oscillation (dither off) above 4 % of the 0.55 A operating point
 LC_SUSTAINED = 0.8          # ... 'sustained': the last quarter's amplitude at least 0.8 of the quarter before
 LC_HOLD_S = 5.0             # s: the hold the oscillation is measured on (the last half)
+LC_MIN_AMPLITUDE_MM = 0.01  # mm: a sustained position oscillation, a fifth of the 0.05 mm resolution step
+LC_POSITION_HOLD_S = 30.0   # s: the cylinder hold at 5 mm the quantisation cycle is measured on
 
 
 # --------------------------------------------------------------------------- helpers
@@ -401,10 +403,55 @@ def cylinder_entries(runs: Runs) -> list[ValidationEntry]:
         "(with its filter), the spool and the deadzones at each sign change, so the bound the implementation "
         "actually has is lower than the analysis' (agrees = the analysis' bound is not exceeded; "
         "nan would mean not even the lowest gain tried holds)."))
+    out.append(position_limit_cycle_entry(runs))
     return out
 
 
 CYL_HOLD_BAND_MM = 1.0      # the implementation 'holds' a setpoint when it stays within Sec. 3.2's +/-1 mm
+
+
+def measured_position_oscillation(params: Params) -> dict:
+    """The implementation's position oscillation at a 5 mm hold, branch 1 only, with the
+    current loop ideal, the valve linear (kb1 = ka1, no spring load) and the dither off, so
+    that the position sensor's quantisation is the one nonlinearity left."""
+    over = {"sim.switching": False, "sim.current.dither_amplitude": 0.0,
+            "cylinder.plant.kb1": float(params.cylinder.plant.ka1), "sim.valve.spring_pressure": 0.0}
+    tc = float(params.current.sample_time)
+    n = int(round(LC_POSITION_HOLD_S / tc))
+    r = cascade.run_batch(params.with_overrides(over), "cylinder", np.full(n, 5.0), overrides_rows={"IDEAL_CURRENT": 1.0})
+    y = r["y"][0]
+    q = n // 4
+    if not np.all(np.isfinite(y)):
+        return {"amplitude": math.inf, "frequency_hz": None, "sustained": True}
+    amp, amp_prev = 0.5 * float(np.ptp(y[-q:])), 0.5 * float(np.ptp(y[-2 * q:-q]))
+    x = y[n // 2:] - np.mean(y[n // 2:])
+    spec = np.abs(np.fft.rfft(x))
+    f = np.fft.rfftfreq(len(x), tc)
+    sustained = amp > LC_MIN_AMPLITUDE_MM and amp >= LC_SUSTAINED * amp_prev
+    return {"amplitude": amp, "frequency_hz": float(f[1 + int(np.argmax(spec[1:]))]), "sustained": bool(sustained)}
+
+
+def position_limit_cycle_entry(runs: Runs) -> ValidationEntry:
+    """LC-POSITION-QUANT: the describing function of the position quantisation on branch 1
+    (:func:`windrower_verify.analysis.limit_cycles.position_quantisation`) against the
+    implementation; one-sided."""
+    from ..analysis.limit_cycles import position_quantisation
+    params = runs.params
+    lc = position_quantisation(params)
+    m = runs.get("lc-position", lambda: measured_position_oscillation(params))
+    if lc.exists:
+        ana = (f"describing function: a limit cycle of {lc.amplitude:.4f} mm at {lc.frequency_hz:.2f} Hz "
+               f"({lc.gain_key} = {lc.gain:g}, bound {lc.critical_gain:.4g}; quantiser step {lc.level:g} mm)")
+    else:
+        ana = f"describing function: no limit cycle ({lc.method.split(': ')[-1]})"
+    if m["sustained"]:
+        sim = f"sustained oscillation of {m['amplitude']:.4f} mm (half peak to peak) at {m['frequency_hz']:.2f} Hz"
+    else:
+        sim = f"no sustained oscillation (amplitude {m['amplitude']:.2g} mm over the last {LC_POSITION_HOLD_S / 4:g} s)"
+    return _entry("LC-POSITION-QUANT", ana, sim, lc.exists or not m["sustained"],
+                  f"one-sided: the analysis may not miss an oscillation the implementation shows; 5 mm hold, branch 1 "
+                  f"only, current loop ideal, valve linear, dither off, {LC_POSITION_HOLD_S:g} s; 'sustained' = above "
+                  f"{LC_MIN_AMPLITUDE_MM:g} mm and not decaying. {lc.method}.")
 
 
 def implementation_cylinder_bound(params: Params, guess: float) -> float:
