@@ -35,6 +35,11 @@ ID_DELAY_SAMPLES = 1        # identified delay within one velocity sample of 0.1
 SS_TOL_CURRENT = 0.005      # A: 'feedback eliminates steady-state errors'
 OSC_MIN_SWITCHES = 2        # circuit changes in a hold window that make 'oscillation' ...
 OSC_MIN_PTP_MM = 0.1        # ... with a visible amplitude: peak-to-peak above two 0.05 mm resolution steps
+LC_MIN_AMPLITUDE_A = 0.02   # A: a sustained coil-current oscillation (dither off) above 4 % of the 0.55 A operating point
+LC_SUSTAINED = 0.8          # ... 'sustained': the last quarter's amplitude at least 0.8 of the quarter before
+LC_HOLD_S = 5.0             # s: the hold the oscillation is measured on (the last half)
+LC_MIN_AMPLITUDE_MM = 0.01  # mm: a sustained position oscillation, a fifth of the 0.05 mm resolution step
+LC_POSITION_HOLD_S = 30.0   # s: the cylinder hold at 5 mm the quantisation cycle is measured on
 
 
 # --------------------------------------------------------------------------- helpers
@@ -124,7 +129,7 @@ def runs_for(params: Params) -> Runs:
 #: (Gv of Eq. 12, the field test) rather than the suite's own analysis of the configured
 #: loops: their disagreement is a finding about the paper (the claims ledger reports it),
 #: so the gate reports them without gating on them ("gating": false).
-PAPER_COMPARISONS = frozenset({"VEL-STEP-POLES", "VEL-GV-ID", "VEL-FIELD-SIM"})
+PAPER_COMPARISONS = frozenset({"VEL-STEP-POLES", "VEL-GV-ID", "VEL-GV-CASCADE", "VEL-FIELD-SIM"})
 
 
 @dataclass(frozen=True)
@@ -193,6 +198,57 @@ def current_step_runs(params: Params, kpis, filt: bool, n: int, i0=0.5, i1=0.55,
     return r["i"], r.t
 
 
+def measured_current_oscillation(params: Params) -> dict:
+    """The implementation's coil-current oscillation about the A-side cracking current (the
+    operating point of region 1A at rest): a hold of LC_HOLD_S s with the dither off; the
+    amplitude (half peak to peak) and the FFT peak frequency over the last half."""
+    tc = float(params.current.sample_time)
+    n = int(round(LC_HOLD_S / tc))
+    r = cascade.run_batch(quiet_params(params), "current", np.full(n, float(params.cylinder.valve.i_ap)))
+    i = r["i_true"][0]
+    q = n // 4
+    last, prev = i[-q:], i[-2 * q:-q]
+    if not np.all(np.isfinite(i)):
+        return {"amplitude": math.inf, "frequency_hz": None, "sustained": True}
+    amp, amp_prev = 0.5 * float(np.ptp(last)), 0.5 * float(np.ptp(prev))
+    x = i[n // 2:] - np.mean(i[n // 2:])
+    spec = np.abs(np.fft.rfft(x))
+    f = np.fft.rfftfreq(len(x), tc)
+    sustained = amp > LC_MIN_AMPLITUDE_A and amp >= LC_SUSTAINED * amp_prev
+    return {"amplitude": amp, "frequency_hz": float(f[1 + int(np.argmax(spec[1:]))]), "sustained": bool(sustained)}
+
+
+def current_limit_cycle_entry(runs: Runs) -> ValidationEntry:
+    """LC-CURRENT-PWM: the describing function's prediction of the current loop's limit cycle
+    under PWM saturation (:func:`windrower_verify.analysis.limit_cycles.current_saturation`)
+    against the implementation's measured oscillation; one-sided: it may not miss one."""
+    from ..analysis.limit_cycles import current_saturation
+    params = runs.params
+    lc = current_saturation(params)
+    m = runs.get("lc-current", lambda: measured_current_oscillation(params))
+    if lc.exists:
+        ana = (f"describing function: a limit cycle of {lc.amplitude:.3f} A (coil current, fundamental) at "
+               f"{lc.frequency_hz:.2f} Hz ({lc.gain_key} = {lc.gain:g} above the bound {lc.critical_gain:.4g}; duty "
+               f"amplitude {lc.input_amplitude:.3g} against the saturation level {lc.level:.3g})")
+    else:
+        ana = (f"describing function: no limit cycle ({lc.gain_key} = {lc.gain:g} below the bound "
+               f"{lc.critical_gain:.4g}: N(A) <= 1 cannot balance)" if lc.critical_gain is not None else
+               "describing function: no limit cycle (no complex-pair crossing)")
+    if m["sustained"]:
+        sim = f"sustained oscillation of {m['amplitude']:.3f} A (half peak to peak) at {m['frequency_hz']:.2f} Hz"
+        if lc.exists and math.isfinite(m["amplitude"]):
+            sim += (f"; prediction off by {abs(lc.amplitude - m['amplitude']) / m['amplitude']:.1%} in amplitude, "
+                    f"{abs(lc.frequency_hz - m['frequency_hz']):.2f} Hz in frequency")
+    else:
+        sim = f"no sustained oscillation (amplitude {m['amplitude']:.2g} A over the last {LC_HOLD_S / 4:g} s)"
+    agrees = lc.exists or not m["sustained"]
+    return _entry("LC-CURRENT-PWM", ana, sim, agrees,
+                  f"one-sided: the analysis may not miss an oscillation the implementation shows; hold at "
+                  f"cylinder.valve.i_ap = {float(params.cylinder.valve.i_ap):g} A on solenoid A, dither off, "
+                  f"{LC_HOLD_S:g} s; 'sustained' = above {LC_MIN_AMPLITUDE_A:g} A and not decaying (last quarter at "
+                  f"least {LC_SUSTAINED:g} of the one before). {lc.method}.")
+
+
 def converges(e: np.ndarray, tol: float) -> bool:
     n = len(e)
     tail = np.abs(e[int(0.8 * n):])
@@ -236,6 +292,7 @@ def current_entries(runs: Runs) -> list[ValidationEntry]:
             f"{what}: poles {pole_txt}, overshoot {os_mod:.1%}, 5% settling {_pole_settling(poles, model.dt):.3f} s (pole radius)",
             f"overshoot {os_sim:.1%}, 5% settling {ts_sim:.3f} s",
             dev <= LINEAR_MATCH_TOL, note))
+    out.append(current_limit_cycle_entry(runs))
     # stability bound without the filter (the paper's analysis) and the implementation's own
     b_lin = linear_bound(lin)
     rad_lo = _spectral_radius(lin, (1 - BOUND_MARGIN) * b_lin)
@@ -346,10 +403,55 @@ def cylinder_entries(runs: Runs) -> list[ValidationEntry]:
         "(with its filter), the spool and the deadzones at each sign change, so the bound the implementation "
         "actually has is lower than the analysis' (agrees = the analysis' bound is not exceeded; "
         "nan would mean not even the lowest gain tried holds)."))
+    out.append(position_limit_cycle_entry(runs))
     return out
 
 
 CYL_HOLD_BAND_MM = 1.0      # the implementation 'holds' a setpoint when it stays within Sec. 3.2's +/-1 mm
+
+
+def measured_position_oscillation(params: Params) -> dict:
+    """The implementation's position oscillation at a 5 mm hold, branch 1 only, with the
+    current loop ideal, the valve linear (kb1 = ka1, no spring load) and the dither off, so
+    that the position sensor's quantisation is the one nonlinearity left."""
+    over = {"sim.switching": False, "sim.current.dither_amplitude": 0.0,
+            "cylinder.plant.kb1": float(params.cylinder.plant.ka1), "sim.valve.spring_pressure": 0.0}
+    tc = float(params.current.sample_time)
+    n = int(round(LC_POSITION_HOLD_S / tc))
+    r = cascade.run_batch(params.with_overrides(over), "cylinder", np.full(n, 5.0), overrides_rows={"IDEAL_CURRENT": 1.0})
+    y = r["y"][0]
+    q = n // 4
+    if not np.all(np.isfinite(y)):
+        return {"amplitude": math.inf, "frequency_hz": None, "sustained": True}
+    amp, amp_prev = 0.5 * float(np.ptp(y[-q:])), 0.5 * float(np.ptp(y[-2 * q:-q]))
+    x = y[n // 2:] - np.mean(y[n // 2:])
+    spec = np.abs(np.fft.rfft(x))
+    f = np.fft.rfftfreq(len(x), tc)
+    sustained = amp > LC_MIN_AMPLITUDE_MM and amp >= LC_SUSTAINED * amp_prev
+    return {"amplitude": amp, "frequency_hz": float(f[1 + int(np.argmax(spec[1:]))]), "sustained": bool(sustained)}
+
+
+def position_limit_cycle_entry(runs: Runs) -> ValidationEntry:
+    """LC-POSITION-QUANT: the describing function of the position quantisation on branch 1
+    (:func:`windrower_verify.analysis.limit_cycles.position_quantisation`) against the
+    implementation; one-sided."""
+    from ..analysis.limit_cycles import position_quantisation
+    params = runs.params
+    lc = position_quantisation(params)
+    m = runs.get("lc-position", lambda: measured_position_oscillation(params))
+    if lc.exists:
+        ana = (f"describing function: a limit cycle of {lc.amplitude:.4f} mm at {lc.frequency_hz:.2f} Hz "
+               f"({lc.gain_key} = {lc.gain:g}, bound {lc.critical_gain:.4g}; quantiser step {lc.level:g} mm)")
+    else:
+        ana = f"describing function: no limit cycle ({lc.method.split(': ')[-1]})"
+    if m["sustained"]:
+        sim = f"sustained oscillation of {m['amplitude']:.4f} mm (half peak to peak) at {m['frequency_hz']:.2f} Hz"
+    else:
+        sim = f"no sustained oscillation (amplitude {m['amplitude']:.2g} mm over the last {LC_POSITION_HOLD_S / 4:g} s)"
+    return _entry("LC-POSITION-QUANT", ana, sim, lc.exists or not m["sustained"],
+                  f"one-sided: the analysis may not miss an oscillation the implementation shows; 5 mm hold, branch 1 "
+                  f"only, current loop ideal, valve linear, dither off, {LC_POSITION_HOLD_S:g} s; 'sustained' = above "
+                  f"{LC_MIN_AMPLITUDE_MM:g} mm and not decaying. {lc.method}.")
 
 
 def implementation_cylinder_bound(params: Params, guess: float) -> float:
@@ -549,7 +651,43 @@ def velocity_entries(runs: Runs) -> list[ValidationEntry]:
         f"tolerances: gain {ID_GAIN_TOL:.0%}, time constant {ID_TAU_TOL:.0%}, delay {ID_DELAY_SAMPLES} sample; the "
         f"drivetrain was chosen to make the chain close to Gv, so this checks the chain and the procedure; "
         f"noise-free data give kappa far above the printed 78.9, which reflects the vehicle's noise and disturbances."))
+    out.append(gv_cascade_entry(runs))
     return out
+
+
+def gv_cascade(runs: Runs):
+    """Eq. 12 against the linearised cascade (:func:`windrower_verify.analysis.cascade.eq12_reduction`)."""
+    from ..analysis.cascade import eq12_reduction
+    return runs.get("gv-cascade", lambda: eq12_reduction(runs.params))
+
+
+def gv_cascade_agrees(params: Params, red) -> tuple[bool, bool, bool]:
+    """(gain, time constant, delay) of the reduced cascade within the identification's
+    tolerances of Eq. 12 (ID_GAIN_TOL, ID_TAU_TOL, ID_DELAY_SAMPLES velocity samples)."""
+    v = params.velocity
+    return (abs(red.gain - v.plant_gain) <= ID_GAIN_TOL * v.plant_gain,
+            abs(red.time_constant - v.time_constant) <= ID_TAU_TOL * v.time_constant,
+            abs(red.delay - v.delay) <= ID_DELAY_SAMPLES * v.sample_time + 1e-12)
+
+
+def gv_cascade_entry(runs: Runs) -> ValidationEntry:
+    params = runs.params
+    red = gv_cascade(runs)
+    ok = gv_cascade_agrees(params, red)
+    v = params.velocity
+    return _entry(
+        "VEL-GV-CASCADE",
+        f"Gv(s) = {v.plant_gain:g} e^-{v.delay:g}s/({v.time_constant:g}s + 1) (Eq. 12): total lag "
+        f"{v.delay + v.time_constant:.3f} s",
+        f"the lifted linear cascade ({red.combination}, velocity loop open, CAN delay {red.can_delay:g} s) reduced "
+        f"to first order plus delay: gain {red.gain:.3f}, time constant {red.time_constant:.3f} s, delay "
+        f"{red.delay:.3f} s (total lag {red.delay + red.time_constant:.3f} s); kappa (Eq. 13) of Eq. 12 on the "
+        f"cascade's step {red.kappa_eq12:.1f}, of the reduction {red.kappa_reduced:.1f}",
+        all(ok),
+        f"tolerances as VEL-GV-ID: gain {ID_GAIN_TOL:.0%}, time constant {ID_TAU_TOL:.0%}, delay {ID_DELAY_SAMPLES} "
+        f"velocity sample; {'every one holds' if all(ok) else 'outside: ' + ', '.join(n for n, o in zip(('gain', 'time constant', 'delay'), ok) if not o)}. "
+        "The cascade's own inner loops (current loop, spool, cylinder loop) and the CAN bus add delay that a "
+        "first-order-plus-delay fit books partly as dead time; a finding about the paper's model, reported, not gated.")
 
 
 def field(runs: Runs) -> dict:
