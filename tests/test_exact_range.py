@@ -361,3 +361,34 @@ def test_textbook_transcendental_coefficients_are_certified():
 def test_configured_gain_unstable_reports_first_interval_above_zero():
     gi = er.interval_of([1, -1, 0], [1], 3.0)
     assert (gi.lower, gi.upper) == (0.0, 1.0) and not gi.contains(3.0) and not gi.empty
+
+
+# --------------------------------------------------------------------------- one reading of numbers
+
+def test_delay_fraction_is_the_configured_decimal(params):
+    """The delay's fraction is the exact decimal (issue 22): 0.1333333333333333 s at 0.05 s is
+    2 + 666666666666666/10^15 samples, and its certified ball holds the bound of the issue's
+    independent high-precision audit, 0.36143908476959776244620970736, read at its printed
+    precision (+/- half a unit of its 29th decimal: the bound is 0.3614390847695977624462097073620...,
+    checked here with mpmath's polyroots at 60 digits when writing the test); the ball's radius is below 1e-25."""
+    from windrower_verify.models.plants import delay_split
+    from fractions import Fraction
+    assert delay_split(0.1333333333333333, 0.05) == (2, Fraction(666666666666666, 10 ** 15))
+    assert delay_split(0.15000000004, 0.05) == (3, Fraction(8, 10 ** 10))
+    assert delay_split(0.15, 0.05) == (3, 0)
+    p = params.with_overrides({"velocity.delay": 0.1333333333333333})
+    gi = er.gain_interval(p, "velocity.with_delay")
+    import flint
+    from flint import arb
+    with flint.ctx.workprec(256):
+        ball = arb(gi.upper_exact.strip("[]").replace("+/-", "+/-"))
+        printed = arb("0.36143908476959776244620970736", arb(10) ** -29 / 2)
+        assert ball.overlaps(printed) and ball.contains(arb("0.361439084769597762446209707362"))
+        assert ball.rad() < 1e-25
+    # a fraction below 1e-9 of a sample is kept, not snapped to 3 whole samples
+    p = params.with_overrides({"velocity.delay": 0.15000000004})
+    cp = er.char_for(p, "velocity.with_delay")
+    assert "3 + 8e-10 samples" in cp.note
+    whole = er.gain_interval(params, "velocity.with_delay").upper
+    up = er.gain_interval(p, "velocity.with_delay").upper
+    assert up != whole and abs(up - whole) < 1e-9   # the issue's 4.4e-10 difference

@@ -72,6 +72,7 @@ the inputs are read as the decimal they print (``repr``), as the configuration d
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -81,7 +82,7 @@ import sympy as sp
 from flint import acb, acb_poly, arb, arb_poly, fmpq, fmpq_mat, fmpq_poly, fmpz_poly
 
 from ..config import Params
-from ..models.plants import delay_samples
+from ..models.plants import delay_split
 
 z, w, K = sp.symbols("z w K")
 
@@ -325,16 +326,17 @@ def velocity_char(params: Params, *, delay: str = "none") -> CharPoly:
     if delay == "none":
         return CharPoly("velocity", "velocity.kp", sp.expand(cden * gden), sp.expand(cnum * gnum),
                         "z (z - 1)(z - a) + Kp b [((1 + ki) z + ki - 1) z + kd (z - 1)^2]")
-    d, frac = delay_samples(float(v.delay), float(v.sample_time))
+    d, fr = delay_split(v.delay, v.sample_time)
     if delay == "samples":
-        d, frac = int(round(float(v.delay) / float(v.sample_time))), 0.0
-    if frac == 0.0:
+        d, fr = int(round(d + fr)), Fraction(0)  # half to even, as the model's round()
+    if fr == 0:
         return CharPoly("velocity.with_delay", "velocity.kp", sp.expand(cden * gden * z ** d),
                         sp.expand(cnum * gnum), f"delay = {d} whole samples")
     # modified z-transform of K e^{-theta s}/(tau s + 1), theta = d T + f T (0 < f < 1):
     # G(z) = K z^-d [ (1 - e^{-(1-f)T/tau}) z + (e^{-(1-f)T/tau} - e^{-T/tau}) ] / (z (z - a))
+    # f is the configured decimal's exact fraction (delay_split), no float ratio
     tau = R(v.time_constant)
-    fr = sp.Rational(repr(frac)).limit_denominator(10 ** 9)
+    fr = sp.Rational(fr.numerator, fr.denominator)
     a = sp.exp(-T / tau)
     e1 = sp.exp(-(1 - fr) * T / tau)
     gnum = R(v.plant_gain) * ((1 - e1) * z + (e1 - a))

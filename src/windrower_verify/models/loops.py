@@ -175,7 +175,7 @@ def velocity_plant_discrete(params: Params, delay: str):
     if delay == "none":
         return plants.zoh(g, T)
     if delay == "samples":
-        d = int(round(v.delay / T))
+        d = int(round(sum(plants.delay_split(v.delay, T))))  # the exact decimal ratio, half to even
         return plants.zoh(g, T) * plants.shift(d, T)
     if delay == "exact":
         return plants.zoh_with_delay(g, T, v.delay)

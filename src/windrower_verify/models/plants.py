@@ -8,6 +8,9 @@ Eq. 12 Gv(s) = 6 e^{-0.15 s}/(0.85 s + 1)          velocity plant (first order p
 
 from __future__ import annotations
 
+import math
+from fractions import Fraction
+
 import control as ct
 import numpy as np
 from scipy.linalg import expm
@@ -66,14 +69,25 @@ def shift(d: int, dt: float) -> ct.TransferFunction:
     return ct.tf([1.0], [1.0] + [0.0] * d, dt)
 
 
+def delay_split(delay: float, dt: float) -> tuple[int, Fraction]:
+    """The exact split of a configured delay into whole samples and a fraction.
+
+    Both numbers are read as the decimals they print (``repr``: 0.15 -> 3/20, the
+    configuration's reading), so ``delay = (d + frac) * dt`` holds exactly with
+    ``0 <= frac < 1`` a rational: no float ratio, no snapping (0.15000000004 s at 0.05 s
+    is 3 samples and 4/5000000000 of one, not 3 samples)."""
+    ratio = Fraction(repr(float(delay))) / Fraction(repr(float(dt)))
+    d = math.floor(ratio)
+    return int(d), ratio - d
+
+
 def delay_samples(delay: float, dt: float) -> tuple[int, float]:
-    """Split a delay into whole samples d and a fraction: delay = d*dt + frac*dt, 0 <= frac < 1."""
-    ratio = delay / dt
-    d = int(np.floor(ratio + 1e-9))
-    frac = ratio - d
-    if abs(frac) < 1e-9 or abs(frac - 1) < 1e-9:
-        return int(round(ratio)), 0.0
-    return d, frac
+    """Split a delay into whole samples d and a fraction: delay = d*dt + frac*dt, 0 <= frac < 1.
+
+    The split is :func:`delay_split`'s exact one; ``frac`` is its nearest float, and it is
+    0.0 only when the configured decimal is a whole number of samples."""
+    d, frac = delay_split(delay, dt)
+    return d, float(frac)
 
 
 def zoh_with_delay(sys: ct.TransferFunction, dt: float, delay: float) -> ct.StateSpace:
