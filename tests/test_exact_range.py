@@ -392,3 +392,37 @@ def test_delay_fraction_is_the_configured_decimal(params):
     whole = er.gain_interval(params, "velocity.with_delay").upper
     up = er.gain_interval(p, "velocity.with_delay").upper
     assert up != whole and abs(up - whole) < 1e-9   # the issue's 4.4e-10 difference
+
+
+@pytest.mark.parametrize("over, upper", [
+    # issue 22's expected bounds (filters of unit DC gain; tolerance 1e-12 relative)
+    ({"current.filter_den": [1.0, 200.0, 10000.0], "current.filter_num": [10000.0]}, 19.05340127401713),
+    ({"current.filter_den": [1.0, 500.0], "current.filter_num": [500.0]}, 60.04411847596868),
+    # the shipped numerator over the same repeated / shared poles (no published value: the scan decides)
+    ({"current.filter_den": [1.0, 200.0, 10000.0]}, None),
+    ({"current.filter_den": [1.0, 500.0]}, None),
+])
+def test_filter_with_repeated_or_shared_poles(params, over, upper):
+    """A double filter pole and a filter pole equal to the solenoid pole: the ZOH by the
+    certified matrix exponential, cross-checked against python-control's model."""
+    p = params.with_overrides(over)
+    gi = er.gain_interval(p, "current.with_filter")
+    assert not gi.empty and gi.methods[1] == "certified-interval"
+    if upper is not None:
+        assert gi.upper == pytest.approx(upper, rel=1e-12)
+    check_against_scan(p, "current.with_filter", gi)
+
+
+def test_filter_integrator_and_zero_numerator_are_empty(params):
+    """A filter integrator (filter_den = [1, 0]) with the PI's integrator: unstable at every
+    gain; a zero numerator: c(z, K) = D(z), which has the PI's root at z = 1."""
+    for over in ({"current.filter_den": [1.0, 0.0]}, {"current.filter_num": [0.0]}):
+        p = params.with_overrides(over)
+        gi = er.gain_interval(p, "current.with_filter")
+        assert gi.empty and gi.unstable_at_every_gain, over
+        if "current.filter_num" in over:   # no gain path: the PI's z - 1 is a root at every gain
+            den = [float(c) for c in sp.Poly(er.current_char(p, with_filter=True).den, er.z).all_coeffs()]
+            assert min(abs(np.roots(den) - 1)) < 1e-9
+            assert "a root on |z| = 1 at every gain" in gi.note
+        else:
+            check_against_scan(p, "current.with_filter", gi)

@@ -79,7 +79,7 @@ from fractions import Fraction
 
 import flint
 import sympy as sp
-from flint import acb, acb_poly, arb, arb_poly, fmpq, fmpq_mat, fmpq_poly, fmpz_poly
+from flint import acb, acb_poly, arb, arb_mat, arb_poly, fmpq, fmpq_mat, fmpq_poly, fmpz_poly
 
 from ..config import Params
 from ..models.plants import delay_split
@@ -258,8 +258,9 @@ def current_char(params: Params, *, with_filter: bool = False) -> CharPoly:
 
 def _zoh_balls(num_s: tuple, den_s: tuple, T: sp.Rational) -> tuple[list, list]:
     """Certified ball coefficients (ascending, at flint.ctx.prec) of the exact ZOH
-    G(z) = fnum/fden of a strictly proper G(s) = num_s/den_s (descending rationals) with
-    simple non-zero poles: fden = prod (z - e^{p T}),
+    G(z) = fnum/fden of a strictly proper G(s) = num_s/den_s (descending rationals).
+    Repeated poles, equal poles and poles at 0 go to :func:`_zoh_balls_state`; simple
+    non-zero poles by residues: fden = prod (z - e^{p T}),
     fnum = r0 fden + sum_j r_j (z - 1) prod_{i != j} (z - e^{p_i T}), whose z^m term
     (r0 + sum r_j, the residue sum of G(s)/s) is exactly 0 and dropped."""
     fq = lambda cs: fmpq_poly([fmpq(int(sp.Rational(x).p), int(sp.Rational(x).q)) for x in reversed(cs)])  # noqa: E731
@@ -269,7 +270,7 @@ def _zoh_balls(num_s: tuple, den_s: tuple, T: sp.Rational) -> tuple[list, list]:
     Dz = fmpz_poly([int(x) for x in (Ds * Ds.denom()).coeffs()])
     roots = Dz.complex_roots()
     if any(m > 1 for _, m in roots) or Ds.coeffs()[0] == 0:
-        raise ValueError("the ZOH needs simple non-zero poles")
+        return _zoh_balls_state(Ns, Ds, T)
     sD = Ds * fmpq_poly([0, 1])
     dsD = sD.derivative()
     ap = lambda p: acb_poly([acb(c) for c in p.coeffs()])  # noqa: E731
@@ -296,10 +297,46 @@ def _zoh_balls(num_s: tuple, den_s: tuple, T: sp.Rational) -> tuple[list, list]:
     return dc, nc
 
 
+def _zoh_balls_state(Ns: fmpq_poly, Ds: fmpq_poly, T: sp.Rational) -> tuple[list, list]:
+    """The exact ZOH of any strictly proper G(s) = Ns/Ds, poles repeated, equal or at 0
+    included, as certified balls (ascending, at flint.ctx.prec): the controllable
+    canonical form (A, B, C) exactly in rationals, ``exp([[A, B], [0, 0]] T) =
+    [[Phi, Gamma], [0, 1]]`` by arb's certified matrix exponential, then
+    fden = det(zI - Phi) and, by the matrix determinant lemma,
+    fnum = C adj(zI - Phi) Gamma = det(zI - Phi + Gamma C) - det(zI - Phi)
+    (its z^m term is exactly 0 and dropped)."""
+    lead = Ds.coeffs()[-1]
+    Dm, Nm = Ds / lead, Ns / lead
+    m = Dm.degree()
+    dc, nc = Dm.coeffs(), Nm.coeffs()
+    Tq = fmpq(int(T.p), int(T.q))
+    M = arb_mat(m + 1, m + 1)
+    for i in range(m - 1):
+        M[i, i + 1] = arb(Tq)
+    for j in range(m):
+        M[m - 1, j] = arb(-dc[j] * Tq)
+    M[m - 1, m] = arb(Tq)
+    E = M.exp()
+    Phi = arb_mat(m, m)
+    PhiGC = arb_mat(m, m)
+    C = [nc[j] if j < len(nc) else fmpq(0) for j in range(m)]
+    for i in range(m):
+        for j in range(m):
+            Phi[i, j] = E[i, j]
+            PhiGC[i, j] = E[i, j] - E[i, m] * arb(C[j])
+    den = Phi.charpoly().coeffs()
+    num = (PhiGC.charpoly() - Phi.charpoly()).coeffs()
+    num = (num + [arb(0)] * m)[:m]
+    return den, num
+
+
 def _recipe_factors(recipe: tuple) -> tuple[list, list]:
     kind, num_s, den_s, T, zero = recipe
     m = len(den_s) - 1
     dfac = [_SymFactor([-1, 1]), _BallFactor(lambda: _zoh_balls(num_s, den_s, T)[0], m)]
+    if all(sp.Rational(x) == 0 for x in num_s):
+        # a zero numerator (filter_num = [0]): no path from the gain, c(z, K) = D(z) exactly
+        return dfac, [_SymFactor([0])]
     nfac = [_SymFactor([-zero, 1]), _BallFactor(lambda: _zoh_balls(num_s, den_s, T)[1], m - 1)]
     return dfac, nfac
 
