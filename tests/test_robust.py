@@ -155,3 +155,82 @@ def test_specs_model_chooses_the_gated_figures(shipped_results, params, model, g
     assert ids[gated].status in ("pass", "fail") and ids[info].status == "info"
     if model == "hardware":
         assert ids[gated].status == "fail"   # the filtered loop's damping is 0.37
+
+
+# --------------------------------------------------------------------------- certified over the continuous box
+
+def _rho_model(params, name, over, k):
+    """Spectral radius of the python-control loop model (an independent derivation: the
+    state-space modified z-transform) at gain k for the overrides."""
+    e = catalogue.get(name)
+    p = params.with_overrides({**over, e.gain_key: k})
+    return float(np.max(np.abs(e.loop_model(p).poles())))
+
+
+def _grid_check(params, name, key, r, n):
+    """The test's cross-check (never the method): a dense grid over the box plus every whole
+    number of delay samples; stable at every point just below the certified bound
+    (1e-7 relative), unstable just above it at the reported worst case."""
+    lo, hi = r.box[key]
+    pts = list(np.linspace(lo, hi, n))
+    if key == "velocity.delay":
+        T = params.velocity.sample_time
+        pts += [j * T for j in range(math.ceil(lo / T), math.floor(hi / T) + 1)]
+    for t in pts:
+        assert _rho_model(params, name, {key: float(t)}, r.upper * (1 - 1e-7)) < 1, (t, r.upper)
+    assert _rho_model(params, name, dict(r.worst_case), r.upper * (1 + 1e-7)) > 1
+
+
+def test_delay_cusp_is_the_certified_worst_case(params):
+    """Issue 22: with velocity.delay = 0.16 the loop at 0.2 s (4 whole samples, inside the box)
+    is unstable from 0.333429 on; the certified robust bound is at most 0.333430 and is
+    reached at the cusp (a grid over the box found 0.333720 at 0.19997 s)."""
+    p = params.with_overrides({"velocity.delay": 0.16})
+    r = robust.robust_interval(p, catalogue.get("velocity.with_delay"))
+    assert r.certified and "certified minimum over the continuous range" in r.method and "grid" not in r.method
+    assert r.upper <= 0.333430 and r.upper == pytest.approx(0.3334294446688412, rel=1e-12)
+    assert r.worst_case == {"velocity.delay": pytest.approx(0.2, abs=1e-15)}
+    _grid_check(p, "velocity.with_delay", "velocity.delay", r, 41)
+
+
+@pytest.mark.parametrize("seed", [3, 11])
+def test_random_velocity_boxes_against_a_dense_grid(params, seed):
+    """Seeded random velocity configurations and delay boxes: the certified bound holds at every
+    point of a dense grid over the box and is tight at its worst case (1e-7 relative)."""
+    rng = np.random.default_rng(seed)
+    T = 0.05
+    over = {"velocity.delay": round(float(T * rng.uniform(1.2, 4.8)), 6),
+            "velocity.delay_rel_uncertainty": round(float(rng.uniform(0.1, 0.45)), 3),
+            "velocity.tau_d": round(float(rng.uniform(0.0, 0.6)), 3),
+            "velocity.time_constant": round(float(rng.uniform(0.4, 1.5)), 3)}
+    p = params.with_overrides(over)
+    r = robust.robust_interval(p, catalogue.get("velocity.with_delay"))
+    assert r.certified and r.upper is not None, r.method
+    _grid_check(p, "velocity.with_delay", "velocity.delay", r, 41)
+
+
+def test_current_pole_is_certified_and_matches_a_dense_grid(params, robust_of):
+    """The current loop's solenoid pole over [350, 650] rad/s (with Kc's vertex): certified, and
+    no point of a dense pole grid is unstable below the bound."""
+    r = robust_of["current"]
+    assert r.certified and "certified minimum" in r.method
+    lo, hi = r.box["current.solenoid_pole"]
+    for pole in np.linspace(lo, hi, 61):
+        cfg = _cfg(params, {"current.plant_gain": r.box["current.plant_gain"][1], "current.solenoid_pole": pole,
+                            "current.kpi": r.upper * (1 - 1e-9)})
+        assert _rho(cfg, "current") < 1, pole
+
+
+def test_region_1b_vertex_is_the_decimal_product(params, robust_of):
+    """Region 1B's bound at kb1 (1 + 0.2) = 0.083532 exactly: 2.25 / (0.083532 * 0.05) =
+    3750000/6961 (Eq. 5's 2.25/(K T), not the float product's 4500000000000000000/8353200000000001)."""
+    r = robust_of["cylinder.branch1.B"]
+    assert r.upper_exact == "3750000/6961" and r.box["cylinder.plant.kb1"][1] == 0.083532
+
+
+def test_uncurved_parameter_is_labelled_numerical(robust_of):
+    """The filtered current loop's pole has no curve analysis: its method says numerical, and
+    ``certified`` is False (the gate and sign-off must not call it proved)."""
+    r = robust_of["current.with_filter"]
+    assert not r.certified and "numerical, not proved" in r.method
+    assert r.to_dict()["certified"] is False

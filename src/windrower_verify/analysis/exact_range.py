@@ -231,19 +231,22 @@ def zoh_rational(num_s: list, den_s: list, T: sp.Expr) -> tuple[sp.Expr, sp.Expr
 
 # --------------------------------------------------------------------------- loops
 
-def current_char(params: Params, *, with_filter: bool = False) -> CharPoly:
+def current_char(params: Params, *, with_filter: bool = False, solenoid_pole=None) -> CharPoly:
+    """``solenoid_pole``: an exact rational to use instead of the configured decimal (the
+    robust analysis's box ends, products of two decimals kept exact)."""
     c = params.current
     T = R(c.sample_time)
-    pnum, pden = zoh_first_order(R(c.plant_gain), 1 / R(c.solenoid_pole), T)
+    pole = R(c.solenoid_pole) if solenoid_pole is None else sp.Rational(solenoid_pole)
+    pnum, pden = zoh_first_order(R(c.plant_gain), 1 / pole, T)
     cnum, cden = z - R(c.zero), z - 1
     if not with_filter:
         return CharPoly("current", "current.kpi", sp.expand(cden * pden), sp.expand(cnum * pnum),
                         "(z - 1)(z - a) + Kpi g (z - zero), a = exp(-500 T), g = Kc (1 - a)")
     # the filter acts on the continuous coil current: the loop plant is ZOH(Gs Gf)
     s = sp.Symbol("s")
-    num_s = sp.Poly(sp.expand(R(c.plant_gain) * R(c.solenoid_pole) * sum(
+    num_s = sp.Poly(sp.expand(R(c.plant_gain) * pole * sum(
         R(x) * s ** i for i, x in enumerate(reversed(c.filter_num)))), s)
-    den_s = sp.Poly(sp.expand((s + R(c.solenoid_pole)) * sum(
+    den_s = sp.Poly(sp.expand((s + pole) * sum(
         R(x) * s ** i for i, x in enumerate(reversed(c.filter_den)))), s)
     recipe = ("zoh", tuple(num_s.all_coeffs()), tuple(den_s.all_coeffs()), T, R(c.zero))
     with flint.ctx.workprec(256):
@@ -351,7 +354,9 @@ def cylinder_char(params: Params, branch: int, side: str) -> CharPoly:
                     "(z - 1)(z - pole) + Kcp K T (z - zero)")
 
 
-def velocity_char(params: Params, *, delay: str = "none") -> CharPoly:
+def velocity_char(params: Params, *, delay: str = "none", delay_value=None) -> CharPoly:
+    """``delay_value``: an exact rational delay (s) instead of the configured decimal (the
+    robust analysis's box ends and cusps)."""
     v = params.velocity
     T = R(v.sample_time)
     gnum, gden = zoh_first_order(R(v.plant_gain), R(v.time_constant), T)
@@ -363,7 +368,12 @@ def velocity_char(params: Params, *, delay: str = "none") -> CharPoly:
     if delay == "none":
         return CharPoly("velocity", "velocity.kp", sp.expand(cden * gden), sp.expand(cnum * gnum),
                         "z (z - 1)(z - a) + Kp b [((1 + ki) z + ki - 1) z + kd (z - 1)^2]")
-    d, fr = delay_split(v.delay, v.sample_time)
+    if delay_value is None:
+        d, fr = delay_split(v.delay, v.sample_time)
+    else:
+        ratio = Fraction(str(sp.Rational(delay_value))) / Fraction(repr(float(v.sample_time)))
+        d = math.floor(ratio)
+        d, fr = int(d), ratio - d
     if delay == "samples":
         d, fr = int(round(d + fr)), Fraction(0)  # half to even, as the model's round()
     if fr == 0:
@@ -380,6 +390,36 @@ def velocity_char(params: Params, *, delay: str = "none") -> CharPoly:
     gden = z ** (d + 1) * (z - a)
     return CharPoly("velocity.with_delay", "velocity.kp", sp.expand(cden * gden), sp.expand(cnum * gnum),
                     f"delay = {d} + {float(fr):.6g} samples (modified z-transform)")
+
+
+def velocity_delay_family(params: Params, d: int) -> tuple[tuple, tuple, tuple]:
+    """(A0, A1, A2), ascending exact coefficients, of the velocity loop with a delay of
+    ``d`` whole samples and a fraction f in [0, 1]: ``c(z) = A0 + K A1 + (K e1) A2`` with
+    ``e1 = exp(-(1 - f) T / tau)`` (the modified z-transform of :func:`velocity_char`)."""
+    v = params.velocity
+    T = R(v.sample_time)
+    tau = R(v.time_constant)
+    a = sp.exp(-T / tau)
+    ki = T / (2 * R(v.tau_i))
+    kd = R(v.tau_d) / T
+    cnum = ((1 + ki) * z + (ki - 1)) * z + kd * (z - 1) ** 2
+    cden = z * (z - 1)
+    g = R(v.plant_gain)
+    return (_coeffs_asc(cden * z ** (d + 1) * (z - a)), _coeffs_asc(cnum * g * (z - a)),
+            _coeffs_asc(-cnum * g * (z - 1)))
+
+
+def delay_atom(params: Params, fraction) -> sp.Expr:
+    """e1 = exp(-(1 - f) T / tau) at an exact fraction f of a sample."""
+    v = params.velocity
+    return sp.exp(-(1 - sp.Rational(fraction)) * R(v.sample_time) / R(v.time_constant))
+
+
+def current_pole_family(params: Params) -> tuple[tuple, tuple, tuple]:
+    """(A0, A1, A2) of the current loop (no filter): ``c(z) = A0 + a A1 + g A2`` with
+    ``a = exp(-p T)`` and ``g = Kpi Kc (1 - a)``."""
+    c = params.current
+    return (_coeffs_asc((z - 1) * z), _coeffs_asc(-(z - 1)), _coeffs_asc(z - R(c.zero)))
 
 
 def char_for(params: Params, name: str) -> CharPoly:

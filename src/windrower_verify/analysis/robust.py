@@ -2,26 +2,41 @@
 declared uncertainty box, with the parameter values at which it is reached.
 
 For each catalogue entry the box is ``value * (1 +/- rel)`` of each ``(key, rel_key)`` in
-:attr:`~windrower_verify.catalogue.LoopEntry.uncertain`.  The robust interval is the
-intersection over the box of the exact stable intervals
-(:func:`windrower_verify.analysis.exact_range.gain_interval`).  Two cases:
+:attr:`~windrower_verify.catalogue.LoopEntry.uncertain`, each end the exact product of the
+two configured decimals (:func:`box_exact`; 0.06961 * 1.2 is 0.083532, not the float
+product).  The robust interval is the intersection over the box of the exact stable
+intervals (:mod:`windrower_verify.analysis.exact_range`).  ``method`` names how each
+parameter was treated; ``certified`` is False when any step is numerical.
 
 * **gain scalings** (the cylinder's ka1 / kb1, the current loop's DC gain Kc): the plant
   parameter multiplies the loop gain, ``c(z) = D(z) + (K k) N0(z)``, so the stable set in
-  ``K`` for a plant gain ``k > 0`` is the product's stable set divided by ``k``.  The
-  intersection over ``[k_lo, k_hi]`` is therefore reached at a vertex: the upper bound at
-  ``k_hi`` and a positive lower bound at ``k_lo``.  This is exact (no sampling).
-* **other parameters** (the solenoid pole, the transport delay): a one-dimensional minimum
-  of the upper bound over the parameter's range.  It is located on a grid of
-  :data:`GRID` points, at each the first unstable gain of a :data:`GAIN_POINTS` gain grid
-  from batched companion-matrix eigenvalues of the python-control model, refined by a second
-  grid between the worst point's neighbours; the bound is computed exactly at the
-  minimiser and at both ends of the range, and the smallest is taken.  Between grid points this is a numerical minimum, not a proof; the
-  ``method`` says so, and the tests cross-check it against an independent eigenvalue scan.
+  ``K`` for a plant gain ``k > 0`` is the nominal set times ``k_nom / k``: the upper bound
+  at ``k_hi``, a non-negative lower bound at ``k_lo``, each the nominal exact bound times an
+  exact rational (no sampling, no re-solve).
+* **a parameter inside an exponential** (the transport delay through
+  ``e1 = exp(-(1 - f) T / tau)`` of its fraction f; the solenoid pole of the paper's current
+  loop through ``a = exp(-p T)``): ``c(z)`` is linear in two unknowns (alpha, beta) from which
+  the gain and the atom follow rationally (:class:`_Family`).  On ``z = e^{i theta}`` Cramer's
+  rule gives the complex-pair boundary as a curve ``K(x) = Pk/Qk``, ``u(x) = Pu/Qu`` in
+  ``x = cos(theta)`` (polynomials with exact or ball coefficients).  The projection of the
+  boundary set onto K can begin or end only at (i) a boundary of a plant at an end of the
+  range, (ii) a real critical point of K(x) (roots of ``Pk' Qk - Pk Qk'``, isolated with
+  python-flint and tightened by certified sign changes) whose atom lies in the range,
+  (iii) x = +-1; the z = +-1 boundaries are linear-fractional, hence monotone, in the atom,
+  so their extremes are at the ends.  The delay's range is split at every whole number of
+  samples (the cusps of the bound, where the polynomial's degree changes), each piece's ends
+  are plants of the box.  Between consecutive candidates the robust stability is constant;
+  each gap is classified at one rational gain: no plant of the range has a root on the
+  circle there (certified: no real root of ``Pk - k Qk`` with its atom in the range, the
+  z = +-1 lines excluded) and an end plant is stable there (exact interval).  Undecided
+  steps are repeated at doubled precision; the bound is a ball or the end plant's exact form.
+* **otherwise** (the filtered current loop's pole, where the ZOH's residues are not linear
+  in one atom): a numerical grid minimum, labelled "numerical, not proved", ``certified``
+  False.
 
 The worst-case margins are taken at the worst-case plant: the gain margin is
 ``upper / K`` of the robust interval, the phase margin the smallest over the vertices and
-the minimiser.
+the minimiser (numerical, from python-control's frequency response).
 """
 
 from __future__ import annotations
@@ -31,10 +46,15 @@ from dataclasses import dataclass, field
 from typing import Mapping, Sequence
 
 import numpy as np
+import flint
+import sympy as sp
+from flint import acb_poly, arb, arb_poly, fmpq, fmpq_poly, fmpz_poly
+from fractions import Fraction
 
 from .. import catalogue
 from ..config import Params
 from . import exact_range, poles as pa
+from . import exact_range as er
 
 #: Grid points over a non-scaling uncertain parameter.
 GRID = 25
@@ -60,6 +80,7 @@ class RobustInterval:
     gain_margin: float | None = None          # upper / configured gain (worst-case plant)
     phase_margin_deg: float | None = None     # smallest over the vertices and the minimiser
     phase_margin_at: Mapping[str, float] = field(default_factory=dict)
+    certified: bool = True                    # False: a numerical step (the method names it)
 
     def contains(self, k: float) -> bool:
         if self.empty:
@@ -72,19 +93,16 @@ class RobustInterval:
         return {"gain_interval": [self.lower, self.upper], "gain_interval_exact": [self.lower_exact, self.upper_exact],
                 "worst_case": dict(self.worst_case), "method": self.method,
                 "box": {k: list(v) for k, v in self.box.items()}, "empty": self.empty,
+                "certified": self.certified,
                 "worst_case_margins": {"gain_margin": self.gain_margin, "gain_margin_db": gm_db,
                                        "phase_margin_deg": self.phase_margin_deg,
                                        "phase_margin_at": dict(self.phase_margin_at)}}
 
 
 def box(params: Params, entry: catalogue.LoopEntry) -> dict[str, tuple[float, float]]:
-    """The declared uncertainty box of an entry: ``key -> (lo, hi)``."""
-    out = {}
-    for key, rel_key in entry.uncertain:
-        v = float(params.get_path(key))
-        r = float(params.get_path(rel_key))
-        out[key] = (v * (1 - r), v * (1 + r))
-    return out
+    """The declared uncertainty box of an entry: ``key -> (lo, hi)``, the nearest floats of
+    :func:`box_exact`'s exact decimal products."""
+    return {k: (float(a), float(b)) for k, (a, b) in box_exact(params, entry).items()}
 
 
 def _interval(params: Params, entry: catalogue.LoopEntry, values: Mapping[str, float]):
@@ -129,73 +147,114 @@ def _upper_scan(params: Params, entry: catalogue.LoopEntry, key: str, thetas: np
 def robust_interval(params: Params, entry: catalogue.LoopEntry,
                     nominal: exact_range.GainInterval | None = None) -> RobustInterval:
     """The robust stable interval of ``entry`` over its declared uncertainty box."""
-    bx = box(params, entry)
+    bxe = box_exact(params, entry)
+    bx = {k: (float(a), float(b)) for k, (a, b) in sorted(bxe.items())}
     k0 = float(params.get_path(entry.gain_key))
     nominal = nominal or _interval(params, entry, {})
     if nominal.empty:
         return RobustInterval(entry.gain_key, None, None, None, None, {}, "the nominal plant is unstable at every "
-                              "gain: the robust set is empty", {k: (float(a), float(b)) for k, (a, b) in bx.items()},
-                              True)
+                              "gain: the robust set is empty", bx, True)
     k_ref = _reference_gain(nominal, k0)
-    if not bx:
+    if not bxe:
         return RobustInterval(entry.gain_key, nominal.lower, nominal.upper, nominal.lower_exact,
                               nominal.upper_exact, {}, "no declared uncertainty: the nominal exact interval",
                               {}, _is_empty(nominal), *_margins_at(params, entry, [{}], nominal.upper, k0))
-    scal = {k: v for k, v in bx.items() if k in SCALING_KEYS}
-    other = {k: v for k, v in bx.items() if k not in SCALING_KEYS}
-    hi_vertex = {k: v[1] for k, v in scal.items()}
-    lo_vertex = {k: v[0] for k, v in scal.items()}
+    scal = {k: v for k, v in bxe.items() if k in SCALING_KEYS}
+    other = {k: v for k, v in bxe.items() if k not in SCALING_KEYS}
+    if len(other) > 1:
+        raise NotImplementedError("more than one non-scaling uncertain parameter")
     methods = []
-    if scal:
-        methods.append("gain scaling " + ", ".join(scal) + ": vertex, exact (the parameter multiplies K)")
-    worst_hi = dict(hi_vertex)
-    worst_lo = dict(lo_vertex)
+    # the bounds at the nominal scaling: (value, exact, method) per side, and where reached
+    lo_b = (nominal.lower, nominal.lower_exact, nominal.methods[0])
+    hi_b = (nominal.upper, nominal.upper_exact, nominal.methods[1])
+    worst_hi: dict = {}
+    worst_lo: dict = {}
+    empty = False
+    certified = True
     if other:
-        if len(other) > 1:
-            raise NotImplementedError("more than one non-scaling uncertain parameter")
-        (key, (lo, hi)), = other.items()
-        thetas = np.linspace(lo, hi, GRID)
-        top = (nominal.upper if nominal.upper is not None else 10 * max(k_ref, 1e-12)) * 2.0
-        ups = _upper_scan(params, entry, key, thetas, 0.0, top, hi_vertex, k_ref)
-        i = int(np.argmin(ups))
-        theta = float(thetas[i])
-        if math.isfinite(ups[i]) and ups[i] > k_ref:
-            # second level: the neighbourhood of the worst grid point, gains near its bound
-            fine = np.linspace(thetas[max(i - 1, 0)], thetas[min(i + 1, GRID - 1)], GRID)
-            k_lo = max(0.0, ups[i] * (1 - 4.0 / GAIN_POINTS * top / ups[i]))
-            ups2 = _upper_scan(params, entry, key, fine, k_lo, min(top, ups[i] * 1.01), hi_vertex, k_ref)
-            j = int(np.argmin(ups2))
-            if ups2[j] <= ups[i]:
-                theta = float(fine[j])
-        # the exact bound at the located minimiser and at both ends of the range: the smallest wins
-        cands = sorted({theta, float(lo), float(hi)})
-        bounds = []
-        for t in cands:
-            gi = _interval(params, entry, {**hi_vertex, key: t})
-            bounds.append((math.inf if gi.upper is None else gi.upper, t))
-        theta = min(bounds)[1]
-        worst_hi[key] = theta
-        worst_lo[key] = theta
-        methods.append(f"{key}: minimum of the upper bound over [{lo:.6g}, {hi:.6g}] located on a {GRID}-point grid "
-                       f"(batched eigenvalues, {GAIN_POINTS} gains), refined on a second grid between its neighbours; "
-                       f"exact intervals at the minimiser and both ends, the smallest taken (numerical between grid points)")
-    gi_hi = _interval(params, entry, worst_hi)
-    gi_lo = _interval(params, entry, worst_lo) if worst_lo != worst_hi else gi_hi
-    upper, upper_exact = gi_hi.upper, gi_hi.upper_exact
-    lower = gi_lo.lower if gi_lo.lower is not None else gi_hi.lower
-    lower_exact = gi_lo.lower_exact if gi_lo.lower is not None else gi_hi.lower_exact
-    if nominal.lower is not None and (lower is None or nominal.lower > lower):
-        lower, lower_exact = nominal.lower, nominal.lower_exact
-    if upper is not None and nominal.upper is not None and nominal.upper < upper:
-        upper, upper_exact = nominal.upper, nominal.upper_exact
-        worst_hi = {}
-    empty = _is_empty(gi_hi) or _is_empty(nominal) or (lower is not None and upper is not None and lower >= upper)
-    points = [worst_hi, lo_vertex, hi_vertex] + ([{**hi_vertex, k: v[0]} for k, v in other.items()] +
-                                                  [{**hi_vertex, k: v[1]} for k, v in other.items()])
+        (key, (plo, phi)), = other.items()
+        try:
+            got = certified_robust(params, entry, key, plo, phi, k_ref)
+        except NotCertified as exc:
+            got, certified = None, False
+            methods.append(f"{key}: the boundary-curve analysis did not decide ({exc})")
+        if got is not None:
+            a, b, empty = got
+            lo_b = (None, None, None) if a is None else (a.value, a.exact, a.method)
+            hi_b = (None, None, None) if b is None else (b.value, b.exact, b.method)
+            if b is not None and b.at is not None:
+                worst_hi[key] = b.at
+            if a is not None and a.at is not None:
+                worst_lo[key] = a.at
+            segs = " (split at every whole number of samples: the cusps)" if key == "velocity.delay" else ""
+            methods.append(f"{key}: certified minimum over the continuous range [{float(plo):.6g}, {float(phi):.6g}]"
+                           f"{segs}: the ends' exact intervals, the real critical points of the boundary gain "
+                           f"K(cos theta) (isolated in ball arithmetic, python-flint), every gap between them "
+                           f"classified by certified root exclusion")
+        else:
+            certified = False
+            lo_b, hi_b, worst_lo, worst_hi, gmeth = _grid_minimum(params, entry, key, float(plo), float(phi),
+                                                                  {k: float(v[1]) for k, v in scal.items()},
+                                                                  nominal, k_ref)
+            methods.append(gmeth)
+    if scal:
+        # c = D + (K k) N0: the stable set in K at plant gain k is the nominal set times k_nom / k
+        s_hi = min(_dec(params.get_path(k)) / v[1] for k, v in scal.items())
+        s_lo = max(_dec(params.get_path(k)) / v[0] for k, v in scal.items())
+        if other and not certified:
+            s_hi = s_lo = Fraction(1)   # the grid path already used the high vertex
+        up = _scale_text(hi_b[0], hi_b[1], hi_b[2], s_hi) if hi_b[0] is not None else (None, None)
+        low_s = s_lo if (lo_b[0] is not None and lo_b[0] >= 0) else s_hi
+        low = _scale_text(lo_b[0], lo_b[1], lo_b[2], low_s) if lo_b[0] is not None else (None, None)
+        hi_b = (up[0], up[1], hi_b[2])
+        lo_b = (low[0], low[1], lo_b[2])
+        worst_hi.update({k: float(v[1]) for k, v in scal.items()})
+        worst_lo.update({k: float(v[0]) for k, v in scal.items()})
+        methods.insert(0, "gain scaling " + ", ".join(scal) + ": vertex, exact (the parameter multiplies K: the "
+                       "bounds times the exact ratio nominal / vertex)")
+    lower, lower_exact = lo_b[0], lo_b[1]
+    upper, upper_exact = hi_b[0], hi_b[1]
+    empty = bool(empty or _is_empty(nominal) or (lower is not None and upper is not None and lower >= upper))
+    hi_vertex = {k: float(v[1]) for k, v in scal.items()}
+    lo_vertex = {k: float(v[0]) for k, v in scal.items()}
+    points = [worst_hi, lo_vertex, hi_vertex] + ([{**hi_vertex, k: float(v[0])} for k, v in other.items()] +
+                                                  [{**hi_vertex, k: float(v[1])} for k, v in other.items()])
     gm, pm, pm_at = _margins_at(params, entry, points, upper, k0)
     return RobustInterval(entry.gain_key, lower, upper, lower_exact, upper_exact,
-                          {k: float(v) for k, v in sorted(worst_hi.items())}, "; ".join(methods),
-                          {k: (float(a), float(b)) for k, (a, b) in sorted(bx.items())}, bool(empty), gm, pm, pm_at)
+                          {k: float(v) for k, v in sorted(worst_hi.items())}, "; ".join(methods), bx, empty,
+                          gm, pm, pm_at, certified)
+
+
+def _grid_minimum(params, entry, key, lo, hi, hi_vertex, nominal, k_ref):
+    """The numerical fallback where no curve analysis exists (the filtered current loop's
+    solenoid pole): a grid minimum, exact intervals at the minimiser and both ends.  Not a
+    proof; the method says so and ``certified`` is False."""
+    thetas = np.linspace(lo, hi, GRID)
+    top = (nominal.upper if nominal.upper is not None else 10 * max(k_ref, 1e-12)) * 2.0
+    ups = _upper_scan(params, entry, key, thetas, 0.0, top, hi_vertex, k_ref)
+    i = int(np.argmin(ups))
+    theta = float(thetas[i])
+    if math.isfinite(ups[i]) and ups[i] > k_ref:
+        fine = np.linspace(thetas[max(i - 1, 0)], thetas[min(i + 1, GRID - 1)], GRID)
+        k_lo = max(0.0, ups[i] * (1 - 4.0 / GAIN_POINTS * top / ups[i]))
+        ups2 = _upper_scan(params, entry, key, fine, k_lo, min(top, ups[i] * 1.01), hi_vertex, k_ref)
+        j = int(np.argmin(ups2))
+        if ups2[j] <= ups[i]:
+            theta = float(fine[j])
+    bounds = []
+    for t in sorted({theta, float(lo), float(hi)}):
+        gi = _interval(params, entry, {**hi_vertex, key: t})
+        bounds.append((math.inf if gi.upper is None else gi.upper, t, gi))
+    _, theta, gi = min(bounds, key=lambda b: b[:2])
+    worst = {**hi_vertex, key: theta}
+    lower = (gi.lower, gi.lower_exact, gi.methods[0])
+    if nominal.lower is not None and (gi.lower is None or nominal.lower > gi.lower):
+        lower = (nominal.lower, nominal.lower_exact, nominal.methods[0])
+    upper = (gi.upper, gi.upper_exact, gi.methods[1])
+    meth = (f"{key}: numerical, not proved: minimum of the upper bound over [{lo:.6g}, {hi:.6g}] located on a "
+            f"{GRID}-point grid (batched eigenvalues, {GAIN_POINTS} gains), refined between its neighbours; exact "
+            f"intervals at the minimiser and both ends, the smallest taken")
+    return lower, upper, dict(worst), worst, meth
 
 
 def _reference_gain(gi, k0: float) -> float:
@@ -251,3 +310,432 @@ def intersect(items: Sequence[RobustInterval]) -> RobustInterval:
                           dict(hi_item.worst_case), hi_item.method, dict(hi_item.box), any(r.empty for r in items),
                           min(gms) if gms else None, pm_item.phase_margin_deg if pm_item else None,
                           dict(pm_item.phase_margin_at) if pm_item else {})
+
+
+# --------------------------------------------------------------------------- the certified boundary curve
+
+class NotCertified(Exception):
+    """The curve analysis met a case it does not decide (named in the message)."""
+
+
+@dataclass(frozen=True)
+class _Family:
+    """One uncertain parameter entering through one exponential atom ``u``, on a closed
+    range of the parameter where the polynomial's shape is fixed (a delay segment between
+    whole samples).  ``c(z) = A0(z) + alpha A1(z) + beta A2(z)`` is linear in two unknowns
+    (alpha, beta) from which the gain and the atom follow rationally:
+
+    * the delay (modified z-transform, ``u = e1 = exp(-(1 - f) T / tau)``):
+      ``alpha = K``, ``beta = K e1``, so ``K = alpha`` and ``u = beta / alpha``;
+    * the solenoid pole (``u = a = exp(-p T)``): ``alpha = a``, ``beta = g = K Kc (1 - a)``,
+      so ``u = alpha`` and ``K = beta / (Kc (1 - alpha))``.
+
+    ``kind`` is ``"delay"`` or ``"pole"``; ``a0, a1, a2`` ascending sympy coefficients;
+    ``kc`` the current loop's DC gain (pole only); ``ends`` the parameter's exact ends (s or
+    rad/s) and ``u_ends`` the atom's exact expressions there; ``line`` for z = +-1: the
+    coefficients (p0, p1, q0, q1) of ``K = (p0 + p1 u) / (q0 + q1 u)``, as sympy."""
+
+    kind: str
+    a0: tuple
+    a1: tuple
+    a2: tuple
+    kc: object
+    ends: tuple
+    u_ends: tuple
+    d: int | None = None
+
+
+def _ball_list(coeffs) -> list:
+    return [er._arb_of(sp.sympify(c)) for c in coeffs]
+
+
+def _w(p: list, q: list) -> list:
+    """W(P, Q)(x): P(z) Q(1/z) - P(1/z) Q(z) = 2 i sin(theta) W(x) on z = e^{i theta},
+    x = cos(theta) (exact_range's G of the pair)."""
+    return er._circle_polys(p, q, arb(0), lambda a, b: a + b, lambda a, b: a * b, lambda c, a: c * a)[0]
+
+
+def _curve(fam: _Family):
+    """(Pk, Qk, Pu, Qu, W12): K(x) = Pk/Qk and u(x) = Pu/Qu along the complex-pair boundary,
+    with W12 the determinant (arb_poly in x)."""
+    a0, a1, a2 = (_ball_list(c) for c in (fam.a0, fam.a1, fam.a2))
+    w01, w02, w12 = (arb_poly(_w(p, q)) for p, q in ((a0, a1), (a0, a2), (a1, a2)))
+    if fam.kind == "delay":       # K = -W02/W12, u = -W01/W02... (beta/alpha)
+        return -w02, w12, -w01, w02, w12, w01, w02
+    kc = er._arb_of(sp.sympify(fam.kc))   # a = -W02/W12, g = W01/W12, K = g / (Kc (1 - a))
+    return w01, (w12 + w02) * kc, -w02, w12, w12, w01, w02
+
+
+def _real_roots(poly: arb_poly, final: bool) -> list:
+    """Enclosures (arb) of every real root of ``poly`` in [-1, 1]; a root whose enclosure
+    touches the real axis is kept (a superset, never a miss)."""
+    c = er._trim_balls(poly.coeffs())
+    if c is None:
+        raise er._Undecided
+    if len(c) <= 1:
+        return []
+    try:
+        roots = acb_poly(c).roots()
+    except ValueError:
+        roots = er._isolate_real_by_midpoint(c, arb_poly(c))
+    out = []
+    gp = arb_poly(c)
+    for r in roots:
+        if not r.imag.contains(0):
+            continue
+        x = r.real
+        if x < -1 or x > 1:
+            continue
+        lo, hi = x.lower(), x.upper()
+        try:
+            sl, sh = er._sign(gp(lo)), er._sign(gp(hi))
+        except er._Undecided:
+            sl = sh = 0
+        if sl and sh and sl != sh:   # a certified real root: tightened by bisection
+            lo, hi = er._bisect(gp, lo, hi, sl)
+            x = arb(lo).union(arb(hi))
+        out.append(x)
+    return out
+
+
+def _ratio(p: arb_poly, q: arb_poly, x: arb):
+    qv = q(x)
+    if qv.contains(0):
+        return None
+    return p(x) / qv
+
+
+def _overlaps(u: arb, lo: arb, hi: arb) -> bool:
+    return not (u < lo or u > hi)
+
+
+def _k_line(fam: _Family, z0: int, u: arb):
+    """K at which a root sits at z0 = +-1 for the plant of atom u (None: no such gain)."""
+    ev = lambda cs: er._arb_of(sp.expand(sum(sp.sympify(c) * z0 ** i for i, c in enumerate(cs))))  # noqa: E731
+    A0, A1, A2 = ev(fam.a0), ev(fam.a1), ev(fam.a2)
+    if fam.kind == "delay":
+        num, den = -A0, A1 + u * A2
+    else:
+        num, den = -(A0 + u * A1), er._arb_of(sp.sympify(fam.kc)) * (1 - u) * A2
+    return num, den
+
+
+def _curve_candidates(fam: _Family, final: bool) -> list:
+    """Every gain at which the projection of the boundary set onto K may begin or end,
+    besides the end plants' own boundaries: K at the real critical points of K(x) whose
+    atom lies (possibly) in the range, and K at x = +-1."""
+    Pk, Qk, Pu, Qu, w12, w01, w02 = _curve(fam)
+    ulo, uhi = sorted((er._arb_of(e) for e in fam.u_ends), key=lambda b: float(b.mid()))
+    # a whole line of solutions at a root of the determinant (the hyperbola K(u) of a
+    # degenerate theta) is not handled: refuse rather than miss it
+    for x in _real_roots(w12, final) if w12.degree() > 0 else []:
+        if x.contains(1) or x.contains(-1):
+            continue
+        if w01(x).contains(0) and w02(x).contains(0):
+            raise NotCertified("the boundary's linear system is singular at a point of the circle")
+    crit = Pk.derivative() * Qk - Pk * Qk.derivative()
+    out = []
+    if _crit_exactly_zero(fam):
+        # K is constant along the curve (the paper's current loop: g / (1 - a) fixed): that
+        # constant is the one candidate the curve adds
+        for x0 in (arb(0), arb(fmpq(1, 3)), arb(fmpq(-1, 3))):
+            k = _ratio(Pk, Qk, x0)
+            if k is not None:
+                out.append((k, "the boundary gain, constant along the curve", x0, _ratio(Pu, Qu, x0) or arb(0)))
+                break
+        else:
+            raise NotCertified("a constant boundary gain that could not be evaluated")
+        return out
+    xs = _real_roots(crit, final) if crit.degree() > 0 else []
+    for x in xs + [arb(-1), arb(1)]:
+        if x.contains(1) or x.contains(-1):
+            if not (x == 1 or x == -1):
+                continue  # a critical point at z = +-1 is a z = +-1 boundary (the ends' lines)
+        k = _ratio(Pk, Qk, x)
+        u = _ratio(Pu, Qu, x)
+        if k is None or u is None:
+            # K or the atom infinite there (its numerator is not 0): no plant of the box
+            if (k is None and not Pk(x).contains(0)) or (u is None and not Pu(x).contains(0)):
+                continue
+            if x == 1 or x == -1:
+                continue
+            if not final:
+                raise er._Undecided
+            raise NotCertified("a critical point of the boundary gain where it is not defined")
+        if _overlaps(u, ulo, uhi):
+            out.append((k, "critical point of the boundary" if x.rad() > 0 or abs(x) < 1 else "z = +-1 limit", x, u))
+    return out
+
+
+def _curve_exact(fam: _Family):
+    """(Pk, Qk, Pu, Qu) as exact fmpq_poly when every coefficient is rational (the current
+    loop's pole family: the atom a is the unknown), else None."""
+    cs = [sp.sympify(c) for c in fam.a0 + fam.a1 + fam.a2] + ([sp.sympify(fam.kc)] if fam.kc is not None else [])
+    if not all(c.is_Rational for c in cs):
+        return None
+    fq = lambda cc: [Fraction(int(sp.Rational(c).p), int(sp.Rational(c).q)) for c in cc]  # noqa: E731
+    a0, a1, a2 = fq(fam.a0), fq(fam.a1), fq(fam.a2)
+    W = lambda p, q: fmpq_poly([fmpq(c.numerator, c.denominator) for c in er._circle_polys(  # noqa: E731
+        p, q, Fraction(0), lambda a, b: a + b, lambda a, b: a * b, lambda c, a: c * a)[0]])
+    w01, w02, w12 = W(a0, a1), W(a0, a2), W(a1, a2)
+    if fam.kind == "delay":
+        return -w02, w12, -w01, w02
+    kc = sp.Rational(fam.kc)
+    return w01, (w12 + w02) * fmpq(int(kc.p), int(kc.q)), -w02, w12
+
+
+def _crit_exactly_zero(fam: _Family) -> bool:
+    """Whether K(x) is exactly constant along the curve (decided only for rational families)."""
+    ex = _curve_exact(fam)
+    if ex is None:
+        return False
+    pk, qk = ex[0], ex[1]
+    return (pk.derivative() * qk - pk * qk.derivative()).is_zero()
+
+
+def _exact_real_roots(f: fmpq_poly) -> list | None:
+    """The real roots in (-1, 1) of a rational polynomial, x = +-1 divided out exactly
+    (those are the z = +-1 lines); None when f is identically 0."""
+    if f.is_zero():
+        return None
+    for r in (1, -1):
+        lin = fmpq_poly([-r, 1])
+        while f.degree() > 0 and f(r) == 0:
+            f = f // lin
+    if f.degree() < 1:
+        return []
+    fz = fmpz_poly([int(c) for c in (f * f.denom()).coeffs()])
+    return [x.real for x, _m in fz.complex_roots() if x.imag.is_zero() and not (x.real < -1 or x.real > 1)]
+
+
+def _hit(fam: _Family, k: Fraction, final: bool) -> bool:
+    """Whether some plant of the family's range has a root on the unit circle at gain k
+    (True also when it cannot be excluded: conservative)."""
+    Pk, Qk, Pu, Qu, w12, _, _ = _curve(fam)
+    kb = arb(fmpq(k.numerator, k.denominator))
+    ulo, uhi = sorted((er._arb_of(e) for e in fam.u_ends), key=lambda b: float(b.mid()))
+    ex = _curve_exact(fam)
+    if ex is not None:
+        xs = _exact_real_roots(ex[0] - ex[1] * fmpq(k.numerator, k.denominator))
+        if xs is None:
+            return True       # K = k along the whole curve
+    else:
+        xs = _real_roots(Pk - Qk * kb, final)
+    for x in xs:
+        if Qk(x).contains(0):
+            return True
+        u = _ratio(Pu, Qu, x)
+        if u is None or _overlaps(u, ulo, uhi):
+            return True
+    for z0 in (1, -1):
+        # K(u) = (p0 + p1 u)/(q0 + q1 u) is monotone on the range when its denominator keeps
+        # its sign there: the range of K is the hull of its two ends
+        ubox = ulo.union(uhi)
+        num, den = _k_line(fam, z0, ubox)
+        if num.is_zero() and den.is_zero():
+            continue
+        n0, d0 = _k_line(fam, z0, ulo)
+        n1, d1 = _k_line(fam, z0, uhi)
+        if den.is_zero():
+            continue              # no gain puts a root at z0
+        if d0.contains(0) or d1.contains(0):
+            return True
+        k0, k1 = n0 / d0, n1 / d1
+        hull = k0.union(k1)
+        if (d0 > 0) == (d1 > 0):
+            # the denominator is linear in u: one sign on the range, K(u) runs over the hull
+            if _overlaps(kb, hull.lower(), hull.upper()):
+                return True
+        else:
+            # a pole inside the range: K(u) runs over everything outside the open hull
+            if not (kb > hull.lower() and kb < hull.upper()) or kb.overlaps(k0) or kb.overlaps(k1):
+                return True
+    return False
+
+
+# --------------------------------------------------------------------------- exact reading of the box
+
+def _dec(x) -> Fraction:
+    return Fraction(repr(float(x)))
+
+
+def box_exact(params: Params, entry: catalogue.LoopEntry) -> dict[str, tuple[Fraction, Fraction]]:
+    """The box with each end the exact product of the two configured decimals."""
+    out = {}
+    for key, rel_key in entry.uncertain:
+        v, r = _dec(params.get_path(key)), _dec(params.get_path(rel_key))
+        out[key] = (v * (1 - r), v * (1 + r))
+    return out
+
+
+def _boundary_ball(b) -> arb:
+    """A certified ball holding a reported boundary (from its exact text)."""
+    if b.method == "exact-rational":
+        q = Fraction(b.exact)
+        return arb(fmpq(q.numerator, q.denominator))
+    if b.method == "exact-closed-form":
+        return er._arb_of(sp.sympify(b.exact))
+    if b.method == "exact-algebraic":
+        lo, hi = b.exact.rsplit("[", 1)[1].rstrip("]").split(",")
+        lo, hi = Fraction(lo.strip()), Fraction(hi.strip())
+        return arb(fmpq(lo.numerator, lo.denominator)).union(arb(fmpq(hi.numerator, hi.denominator)))
+    mid, rad = b.exact.strip("[]").split("+/-")
+    return arb(mid.strip(), rad.strip())
+
+
+def _scale_text(value, exact: str | None, method: str | None, s: Fraction):
+    """A bound multiplied by the exact rational s > 0 (the vertex of a gain scaling)."""
+    if value is None:
+        return None, None
+    sr = sp.Rational(s.numerator, s.denominator)
+    if method == "exact-rational":
+        q = Fraction(exact) * s
+        return float(q), str(sp.Rational(q.numerator, q.denominator))
+    if method == "exact-closed-form":
+        e = sp.sympify(exact) * sr
+        return float(sp.N(e, 30)), sp.sstr(e)
+    if method == "exact-algebraic":
+        head, iv = exact.rsplit(" in [", 1)
+        lo, hi = (Fraction(t.strip()) * s for t in iv.rstrip("]").split(","))
+        poly = sp.Poly(sp.sympify(head.removeprefix("root of ").removesuffix(" = 0")), er.K)
+        scaled = sp.Poly(poly.as_expr().subs(er.K, er.K / sr), er.K)
+        _, prim = scaled.clear_denoms()
+        prim = prim.primitive()[1]
+        return float(value) * float(s), f"root of {sp.sstr(prim.as_expr())} = 0 in [{lo}, {hi}]"
+    with flint.ctx.workprec(256):
+        bb = _boundary_ball(er.Boundary(value, "", "certified-interval", exact)) * arb(fmpq(s.numerator, s.denominator))
+        return float(bb.mid()), er._ball_text(bb)
+
+
+# --------------------------------------------------------------------------- the certified minimum
+
+@dataclass(frozen=True)
+class _Bound:
+    ball: arb
+    value: float
+    exact: str
+    method: str
+    at: float | None          # the uncertain parameter's value where it is reached
+    source: str
+
+
+def _families(params: Params, entry: catalogue.LoopEntry, key: str, lo: Fraction, hi: Fraction):
+    """The families and end plants of the curve analysis over [lo, hi] of ``key``:
+    ([_Family], [(value, CharPoly)]).  The delay's range is split at every whole number
+    of samples (the cusps of the bound); each piece's ends are plants of the box."""
+    if key == "velocity.delay":
+        T = _dec(params.velocity.sample_time)
+        rlo, rhi = lo / T, hi / T
+        fams, plants = [], []
+        d = math.floor(rlo)
+        while d < rhi or (d == rlo == rhi):
+            fa, fb = max(rlo - d, Fraction(0)), min(rhi - d, Fraction(1))
+            ends = ((d + fa) * T, (d + fb) * T)
+            a0, a1, a2 = er.velocity_delay_family(params, d)
+            fams.append(_Family("delay", a0, a1, a2, None, ends,
+                                (er.delay_atom(params, fa), er.delay_atom(params, fb)), d))
+            for t in ends:
+                plants.append((t, er.velocity_char(params, delay="exact", delay_value=sp.Rational(t.numerator, t.denominator))))
+            d += 1
+        return fams, plants
+    if key == "current.solenoid_pole" and entry.name == "current":
+        T = sp.Rational(_dec(params.current.sample_time))
+        a0, a1, a2 = er.current_pole_family(params)
+        atom = lambda p: sp.exp(-sp.Rational(p.numerator, p.denominator) * T)  # noqa: E731
+        fam = _Family("pole", a0, a1, a2, er.R(params.current.plant_gain), (lo, hi), (atom(lo), atom(hi)))
+        return [fam], [(t, er.current_char(params, solenoid_pole=sp.Rational(t.numerator, t.denominator))) for t in (lo, hi)]
+    return None, None
+
+
+def _param_of(fam: _Family, u: arb, params: Params) -> float:
+    """The parameter value (s or rad/s) of an atom value (nearest float)."""
+    uf = float(u.mid())
+    if fam.kind == "delay":
+        T, tau = float(params.velocity.sample_time), float(params.velocity.time_constant)
+        return (fam.d + 1 + tau * math.log(uf) / T) * T
+    return -math.log(uf) / float(params.current.sample_time)
+
+
+def _attempt_curve(params, fams, plants, k0: Fraction, final: bool):
+    gis = []
+    for t, cp in plants:
+        gi = er._interval_cached(cp, float(k0))
+        if gi.unstable_at_every_gain or (gi.empty and not gi.stable_intervals):
+            return None, None, gis, True
+        gis.append((t, gi))
+    cands = []
+    for t, gi in gis:
+        for b in gi.boundaries:
+            cands.append(_Bound(_boundary_ball(b), b.value, b.exact, b.method, float(t),
+                                f"boundary of the plant at {float(t):.12g} ({b.kind})"))
+    for fam in fams:
+        for k, kind, x, u in _curve_candidates(fam, final):
+            cands.append(_Bound(k, float(k.mid()), er._ball_text(k), "certified-interval",
+                                _param_of(fam, u, params), kind))
+    cands.sort(key=lambda c: float(c.ball.mid()))
+    merged: list[_Bound] = []
+    for c in cands:
+        if merged and c.ball.overlaps(merged[-1].ball):
+            m = merged[-1]
+            if not (m.ball.rad() == 0 and c.ball.rad() == 0) and not final and not (
+                    m.ball.contains(c.ball) or c.ball.contains(m.ball)):
+                raise er._Undecided
+            keep = m if (m.method != "certified-interval" or c.method == "certified-interval") else c
+            merged[-1] = _Bound(m.ball.union(c.ball) if keep.method == "certified-interval" else keep.ball,
+                                keep.value, keep.exact if keep.method != "certified-interval" else
+                                er._ball_text(m.ball.union(c.ball)), keep.method, keep.at, keep.source)
+        else:
+            merged.append(c)
+    ends = [None] + merged + [None]
+    t_ref, gi_ref = gis[0]
+    verdicts = []
+    for a, b in zip(ends[:-1], ends[1:]):
+        lo = None if a is None else er._frac(a.ball.upper())
+        hi = None if b is None else er._frac(b.ball.lower())
+        if lo is not None and hi is not None and not lo < hi:
+            raise er._Undecided
+        k = er._simple_between(lo, hi)
+        ok = any((l is None or l < float(k)) and (h is None or float(k) < h) for l, h in gi_ref.stable_intervals)
+        if ok:
+            ok = not any(_hit(fam, k, final) for fam in fams)
+        verdicts.append((a, b, ok, k))
+    # maximal runs of robustly stable gaps
+    runs = []
+    for a, b, ok, k in verdicts:
+        if not ok:
+            continue
+        if runs and runs[-1][1] is a:
+            runs[-1] = (runs[-1][0], b)
+        else:
+            runs.append((a, b))
+    if not runs:
+        return None, None, gis, True
+    k0b = arb(fmpq(k0.numerator, k0.denominator))
+    chosen = None
+    for a, b in runs:
+        if (a is None or a.ball < k0b) and (b is None or k0b < b.ball):
+            chosen = (a, b)
+    if chosen is None:
+        above = [(a, b) for a, b in runs if b is None or b.ball > 0]
+        chosen = above[0] if above else runs[-1]
+    return chosen[0], chosen[1], gis, False
+
+
+def certified_robust(params: Params, entry: catalogue.LoopEntry, key: str, lo: Fraction, hi: Fraction,
+                     k0: float):
+    """The robust interval over ``key`` in [lo, hi] by the boundary curve (see the module
+    docstring): (lower _Bound | None, upper _Bound | None, empty), or None when the key has
+    no curve analysis.  Raises NotCertified when it cannot decide."""
+    fams, plants = _families(params, entry, key, lo, hi)
+    if fams is None:
+        return None
+    kq = Fraction(repr(float(k0)))
+    for i, prec in enumerate(er.PRECISIONS):
+        with flint.ctx.workprec(prec):
+            try:
+                a, b, _gis, empty = _attempt_curve(params, fams, plants, kq, i == len(er.PRECISIONS) - 1)
+                return a, b, empty
+            except er._Undecided:
+                if i == len(er.PRECISIONS) - 1:
+                    raise NotCertified("undecided at the last working precision") from None
+    raise NotCertified("unreachable")
