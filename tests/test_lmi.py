@@ -237,3 +237,12 @@ def test_exact_helpers():
     assert ex.spectral_radius_at_least([[F(0), F(2)], [F(2), F(0)]], F(19, 10))
     assert not ex.spectral_radius_at_least([[F(0), F(2)], [F(2), F(0)]], F(21, 10))
     assert ex.charpoly([[F(1), F(2)], [F(3), F(4)]]) == [1, -5, -2]
+
+
+def test_modes_read_the_configured_decimals(params, shipped):
+    """Issue 22: the mode matrices hold the decimals (pole 0.8 is 4/5, T = 0.05 is 1/20), the
+    exact intervals' reading, and the shipped certificate is exact for them."""
+    modes, _ = lmi.cylinder_modes(params)
+    entries = {x for m in modes for row in m.A for x in row}
+    assert Fraction(4, 5) in entries and Fraction(0.8) not in entries
+    assert shipped["exact_check"]["verified"] is True

@@ -13,9 +13,9 @@ Everything here works on matrices of :class:`fractions.Fraction` (lists of lists
 * :func:`check_lyapunov` - P > 0, rho^2 P - A' P A > 0 for asymptotically stable modes,
   P - A' P A >= 0 (kernel exactly the eigenvalue-1 eigenvectors) for marginal modes.
 
-The float data a solver sees are converted with ``Fraction(float)``, which is exact: a
-binary float *is* a rational number, so the mode matrices checked are exactly the
-numbers the models compute, not a re-rounded copy.
+The mode matrices are built from the configured decimals read exactly (lmi.py: 0.8 is
+4/5); a float handed to :func:`frac` is converted with ``Fraction(float)``, exactly the
+binary number it is.
 """
 
 from __future__ import annotations

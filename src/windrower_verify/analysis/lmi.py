@@ -44,7 +44,8 @@ the vertices holds on the whole segment between them, also when the gain varies 
 sample to sample.  The same segment [0, K_max] also holds every sector effect of the
 inversion (flow ~ uc - delta2 beyond the deadband, saturation at uc_max): each is an
 effective gain in [0, K].  The exact matrices are computed in rational arithmetic from
-the exact binary values of the configuration floats; the solver gets their nearest floats.
+the configured decimals read exactly (0.8 -> 4/5, the exact intervals' reading); the solver
+gets their nearest floats.
 
 Allowed transitions (Fig. 9 read from Sec. 2.4): for a setpoint r > 0 branches 1 and 2
 alternate (|e| vs delta1); r < 0: branches 1 and 3; r = 0: branch 4 only ("Branch 4 is
@@ -82,8 +83,8 @@ REALISATION = (
     "same error e = r - y and the switch selects whose output drives the inversion; minimal "
     "form: one filter state per distinct pole q, w_q[k+1] = q w_q[k] + e[k], and branch n "
     "outputs uc = Kcp_n ((pole_n - zero_n) w_{pole_n} + e). State x = (y - r [mm], w_q ...), "
-    "poles ascending. The mode matrices are exact rationals computed from the exact binary "
-    "values of the configuration floats; the solver sees their nearest floats.")
+    "poles ascending. The mode matrices are exact rationals computed from the configured "
+    "decimals read exactly (0.8 -> 4/5); the solver sees their nearest floats.")
 
 
 @dataclass(frozen=True)
@@ -121,7 +122,8 @@ def modes_from_matrices(mats, names=None, groups=None) -> list:
 # --------------------------------------------------------------------------- cylinder modes
 
 def _f(x) -> Fraction:
-    return ex.frac(float(x))
+    """The configured decimal, exactly (0.8 -> 4/5): the exact intervals' reading."""
+    return Fraction(repr(float(x)))
 
 
 REALISATIONS = {
