@@ -276,6 +276,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--key", metavar="KEY", action="append", default=None,
                    help="perturb only this assumption (repeatable; default: every assumption)")
     _scheduler(p)
+
+    p = _sub(sub, "certify", help="re-check every certificate of a results document (exit 1 when one fails)",
+             description="Re-verify, from the document alone, every certificate a results document carries "
+                         "(the stability intervals' polynomials, enclosures and Schur-Cohn points, the "
+                         "switched-system LMI's rational P), with the small checker windrower_verify.certcheck, "
+                         "which imports none of the analyses. Exit 0 when every certificate holds, 1 when one "
+                         "fails or the document has none (each failure named by its check and JSON path), 2 "
+                         "when the file cannot be read.",
+             examples="""
+                 windrower-verify certify reports/results.json
+             """)
+    p.add_argument("file", metavar="FILE.json", help="a results document (analyze --out, report)")
     return ap
 
 
@@ -645,7 +657,31 @@ def cmd_sweep(args) -> int:
     return run_sweep(params, loop, args.grid, args.out, args.plot)
 
 
-COMMANDS = {"analyze": cmd_analyze, "claims": cmd_claims, "rlocus": cmd_rlocus, "simulate": cmd_simulate,
+def cmd_certify(args) -> int:
+    import json
+    from . import certcheck
+    from .config.errors import read_input_text
+    text = read_input_text(args.file, what="results", max_bytes=512 * 2 ** 20)
+    try:
+        doc = json.loads(text)
+    except RecursionError:
+        raise ConfigError("results file is nested too deeply", file=args.file) from None
+    except ValueError as exc:
+        raise ConfigError(f"results file is not JSON ({getattr(exc, 'msg', exc)})", file=args.file,
+                          line=getattr(exc, "lineno", None)) from None
+    verdicts = certcheck.check_document(doc)
+    for v in verdicts:
+        print(f"{'HOLDS' if v.ok else 'FAILS':6s} {v.check:40s} {v.kind:14s} {v.path}: {v.detail}")
+    bad = [v for v in verdicts if not v.ok]
+    if not verdicts:
+        print(f"{args.file}: no certificates to check")
+        return 1
+    print(f"{len(verdicts) - len(bad)} of {len(verdicts)} certificates hold" +
+          (f"; failing: {', '.join(v.check for v in bad)}" if bad else ""))
+    return 1 if bad else 0
+
+
+COMMANDS = {"certify": cmd_certify, "analyze": cmd_analyze, "claims": cmd_claims, "rlocus": cmd_rlocus, "simulate": cmd_simulate,
             "gate": cmd_gate, "report": cmd_report, "montecarlo": cmd_montecarlo,
             "sweep": cmd_sweep, "falsify": cmd_falsify, "sensitivity": cmd_sensitivity}
 

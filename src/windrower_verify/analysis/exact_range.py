@@ -1331,3 +1331,58 @@ def gain_interval(params: Params, name: str, *, budget_s: float = EXACT_BUDGET_S
     cp = char_for(params, name)
     k0 = float(params.get_path(cp.gain_key))
     return _interval_cached(cp, k0, float(budget_s))
+
+
+# --------------------------------------------------------------------------- certificates
+
+def bound_enclosure(exact: str, method: str) -> tuple[Fraction, Fraction]:
+    """A rational enclosure [lo, hi] of a reported bound, from its exact text."""
+    with flint.ctx.workprec(512):
+        if method == "exact-rational":
+            q = Fraction(exact)
+            return q, q
+        if method == "exact-algebraic":
+            lo, hi = exact.rsplit("[", 1)[1].rstrip("]").split(",")
+            return Fraction(lo.strip()), Fraction(hi.strip())
+        if method == "exact-closed-form":
+            text = _arb_of(sp.sympify(exact)).str(40, radius=True)
+        else:
+            text = exact
+        # the printed ball holds the value (arb's decimal output is an enclosure): short decimals
+        mid, rad = text.strip("[]").split("+/-")
+        m, r = Fraction(mid.strip()), Fraction(rad.strip())
+        return m - r, m + r
+
+
+def interval_certificate(cp: CharPoly, gi: GainInterval, check: str) -> dict | None:
+    """The certificate of a stability interval (see :mod:`windrower_verify.certcheck`): the
+    exact characteristic polynomial (or its ZOH recipe), rational enclosures of the bounds,
+    a rational gain between them and the configured gain; None for an empty stable set."""
+    if gi.empty:
+        return None
+    def enc(exact, method, kind):
+        lo, hi = bound_enclosure(exact, method)
+        if lo == hi and kind not in ("z=1", "z=-1") and not kind.startswith("leading"):
+            # an exact rational where a complex pair meets the circle: the checker works in
+            # balls there, so it gets a (true) enclosure of relative width 2^-200
+            eps = Fraction(1, 10 ** 40) * (1 + abs(lo))
+            lo, hi = lo - eps, hi + eps
+        return lo, hi
+    kinds = gi.boundary_kinds or (None, None)
+    lo = None if gi.lower is None else enc(gi.lower_exact, gi.methods[0], kinds[0] or "")
+    hi = None if gi.upper is None else enc(gi.upper_exact, gi.methods[1], kinds[1] or "")
+    sample = _simple_between(None if lo is None else lo[1], None if hi is None else hi[0])
+    out = {"kind": "gain_interval", "check": check, "gain_key": gi.gain_key,
+           "lower": None if lo is None else [str(lo[0]), str(lo[1])],
+           "upper": None if hi is None else [str(hi[0]), str(hi[1])],
+           "sample": str(sample)}
+    if cp.recipe is not None:
+        _kind, num_s, den_s, T, zero = cp.recipe
+        out["zoh"] = {"num_s": [str(sp.Rational(x)) for x in num_s], "den_s": [str(sp.Rational(x)) for x in den_s],
+                      "T": str(T)}
+        out["pre_den"] = ["-1", "1"]
+        out["pre_num"] = [str(-zero), "1"]
+    else:
+        out["den"] = [sp.sstr(c) for c in _coeffs_asc(cp.den)]
+        out["num"] = [sp.sstr(c) for c in _coeffs_asc(cp.num)]
+    return out

@@ -486,6 +486,12 @@ def _common_lyapunov_solved(modes: list, stable: list, marginal: list, out: dict
     pf = np.array(ex.to_float(pr))
     out["certificate"] = {"P": pf.tolist(), "P_exact": ex.to_str(pr),
                           "rho2_exact": None if rho2_exact is None else str(rho2_exact)}
+    if chk["verified"]:
+        # the checker's form (windrower_verify.certcheck): re-verified from the document alone
+        out["certificate"].update({
+            "kind": "lyapunov", "check": "switched.certificate",
+            "modes": {m.name: ex.to_str(m.exact()) for m in list(stable) + list(marginal)},
+            "stable": [m.name for m in stable], "marginal": [m.name for m in marginal]})
     lam_max = float(np.linalg.eigvalsh(pf).max())
     margins = [float(np.linalg.eigvalsh(pf - m.float().T @ pf @ m.float()).min()) / lam_max for m in stable]
     for m, (v, q, w, *_r) in zip(marginal, mdata):

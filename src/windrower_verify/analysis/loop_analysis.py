@@ -51,6 +51,7 @@ class LoopResult:
     model: str = "paper"
     contents: str = ""
     robust: Any = None                 # analysis.robust.RobustInterval, when computed
+    certificate: Any = None            # the stability interval's certificate (certcheck), when proved
     variants: Mapping[str, "LoopResult"] = field(default_factory=dict)
     regions: Mapping[str, "LoopResult"] = field(default_factory=dict)
     worst_region: str | None = None
@@ -97,6 +98,9 @@ class LoopResult:
         }
         if self.robust is not None:
             out["robust"] = self.robust.to_dict()
+        if self.certificate is not None:
+            out["certificate"] = dict(self.certificate, gain=repr(float(self.gain)),
+                                      contains=bool(self.gain_in_interval))
         if self.regions:
             out["regions"] = {k: v.to_dict() for k, v in self.regions.items()}
             out["worst_region"] = self.worst_region
@@ -124,7 +128,8 @@ def analyze_loop(params: Params, entry: catalogue.LoopEntry, *, robust: bool | N
         dt=float(model.dt), interval=gi, poles=a.poles, spectral_radius=a.spectral_radius,
         dominant_pole=a.dominant, damping_ratio=a.damping_ratio, natural_frequency=a.natural_frequency,
         settling_time_5pct=a.settling_time_5pct, step=a.step if a.stable else None, margins=a.margins,
-        stable=a.stable, model=entry.model, contents=entry.contents, robust=rob)
+        stable=a.stable, model=entry.model, contents=entry.contents, robust=rob,
+        certificate=exact_range.interval_certificate(entry.char_poly(params), gi, f"stability.{entry.check_id}"))
 
 
 def worst_region(branch: int, regions: Mapping[str, LoopResult]) -> LoopResult:

@@ -1,0 +1,565 @@
+"""The certificate checker: re-verifies every certificate of a results document from the
+document alone (``windrower-verify certify FILE.json``).
+
+It imports nothing from the analyses (the standard library, sympy's integers and
+python-flint only; ``tests/test_certcheck.py`` proves the import graph), so a reviewer can
+read it in one sitting and trust a "proved" without rerunning the suite.  Every object of
+the document with a ``"certificate"`` member whose ``kind`` is known is checked:
+
+``gain_interval`` (the stability interval of a loop's gain K for
+``c(z, K) = D(z) + K N(z)``)
+    ``den``/``num``: ascending coefficients, each an exact expression in the small grammar
+    of :func:`parse` (rationals, + - * / ^, ``exp``, ``sqrt``, ``tanh``), or ``zoh``: the
+    loop plant as the ZOH of ``num_s/den_s`` (rationals, descending) at ``T`` times the
+    ``pre_den``/``pre_num`` factors, recomputed here by the certified matrix exponential;
+    ``lower``/``upper``: rational enclosures ``[lo, hi]`` (or null: unbounded);
+    ``sample``: a rational gain between them; ``gain``: the configured gain and ``contains``.
+    Checked in ball arithmetic (arb, doubling the precision up to 4096 bits): every gain at
+    which a root of c lies on the unit circle (z = 1, z = -1, the leading coefficient, and
+    ``K = -D(z)/N(z)`` at each real root x in (-1, 1) of ``Im(D(z) conj N(z)) / sin(theta)``,
+    ``z = x + i sqrt(1 - x^2)``) is outside the open interval between the enclosures; each
+    finite enclosure holds one of them; c is Schur stable at ``sample`` (Schur-Cohn-Jury);
+    ``contains`` agrees with ``gain``.
+``lyapunov`` (a common quadratic Lyapunov function of switched modes)
+    ``P_exact`` and each mode's ``A`` (``modes``) as exact rational strings; ``stable``/``marginal`` mode
+    names: P > 0 and P - A'PA > 0 (stable modes) by exact pivots, P - A'PA >= 0 (marginal
+    modes) by every principal minor >= 0 (exact).
+
+A failed or undecidable certificate is reported by its ``check`` and JSON path; nothing is
+repaired.  Changing a number of a certificate so that it stays a valid proof (widening an
+enclosure) is accepted: the checker decides validity, not identity.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import re
+from dataclasses import dataclass
+from fractions import Fraction
+from typing import Iterator
+
+import flint
+import sympy as sp
+from flint import acb, acb_poly, arb, arb_mat, arb_poly, fmpq, fmpz_poly
+
+KINDS = ("gain_interval", "lyapunov")
+PRECISIONS = (128, 256, 512, 1024, 2048, 4096)
+
+
+class CertificateError(Exception):
+    """The certificate does not hold (or cannot be decided): the message says why."""
+
+
+class _Undecided(Exception):
+    pass
+
+
+@dataclass(frozen=True)
+class Verdict:
+    path: str
+    check: str
+    kind: str
+    ok: bool
+    detail: str
+
+
+# --------------------------------------------------------------------------- the grammar
+
+_TOKEN = re.compile(r"\s*(?:(\d+(?:\.\d+)?(?:[eE][-+]?\d+)?)|(\*\*|[-+*/^(),])|([A-Za-z_]+))")
+_FUNCS = {"exp": sp.exp, "sqrt": sp.sqrt, "tanh": sp.tanh}
+
+
+def parse(text: str) -> sp.Expr:
+    """An exact expression, built from sympy objects by a small recursive-descent parser (no
+    eval).  Grammar: numbers (decimals read exactly), + - * / ^ **, parentheses,
+    exp/sqrt/tanh, the constants I and E; anything else is refused."""
+    toks, pos = [], 0
+    text = str(text)
+    while pos < len(text):
+        m = _TOKEN.match(text, pos)
+        if not m or m.end() == pos:
+            if text[pos:].strip() == "":
+                break
+            raise CertificateError(f"unreadable expression {text!r} at {pos}")
+        toks.append(m.group(1) and ("num", m.group(1)) or m.group(2) and ("op", m.group(2)) or ("name", m.group(3)))
+        pos = m.end()
+    toks.append(("end", ""))
+    i = [0]
+
+    def peek():
+        return toks[i[0]]
+
+    def take(kind=None, val=None):
+        t = toks[i[0]]
+        if (kind and t[0] != kind) or (val and t[1] != val):
+            raise CertificateError(f"unreadable expression {text!r}")
+        i[0] += 1
+        return t
+
+    def expr():
+        f = term()
+        while peek() in (("op", "+"), ("op", "-")):
+            op = take()[1]
+            g = term()
+            f = f + g if op == "+" else f - g
+        return f
+
+    def term():
+        f = unary()
+        while peek() in (("op", "*"), ("op", "/")):
+            op = take()[1]
+            g = unary()
+            if op == "/" and g == 0:
+                raise CertificateError(f"division by zero in {text!r}")
+            f = f * g if op == "*" else f / g
+        return f
+
+    def unary():
+        if peek() == ("op", "-"):
+            take()
+            return -unary()
+        if peek() == ("op", "+"):
+            take()
+            return unary()
+        return power()
+
+    def power():
+        b = atom()
+        if peek() in (("op", "^"), ("op", "**")):
+            take()
+            e = unary()
+            if not (e.is_Rational and abs(e) <= 64):
+                raise CertificateError(f"only small rational powers are read: {text!r}")
+            return b ** e
+        return b
+
+    def atom():
+        t = take()
+        if t[0] == "num":
+            q = Fraction(t[1])
+            return sp.Rational(q.numerator, q.denominator)
+        if t == ("op", "("):
+            f = expr()
+            take("op", ")")
+            return f
+        if t[0] == "name" and t[1] == "I":
+            return sp.I
+        if t[0] == "name" and t[1] == "E":
+            return sp.E
+        if t[0] == "name" and t[1] in _FUNCS:
+            take("op", "(")
+            f = expr()
+            take("op", ")")
+            return _FUNCS[t[1]](f)
+        raise CertificateError(f"unreadable expression {text!r}: {t[1]!r}")
+
+    out = expr()
+    take("end")
+    return out
+
+
+def _acb(e: sp.Expr) -> acb:
+    """The ball of a parsed constant at the current precision."""
+    if e.is_Integer:
+        return acb(int(e))
+    if e.is_Rational:
+        return acb(fmpq(int(e.p), int(e.q)))
+    if e is sp.I:
+        return acb(0, 1)
+    if e is sp.E:
+        return acb(1).exp()
+    if isinstance(e, sp.Add):
+        return sum((_acb(a) for a in e.args), acb(0))
+    if isinstance(e, sp.Mul):
+        out = acb(1)
+        for a in e.args:
+            out *= _acb(a)
+        return out
+    if isinstance(e, sp.Pow):
+        b, x = e.args
+        if x.is_Integer:
+            return _acb(b) ** int(x)
+        return _acb(b) ** _acb(x)
+    for f, g in ((sp.exp, acb.exp), (sp.tanh, acb.tanh)):
+        if isinstance(e, f):
+            return g(_acb(e.args[0]))
+    raise CertificateError(f"cannot evaluate {e}")
+
+
+def _q(text) -> Fraction:
+    try:
+        return Fraction(str(text))
+    except (ValueError, ZeroDivisionError):
+        raise CertificateError(f"expected a rational, got {text!r}") from None
+
+
+def _qb(q: Fraction) -> arb:
+    return arb(fmpq(q.numerator, q.denominator))
+
+
+# --------------------------------------------------------------------------- gain intervals
+
+def _sign(x: arb) -> int:
+    if x > 0:
+        return 1
+    if x < 0:
+        return -1
+    raise _Undecided
+
+
+def _real(x: acb) -> arb:
+    if not x.imag.contains(0):
+        raise CertificateError("a coefficient is not real")
+    return x.real
+
+
+def _zoh(spec: dict) -> tuple[list, list]:
+    """Ball coefficients (ascending) of the ZOH of num_s/den_s: the controllable canonical
+    form, exp([[A, B], [0, 0]] T), and det(zI - Phi + Gamma C) - det(zI - Phi)."""
+    ns = [_q(c) for c in spec["num_s"]]
+    ds = [_q(c) for c in spec["den_s"]]
+    T = _q(spec["T"])
+    while ds and ds[0] == 0:
+        ds.pop(0)
+    m = len(ds) - 1
+    if m < 1 or len(ns) > m and any(ns[: len(ns) - m]):
+        raise CertificateError("the ZOH needs a strictly proper G(s)")
+    d = [c / ds[0] for c in reversed(ds)]          # ascending, monic
+    n = [c / ds[0] for c in reversed(ns)] + [Fraction(0)] * m
+    M = arb_mat(m + 1, m + 1)
+    for i in range(m - 1):
+        M[i, i + 1] = _qb(T)
+    for j in range(m):
+        M[m - 1, j] = _qb(-d[j] * T)
+    M[m - 1, m] = _qb(T)
+    E = M.exp()
+    Phi, Phgc = arb_mat(m, m), arb_mat(m, m)
+    for i in range(m):
+        for j in range(m):
+            Phi[i, j] = E[i, j]
+            Phgc[i, j] = E[i, j] - E[i, m] * _qb(n[j])
+    den = Phi.charpoly().coeffs()
+    num = (Phgc.charpoly() - Phi.charpoly()).coeffs()
+    return den, (list(num) + [arb(0)] * m)[:m]
+
+
+def _mul(a: list, b: list) -> list:
+    out = [arb(0)] * (len(a) + len(b) - 1)
+    for i, x in enumerate(a):
+        for j, y in enumerate(b):
+            out[i + j] += x * y
+    return out
+
+
+def _char(cert: dict):
+    """(D, N) as ascending ball lists, and as exact expressions when given (None for a ZOH)."""
+    if "zoh" in cert:
+        fden, fnum = _zoh(cert["zoh"])
+        pre_d = [_real(_acb(parse(c))) for c in cert["pre_den"]]
+        pre_n = [_real(_acb(parse(c))) for c in cert["pre_num"]]
+        pd_, pn_ = [parse(c) for c in cert["pre_den"]], [parse(c) for c in cert["pre_num"]]
+
+        def at(which, z0):   # the exact factor decides a zero; the ZOH part is a ball
+            v = _exact_at(pd_ if which == 0 else pn_, z0)
+            return Fraction(0) if v == 0 else None
+        return _mul(pre_d, fden), _mul(pre_n, fnum), at
+    de, ne = [parse(c) for c in cert["den"]], [parse(c) for c in cert["num"]]
+
+    def at_exact(which, z0):
+        return _exact_at(de if which == 0 else ne, z0)
+    at_exact.lead = (de[-1], ne[-1])
+    return [_real(_acb(c)) for c in de], [_real(_acb(c)) for c in ne], at_exact
+
+
+def _exact_at(cs: list, z0: int):
+    """The exact value of a polynomial with exact coefficients at z0: a Fraction when
+    rational, 0 when it cancels exactly, else None (a transcendental number)."""
+    v = sp.expand(sum((c * z0 ** i for i, c in enumerate(cs)), sp.Integer(0)))
+    if v == 0:
+        return Fraction(0)
+    if v.is_Rational:
+        return Fraction(int(v.p), int(v.q))
+    return None
+
+
+def _ev(p: list, x):
+    out = x * 0
+    for c in reversed(p):
+        out = out * x + c
+    return out
+
+
+def _boundaries(d: list, n: list, exact) -> list:
+    """Every gain at which c(z, K) has a root on the unit circle: a Fraction where the
+    certificate's exact coefficients decide it (z = +-1, the leading coefficient), else a
+    ball that holds it."""
+    out = []
+    for z0 in (1, -1):
+        de = ne = None
+        if exact is not None:
+            de, ne = exact(0, z0), exact(1, z0)
+        if ne == 0:
+            if de == 0:
+                raise CertificateError("D and N share a root on the unit circle")
+            continue
+        if de is not None and ne is not None:
+            out.append(-de / ne)
+            continue
+        nv = _ev(n, arb(z0))
+        dv = arb(0) if de == 0 else _ev(d, arb(z0))
+        if nv.contains(0):
+            raise _Undecided
+        out.append(Fraction(0) if de == 0 else -dv / nv)
+    deg = max(len(d), len(n)) - 1
+    if len(n) - 1 == deg and len(d) - 1 == deg:
+        lead = getattr(exact, "lead", None)
+        if lead is not None and lead[0].is_Rational and lead[1].is_Rational:
+            out.append(-Fraction(str(lead[0])) / Fraction(str(lead[1])))
+        else:
+            if n[-1].contains(0):
+                raise _Undecided
+            out.append(-d[-1] / n[-1])
+    # G(x) = Im(D(z) N(1/z)) / sin(theta) = sum_{m >= 1} (s_m - s_-m) U_{m-1}(x)
+    s: dict = {}
+    for j, dj in enumerate(d):
+        for k, nk in enumerate(n):
+            s[j - k] = s.get(j - k, arb(0)) + dj * nk
+    G = [arb(0)] * max(deg, 1)
+    for m in range(1, deg + 1):
+        c = s.get(m, arb(0)) - s.get(-m, arb(0))
+        for i, u in enumerate(fmpz_poly.chebyshev_u(m - 1).coeffs()):
+            if int(u):
+                G[i] += int(u) * c
+    while G and G[-1].is_zero():
+        G.pop()
+    if len(G) >= 2:
+        if G[-1].contains(0):
+            raise _Undecided
+        try:
+            roots = acb_poly(G).roots()
+        except ValueError:
+            raise _Undecided from None
+        gp = arb_poly(G)
+        for r in roots:
+            if not r.imag.contains(0):
+                continue
+            x = _tighten(gp, r.real)
+            if x < -1 or x > 1:
+                continue
+            if x.contains(1) or x.contains(-1):
+                raise _Undecided
+            zc = acb(x, (1 - x * x).sqrt())
+            nz = _ev([acb(c) for c in n], zc)
+            if nz.contains(0):
+                continue   # N vanishes there: no finite gain (D(z) = 0 too is a shared root, refused above)
+            k = -_ev([acb(c) for c in d], zc) / nz
+            if not k.imag.contains(0):
+                raise _Undecided
+            out.append(k.real)
+    elif G and not G[0].contains(0):
+        pass
+    elif G:
+        raise _Undecided
+    return out
+
+
+def _tighten(gp: arb_poly, x: arb) -> arb:
+    """A real root's enclosure shrunk by bisection on a certified sign change of G (kept as
+    it is when the signs at its ends are not decided)."""
+    lo, hi = x.lower(), x.upper()
+    try:
+        slo, shi = _sign(gp(lo)), _sign(gp(hi))
+    except _Undecided:
+        return x
+    if slo == shi:
+        return x
+    for _ in range(flint.ctx.prec):
+        if (hi - lo) < arb(2) ** (8 - flint.ctx.prec) * (1 + abs(lo)):
+            break
+        mid = ((lo + hi) / 2).mid()
+        try:
+            sm = _sign(gp(mid))
+        except _Undecided:
+            break
+        if sm == slo:
+            lo = mid
+        else:
+            hi = mid
+    return arb(lo).union(arb(hi))
+
+
+def _schur_stable(c_desc: list) -> bool:
+    a = list(c_desc)
+    while len(a) > 1:
+        an, a0 = a[0], a[-1]
+        diff = abs(an) - abs(a0)
+        if not (diff > 0 or diff < 0):
+            raise _Undecided
+        if not diff > 0:
+            return False
+        rev = a[::-1]
+        a = [an * x - a0 * y for x, y in zip(a, rev)][:-1]
+        a = [x / a[0] for x in a]
+    return True
+
+
+def _check_gain_interval(cert: dict) -> str:
+    lo = None if cert.get("lower") is None else [_q(x) for x in cert["lower"]]
+    hi = None if cert.get("upper") is None else [_q(x) for x in cert["upper"]]
+    for e in (lo, hi):
+        if e is not None and not (len(e) == 2 and e[0] <= e[1]):
+            raise CertificateError("an enclosure is not [lo, hi]")
+    ks = _q(cert["sample"])
+    if (lo is not None and not ks > lo[1]) or (hi is not None and not ks < hi[0]):
+        raise CertificateError("the sample gain is not between the bounds")
+    for i, prec in enumerate(PRECISIONS):
+        with flint.ctx.workprec(prec):
+            try:
+                d, n, exact = _char(cert)
+                bs = _boundaries(d, n, exact)
+                for b in bs:
+                    bb = _qb(b) if isinstance(b, Fraction) else b
+                    above = lo is None or (b > lo[1] if isinstance(b, Fraction) else bb > _qb(lo[1]))
+                    below = hi is None or (b < hi[0] if isinstance(b, Fraction) else bb < _qb(hi[0]))
+                    if above and below:
+                        raise CertificateError(f"a boundary gain {bb.str(10)} lies inside the interval")
+                    out_lo = lo is not None and (b <= lo[1] if isinstance(b, Fraction) else bb <= _qb(lo[1]))
+                    out_hi = hi is not None and (b >= hi[0] if isinstance(b, Fraction) else bb >= _qb(hi[0]))
+                    if not (out_lo or out_hi):
+                        raise _Undecided
+                for e, name in ((lo, "lower"), (hi, "upper")):
+                    if e is None:
+                        continue
+                    box = _qb(e[0]).union(_qb(e[1]))
+                    inside = [b for b in bs if (e[0] <= b <= e[1] if isinstance(b, Fraction) else box.contains(b))]
+                    if not inside:
+                        if any(not isinstance(b, Fraction) and box.overlaps(b) for b in bs):
+                            raise _Undecided
+                        raise CertificateError(f"no boundary gain in the {name} enclosure [{e[0]}, {e[1]}]")
+                kb = _qb(ks)
+                deg = max(len(d), len(n))
+                c = [(d[j] if j < len(d) else arb(0)) + kb * (n[j] if j < len(n) else arb(0)) for j in range(deg)]
+                while len(c) > 1 and c[-1].is_zero():
+                    c.pop()
+                if c[-1].contains(0):
+                    raise _Undecided
+                if not _schur_stable(list(reversed(c))):
+                    raise CertificateError(f"c(z, K) is not Schur stable at the sample gain {ks}")
+                break
+            except _Undecided:
+                if i == len(PRECISIONS) - 1:
+                    raise CertificateError("undecided at 4096 bits") from None
+    if "gain" in cert:
+        k0 = _q(cert["gain"])
+        inside = (lo is None or k0 > lo[1]) and (hi is None or k0 < hi[0])
+        outside = (lo is not None and k0 <= lo[0]) or (hi is not None and k0 >= hi[1])
+        if bool(cert.get("contains")) and not inside:
+            raise CertificateError(f"the configured gain {k0} is not proved inside the interval")
+        if not bool(cert.get("contains")) and not outside:
+            raise CertificateError(f"the configured gain {k0} is not proved outside the interval")
+    return f"{len(bs)} boundary gains, none inside; stable at K = {ks}"
+
+
+# --------------------------------------------------------------------------- Lyapunov
+
+def _mat(rows) -> list:
+    m = [[_q(x) for x in r] for r in rows]
+    if not m or any(len(r) != len(m) for r in m):
+        raise CertificateError("a matrix is not square")
+    return m
+
+
+def _congr(a: list, p: list) -> list:
+    n = len(a)
+    pa = [[sum(p[i][k] * a[k][j] for k in range(n)) for j in range(n)] for i in range(n)]
+    return [[sum(a[k][i] * pa[k][j] for k in range(n)) for j in range(n)] for i in range(n)]
+
+
+def _det(m: list) -> Fraction:
+    m = [list(r) for r in m]
+    n, det = len(m), Fraction(1)
+    for c in range(n):
+        r = next((i for i in range(c, n) if m[i][c] != 0), None)
+        if r is None:
+            return Fraction(0)
+        if r != c:
+            m[c], m[r] = m[r], m[c]
+            det = -det
+        det *= m[c][c]
+        for i in range(c + 1, n):
+            f = m[i][c] / m[c][c]
+            m[i] = [x - f * y for x, y in zip(m[i], m[c])]
+    return det
+
+
+def _pd(m: list) -> bool:
+    n = len(m)
+    return all(m[i][j] == m[j][i] for i in range(n) for j in range(n)) and all(
+        _det([r[:k] for r in m[:k]]) > 0 for k in range(1, n + 1))
+
+
+def _psd(m: list) -> bool:
+    n = len(m)
+    if not all(m[i][j] == m[j][i] for i in range(n) for j in range(n)):
+        return False
+    return all(_det([[m[i][j] for j in s] for i in s]) >= 0
+               for k in range(1, n + 1) for s in itertools.combinations(range(n), k))
+
+
+def _check_lyapunov(cert: dict) -> str:
+    p = _mat(cert["P_exact"])
+    if not _pd(p):
+        raise CertificateError("P is not positive definite")
+    modes = cert["modes"]
+    for name in cert.get("stable", []):
+        a = _mat(modes[name])
+        m = [[x - y for x, y in zip(r, s)] for r, s in zip(p, _congr(a, p))]
+        if not _pd(m):
+            raise CertificateError(f"P - A'PA is not positive definite for mode {name}")
+    for name in cert.get("marginal", []):
+        a = _mat(modes[name])
+        m = [[x - y for x, y in zip(r, s)] for r, s in zip(p, _congr(a, p))]
+        if not _psd(m):
+            raise CertificateError(f"P - A'PA is not positive semidefinite for mode {name}")
+    return f"P > 0; {len(cert.get('stable', []))} modes P - A'PA > 0, {len(cert.get('marginal', []))} >= 0"
+
+
+_CHECKERS = {"gain_interval": _check_gain_interval, "lyapunov": _check_lyapunov}
+
+
+# --------------------------------------------------------------------------- the document
+
+def certificates(doc, path: str = "") -> Iterator[tuple[str, dict]]:
+    """(JSON path, certificate) of every certificate in the document, in document order."""
+    if isinstance(doc, dict):
+        c = doc.get("certificate")
+        if isinstance(c, dict) and c.get("kind") in KINDS:
+            yield path or "/", c
+        for k, v in doc.items():
+            yield from certificates(v, f"{path}/{k}")
+    elif isinstance(doc, list):
+        for i, v in enumerate(doc):
+            yield from certificates(v, f"{path}/{i}")
+
+
+def check_document(doc) -> list[Verdict]:
+    """Every certificate of a results document, checked."""
+    out = []
+    for path, cert in certificates(doc):
+        kind = cert["kind"]
+        check = str(cert.get("check", path))
+        try:
+            detail = _CHECKERS[kind](cert)
+            out.append(Verdict(path, check, kind, True, detail))
+        except CertificateError as exc:
+            out.append(Verdict(path, check, kind, False, str(exc)))
+        except (KeyError, TypeError, ValueError, IndexError, ZeroDivisionError) as exc:
+            out.append(Verdict(path, check, kind, False, f"malformed certificate ({type(exc).__name__}: {exc})"))
+    return out
+
+
+def load(path: str):
+    """The JSON document at ``path``; OSError / ValueError when unreadable."""
+    with open(path, encoding="utf-8") as f:
+        return json.load(f)

@@ -1,0 +1,133 @@
+"""The certificate checker (certcheck) and `windrower-verify certify`: its import graph, the
+shipped document's certificates, and a tampered certificate of each kind (issue 22)."""
+
+import copy
+import json
+import subprocess
+import sys
+
+import pytest
+
+from windrower_verify import catalogue, certcheck
+from windrower_verify.cli import main
+
+
+def test_checker_imports_nothing_from_the_analyses():
+    """A fresh interpreter: importing the checker loads no other module of the package and no
+    third-party package besides sympy (and its mpmath) and python-flint."""
+    code = ("import sys\nbase = set(sys.modules)\nimport windrower_verify.certcheck\n"
+            "new = set(sys.modules) - base\n"
+            "print(sorted(m for m in new if m.startswith('windrower_verify')))\n"
+            "print(sorted({m.split('.')[0] for m in new} - set(sys.stdlib_module_names)))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.splitlines()
+    assert out[0] == "['windrower_verify', 'windrower_verify.certcheck']"
+    assert set(eval(out[1])) <= {"sympy", "mpmath", "flint", "windrower_verify", "_cython_3_2_8limitednofinalize",
+                                 "cython_runtime", "_distutils_hack"}
+
+
+@pytest.fixture(scope="module")
+def doc(shipped_results):
+    """The shipped document as the file holds it (through JSON)."""
+    return json.loads(json.dumps(shipped_results, default=str))
+
+
+def test_shipped_document_certificates_all_hold(doc, tmp_path, capsys):
+    verdicts = certcheck.check_document(doc)
+    kinds = {v.kind for v in verdicts}
+    assert kinds == {"gain_interval", "lyapunov"}
+    assert all(v.ok for v in verdicts), [v for v in verdicts if not v.ok]
+    checks = {v.check for v in verdicts}
+    for e in catalogue.entries(gated=True):
+        assert f"stability.{e.check_id}" in checks, e.name
+    assert "switched.certificate" in checks
+    f = tmp_path / "results.json"
+    f.write_text(json.dumps(doc))
+    assert main(["certify", str(f)]) == 0
+    assert "certificates hold" in capsys.readouterr().out
+
+
+def _first(doc, check):
+    for path, c in certcheck.certificates(doc):
+        if c.get("check") == check:
+            return c
+    raise KeyError(check)
+
+
+def _bump_digit(text: str) -> str:
+    """The text with its first non-zero digit changed (1 -> 2, ..., 9 -> 8)."""
+    for i, ch in enumerate(text):
+        if ch in "123456789":
+            return text[:i] + ("8" if ch == "9" else str(int(ch) + 1)) + text[i + 1:]
+    raise ValueError(text)
+
+
+@pytest.mark.parametrize("check, field", [
+    ("stability.cylinder.branch1.1A", ("upper", 0)),          # the enclosure of an exact rational bound
+    ("stability.velocity.with_delay", ("upper", 0)),          # a certified ball's enclosure (raised past the bound)
+    ("stability.current", ("den", 0)),                         # a coefficient of the polynomial
+    ("stability.current.with_filter", ("zoh", "num_s", 0)),   # the ZOH recipe
+    ("stability.velocity", ("sample",)),                       # the Schur-Cohn point
+    ("switched.certificate", ("P_exact", 0, 0)),               # the LMI's rational P
+])
+def test_one_changed_digit_fails_and_is_named(doc, tmp_path, capsys, check, field):
+    bad = copy.deepcopy(doc)
+    node = _first(bad, check)
+    *head, last = field
+    for k in head:
+        node = node[k]
+    if check == "stability.velocity" and field == ("sample",):
+        node[last] = "1000"               # a gain far outside the interval
+    else:
+        node[last] = _bump_digit(str(node[last]))
+    f = tmp_path / "tampered.json"
+    f.write_text(json.dumps(bad))
+    assert main(["certify", str(f)]) == 1
+    out = capsys.readouterr().out
+    assert "FAILS" in out and check in out.split("failing:")[-1]
+
+
+def test_lyapunov_checker_rejects_an_indefinite_difference():
+    """A 1x1 mode a = 2 with P = 1: P - a'Pa = -3 < 0 (and a marginal mode a = 1 holds)."""
+    cert = {"kind": "lyapunov", "check": "x", "P_exact": [["1"]], "modes": {"m": [["2"]], "one": [["1"]]},
+            "stable": ["m"], "marginal": ["one"]}
+    v, = certcheck.check_document({"certificate": cert})
+    assert not v.ok and "mode m" in v.detail
+    cert["stable"] = []
+    v, = certcheck.check_document({"certificate": cert})
+    assert v.ok
+
+
+def test_textbook_interval_certificate():
+    """Ogata's ZOH 1/(s(s+1)) at T = 1 s (DESIGN.md): stable for 0 < K < (1 - e^-1)/(1 - 2 e^-1)
+    = 2.3922; its certificate holds, one with the upper enclosure moved to 2.5 does not."""
+    a = "exp(-1)"
+    cert = {"kind": "gain_interval", "check": "ogata", "den": [a, f"-1 - {a}", "1"],
+            "num": [f"1 - 2*{a}", a], "lower": ["0", "0"],
+            "upper": ["2.39221119", "2.39221120"], "sample": "1", "gain": "1", "contains": True}
+    v, = certcheck.check_document({"certificate": cert})
+    assert v.ok, v.detail
+    cert["upper"] = ["2.5", "2.5"]
+    v, = certcheck.check_document({"certificate": cert})
+    assert not v.ok
+
+
+@pytest.mark.parametrize("content", ["{not json", "", "\xff"])
+def test_unreadable_file_exits_2(tmp_path, capsys, content):
+    f = tmp_path / "bad.json"
+    f.write_bytes(content.encode("latin-1"))
+    assert main(["certify", str(f)]) == 2
+    assert "error:" in capsys.readouterr().err
+    assert main(["certify", str(tmp_path / "missing.json")]) == 2
+
+
+def test_a_document_without_certificates_fails(tmp_path, capsys):
+    f = tmp_path / "empty.json"
+    f.write_text("{}")
+    assert main(["certify", str(f)]) == 1
+
+
+def test_expression_grammar_refuses_code():
+    with pytest.raises(certcheck.CertificateError):
+        certcheck.parse("__import__('os')")
+    with pytest.raises(certcheck.CertificateError):
+        certcheck.parse("2**10000")
