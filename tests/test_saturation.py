@@ -50,3 +50,26 @@ def test_delay_margin_and_eigen_cross_check(params, res):
 def test_deterministic(params, res):
     again = saturation.analyze_velocity_saturation(params)
     assert json.dumps(again, sort_keys=True) == json.dumps(res, sort_keys=True)
+
+
+def test_circle_frequency_condition_is_certified_and_can_fail(params):
+    """Issue 22: min Re(1 + H) > 0 proved as positivity of a polynomial in cos(wT) (root
+    isolation), agreeing with the frequency grid; at Kp = 0.5 (outside the stable interval
+    0 < Kp < 0.3334, Sec. 2.6 design) Re(1 + H) < 0 somewhere and the certificate fails."""
+    from windrower_verify.analysis import saturation as sat
+    for delay in ("none", "exact"):
+        c = sat.circle_criterion(params, delay)
+        assert c["certified"] and c["checked_numerically"] and c["min_real_1_plus_H"] > 0
+        assert c["certificate_method"].startswith("certified: R1(x)")
+        bad = params.with_overrides({"velocity.kp": 0.5})
+        assert not sat.certify_frequency_condition(bad, delay, 0.0)["certified"]
+        cb = sat.circle_criterion(bad, delay)
+        assert not cb["certified"]
+
+
+def test_saturation_lists_only_certified_items_as_proved(params):
+    from windrower_verify.analysis import saturation as sat
+    s = sat.analyze_velocity_saturation(params, eigen_check=False)
+    assert s["proved"] and all("circle criterion, certified: R1(x)" in t for t in s["proved"])
+    assert any("delay margin" in t for t in s["checked_numerically"])
+    assert not any("delay margin" in t for t in s["proved"])

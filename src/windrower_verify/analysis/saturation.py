@@ -34,6 +34,7 @@ eigenvalues of ``velocity_loop`` with ``velocity.delay`` overridden and kept exa
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 
 import control as ct
 import numpy as np
@@ -67,6 +68,74 @@ def _schur(loop: loops.LoopModel, k: float) -> tuple[bool, float]:
     return rho < 1.0, rho
 
 
+def certify_frequency_condition(params: Params, delay: str, eps: float | Fraction) -> dict:
+    """The circle criterion's frequency condition, certified: with H = K N/D on the unit circle,
+    Re[(1 + H) conj(1 + eps H)] |D|^2 = |D|^2 + K (1 + eps) Re(N conj D) + eps K^2 |N|^2 is a
+    polynomial R(x) in x = cos(w T) (Chebyshev, exact_range's circle polynomials).  D has the
+    PID integrator's exact root z = 1, so R(1) = 0 exactly and R = (1 - x) R1; the condition
+    holds on (0, pi/T] iff R1 > 0 on [-1, 1] (the other roots of D are inside the disc), proved
+    by isolating R1's real roots with python-flint (none in [-1, 1]) and its sign at x = 0.
+    ``eps`` is read as its decimal; K is the configured gain's decimal."""
+    import flint
+    import sympy as sp
+    from flint import arb, arb_poly, fmpq
+
+    from . import exact_range as er
+    from . import robust as rb
+    name = "velocity" if delay == "none" else "velocity.with_delay"
+    cp = er.char_for(params, name)
+    e = Fraction(repr(float(eps))) if not isinstance(eps, Fraction) else eps
+    kq = Fraction(repr(float(params.velocity.kp)))
+    d_ex, n_ex = er._coeffs_asc(cp.den), er._coeffs_asc(cp.num)
+    if sp.expand(sum(d_ex)) != 0:
+        return {"certified": False, "method": "not certified: D(1) is not exactly 0 (no integrator)"}
+    out = {"certified": False, "eps": str(e), "method": "not decided"}
+    for prec in er.PRECISIONS:
+        with flint.ctx.workprec(prec):
+            try:
+                d = [er._arb_of(c) for c in d_ex]
+                n = [er._arb_of(c) for c in n_ex]
+                add, mul, scal = (lambda a, b: a + b), (lambda a, b: a * b), (lambda c, a: c * a)
+                _, P, _ = er._circle_polys(d, n, arb(0), add, mul, scal)
+                _, _, DD = er._circle_polys(d, d, arb(0), add, mul, scal)
+                _, _, NN = er._circle_polys(n, n, arb(0), add, mul, scal)
+                K, E = arb(fmpq(kq.numerator, kq.denominator)), arb(fmpq(e.numerator, e.denominator))
+                L = max(len(P), len(DD), len(NN))
+                pad = lambda c: list(c) + [arb(0)] * (L - len(c))  # noqa: E731
+                R = [a + K * (1 + E) * b + E * K * K * c for a, b, c in zip(pad(DD), pad(P), pad(NN))]
+                if e == 0:
+                    # R = (1 - x) R1: synthetic division by (x - 1); the remainder is R(1) = |D(1)|^2 +
+                    # K Re(N(1) D(1)) = 0 exactly (D(1) = 0 exactly, checked above)
+                    q, acc = [], arb(0)
+                    for c in reversed(R):
+                        acc = acc + c
+                        q.append(acc)
+                    rem = q.pop()
+                    if not rem.contains(0):
+                        return {"certified": False, "method": "not certified: R(1) != 0"}
+                    R1 = [-c for c in reversed(q)]      # R / (1 - x)
+                else:
+                    R1 = R                              # R(1) = eps K^2 |N(1)|^2 > 0: no factor
+                roots = rb._real_roots(arb_poly(R1), prec == er.PRECISIONS[-1])
+                at0 = arb_poly(R1)(arb(0))
+                if roots:
+                    out.update(certified=False, method=f"the frequency condition fails or is not decided: "
+                               f"R1 has {len(roots)} real root(s) in [-1, 1]")
+                    return out
+                if not at0 > 0:
+                    if at0 < 0:
+                        out.update(method="the frequency condition fails (R1 < 0 on [-1, 1])")
+                        return out
+                    raise er._Undecided
+                out.update(certified=True, degree=len(R1) - 1, precision_bits=prec,
+                           method=f"certified: R1(x) (degree {len(R1) - 1}) has no real root in [-1, 1] (root "
+                                  f"isolation in ball arithmetic, python-flint) and R1(0) > 0")
+                return out
+            except er._Undecided:
+                continue
+    return out
+
+
 def circle_criterion(params: Params, delay: str = "none") -> dict:
     """Smallest sector [eps, 1] of the saturation for which the discrete circle criterion
     certifies the velocity loop (``delay`` as in ``models.loops.velocity_loop``)."""
@@ -98,10 +167,23 @@ def circle_criterion(params: Params, delay: str = "none") -> dict:
     eps_ok, rho_e = _schur(loop, eps * loop.gain)
     freq_ok = bool(np.all(a + eps * b > 0))
     umax = min(abs(float(v.u_max)), abs(float(v.u_min)))
+    # the proof: the frequency condition as positivity of a polynomial on [-1, 1] (root
+    # isolation), the k-loops' stability from the exact interval (certified bounds)
+    from . import exact_range as er
+    cert = certify_frequency_condition(params, delay, 0.0 if every_eps else eps)
+    gi = er.gain_interval(params, "velocity" if delay == "none" else "velocity.with_delay")
+    kp = float(v.kp)
+    lin_cert = gi.contains(kp) and all(m in er.METHODS for m in gi.methods if m)
+    eps_cert = every_eps or gi.contains(eps * kp)
     out.update(sector=[0.0 if every_eps else eps, 1.0], sector_open_at_lower_end=every_eps,
                every_eps_above_zero=every_eps, eps_checked=eps, eps_loop_stable=eps_ok,
                eps_loop_spectral_radius=rho_e, frequency_condition=freq_ok,
-               certified=bool(eps_ok and freq_ok and lin_ok),
+               checked_numerically=bool(eps_ok and freq_ok and lin_ok),
+               certified=bool(cert["certified"] and lin_cert and eps_cert),
+               certificate_method=(cert["method"] + ("; the loop at the configured gain" +
+                                   ("" if every_eps else " and at eps times it") +
+                                   " inside the exact stable interval" if lin_cert and eps_cert else
+                                   "; the loop's stability not certified")),
                max_unsaturated_u=None if every_eps else umax / eps,
                u_limits=[float(v.u_min), float(v.u_max)])
     # the sector [0, 1] is not certifiable: the loop at gain 0 keeps the integrator pole
@@ -208,20 +290,23 @@ def analyze_velocity_saturation(params: Params, *, eigen_check: bool = True) -> 
     circ = {d: circle_criterion(params, d) for d in ("none", "exact")}
     dm = delay_margin(params, eigen_check=eigen_check)
     proved, not_proved = [], []
+    numeric = []
     for d, c in circ.items():
-        if c.get("certified"):
+        if c.get("certified") or c.get("checked_numerically"):
+            how = (f"circle criterion, {c['certificate_method']}" if c.get("certified") else
+                   f"circle criterion on a grid of {c['grid_points']} frequencies (numerical: "
+                   f"{c.get('certificate_method', 'no certificate')})")
             if c["every_eps_above_zero"]:
-                proved.append(f"delay {d}: absolute stability for every nonlinearity in every sector [eps, 1], "
-                              f"eps > 0 (circle criterion: min Re(1 + H) = {c['min_real_1_plus_H']:.4g} > 0 on a "
-                              f"grid of {c['grid_points']} frequencies, so a + eps b > 0 for eps < "
-                              f"{4 * c['min_real_1_plus_H']:.4g}); saturation at +/-{c['u_limits'][1]:g} is in "
-                              f"[eps, 1] while |u| <= {c['u_limits'][1]:g}/eps: any finite saturation depth, "
-                              f"but not uniformly (the guaranteed decay vanishes as eps -> 0)")
+                text = (f"delay {d}: absolute stability for every nonlinearity in every sector [eps, 1], "
+                        f"eps > 0 ({how}; min Re(1 + H) = {c['min_real_1_plus_H']:.4g} > 0 on the grid, so "
+                        f"a + eps b > 0 for eps < {4 * c['min_real_1_plus_H']:.4g}); saturation at "
+                        f"+/-{c['u_limits'][1]:g} is in [eps, 1] while |u| <= {c['u_limits'][1]:g}/eps: any "
+                        f"finite saturation depth, but not uniformly (the guaranteed decay vanishes as eps -> 0)")
             else:
-                proved.append(f"delay {d}: absolute stability for every nonlinearity in the sector "
-                              f"[{c['sector'][0]:.4g}, 1] (circle criterion, frequency grid of {c['grid_points']} "
-                              f"points); saturation at +/-{c['u_limits'][1]:g} lies in it while |u| <= "
-                              f"{c['max_unsaturated_u']:.4g}")
+                text = (f"delay {d}: absolute stability for every nonlinearity in the sector "
+                        f"[{c['sector'][0]:.4g}, 1] ({how}); saturation at +/-{c['u_limits'][1]:g} lies in it "
+                        f"while |u| <= {c['max_unsaturated_u']:.4g}")
+            (proved if c.get("certified") else numeric).append(text)
         else:
             not_proved.append(f"delay {d}: no sector [eps, 1] certified ({c.get('reason', '')})")
     not_proved.append("the sector [0, 1] (global absolute stability with saturation): impossible with the "
@@ -229,10 +314,10 @@ def analyze_velocity_saturation(params: Params, *, eigen_check: bool = True) -> 
                       f"{circ['none']['gain_zero_spectral_radius']:.6g})")
     not_proved.append("that trajectories stay in |u| <= u_max/eps (needs an invariant-set argument)")
     if dm["largest_total_delay_s"] is not None:
-        proved.append(f"delay margin: the loop tolerates a total input delay up to "
+        numeric.append(f"delay margin: the loop tolerates a total input delay up to "
                       f"{dm['largest_total_delay_s']:.4g} s (phase margin "
                       f"{dm['without_delay']['phase_margin_deg']:.4g} deg at {dm['without_delay']['crossover_rad_s']:.4g} rad/s"
                       f" without the delay); with the {dm['delay_s']:g} s delay kept, "
                       f"{dm['remaining_margin_s']:.4g} s remain")
-    return {"circle": circ, "delay_margin": dm, "proved": proved, "not_proved": not_proved,
-            "anti_windup": ANTI_WINDUP}
+    return {"circle": circ, "delay_margin": dm, "proved": proved, "checked_numerically": numeric,
+            "not_proved": not_proved, "anti_windup": ANTI_WINDUP}

@@ -512,7 +512,9 @@ def build_view(results: Mapping, figures: dict) -> dict:
         "signoff": sign_off(results),
         "velocity": loop_table(vel_cols) if vel else None,
         "saturation": {"proved": list(sat.get("proved") or []), "not_proved": list(sat.get("not_proved") or []),
-                       "rows": flat_scalars(sat, skip=("proved", "not_proved"), depth=3)} if sat else None,
+                       "checked_numerically": list(sat.get("checked_numerically") or []),
+                       "rows": flat_scalars(sat, skip=("proved", "not_proved", "checked_numerically"), depth=3)}
+        if sat else None,
         "validation": [e for e in results.get("validation") or [] if isinstance(e, Mapping)],
         "robustness": _robustness_view(results.get("robustness")),
         "falsification": _falsification_view(results.get("falsification")),

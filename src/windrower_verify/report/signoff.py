@@ -193,8 +193,12 @@ def _proved(results: Mapping) -> tuple[list[dict], list[dict]]:
     sat = ((results.get("loops") or {}).get("velocity") or {}).get("saturation")
     if isinstance(sat, Mapping):
         for s in sat.get("proved") or []:
-            numeric.append({"what": f"velocity loop with actuator saturation: {s}",
-                            "how": "circle criterion on a frequency grid", "href": "#saturation"})
+            proved.append({"what": f"velocity loop with actuator saturation: {s}",
+                           "how": "circle criterion certified (positivity on the circle by root isolation)",
+                           "href": "#saturation"})
+        for s in sat.get("checked_numerically") or []:
+            numeric.append({"what": f"velocity loop: {s}", "how": "frequency response on a grid",
+                            "href": "#saturation"})
     for e in catalogue.entries():
         if e.gated:
             L = e.find(results)
