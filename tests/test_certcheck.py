@@ -34,12 +34,16 @@ def doc(shipped_results):
 def test_shipped_document_certificates_all_hold(doc, tmp_path, capsys):
     verdicts = certcheck.check_document(doc)
     kinds = {v.kind for v in verdicts}
-    assert kinds == {"gain_interval", "lyapunov"}
+    assert kinds == {"gain_interval", "lyapunov", "robust_interval"}
     assert all(v.ok for v in verdicts), [v for v in verdicts if not v.ok]
     checks = {v.check for v in verdicts}
     for e in catalogue.entries(gated=True):
         assert f"stability.{e.check_id}" in checks, e.name
     assert "switched.certificate" in checks
+    for name in ("velocity.with_delay", "current", "cylinder.branch1.1B"):
+        assert f"robust_stability.{name}" in checks
+    # the filtered loop's robust bound is numerical: it carries no certificate
+    assert "robust_stability.current.with_filter" not in checks
     f = tmp_path / "results.json"
     f.write_text(json.dumps(doc))
     assert main(["certify", str(f)]) == 0
@@ -68,8 +72,14 @@ def _bump_digit(text: str) -> str:
     ("stability.current.with_filter", ("zoh", "num_s", 0)),   # the ZOH recipe
     ("stability.velocity", ("sample",)),                       # the Schur-Cohn point
     ("switched.certificate", ("P_exact", 0, 0)),               # the LMI's rational P
+    ("robust_stability.velocity.with_delay", ("upper", 0)),   # a robust enclosure
+    ("robust_stability.current", ("families", 0, "a2", 0)),    # the curve's polynomial (the PI zero)
+    ("robust_stability.cylinder.branch1.1B", ("scale_upper",)),  # the vertex's exact factor
 ])
 def test_one_changed_digit_fails_and_is_named(doc, tmp_path, capsys, check, field):
+    """A changed number that breaks the proof fails, named by its check.  (The checker decides
+    validity: a change that leaves a valid proof, e.g. a widened enclosure, or one delay piece
+    whose cusp plant the neighbouring piece also holds, is accepted.)"""
     bad = copy.deepcopy(doc)
     node = _first(bad, check)
     *head, last = field

@@ -25,6 +25,18 @@ the document with a ``"certificate"`` member whose ``kind`` is known is checked:
     names: P > 0 and P - A'PA > 0 (stable modes) by exact pivots, P - A'PA >= 0 (marginal
     modes) by every principal minor >= 0 (exact).
 
+``robust_interval`` (the gain interval stable for every plant of an uncertainty box)
+    ``families``: per range of one uncertain parameter entering through one exponential atom
+    u, ``c = A0 + alpha A1 + beta A2`` (``kind`` "delay": alpha = K, beta = K u; "pole":
+    alpha = u, beta = K kc (1 - u)) with u in [``u_lo``, ``u_hi``]; the checker recomputes
+    the boundary curve K(x) = Pk/Qk, u(x) = Pu/Qu on the circle (Cramer), every candidate
+    (the end plants' boundaries, the real critical points of K(x) with u in range, x = +-1),
+    and proves at one rational gain in each gap between the enclosures that no plant of the
+    range has a root on the circle (and the end plant is Schur stable); or ``nominal``: a
+    ``gain_interval`` certificate, for keys that only scale the gain; ``scaling``: each
+    scaled key's decimal value and relative uncertainty, checked against ``scale_upper`` /
+    ``scale_lower`` (<= 1/(1 + rel), >= 1/(1 - rel)).
+
 A failed or undecidable certificate is reported by its ``check`` and JSON path; nothing is
 repaired.  Changing a number of a certificate so that it stays a valid proof (widening an
 enclosure) is accepted: the checker decides validity, not identity.
@@ -41,9 +53,9 @@ from typing import Iterator
 
 import flint
 import sympy as sp
-from flint import acb, acb_poly, arb, arb_mat, arb_poly, fmpq, fmpz_poly
+from flint import acb, acb_poly, arb, arb_mat, arb_poly, fmpq, fmpq_poly, fmpz_poly
 
-KINDS = ("gain_interval", "lyapunov")
+KINDS = ("gain_interval", "lyapunov", "robust_interval")
 PRECISIONS = (128, 256, 512, 1024, 2048, 4096)
 
 
@@ -264,7 +276,18 @@ def _char(cert: dict):
             v = _exact_at(pd_ if which == 0 else pn_, z0)
             return Fraction(0) if v == 0 else None
         return _mul(pre_d, fden), _mul(pre_n, fnum), at
-    de, ne = [parse(c) for c in cert["den"]], [parse(c) for c in cert["num"]]
+    return _from_exprs([parse(c) for c in cert["den"]], [parse(c) for c in cert["num"]])
+
+
+def _from_exprs(de: list, ne: list):
+    """Balls and the exact evaluator of a polynomial pair with exact coefficients (trailing
+    coefficients that cancel exactly are dropped)."""
+    de = [sp.expand(c) for c in de]
+    ne = [sp.expand(c) for c in ne]
+    while len(de) > 1 and de[-1] == 0:
+        de.pop()
+    while len(ne) > 1 and ne[-1] == 0:
+        ne.pop()
 
     def at_exact(which, z0):
         return _exact_at(de if which == 0 else ne, z0)
@@ -525,7 +548,273 @@ def _check_lyapunov(cert: dict) -> str:
     return f"P > 0; {len(cert.get('stable', []))} modes P - A'PA > 0, {len(cert.get('marginal', []))} >= 0"
 
 
-_CHECKERS = {"gain_interval": _check_gain_interval, "lyapunov": _check_lyapunov}
+# --------------------------------------------------------------------------- robust intervals
+
+def _wpoly(p: list, q: list) -> list:
+    """W(x) with P(z) Q(1/z) - P(1/z) Q(z) = 2 i sin(theta) W(cos theta) (ascending balls)."""
+    s: dict = {}
+    for j, a in enumerate(p):
+        for k, b in enumerate(q):
+            s[j - k] = s.get(j - k, a * 0) + a * b
+    deg = max(len(p), len(q))
+    W = [p[0] * 0] * max(deg, 1)
+    for m in range(1, deg + 1):
+        c = s.get(m, p[0] * 0) - s.get(-m, p[0] * 0)
+        for i, u in enumerate(fmpz_poly.chebyshev_u(m - 1).coeffs()):
+            if int(u):
+                W[i] = W[i] + int(u) * c
+    return W
+
+
+def _family_polys(fam: dict, zero, conv):
+    """(Pk, Qk, Pu, Qu) coefficient lists of K(x) = Pk/Qk, u(x) = Pu/Qu along the boundary
+    curve of c = A0 + alpha A1 + beta A2 (delay: alpha = K, beta = K u; pole: alpha = u,
+    beta = K kc (1 - u)); ``conv`` maps a parsed coefficient to the arithmetic used."""
+    a0, a1, a2 = ([conv(parse(c)) for c in fam[k]] for k in ("a0", "a1", "a2"))
+    w01, w02, w12 = _wpoly(a0, a1), _wpoly(a0, a2), _wpoly(a1, a2)
+    L = max(len(w01), len(w02), len(w12))
+    pad = lambda c: list(c) + [zero] * (L - len(c))  # noqa: E731
+    w01, w02, w12 = pad(w01), pad(w02), pad(w12)
+    if fam["kind"] == "delay":
+        return [-c for c in w02], w12, [-c for c in w01], w02
+    if fam["kind"] != "pole":
+        raise CertificateError(f"unknown family kind {fam['kind']!r}")
+    kc = conv(parse(fam["kc"]))
+    return w01, [(a + b) * kc for a, b in zip(w12, w02)], [-c for c in w02], w12
+
+
+def _rational(fam: dict) -> bool:
+    return all(parse(c).is_Rational for k in ("a0", "a1", "a2") for c in fam[k]) and (
+        fam["kind"] == "delay" or parse(fam["kc"]).is_Rational)
+
+
+def _fq(c) -> fmpq:
+    return fmpq(int(c.p), int(c.q))
+
+
+def _line(fam: dict, z0: int, u: arb):
+    A0, A1, A2 = (_real(_acb(sp.expand(sum(parse(c) * z0 ** i for i, c in enumerate(fam[k]))))) if fam[k] else arb(0)
+                  for k in ("a0", "a1", "a2"))
+    if fam["kind"] == "delay":
+        return -A0, A1 + u * A2
+    return -(A0 + u * A1), _real(_acb(parse(fam["kc"]))) * (1 - u) * A2
+
+
+def _ball_roots(c: list) -> list:
+    while len(c) > 1 and c[-1].is_zero():
+        c = c[:-1]
+    if len(c) <= 1:
+        if c and c[0].contains(0):
+            raise _Undecided
+        return []
+    if c[-1].contains(0):
+        raise _Undecided
+    try:
+        roots = acb_poly(c).roots()
+    except ValueError:
+        raise _Undecided from None
+    gp = arb_poly(c)
+    out = []
+    for r in roots:
+        if r.imag.contains(0):
+            x = _tighten(gp, r.real)
+            if not (x < -1 or x > 1):
+                out.append(x)
+    return out
+
+
+def _exact_roots(c: list) -> list | None:
+    f = fmpq_poly([_fq(x) for x in c])
+    if f.is_zero():
+        return None
+    for r in (1, -1):
+        while f.degree() > 0 and f(r) == 0:
+            f = f // fmpq_poly([-r, 1])
+    if f.degree() < 1:
+        return []
+    fz = fmpz_poly([int(x) for x in (f * f.denom()).coeffs()])
+    return [x.real for x, _ in fz.complex_roots() if x.imag.is_zero() and not (x.real < -1 or x.real > 1)]
+
+
+def _robust_candidates(fam: dict) -> list:
+    """Every gain where the projection of the family's boundary set onto K may begin or end."""
+    ulo, uhi = (_real(_acb(parse(fam[k]))) for k in ("u_lo", "u_hi"))
+    out = []
+    for end in ("u_lo", "u_hi"):               # the end plants' boundaries
+        d, n, ex = _family_plant(fam, end)
+        out += _boundaries(d, n, ex)
+    Pk, Qk, Pu, Qu = (arb_poly(c) for c in _family_polys(fam, arb(0), lambda e: _real(_acb(e))))
+    if _rational(fam):
+        e = [fmpq_poly([_fq(c) for c in cs]) for cs in _family_polys(fam, sp.Integer(0), lambda e: e)]
+        if (e[0].derivative() * e[1] - e[0] * e[1].derivative()).is_zero():
+            for x0 in (arb(0), arb(fmpq(1, 3))):
+                if not Qk(x0).contains(0):
+                    out.append(Pk(x0) / Qk(x0))
+                    return out
+            raise _Undecided
+    crit = Pk.derivative() * Qk - Pk * Qk.derivative()
+    for x in _ball_roots(list(crit.coeffs())) + [arb(1), arb(-1)]:
+        qv, uq = Qk(x), Qu(x)
+        if qv.contains(0) or uq.contains(0):
+            if (qv.contains(0) and not Pk(x).contains(0)) or (uq.contains(0) and not Pu(x).contains(0)):
+                continue                       # K or u infinite: no plant of the range
+            if x.contains(1) or x.contains(-1):
+                continue
+            raise _Undecided
+        u = Pu(x) / uq
+        if not (u < ulo or u > uhi):
+            out.append(Pk(x) / qv)
+    return out
+
+
+def _family_plant(fam: dict, end: str):
+    """(D, N, exact evaluator) of the family's plant at the range end ``end`` ("u_lo" or
+    "u_hi"), built exactly (the cusp plant's cancelling top coefficient is an exact 0)."""
+    a0, a1, a2 = ([parse(c) for c in fam[k]] for k in ("a0", "a1", "a2"))
+    L = max(len(a0), len(a1), len(a2))
+    pad = lambda c: list(c) + [sp.Integer(0)] * (L - len(c))  # noqa: E731
+    a0, a1, a2 = pad(a0), pad(a1), pad(a2)
+    u = parse(fam[end])
+    if fam["kind"] == "delay":
+        d, n = a0, [x + u * y for x, y in zip(a1, a2)]
+    else:
+        kc = parse(fam["kc"])
+        d, n = [x + u * y for x, y in zip(a0, a1)], [kc * (1 - u) * y for y in a2]
+    return _from_exprs(d, n)
+
+
+def _robust_hit(fam: dict, k: Fraction) -> bool:
+    """Whether some plant of the family's range may have a root on the circle at gain k."""
+    ulo, uhi = (_real(_acb(parse(fam[k_]))) for k_ in ("u_lo", "u_hi"))
+    Pk, Qk, Pu, Qu = (arb_poly(c) for c in _family_polys(fam, arb(0), lambda e: _real(_acb(e))))
+    kb = _qb(k)
+    if _rational(fam):
+        e = _family_polys(fam, sp.Integer(0), lambda e: e)
+        kk = sp.Rational(k.numerator, k.denominator)
+        xs = _exact_roots([a - kk * b for a, b in zip(e[0], e[1])])
+        if xs is None:
+            return True
+    else:
+        xs = _ball_roots(list((Pk - Qk * kb).coeffs()))
+    for x in xs:
+        if Qk(x).contains(0) or Qu(x).contains(0):
+            return True
+        u = Pu(x) / Qu(x)
+        if not (u < ulo or u > uhi):
+            return True
+    for z0 in (1, -1):
+        n0, d0 = _line(fam, z0, ulo)
+        n1, d1 = _line(fam, z0, uhi)
+        nb, db = _line(fam, z0, ulo.union(uhi))
+        if db.is_zero():
+            continue
+        if d0.contains(0) or d1.contains(0):
+            return True
+        k0, k1 = n0 / d0, n1 / d1
+        hull = k0.union(k1)
+        if (d0 > 0) == (d1 > 0):
+            if not (kb < hull or kb > hull):
+                return True
+        elif not (kb > hull.lower() and kb < hull.upper()) or kb.overlaps(k0) or kb.overlaps(k1):
+            return True
+    return False
+
+
+def _check_robust(cert: dict) -> str:
+    """A robust interval: over each family's range (``families``) every gain between the
+    enclosures is stable for every plant, or (``nominal``: only gain scalings) the nominal
+    interval holds; then the scaling factors cover each scaled key's box."""
+    fams = cert.get("families") or []
+    nominal = cert.get("nominal")
+    if nominal is not None:
+        nom = {k: v for k, v in nominal.items() if k not in ("gain", "contains")}
+        _check_gain_interval(nom)
+        lo = None if nom.get("lower") is None else [_q(x) for x in nom["lower"]]
+        hi = None if nom.get("upper") is None else [_q(x) for x in nom["upper"]]
+        samples = [None]
+    else:
+        lo = None if cert.get("lower") is None else [_q(x) for x in cert["lower"]]
+        hi = None if cert.get("upper") is None else [_q(x) for x in cert["upper"]]
+    if not fams and nominal is None:
+        raise CertificateError("neither families nor a nominal interval")
+    for e in (lo, hi):
+        if e is not None and not (len(e) == 2 and e[0] <= e[1]):
+            raise CertificateError("an enclosure is not [lo, hi]")
+    for i, prec in enumerate(PRECISIONS if fams else ()):
+        with flint.ctx.workprec(prec):
+            try:
+                cands = [c for f in fams for c in _robust_candidates(f)]
+                balls = sorted((_qb(c) if isinstance(c, Fraction) else c for c in cands), key=lambda b: float(b.mid()))
+                a_hi = None if lo is None else _qb(lo[1])
+                b_lo = None if hi is None else _qb(hi[0])
+                inner = [b for b in balls if (a_hi is None or not b <= a_hi) and (b_lo is None or not b >= b_lo)]
+                edges = [a_hi] + inner + [b_lo]
+                samples = []
+                for a, b in zip(edges[:-1], edges[1:]):
+                    ea = None if a is None else _frac(a.upper())
+                    eb = None if b is None else _frac(b.lower())
+                    if ea is not None and eb is not None and not ea < eb:
+                        raise _Undecided
+                    samples.append(_between(ea, eb))
+                for k in samples:
+                    if any(_robust_hit(f, k) for f in fams):
+                        raise CertificateError(f"a plant of the box has a root on the unit circle at K = {k}")
+                    d, n, _ = _family_plant(fams[0], "u_lo")
+                    kb = _qb(k)
+                    deg = max(len(d), len(n))
+                    c = [(d[j] if j < len(d) else arb(0)) + kb * (n[j] if j < len(n) else arb(0)) for j in range(deg)]
+                    while len(c) > 1 and c[-1].is_zero():
+                        c.pop()
+                    if c[-1].contains(0) or not _schur_stable(list(reversed(c))):
+                        raise CertificateError(f"the end plant is not Schur stable at K = {k}")
+                for e, name in ((lo, "lower"), (hi, "upper")):
+                    if e is not None:
+                        box = _qb(e[0]).union(_qb(e[1]))
+                        if not any(box.contains(b) or (b.rad() == 0 and box.overlaps(b)) for b in balls):
+                            if any(box.overlaps(b) for b in balls):
+                                raise _Undecided
+                            raise CertificateError(f"no boundary of the box in the {name} enclosure")
+                break
+            except _Undecided:
+                if i == len(PRECISIONS) - 1:
+                    raise CertificateError("undecided at 4096 bits") from None
+    s_lo, s_hi = _q(cert.get("scale_lower", "1")), _q(cert.get("scale_upper", "1"))
+    for sc in cert.get("scaling") or []:
+        v, r = _q(sc["value"]), _q(sc["rel"])
+        if s_hi > v / (v * (1 + r)) or (lo is not None and lo[0] >= 0 and s_lo < v / (v * (1 - r))):
+            raise CertificateError(f"the scaling factors do not cover {sc.get('key')}")
+    if "gain" in cert:
+        k0 = _q(cert["gain"])
+        inside = (lo is None or k0 > lo[1] * (s_lo if lo[1] >= 0 else s_hi)) and (hi is None or k0 < hi[0] * s_hi)
+        if bool(cert.get("contains")) and not inside:
+            raise CertificateError(f"the configured gain {k0} is not proved inside the robust interval")
+    if nominal is not None:
+        return "the nominal interval holds; the exact scaling factors cover the box"
+    return f"{len(fams)} families, {len(samples)} gaps checked, every plant of the box stable there"
+
+
+def _between(lo: Fraction | None, hi: Fraction | None) -> Fraction:
+    if lo is None and hi is None:
+        return Fraction(0)
+    if lo is None:
+        return Fraction(int(hi) - 1 - max(1, int(abs(hi))))
+    if hi is None:
+        return Fraction(int(lo) + 1 + max(1, int(abs(lo))))
+    mid, den = (lo + hi) / 2, 1
+    while True:
+        q = mid.limit_denominator(den)
+        if lo < q < hi:
+            return q
+        den *= 16
+
+
+def _frac(x: arb) -> Fraction:
+    m, e = x.mid().man_exp()
+    m, e = int(m), int(e)
+    return Fraction(m * 2 ** e) if e >= 0 else Fraction(m, 2 ** (-e))
+
+
+_CHECKERS = {"gain_interval": _check_gain_interval, "lyapunov": _check_lyapunov, "robust_interval": _check_robust}
 
 
 # --------------------------------------------------------------------------- the document

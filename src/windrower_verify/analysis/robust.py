@@ -41,6 +41,7 @@ the minimiser (numerical, from python-control's frequency response).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Mapping, Sequence
@@ -81,6 +82,7 @@ class RobustInterval:
     phase_margin_deg: float | None = None     # smallest over the vertices and the minimiser
     phase_margin_at: Mapping[str, float] = field(default_factory=dict)
     certified: bool = True                    # False: a numerical step (the method names it)
+    certificate: Mapping | None = None        # the checker's robust_interval certificate (curve analysis)
 
     def contains(self, k: float) -> bool:
         if self.empty:
@@ -94,6 +96,7 @@ class RobustInterval:
                 "worst_case": dict(self.worst_case), "method": self.method,
                 "box": {k: list(v) for k, v in self.box.items()}, "empty": self.empty,
                 "certified": self.certified,
+                **({"certificate": dict(self.certificate)} if self.certificate else {}),
                 "worst_case_margins": {"gain_margin": self.gain_margin, "gain_margin_db": gm_db,
                                        "phase_margin_deg": self.phase_margin_deg,
                                        "phase_margin_at": dict(self.phase_margin_at)}}
@@ -171,6 +174,7 @@ def robust_interval(params: Params, entry: catalogue.LoopEntry,
     worst_lo: dict = {}
     empty = False
     certified = True
+    cert = None
     if other:
         (key, (plo, phi)), = other.items()
         try:
@@ -179,7 +183,11 @@ def robust_interval(params: Params, entry: catalogue.LoopEntry,
             got, certified = None, False
             methods.append(f"{key}: the boundary-curve analysis did not decide ({exc})")
         if got is not None:
-            a, b, empty = got
+            a, b, empty, fams = got
+            cert = {"kind": "robust_interval", "check": f"robust_stability.{entry.check_id}",
+                    "families": [_family_dict(f) for f in fams],
+                    "lower": None if a is None else [str(x) for x in er.bound_enclosure(a.exact, a.method)],
+                    "upper": None if b is None else [str(x) for x in er.bound_enclosure(b.exact, b.method)]}
             lo_b = (None, None, None) if a is None else (a.value, a.exact, a.method)
             hi_b = (None, None, None) if b is None else (b.value, b.exact, b.method)
             if b is not None and b.at is not None:
@@ -197,6 +205,13 @@ def robust_interval(params: Params, entry: catalogue.LoopEntry,
                                                                   {k: float(v[1]) for k, v in scal.items()},
                                                                   nominal, k_ref)
             methods.append(gmeth)
+    if not other and scal:
+        nom = er.interval_certificate(entry.char_poly(params), nominal, f"stability.{entry.check_id}")
+        if nom is not None:
+            cert = {"kind": "robust_interval", "check": f"robust_stability.{entry.check_id}", "nominal": nom}
+    if cert is not None:
+        cert["scaling"] = [{"key": k, "value": repr(float(params.get_path(k))),
+                            "rel": repr(float(params.get_path(dict(entry.uncertain)[k])))} for k in scal]
     if scal:
         # c = D + (K k) N0: the stable set in K at plant gain k is the nominal set times k_nom / k
         s_hi = min(_dec(params.get_path(k)) / v[1] for k, v in scal.items())
@@ -208,6 +223,8 @@ def robust_interval(params: Params, entry: catalogue.LoopEntry,
         low = _scale_text(lo_b[0], lo_b[1], lo_b[2], low_s) if lo_b[0] is not None else (None, None)
         hi_b = (up[0], up[1], hi_b[2])
         lo_b = (low[0], low[1], lo_b[2])
+        if cert is not None:
+            cert.update(scale_upper=str(s_hi), scale_lower=str(low_s))
         worst_hi.update({k: float(v[1]) for k, v in scal.items()})
         worst_lo.update({k: float(v[0]) for k, v in scal.items()})
         methods.insert(0, "gain scaling " + ", ".join(scal) + ": vertex, exact (the parameter multiplies K: the "
@@ -220,9 +237,21 @@ def robust_interval(params: Params, entry: catalogue.LoopEntry,
     points = [worst_hi, lo_vertex, hi_vertex] + ([{**hi_vertex, k: float(v[0])} for k, v in other.items()] +
                                                   [{**hi_vertex, k: float(v[1])} for k, v in other.items()])
     gm, pm, pm_at = _margins_at(params, entry, points, upper, k0)
-    return RobustInterval(entry.gain_key, lower, upper, lower_exact, upper_exact,
-                          {k: float(v) for k, v in sorted(worst_hi.items())}, "; ".join(methods), bx, empty,
-                          gm, pm, pm_at, certified)
+    rob = RobustInterval(entry.gain_key, lower, upper, lower_exact, upper_exact,
+                         {k: float(v) for k, v in sorted(worst_hi.items())}, "; ".join(methods), bx, empty,
+                         gm, pm, pm_at, certified)
+    if cert is not None and certified and not empty:
+        cert.update(gain=repr(k0), contains=bool(rob.contains(k0)))
+        rob = dataclasses.replace(rob, certificate=cert)
+    return rob
+
+
+def _family_dict(f: _Family) -> dict:
+    """A family as the checker reads it (certcheck's robust_interval)."""
+    return {"kind": f.kind, "a0": [sp.sstr(c) for c in f.a0], "a1": [sp.sstr(c) for c in f.a1],
+            "a2": [sp.sstr(c) for c in f.a2], "kc": None if f.kc is None else sp.sstr(f.kc),
+            "u_lo": sp.sstr(f.u_ends[0]), "u_hi": sp.sstr(f.u_ends[1]),
+            "range": [str(f.ends[0]), str(f.ends[1])]}
 
 
 def _grid_minimum(params, entry, key, lo, hi, hi_vertex, nominal, k_ref):
@@ -734,7 +763,7 @@ def certified_robust(params: Params, entry: catalogue.LoopEntry, key: str, lo: F
         with flint.ctx.workprec(prec):
             try:
                 a, b, _gis, empty = _attempt_curve(params, fams, plants, kq, i == len(er.PRECISIONS) - 1)
-                return a, b, empty
+                return a, b, empty, fams
             except er._Undecided:
                 if i == len(er.PRECISIONS) - 1:
                     raise NotCertified("undecided at the last working precision") from None
