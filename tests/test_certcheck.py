@@ -141,3 +141,23 @@ def test_expression_grammar_refuses_code():
         certcheck.parse("__import__('os')")
     with pytest.raises(certcheck.CertificateError):
         certcheck.parse("2**10000")
+
+
+def test_results_carry_what_the_checker_accepts_and_signoff_reads_it(shipped_results):
+    """results["certification"] is the checker's verdict on the document's certificates; the
+    sign-off's proved list follows it: a loop whose certificate is not accepted moves to the
+    numerical list."""
+    cert = shipped_results["certification"]
+    assert cert["fails"] == [] and "stability.current" in cert["holds"]
+    assert {"circle_criterion.velocity", "circle_criterion.velocity.with_delay"} <= set(cert["holds"])
+    from windrower_verify.report import signoff
+    proved, numeric = signoff._proved(shipped_results)
+    assert any(i["what"].startswith("current: stable") for i in proved)
+    assert any("circle criterion" in i["what"] for i in proved)
+    doc = copy.deepcopy(shipped_results)
+    doc["certification"]["holds"] = [c for c in cert["holds"] if c not in ("stability.current",
+                                                                            "circle_criterion.velocity")]
+    proved, numeric = signoff._proved(doc)
+    assert not any(i["what"].startswith("current: stable") for i in proved)
+    assert any(i["what"].startswith("current: stable") for i in numeric)
+    assert not any("(delay none)" in i["what"] for i in proved)

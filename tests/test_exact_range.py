@@ -426,3 +426,28 @@ def test_filter_integrator_and_zero_numerator_are_empty(params):
             assert "a root on |z| = 1 at every gain" in gi.note
         else:
             check_against_scan(p, "current.with_filter", gi)
+
+
+def test_certified_margins_match_python_control(params):
+    """Issue 22: gain margin = certified upper bound / K, phase margin at the crossovers isolated
+    as roots of K^2|N|^2 - |D|^2 in cos(wT); python-control's stability_margins (frequency
+    response) agrees within 1e-9 relative on every loop of the shipped design."""
+    from windrower_verify import catalogue
+    from windrower_verify.analysis import poles as pa
+    for e in catalogue.active(params):
+        gi = er.gain_interval(e.params_for(params), e.model_name)
+        m = e.loop_model(params)
+        c = er.certified_margins(e.char_poly(params), gi, float(m.gain))
+        nm = pa.margins(m)
+        assert c["certified"] and c["crossovers"] >= 1, e.name
+        assert c["gain_margin"] == pytest.approx(nm.gain_margin, rel=1e-9), e.name
+        assert c["phase_margin_deg"] == pytest.approx(nm.phase_margin_deg, rel=1e-9), e.name
+        lo, hi = (float(sp.Rational(x)) for x in c["gain_margin_enclosure"])
+        assert lo <= c["gain_margin"] <= hi
+
+
+def test_certified_margins_without_crossover():
+    """|L| < 1 everywhere (K = 0.1 on 1/(z - 0.5) ... |L| <= 0.2): no gain crossover, no phase margin."""
+    gi = er.interval_of([1, -0.5], [1], 0.1)
+    c = er.certified_margins(er.CharPoly("t", "K", er.z - sp.Rational(1, 2), sp.Integer(1)), gi, 0.1)
+    assert c["certified"] and c["crossovers"] == 0 and c["phase_margin_deg"] is None

@@ -37,6 +37,11 @@ the document with a ``"certificate"`` member whose ``kind`` is known is checked:
     scaled key's decimal value and relative uncertainty, checked against ``scale_upper`` /
     ``scale_lower`` (<= 1/(1 + rel), >= 1/(1 - rel)).
 
+``circle_positive`` (the circle criterion's frequency condition for H = K N/D, sector [eps, 1])
+    ``den``, ``num``, ``gain``, ``eps``: R(x) = |D|^2 + K (1 + eps) Re(N conj D) + eps K^2 |N|^2
+    (Chebyshev T in x = cos(theta)) has no real root in [-1, 1] and is positive at 0; for
+    eps = 0 the integrator's exact root D(1) = 0 is divided out first.
+
 A failed or undecidable certificate is reported by its ``check`` and JSON path; nothing is
 repaired.  Changing a number of a certificate so that it stays a valid proof (widening an
 enclosure) is accepted: the checker decides validity, not identity.
@@ -55,7 +60,7 @@ import flint
 import sympy as sp
 from flint import acb, acb_poly, arb, arb_mat, arb_poly, fmpq, fmpq_poly, fmpz_poly
 
-KINDS = ("gain_interval", "lyapunov", "robust_interval")
+KINDS = ("gain_interval", "lyapunov", "robust_interval", "circle_positive")
 PRECISIONS = (128, 256, 512, 1024, 2048, 4096)
 
 
@@ -814,7 +819,70 @@ def _frac(x: arb) -> Fraction:
     return Fraction(m * 2 ** e) if e >= 0 else Fraction(m, 2 ** (-e))
 
 
-_CHECKERS = {"gain_interval": _check_gain_interval, "lyapunov": _check_lyapunov, "robust_interval": _check_robust}
+# --------------------------------------------------------------------------- circle criterion
+
+def _ppoly(p: list, q: list) -> list:
+    """Re(P(z) conj Q(z)) on z = e^{i theta} as a polynomial in x = cos(theta) (Chebyshev T)."""
+    s: dict = {}
+    for j, a in enumerate(p):
+        for k, b in enumerate(q):
+            s[j - k] = s.get(j - k, a * 0) + a * b
+    deg = max(len(p), len(q))
+    out = [p[0] * 0] * (deg + 1)
+    out[0] = s.get(0, p[0] * 0)
+    for m in range(1, deg + 1):
+        c = s.get(m, p[0] * 0) + s.get(-m, p[0] * 0)
+        for i, t in enumerate(fmpz_poly.chebyshev_t(m).coeffs()):
+            if int(t):
+                out[i] = out[i] + int(t) * c
+    return out
+
+
+def _check_circle(cert: dict) -> str:
+    """The discrete circle criterion's frequency condition for H = K N/D and the sector
+    [eps, 1]: R(x) = |D|^2 + K (1 + eps) Re(N conj D) + eps K^2 |N|^2 > 0 on the circle
+    (for eps = 0 with D(1) = 0 exactly: R / (1 - x) > 0 on [-1, 1])."""
+    de, ne = [parse(c) for c in cert["den"]], [parse(c) for c in cert["num"]]
+    k, e = _q(cert["gain"]), _q(cert["eps"])
+    if not (0 <= e < 1):
+        raise CertificateError("eps must be in [0, 1)")
+    divide = e == 0
+    if divide and _exact_at(de, 1) != 0:
+        raise CertificateError("eps = 0 needs D(1) = 0 exactly (the integrator)")
+    for i, prec in enumerate(PRECISIONS):
+        with flint.ctx.workprec(prec):
+            try:
+                d = [_real(_acb(c)) for c in de]
+                n = [_real(_acb(c)) for c in ne]
+                P, DD, NN = _ppoly(n, d), _ppoly(d, d), _ppoly(n, n)
+                L = max(len(P), len(DD), len(NN))
+                pad = lambda c: list(c) + [arb(0)] * (L - len(c))  # noqa: E731
+                K, E = _qb(k), _qb(e)
+                R = [a + K * (1 + E) * b + E * K * K * c for a, b, c in zip(pad(DD), pad(P), pad(NN))]
+                if divide:
+                    q, acc = [], arb(0)
+                    for c in reversed(R):
+                        acc = acc + c
+                        q.append(acc)
+                    if not q.pop().contains(0):
+                        raise CertificateError("R(1) is not 0")
+                    R = [-c for c in reversed(q)]
+                if _ball_roots(list(R)):
+                    raise CertificateError("R has a real root in [-1, 1]: the frequency condition is not proved")
+                v0 = arb_poly(R)(arb(0))
+                if v0 < 0:
+                    raise CertificateError("R < 0 on [-1, 1]: the frequency condition fails")
+                if not v0 > 0:
+                    raise _Undecided
+                return f"R (degree {len(R) - 1}) > 0 on [-1, 1]: no real root there, positive at x = 0"
+            except _Undecided:
+                if i == len(PRECISIONS) - 1:
+                    raise CertificateError("undecided at 4096 bits") from None
+    raise CertificateError("unreachable")
+
+
+_CHECKERS = {"gain_interval": _check_gain_interval, "lyapunov": _check_lyapunov, "robust_interval": _check_robust,
+             "circle_positive": _check_circle}
 
 
 # --------------------------------------------------------------------------- the document

@@ -209,7 +209,21 @@ def build_results(params: Params, *, progress: Callable[[str], None] | None = No
         doc["claims"] = []
     doc["checks"] = []
     # plain JSON-ready data from here on (the analyses' records serialised, numbers as written)
-    return _clean(doc)
+    doc = _clean(doc)
+    doc["certification"] = certification(doc)
+    return doc
+
+
+def certification(doc: Mapping) -> dict:
+    """What the independent checker (:mod:`windrower_verify.certcheck`, ``windrower-verify
+    certify``) accepts of the document's certificates: ``holds`` (check ids), ``fails``
+    (check, JSON path, reason).  The sign-off's "proved" list is read from ``holds``."""
+    from . import certcheck
+    verdicts = certcheck.check_document(doc)
+    return {"checker": "windrower_verify.certcheck",
+            "holds": sorted({v.check for v in verdicts if v.ok}),
+            "fails": [{"check": v.check, "path": v.path, "kind": v.kind, "detail": v.detail}
+                      for v in verdicts if not v.ok]}
 
 
 def attach_falsification(params: Params, results: Mapping, path: str | Path) -> dict:

@@ -52,6 +52,7 @@ class LoopResult:
     contents: str = ""
     robust: Any = None                 # analysis.robust.RobustInterval, when computed
     certificate: Any = None            # the stability interval's certificate (certcheck), when proved
+    margins_certified: Any = None      # exact_range.certified_margins (gain margin from the interval, PM by isolation)
     variants: Mapping[str, "LoopResult"] = field(default_factory=dict)
     regions: Mapping[str, "LoopResult"] = field(default_factory=dict)
     worst_region: str | None = None
@@ -101,6 +102,8 @@ class LoopResult:
         if self.certificate is not None:
             out["certificate"] = dict(self.certificate, gain=repr(float(self.gain)),
                                       contains=bool(self.gain_in_interval))
+        if self.margins_certified is not None:
+            out["margins_certified"] = dict(self.margins_certified)
         if self.regions:
             out["regions"] = {k: v.to_dict() for k, v in self.regions.items()}
             out["worst_region"] = self.worst_region
@@ -129,7 +132,8 @@ def analyze_loop(params: Params, entry: catalogue.LoopEntry, *, robust: bool | N
         dominant_pole=a.dominant, damping_ratio=a.damping_ratio, natural_frequency=a.natural_frequency,
         settling_time_5pct=a.settling_time_5pct, step=a.step if a.stable else None, margins=a.margins,
         stable=a.stable, model=entry.model, contents=entry.contents, robust=rob,
-        certificate=exact_range.interval_certificate(entry.char_poly(params), gi, f"stability.{entry.check_id}"))
+        certificate=exact_range.interval_certificate(entry.char_poly(params), gi, f"stability.{entry.check_id}"),
+        margins_certified=exact_range.certified_margins(entry.char_poly(params), gi, float(model.gain)))
 
 
 def worst_region(branch: int, regions: Mapping[str, LoopResult]) -> LoopResult:

@@ -127,6 +127,9 @@ def certify_frequency_condition(params: Params, delay: str, eps: float | Fractio
                         out.update(method="the frequency condition fails (R1 < 0 on [-1, 1])")
                         return out
                     raise er._Undecided
+                out["certificate"] = {"kind": "circle_positive", "check": f"circle_criterion.{name}",
+                                      "den": [sp.sstr(c) for c in d_ex], "num": [sp.sstr(c) for c in n_ex],
+                                      "gain": str(kq), "eps": str(e)}
                 out.update(certified=True, degree=len(R1) - 1, precision_bits=prec,
                            method=f"certified: R1(x) (degree {len(R1) - 1}) has no real root in [-1, 1] (root "
                                   f"isolation in ball arithmetic, python-flint) and R1(0) > 0")
@@ -180,6 +183,7 @@ def circle_criterion(params: Params, delay: str = "none") -> dict:
                eps_loop_spectral_radius=rho_e, frequency_condition=freq_ok,
                checked_numerically=bool(eps_ok and freq_ok and lin_ok),
                certified=bool(cert["certified"] and lin_cert and eps_cert),
+               **({"certificate": cert["certificate"]} if cert["certified"] and lin_cert and eps_cert else {}),
                certificate_method=(cert["method"] + ("; the loop at the configured gain" +
                                    ("" if every_eps else " and at eps times it") +
                                    " inside the exact stable interval" if lin_cert and eps_cert else

@@ -9,7 +9,9 @@ The lists:
 
 * **proved**: a statement with an exact or certified argument (exact rational or
   closed-form bounds, certified enclosures, a Lyapunov certificate checked in rational
-  arithmetic, region arguments), each with its method;
+  arithmetic, region arguments), each with its method; a loop interval, robust interval,
+  switching certificate or circle criterion counts only when the independent checker
+  (``results["certification"]["holds"]``, :mod:`windrower_verify.certcheck`) accepted it;
 * **checked numerically or by simulation**: evidence that is not a proof (robust bounds
   located on a grid, margins from frequency responses, runs of the reference
   implementation, the Monte-Carlo campaign, the falsification search), with the runs;
@@ -148,6 +150,13 @@ def _attention(results: Mapping) -> list[dict]:
 
 def _proved(results: Mapping) -> tuple[list[dict], list[dict]]:
     proved, numeric = [], []
+    cert = results.get("certification")
+    holds = set(cert.get("holds") or []) if isinstance(cert, Mapping) else None
+
+    def accepted(check_id: str) -> bool:
+        """Proved means the independent checker accepted the certificate (documents without a
+        certification section: the analyses' own methods, as before)."""
+        return holds is None or check_id in holds
     for e in catalogue.entries():
         if not e.gated:
             continue
@@ -157,7 +166,11 @@ def _proved(results: Mapping) -> tuple[list[dict], list[dict]]:
         sym = _symbol(L.get("gain_key"))
         methods = [m for m in L.get("gain_interval_methods") or [] if m]
         href = "#" + anchor("check", f"stability.{e.check_id}")
-        if methods and all(m in _EXACT for m in methods):
+        if methods and all(m in _EXACT for m in methods) and not accepted(f"stability.{e.check_id}"):
+            numeric.append({"what": f"{e.label}: stable for {_interval(L.get('gain_interval'), sym)} (its certificate "
+                                    "was not accepted by the checker)", "how": "bounds " + " / ".join(methods),
+                            "href": href})
+        elif methods and all(m in _EXACT for m in methods):
             proved.append({"what": f"{e.label}: stable for {_interval(L.get('gain_interval'), sym)}, the design "
                                    f"{sym} = {_num(L.get('gain'))} {'inside' if L.get('gain_in_interval') else 'OUTSIDE'}",
                            "how": "bounds " + " / ".join(methods) + f" ({e.model} model, {e.section})", "href": href})
@@ -169,7 +182,8 @@ def _proved(results: Mapping) -> tuple[list[dict], list[dict]]:
                                 if isinstance(v, (list, tuple)) and len(v) == 2))
             item = {"what": text if rob.get("box") else f"{e.label}: {rob.get('method', '')}",
                     "how": rob.get("method", ""), "href": "#" + anchor("check", f"robust_stability.{e.check_id}")}
-            (numeric if "numerical" in str(rob.get("method", "")) else proved).append(item)
+            ok = "numerical" not in str(rob.get("method", "")) and accepted(f"robust_stability.{e.check_id}")
+            (proved if ok else numeric).append(item)
     for name, r in sorted((results.get("regions") or {}).items()):
         if isinstance(r, Mapping) and r.get("verdict"):
             arg = str(r.get("argument", ""))
@@ -180,7 +194,7 @@ def _proved(results: Mapping) -> tuple[list[dict], list[dict]]:
         ex = lmi.get("exact_check") or {}
         items = [i for i in ex.get("items") or [] if isinstance(i, Mapping)]
         pivots = [i.get("min_pivot") for i in items if isinstance(i.get("min_pivot"), (int, float))]
-        if lmi.get("certificate_verified"):
+        if lmi.get("certificate_verified") and accepted("switched.certificate"):
             proved.append({"what": "switching among the cylinder branches and regions: a common quadratic Lyapunov "
                                    f"function for all {len(lmi.get('modes') or [])} modes (stable under arbitrary "
                                    "switching, bank realisation)",
@@ -192,10 +206,15 @@ def _proved(results: Mapping) -> tuple[list[dict], list[dict]]:
                             "how": str(lmi.get("status", "")), "href": "#certificate"})
     sat = ((results.get("loops") or {}).get("velocity") or {}).get("saturation")
     if isinstance(sat, Mapping):
-        for s in sat.get("proved") or []:
-            proved.append({"what": f"velocity loop with actuator saturation: {s}",
-                           "how": "circle criterion certified (positivity on the circle by root isolation)",
-                           "href": "#saturation"})
+        circ = sat.get("circle") or {}
+        for d, c in (circ.items() if isinstance(circ, Mapping) else ()):
+            if not isinstance(c, Mapping) or not c.get("certified"):
+                continue
+            cid = (c.get("certificate") or {}).get("check", "")
+            item = {"what": f"velocity loop with actuator saturation (delay {d}): absolute stability by the circle "
+                            f"criterion, sector [{_num((c.get('sector') or [None])[0])}, 1]",
+                    "how": str(c.get("certificate_method", "")), "href": "#saturation"}
+            (proved if accepted(cid) else numeric).append(item)
         for s in sat.get("checked_numerically") or []:
             numeric.append({"what": f"velocity loop: {s}", "how": "frequency response on a grid",
                             "href": "#saturation"})
