@@ -34,7 +34,7 @@ def doc(shipped_results):
 def test_shipped_document_certificates_all_hold(doc, tmp_path, capsys):
     verdicts = certcheck.check_document(doc)
     kinds = {v.kind for v in verdicts}
-    assert kinds == {"gain_interval", "lyapunov", "robust_interval"}
+    assert kinds == {"gain_interval", "lyapunov", "robust_interval", "circle_positive"}
     assert all(v.ok for v in verdicts), [v for v in verdicts if not v.ok]
     checks = {v.check for v in verdicts}
     for e in catalogue.entries(gated=True):
