@@ -210,7 +210,8 @@ def build_results(params: Params, *, progress: Callable[[str], None] | None = No
     doc["checks"] = []
     # plain JSON-ready data from here on (the analyses' records serialised, numbers as written)
     doc = _clean(doc)
-    doc["certification"] = certification(doc)
+    if scope == "full":   # what the report's sign-off reads (the gate and sensitivity do not)
+        doc["certification"] = certification(doc)
     return doc
 
 

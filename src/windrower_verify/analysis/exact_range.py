@@ -67,7 +67,19 @@ and ``contains(gain)`` is False.
 
 Numerical caveats: a certified bound is an enclosure, not a number; two boundaries
 closer than the 4096-bit resolution are merged (noted in ``note``).  Python floats in
-the inputs are read as the decimal they print (``repr``), as the configuration does.
+the inputs are read as the decimal they print (``repr``), as the configuration does;
+the delay's fraction of a sample is the exact rational of the two decimals
+(:func:`~windrower_verify.models.plants.delay_split`), never snapped.
+
+The ZOH of the filtered current loop uses residues when G(s)'s poles are simple and
+non-zero, and arb's certified matrix exponential of the controllable canonical form
+otherwise (repeated poles, a filter pole equal to the solenoid pole, a filter
+integrator); a zero filter numerator is an exactly zero N.
+
+Certificates and margins: :func:`interval_certificate` writes what
+:mod:`windrower_verify.certcheck` re-verifies from the document alone;
+:func:`certified_margins` gives the gain margin from the certified bound and the phase
+margin at crossovers isolated in ball arithmetic.
 """
 
 from __future__ import annotations
