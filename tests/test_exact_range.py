@@ -451,3 +451,17 @@ def test_certified_margins_without_crossover():
     gi = er.interval_of([1, -0.5], [1], 0.1)
     c = er.certified_margins(er.CharPoly("t", "K", er.z - sp.Rational(1, 2), sp.Integer(1)), gi, 0.1)
     assert c["certified"] and c["crossovers"] == 0 and c["phase_margin_deg"] is None
+
+
+def test_long_fractional_delay_balls_are_tight(params):
+    """Issue 22: a decided but wide enclosure (cancellation at 26.6 samples gave 2e-9 relative)
+    is recomputed at a higher precision: every certified bound within 1e-24 relative."""
+    import flint
+    from flint import arb
+    p = params.with_overrides({"velocity.delay": 1.33, "velocity.delay_rel_uncertainty": 0.0})
+    gi = er.gain_interval(p, "velocity.with_delay")
+    with flint.ctx.workprec(256):
+        mid, rad = gi.upper_exact.strip("[]").split("+/-")
+        b = arb(mid.strip(), rad.strip())
+        assert b.rad() < 1e-24 * abs(b.mid())
+    check_against_scan(p, "velocity.with_delay", gi)

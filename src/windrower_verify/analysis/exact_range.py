@@ -106,6 +106,10 @@ CLOSED_FORM_MAX_OPS = 40
 ALGEBRAIC_MAX_DEGREE = 24
 #: Working precisions (bits) of the certified path.
 PRECISIONS = (128, 256, 512, 1024, 2048, 4096)
+#: A decided result with an enclosure wider than this (relative) is recomputed at the next
+#: precision, up to TIGHT_MAX_BITS (the printed balls carry 30 digits).
+TIGHT_REL = Fraction(1, 10 ** 24)
+TIGHT_MAX_BITS = 1024
 
 METHODS = ("exact-rational", "exact-algebraic", "exact-closed-form", "certified-interval")
 
@@ -1168,6 +1172,15 @@ def _separate(cands: list[_Cand], final: bool, notes: list) -> list[_Cand]:
     return out
 
 
+def _loose(cands: list) -> bool:
+    """Some certified enclosure wider than TIGHT_REL relative."""
+    for c in cands:
+        if c.method == "certified-interval" and c.hi != c.lo:
+            if (c.hi - c.lo) > TIGHT_REL * max(abs(c.lo), abs(c.hi), Fraction(1, 10 ** 30)):
+                return True
+    return False
+
+
 def _stable_at(prob: _Problem, k: Fraction):
     if prob.rational:
         d, n = prob.fracs()
@@ -1219,11 +1232,18 @@ def _solve(dfac: list, nfac: list, k0: float, budget_s: float, name: str, gain_k
     for i, p in enumerate(PRECISIONS):
         with flint.ctx.workprec(p):
             try:
-                res = _attempt(prob, i == len(PRECISIONS) - 1)
-                break
+                got = _attempt(prob, i == len(PRECISIONS) - 1)
             except _Undecided:
+                if res is not None:
+                    break          # the decided result of the lower precision stands
                 if i == len(PRECISIONS) - 1:
                     raise
+                continue
+        res = got
+        # a decided result whose enclosures are still wide (cancellation at a long delay) is
+        # recomputed at the next precision, up to TIGHT_MAX_BITS
+        if not _loose(got[0]) or p >= TIGHT_MAX_BITS or prob.over_budget():
+            break
     cands, verdicts, always = res
     bounds = tuple(Boundary(c.value, c.kind, c.method, c.exact) for c in cands)
     stable = [(a, b) for a, b, st in verdicts if st]
