@@ -274,6 +274,12 @@ def test_random_full_precision_configurations(params, name):
         assert not gi.budget_exceeded
         assert all(b.method in er.METHODS for b in gi.boundaries)
         check_against_scan(p, name, gi)
+        # the independent checker (certcheck, no code shared with this module) accepts its certificate
+        from windrower_verify import catalogue, certcheck
+        cert = er.interval_certificate(catalogue.get(name).char_poly(p), gi, f"stability.{name}")
+        if cert is not None:
+            verdict, = certcheck.check_document({"certificate": cert})
+            assert verdict.ok, (name, verdict.detail)
 
 
 def test_budget_fallback_is_reported(params):

@@ -207,6 +207,9 @@ def test_random_velocity_boxes_against_a_dense_grid(params, seed):
     r = robust.robust_interval(p, catalogue.get("velocity.with_delay"))
     assert r.certified and r.upper is not None, r.method
     _grid_check(p, "velocity.with_delay", "velocity.delay", r, 41)
+    from windrower_verify import certcheck
+    verdict, = certcheck.check_document(r.to_dict())
+    assert verdict.kind == "robust_interval" and verdict.ok, verdict.detail
 
 
 def test_current_pole_is_certified_and_matches_a_dense_grid(params, robust_of):
