@@ -274,6 +274,12 @@ def test_random_full_precision_configurations(params, name):
         assert not gi.budget_exceeded
         assert all(b.method in er.METHODS for b in gi.boundaries)
         check_against_scan(p, name, gi)
+        # the independent checker (certcheck, no code shared with this module) accepts its certificate
+        from windrower_verify import catalogue, certcheck
+        cert = er.interval_certificate(catalogue.get(name).char_poly(p), gi, f"stability.{name}")
+        if cert is not None:
+            verdict, = certcheck.check_document({"certificate": cert})
+            assert verdict.ok, (name, verdict.detail)
 
 
 def test_budget_fallback_is_reported(params):
@@ -361,3 +367,107 @@ def test_textbook_transcendental_coefficients_are_certified():
 def test_configured_gain_unstable_reports_first_interval_above_zero():
     gi = er.interval_of([1, -1, 0], [1], 3.0)
     assert (gi.lower, gi.upper) == (0.0, 1.0) and not gi.contains(3.0) and not gi.empty
+
+
+# --------------------------------------------------------------------------- one reading of numbers
+
+def test_delay_fraction_is_the_configured_decimal(params):
+    """The delay's fraction is the exact decimal (issue 22): 0.1333333333333333 s at 0.05 s is
+    2 + 666666666666666/10^15 samples, and its certified ball holds the bound of the issue's
+    independent high-precision audit, 0.36143908476959776244620970736, read at its printed
+    precision (+/- half a unit of its 29th decimal: the bound is 0.3614390847695977624462097073620...,
+    checked here with mpmath's polyroots at 60 digits when writing the test); the ball's radius is below 1e-25."""
+    from windrower_verify.models.plants import delay_split
+    from fractions import Fraction
+    assert delay_split(0.1333333333333333, 0.05) == (2, Fraction(666666666666666, 10 ** 15))
+    assert delay_split(0.15000000004, 0.05) == (3, Fraction(8, 10 ** 10))
+    assert delay_split(0.15, 0.05) == (3, 0)
+    p = params.with_overrides({"velocity.delay": 0.1333333333333333})
+    gi = er.gain_interval(p, "velocity.with_delay")
+    import flint
+    from flint import arb
+    with flint.ctx.workprec(256):
+        ball = arb(gi.upper_exact.strip("[]").replace("+/-", "+/-"))
+        printed = arb("0.36143908476959776244620970736", arb(10) ** -29 / 2)
+        assert ball.overlaps(printed) and ball.contains(arb("0.361439084769597762446209707362"))
+        assert ball.rad() < 1e-25
+    # a fraction below 1e-9 of a sample is kept, not snapped to 3 whole samples
+    p = params.with_overrides({"velocity.delay": 0.15000000004})
+    cp = er.char_for(p, "velocity.with_delay")
+    assert "3 + 8e-10 samples" in cp.note
+    whole = er.gain_interval(params, "velocity.with_delay").upper
+    up = er.gain_interval(p, "velocity.with_delay").upper
+    assert up != whole and abs(up - whole) < 1e-9   # the issue's 4.4e-10 difference
+
+
+@pytest.mark.parametrize("over, upper", [
+    # issue 22's expected bounds (filters of unit DC gain; tolerance 1e-12 relative)
+    ({"current.filter_den": [1.0, 200.0, 10000.0], "current.filter_num": [10000.0]}, 19.05340127401713),
+    ({"current.filter_den": [1.0, 500.0], "current.filter_num": [500.0]}, 60.04411847596868),
+    # the shipped numerator over the same repeated / shared poles (no published value: the scan decides)
+    ({"current.filter_den": [1.0, 200.0, 10000.0]}, None),
+    ({"current.filter_den": [1.0, 500.0]}, None),
+])
+def test_filter_with_repeated_or_shared_poles(params, over, upper):
+    """A double filter pole and a filter pole equal to the solenoid pole: the ZOH by the
+    certified matrix exponential, cross-checked against python-control's model."""
+    p = params.with_overrides(over)
+    gi = er.gain_interval(p, "current.with_filter")
+    assert not gi.empty and gi.methods[1] == "certified-interval"
+    if upper is not None:
+        assert gi.upper == pytest.approx(upper, rel=1e-12)
+    check_against_scan(p, "current.with_filter", gi)
+
+
+def test_filter_integrator_and_zero_numerator_are_empty(params):
+    """A filter integrator (filter_den = [1, 0]) with the PI's integrator: unstable at every
+    gain; a zero numerator: c(z, K) = D(z), which has the PI's root at z = 1."""
+    for over in ({"current.filter_den": [1.0, 0.0]}, {"current.filter_num": [0.0]}):
+        p = params.with_overrides(over)
+        gi = er.gain_interval(p, "current.with_filter")
+        assert gi.empty and gi.unstable_at_every_gain, over
+        if "current.filter_num" in over:   # no gain path: the PI's z - 1 is a root at every gain
+            den = [float(c) for c in sp.Poly(er.current_char(p, with_filter=True).den, er.z).all_coeffs()]
+            assert min(abs(np.roots(den) - 1)) < 1e-9
+            assert "a root on |z| = 1 at every gain" in gi.note
+        else:
+            check_against_scan(p, "current.with_filter", gi)
+
+
+def test_certified_margins_match_python_control(params):
+    """Issue 22: gain margin = certified upper bound / K, phase margin at the crossovers isolated
+    as roots of K^2|N|^2 - |D|^2 in cos(wT); python-control's stability_margins (frequency
+    response) agrees within 1e-9 relative on every loop of the shipped design."""
+    from windrower_verify import catalogue
+    from windrower_verify.analysis import poles as pa
+    for e in catalogue.active(params):
+        gi = er.gain_interval(e.params_for(params), e.model_name)
+        m = e.loop_model(params)
+        c = er.certified_margins(e.char_poly(params), gi, float(m.gain))
+        nm = pa.margins(m)
+        assert c["certified"] and c["crossovers"] >= 1, e.name
+        assert c["gain_margin"] == pytest.approx(nm.gain_margin, rel=1e-9), e.name
+        assert c["phase_margin_deg"] == pytest.approx(nm.phase_margin_deg, rel=1e-9), e.name
+        lo, hi = (float(sp.Rational(x)) for x in c["gain_margin_enclosure"])
+        assert lo <= c["gain_margin"] <= hi
+
+
+def test_certified_margins_without_crossover():
+    """|L| < 1 everywhere (K = 0.1 on 1/(z - 0.5) ... |L| <= 0.2): no gain crossover, no phase margin."""
+    gi = er.interval_of([1, -0.5], [1], 0.1)
+    c = er.certified_margins(er.CharPoly("t", "K", er.z - sp.Rational(1, 2), sp.Integer(1)), gi, 0.1)
+    assert c["certified"] and c["crossovers"] == 0 and c["phase_margin_deg"] is None
+
+
+def test_long_fractional_delay_balls_are_tight(params):
+    """Issue 22: a decided but wide enclosure (cancellation at 26.6 samples gave 2e-9 relative)
+    is recomputed at a higher precision: every certified bound within 1e-24 relative."""
+    import flint
+    from flint import arb
+    p = params.with_overrides({"velocity.delay": 1.33, "velocity.delay_rel_uncertainty": 0.0})
+    gi = er.gain_interval(p, "velocity.with_delay")
+    with flint.ctx.workprec(256):
+        mid, rad = gi.upper_exact.strip("[]").split("+/-")
+        b = arb(mid.strip(), rad.strip())
+        assert b.rad() < 1e-24 * abs(b.mid())
+    check_against_scan(p, "velocity.with_delay", gi)

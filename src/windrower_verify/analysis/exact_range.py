@@ -67,21 +67,34 @@ and ``contains(gain)`` is False.
 
 Numerical caveats: a certified bound is an enclosure, not a number; two boundaries
 closer than the 4096-bit resolution are merged (noted in ``note``).  Python floats in
-the inputs are read as the decimal they print (``repr``), as the configuration does.
+the inputs are read as the decimal they print (``repr``), as the configuration does;
+the delay's fraction of a sample is the exact rational of the two decimals
+(:func:`~windrower_verify.models.plants.delay_split`), never snapped.
+
+The ZOH of the filtered current loop uses residues when G(s)'s poles are simple and
+non-zero, and arb's certified matrix exponential of the controllable canonical form
+otherwise (repeated poles, a filter pole equal to the solenoid pole, a filter
+integrator); a zero filter numerator is an exactly zero N.
+
+Certificates and margins: :func:`interval_certificate` writes what
+:mod:`windrower_verify.certcheck` re-verifies from the document alone;
+:func:`certified_margins` gives the gain margin from the certified bound and the phase
+margin at crossovers isolated in ball arithmetic.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from fractions import Fraction
 
 import flint
 import sympy as sp
-from flint import acb, acb_poly, arb, arb_poly, fmpq, fmpq_mat, fmpq_poly, fmpz_poly
+from flint import acb, acb_poly, arb, arb_mat, arb_poly, fmpq, fmpq_mat, fmpq_poly, fmpz_poly
 
 from ..config import Params
-from ..models.plants import delay_samples
+from ..models.plants import delay_split
 
 z, w, K = sp.symbols("z w K")
 
@@ -93,6 +106,10 @@ CLOSED_FORM_MAX_OPS = 40
 ALGEBRAIC_MAX_DEGREE = 24
 #: Working precisions (bits) of the certified path.
 PRECISIONS = (128, 256, 512, 1024, 2048, 4096)
+#: A decided result with an enclosure wider than this (relative) is recomputed at the next
+#: precision, up to TIGHT_MAX_BITS (the printed balls carry 30 digits).
+TIGHT_REL = Fraction(1, 10 ** 24)
+TIGHT_MAX_BITS = 1024
 
 METHODS = ("exact-rational", "exact-algebraic", "exact-closed-form", "certified-interval")
 
@@ -230,19 +247,22 @@ def zoh_rational(num_s: list, den_s: list, T: sp.Expr) -> tuple[sp.Expr, sp.Expr
 
 # --------------------------------------------------------------------------- loops
 
-def current_char(params: Params, *, with_filter: bool = False) -> CharPoly:
+def current_char(params: Params, *, with_filter: bool = False, solenoid_pole=None) -> CharPoly:
+    """``solenoid_pole``: an exact rational to use instead of the configured decimal (the
+    robust analysis's box ends, products of two decimals kept exact)."""
     c = params.current
     T = R(c.sample_time)
-    pnum, pden = zoh_first_order(R(c.plant_gain), 1 / R(c.solenoid_pole), T)
+    pole = R(c.solenoid_pole) if solenoid_pole is None else sp.Rational(solenoid_pole)
+    pnum, pden = zoh_first_order(R(c.plant_gain), 1 / pole, T)
     cnum, cden = z - R(c.zero), z - 1
     if not with_filter:
         return CharPoly("current", "current.kpi", sp.expand(cden * pden), sp.expand(cnum * pnum),
                         "(z - 1)(z - a) + Kpi g (z - zero), a = exp(-500 T), g = Kc (1 - a)")
     # the filter acts on the continuous coil current: the loop plant is ZOH(Gs Gf)
     s = sp.Symbol("s")
-    num_s = sp.Poly(sp.expand(R(c.plant_gain) * R(c.solenoid_pole) * sum(
+    num_s = sp.Poly(sp.expand(R(c.plant_gain) * pole * sum(
         R(x) * s ** i for i, x in enumerate(reversed(c.filter_num)))), s)
-    den_s = sp.Poly(sp.expand((s + R(c.solenoid_pole)) * sum(
+    den_s = sp.Poly(sp.expand((s + pole) * sum(
         R(x) * s ** i for i, x in enumerate(reversed(c.filter_den)))), s)
     recipe = ("zoh", tuple(num_s.all_coeffs()), tuple(den_s.all_coeffs()), T, R(c.zero))
     with flint.ctx.workprec(256):
@@ -257,8 +277,9 @@ def current_char(params: Params, *, with_filter: bool = False) -> CharPoly:
 
 def _zoh_balls(num_s: tuple, den_s: tuple, T: sp.Rational) -> tuple[list, list]:
     """Certified ball coefficients (ascending, at flint.ctx.prec) of the exact ZOH
-    G(z) = fnum/fden of a strictly proper G(s) = num_s/den_s (descending rationals) with
-    simple non-zero poles: fden = prod (z - e^{p T}),
+    G(z) = fnum/fden of a strictly proper G(s) = num_s/den_s (descending rationals).
+    Repeated poles, equal poles and poles at 0 go to :func:`_zoh_balls_state`; simple
+    non-zero poles by residues: fden = prod (z - e^{p T}),
     fnum = r0 fden + sum_j r_j (z - 1) prod_{i != j} (z - e^{p_i T}), whose z^m term
     (r0 + sum r_j, the residue sum of G(s)/s) is exactly 0 and dropped."""
     fq = lambda cs: fmpq_poly([fmpq(int(sp.Rational(x).p), int(sp.Rational(x).q)) for x in reversed(cs)])  # noqa: E731
@@ -268,7 +289,7 @@ def _zoh_balls(num_s: tuple, den_s: tuple, T: sp.Rational) -> tuple[list, list]:
     Dz = fmpz_poly([int(x) for x in (Ds * Ds.denom()).coeffs()])
     roots = Dz.complex_roots()
     if any(m > 1 for _, m in roots) or Ds.coeffs()[0] == 0:
-        raise ValueError("the ZOH needs simple non-zero poles")
+        return _zoh_balls_state(Ns, Ds, T)
     sD = Ds * fmpq_poly([0, 1])
     dsD = sD.derivative()
     ap = lambda p: acb_poly([acb(c) for c in p.coeffs()])  # noqa: E731
@@ -295,10 +316,46 @@ def _zoh_balls(num_s: tuple, den_s: tuple, T: sp.Rational) -> tuple[list, list]:
     return dc, nc
 
 
+def _zoh_balls_state(Ns: fmpq_poly, Ds: fmpq_poly, T: sp.Rational) -> tuple[list, list]:
+    """The exact ZOH of any strictly proper G(s) = Ns/Ds, poles repeated, equal or at 0
+    included, as certified balls (ascending, at flint.ctx.prec): the controllable
+    canonical form (A, B, C) exactly in rationals, ``exp([[A, B], [0, 0]] T) =
+    [[Phi, Gamma], [0, 1]]`` by arb's certified matrix exponential, then
+    fden = det(zI - Phi) and, by the matrix determinant lemma,
+    fnum = C adj(zI - Phi) Gamma = det(zI - Phi + Gamma C) - det(zI - Phi)
+    (its z^m term is exactly 0 and dropped)."""
+    lead = Ds.coeffs()[-1]
+    Dm, Nm = Ds / lead, Ns / lead
+    m = Dm.degree()
+    dc, nc = Dm.coeffs(), Nm.coeffs()
+    Tq = fmpq(int(T.p), int(T.q))
+    M = arb_mat(m + 1, m + 1)
+    for i in range(m - 1):
+        M[i, i + 1] = arb(Tq)
+    for j in range(m):
+        M[m - 1, j] = arb(-dc[j] * Tq)
+    M[m - 1, m] = arb(Tq)
+    E = M.exp()
+    Phi = arb_mat(m, m)
+    PhiGC = arb_mat(m, m)
+    C = [nc[j] if j < len(nc) else fmpq(0) for j in range(m)]
+    for i in range(m):
+        for j in range(m):
+            Phi[i, j] = E[i, j]
+            PhiGC[i, j] = E[i, j] - E[i, m] * arb(C[j])
+    den = Phi.charpoly().coeffs()
+    num = (PhiGC.charpoly() - Phi.charpoly()).coeffs()
+    num = (num + [arb(0)] * m)[:m]
+    return den, num
+
+
 def _recipe_factors(recipe: tuple) -> tuple[list, list]:
     kind, num_s, den_s, T, zero = recipe
     m = len(den_s) - 1
     dfac = [_SymFactor([-1, 1]), _BallFactor(lambda: _zoh_balls(num_s, den_s, T)[0], m)]
+    if all(sp.Rational(x) == 0 for x in num_s):
+        # a zero numerator (filter_num = [0]): no path from the gain, c(z, K) = D(z) exactly
+        return dfac, [_SymFactor([0])]
     nfac = [_SymFactor([-zero, 1]), _BallFactor(lambda: _zoh_balls(num_s, den_s, T)[1], m - 1)]
     return dfac, nfac
 
@@ -313,7 +370,9 @@ def cylinder_char(params: Params, branch: int, side: str) -> CharPoly:
                     "(z - 1)(z - pole) + Kcp K T (z - zero)")
 
 
-def velocity_char(params: Params, *, delay: str = "none") -> CharPoly:
+def velocity_char(params: Params, *, delay: str = "none", delay_value=None) -> CharPoly:
+    """``delay_value``: an exact rational delay (s) instead of the configured decimal (the
+    robust analysis's box ends and cusps)."""
     v = params.velocity
     T = R(v.sample_time)
     gnum, gden = zoh_first_order(R(v.plant_gain), R(v.time_constant), T)
@@ -325,22 +384,58 @@ def velocity_char(params: Params, *, delay: str = "none") -> CharPoly:
     if delay == "none":
         return CharPoly("velocity", "velocity.kp", sp.expand(cden * gden), sp.expand(cnum * gnum),
                         "z (z - 1)(z - a) + Kp b [((1 + ki) z + ki - 1) z + kd (z - 1)^2]")
-    d, frac = delay_samples(float(v.delay), float(v.sample_time))
+    if delay_value is None:
+        d, fr = delay_split(v.delay, v.sample_time)
+    else:
+        ratio = Fraction(str(sp.Rational(delay_value))) / Fraction(repr(float(v.sample_time)))
+        d = math.floor(ratio)
+        d, fr = int(d), ratio - d
     if delay == "samples":
-        d, frac = int(round(float(v.delay) / float(v.sample_time))), 0.0
-    if frac == 0.0:
+        d, fr = int(round(d + fr)), Fraction(0)  # half to even, as the model's round()
+    if fr == 0:
         return CharPoly("velocity.with_delay", "velocity.kp", sp.expand(cden * gden * z ** d),
                         sp.expand(cnum * gnum), f"delay = {d} whole samples")
     # modified z-transform of K e^{-theta s}/(tau s + 1), theta = d T + f T (0 < f < 1):
     # G(z) = K z^-d [ (1 - e^{-(1-f)T/tau}) z + (e^{-(1-f)T/tau} - e^{-T/tau}) ] / (z (z - a))
+    # f is the configured decimal's exact fraction (delay_split), no float ratio
     tau = R(v.time_constant)
-    fr = sp.Rational(repr(frac)).limit_denominator(10 ** 9)
+    fr = sp.Rational(fr.numerator, fr.denominator)
     a = sp.exp(-T / tau)
     e1 = sp.exp(-(1 - fr) * T / tau)
     gnum = R(v.plant_gain) * ((1 - e1) * z + (e1 - a))
     gden = z ** (d + 1) * (z - a)
     return CharPoly("velocity.with_delay", "velocity.kp", sp.expand(cden * gden), sp.expand(cnum * gnum),
                     f"delay = {d} + {float(fr):.6g} samples (modified z-transform)")
+
+
+def velocity_delay_family(params: Params, d: int) -> tuple[tuple, tuple, tuple]:
+    """(A0, A1, A2), ascending exact coefficients, of the velocity loop with a delay of
+    ``d`` whole samples and a fraction f in [0, 1]: ``c(z) = A0 + K A1 + (K e1) A2`` with
+    ``e1 = exp(-(1 - f) T / tau)`` (the modified z-transform of :func:`velocity_char`)."""
+    v = params.velocity
+    T = R(v.sample_time)
+    tau = R(v.time_constant)
+    a = sp.exp(-T / tau)
+    ki = T / (2 * R(v.tau_i))
+    kd = R(v.tau_d) / T
+    cnum = ((1 + ki) * z + (ki - 1)) * z + kd * (z - 1) ** 2
+    cden = z * (z - 1)
+    g = R(v.plant_gain)
+    return (_coeffs_asc(cden * z ** (d + 1) * (z - a)), _coeffs_asc(cnum * g * (z - a)),
+            _coeffs_asc(-cnum * g * (z - 1)))
+
+
+def delay_atom(params: Params, fraction) -> sp.Expr:
+    """e1 = exp(-(1 - f) T / tau) at an exact fraction f of a sample."""
+    v = params.velocity
+    return sp.exp(-(1 - sp.Rational(fraction)) * R(v.sample_time) / R(v.time_constant))
+
+
+def current_pole_family(params: Params) -> tuple[tuple, tuple, tuple]:
+    """(A0, A1, A2) of the current loop (no filter): ``c(z) = A0 + a A1 + g A2`` with
+    ``a = exp(-p T)`` and ``g = Kpi Kc (1 - a)``."""
+    c = params.current
+    return (_coeffs_asc((z - 1) * z), _coeffs_asc(-(z - 1)), _coeffs_asc(z - R(c.zero)))
 
 
 def char_for(params: Params, name: str) -> CharPoly:
@@ -1077,6 +1172,15 @@ def _separate(cands: list[_Cand], final: bool, notes: list) -> list[_Cand]:
     return out
 
 
+def _loose(cands: list) -> bool:
+    """Some certified enclosure wider than TIGHT_REL relative."""
+    for c in cands:
+        if c.method == "certified-interval" and c.hi != c.lo:
+            if (c.hi - c.lo) > TIGHT_REL * max(abs(c.lo), abs(c.hi), Fraction(1, 10 ** 30)):
+                return True
+    return False
+
+
 def _stable_at(prob: _Problem, k: Fraction):
     if prob.rational:
         d, n = prob.fracs()
@@ -1128,11 +1232,18 @@ def _solve(dfac: list, nfac: list, k0: float, budget_s: float, name: str, gain_k
     for i, p in enumerate(PRECISIONS):
         with flint.ctx.workprec(p):
             try:
-                res = _attempt(prob, i == len(PRECISIONS) - 1)
-                break
+                got = _attempt(prob, i == len(PRECISIONS) - 1)
             except _Undecided:
+                if res is not None:
+                    break          # the decided result of the lower precision stands
                 if i == len(PRECISIONS) - 1:
                     raise
+                continue
+        res = got
+        # a decided result whose enclosures are still wide (cancellation at a long delay) is
+        # recomputed at the next precision, up to TIGHT_MAX_BITS
+        if not _loose(got[0]) or p >= TIGHT_MAX_BITS or prob.over_budget():
+            break
     cands, verdicts, always = res
     bounds = tuple(Boundary(c.value, c.kind, c.method, c.exact) for c in cands)
     stable = [(a, b) for a, b, st in verdicts if st]
@@ -1252,3 +1363,131 @@ def gain_interval(params: Params, name: str, *, budget_s: float = EXACT_BUDGET_S
     cp = char_for(params, name)
     k0 = float(params.get_path(cp.gain_key))
     return _interval_cached(cp, k0, float(budget_s))
+
+
+# --------------------------------------------------------------------------- certificates
+
+def bound_enclosure(exact: str, method: str) -> tuple[Fraction, Fraction]:
+    """A rational enclosure [lo, hi] of a reported bound, from its exact text."""
+    with flint.ctx.workprec(512):
+        if method == "exact-rational":
+            q = Fraction(exact)
+            return q, q
+        if method == "exact-algebraic":
+            lo, hi = exact.rsplit("[", 1)[1].rstrip("]").split(",")
+            return Fraction(lo.strip()), Fraction(hi.strip())
+        if method == "exact-closed-form":
+            text = _arb_of(sp.sympify(exact)).str(40, radius=True)
+        else:
+            text = exact
+        # the printed ball holds the value (arb's decimal output is an enclosure): short decimals
+        mid, rad = text.strip("[]").split("+/-")
+        m, r = Fraction(mid.strip()), Fraction(rad.strip())
+        return m - r, m + r
+
+
+def interval_certificate(cp: CharPoly, gi: GainInterval, check: str) -> dict | None:
+    """The certificate of a stability interval (see :mod:`windrower_verify.certcheck`): the
+    exact characteristic polynomial (or its ZOH recipe), rational enclosures of the bounds,
+    a rational gain between them and the configured gain; None for an empty stable set."""
+    if gi.empty:
+        return None
+    def enc(exact, method, kind):
+        lo, hi = bound_enclosure(exact, method)
+        if lo == hi and kind not in ("z=1", "z=-1") and not kind.startswith("leading"):
+            # an exact rational where a complex pair meets the circle: the checker works in
+            # balls there, so it gets a (true) enclosure of relative width 2^-200
+            eps = Fraction(1, 10 ** 40) * (1 + abs(lo))
+            lo, hi = lo - eps, hi + eps
+        return lo, hi
+    kinds = gi.boundary_kinds or (None, None)
+    lo = None if gi.lower is None else enc(gi.lower_exact, gi.methods[0], kinds[0] or "")
+    hi = None if gi.upper is None else enc(gi.upper_exact, gi.methods[1], kinds[1] or "")
+    sample = _simple_between(None if lo is None else lo[1], None if hi is None else hi[0])
+    out = {"kind": "gain_interval", "check": check, "gain_key": gi.gain_key,
+           "lower": None if lo is None else [str(lo[0]), str(lo[1])],
+           "upper": None if hi is None else [str(hi[0]), str(hi[1])],
+           "sample": str(sample)}
+    if cp.recipe is not None:
+        _kind, num_s, den_s, T, zero = cp.recipe
+        out["zoh"] = {"num_s": [str(sp.Rational(x)) for x in num_s], "den_s": [str(sp.Rational(x)) for x in den_s],
+                      "T": str(T)}
+        out["pre_den"] = ["-1", "1"]
+        out["pre_num"] = [str(-zero), "1"]
+    else:
+        out["den"] = [sp.sstr(c) for c in _coeffs_asc(cp.den)]
+        out["num"] = [sp.sstr(c) for c in _coeffs_asc(cp.num)]
+    return out
+
+
+# --------------------------------------------------------------------------- certified margins
+
+def certified_margins(cp: CharPoly, gi: GainInterval, k0: float) -> dict:
+    """Gain and phase margins of the loop K N/D at the configured gain, certified.
+
+    * gain margin: ``upper / K`` of the exact interval (a ball from the bound's certified
+      enclosure), when the interval holds K and its lower end is <= 0;
+    * phase margin: the gain crossovers are the real roots in [-1, 1] of
+      ``K^2 |N|^2 - |D|^2`` as a polynomial in x = cos(wT) (Chebyshev T), isolated and
+      tightened in ball arithmetic (python-flint); at each, ``180 + arg L(e^{iwT})`` in
+      degrees as a ball; the smallest is the margin.
+    Returns a JSON-ready dict (floats and ball texts); ``certified`` False with a reason when a
+    step is not decided."""
+    from . import robust as rb
+    out: dict = {"method": "gain margin: exact interval upper / K; phase margin: crossovers as the real roots "
+                           "of K^2|N|^2 - |D|^2 in cos(wT), isolated in ball arithmetic (python-flint)"}
+    kq = Fraction(repr(float(k0)))
+    if gi.contains(k0) and gi.upper is not None and (gi.lower is None or gi.lower <= 0) and kq > 0:
+        lo, hi = bound_enclosure(gi.upper_exact, gi.methods[1])
+        gm_lo, gm_hi = lo / kq, hi / kq
+        out["gain_margin"] = float((gm_lo + gm_hi) / 2)
+        out["gain_margin_enclosure"] = [str(gm_lo), str(gm_hi)]
+    else:
+        out["gain_margin"] = None
+    if cp.recipe is not None:
+        dfac, nfac = _recipe_factors(cp.recipe)
+    else:
+        dfac, nfac = [_SymFactor(_coeffs_asc(cp.den))], [_SymFactor(_coeffs_asc(cp.num))]
+    prob = _Problem(dfac, nfac, EXACT_BUDGET_S)
+    for prec in PRECISIONS[:4]:
+        with flint.ctx.workprec(prec):
+            try:
+                d, n = prob.balls()
+                add, mul, scal = (lambda a, b: a + b), (lambda a, b: a * b), (lambda c, a: c * a)
+                _, _, DD = _circle_polys(d, d, arb(0), add, mul, scal)
+                _, _, NN = _circle_polys(n, n, arb(0), add, mul, scal)
+                kb = arb(fmpq(kq.numerator, kq.denominator))
+                L = max(len(DD), len(NN))
+                pad = lambda c: list(c) + [arb(0)] * (L - len(c))  # noqa: E731
+                F = [kb * kb * b - a for a, b in zip(pad(DD), pad(NN))]
+                xs = rb._real_roots(arb_poly(F), prec == PRECISIONS[3])
+                pms = []
+                for x in xs:
+                    if x.rad() > 2.0 ** (-prec // 2):
+                        raise _Undecided
+                    zc = acb(x, (1 - x * x).sqrt()) if not (x.contains(1) or x.contains(-1)) else acb(x)
+                    nz = acb_poly([acb(c) for c in n])(zc)
+                    dz = acb_poly([acb(c) for c in d])(zc)
+                    if dz.contains(0):
+                        raise _Undecided
+                    lv = kb * nz / dz
+                    ph = lv.arg() * 180 / arb.pi()
+                    pm = ph + 180 if ph < 0 else ph - 180 if ph > 0 else None
+                    if pm is None:
+                        raise _Undecided
+                    pms.append((pm, x))
+                if not pms:
+                    out.update(phase_margin_deg=None, crossovers=0, certified=True,
+                               note="no gain crossover: |L| != 1 on the whole circle")
+                    return out
+                pm, x = min(pms, key=lambda t: float(t[0].mid()))
+                others = [p for p, _ in pms if p is not pm]
+                if any(p.overlaps(pm) for p in others):
+                    pass  # equal margins at two crossovers: the same value either way
+                out.update(phase_margin_deg=float(pm.mid()), phase_margin_ball=_ball_text(pm),
+                           crossover_cos=float(x.mid()), crossovers=len(pms), certified=True)
+                return out
+            except _Undecided:
+                continue
+    out.update(phase_margin_deg=None, certified=False, note="the crossover could not be isolated")
+    return out

@@ -44,7 +44,8 @@ the vertices holds on the whole segment between them, also when the gain varies 
 sample to sample.  The same segment [0, K_max] also holds every sector effect of the
 inversion (flow ~ uc - delta2 beyond the deadband, saturation at uc_max): each is an
 effective gain in [0, K].  The exact matrices are computed in rational arithmetic from
-the exact binary values of the configuration floats; the solver gets their nearest floats.
+the configured decimals read exactly (0.8 -> 4/5, the exact intervals' reading); the solver
+gets their nearest floats.
 
 Allowed transitions (Fig. 9 read from Sec. 2.4): for a setpoint r > 0 branches 1 and 2
 alternate (|e| vs delta1); r < 0: branches 1 and 3; r = 0: branch 4 only ("Branch 4 is
@@ -82,8 +83,8 @@ REALISATION = (
     "same error e = r - y and the switch selects whose output drives the inversion; minimal "
     "form: one filter state per distinct pole q, w_q[k+1] = q w_q[k] + e[k], and branch n "
     "outputs uc = Kcp_n ((pole_n - zero_n) w_{pole_n} + e). State x = (y - r [mm], w_q ...), "
-    "poles ascending. The mode matrices are exact rationals computed from the exact binary "
-    "values of the configuration floats; the solver sees their nearest floats.")
+    "poles ascending. The mode matrices are exact rationals computed from the configured "
+    "decimals read exactly (0.8 -> 4/5); the solver sees their nearest floats.")
 
 
 @dataclass(frozen=True)
@@ -121,7 +122,8 @@ def modes_from_matrices(mats, names=None, groups=None) -> list:
 # --------------------------------------------------------------------------- cylinder modes
 
 def _f(x) -> Fraction:
-    return ex.frac(float(x))
+    """The configured decimal, exactly (0.8 -> 4/5): the exact intervals' reading."""
+    return Fraction(repr(float(x)))
 
 
 REALISATIONS = {
@@ -484,6 +486,12 @@ def _common_lyapunov_solved(modes: list, stable: list, marginal: list, out: dict
     pf = np.array(ex.to_float(pr))
     out["certificate"] = {"P": pf.tolist(), "P_exact": ex.to_str(pr),
                           "rho2_exact": None if rho2_exact is None else str(rho2_exact)}
+    if chk["verified"]:
+        # the checker's form (windrower_verify.certcheck): re-verified from the document alone
+        out["certificate"].update({
+            "kind": "lyapunov", "check": "switched.certificate",
+            "modes": {m.name: ex.to_str(m.exact()) for m in list(stable) + list(marginal)},
+            "stable": [m.name for m in stable], "marginal": [m.name for m in marginal]})
     lam_max = float(np.linalg.eigvalsh(pf).max())
     margins = [float(np.linalg.eigvalsh(pf - m.float().T @ pf @ m.float()).min()) / lam_max for m in stable]
     for m, (v, q, w, *_r) in zip(marginal, mdata):
