@@ -205,7 +205,7 @@ def build_results(params: Params, *, progress: Callable[[str], None] | None = No
     except NUMERIC_ERRORS as exc:
         doc["cascade"] = {"error": f"{type(exc).__name__}: {exc}"}
     say("the lifted cascade: stability of the three loops together")
-    doc["cascade"]["linear"] = cascade_linear(params)
+    doc["cascade"]["linear"] = run_step(cache, "cascade_linear", params, cascade_linear)
     if falsify_budget is not None:
         from .falsify import falsification_section
         say(f"falsification search, {falsify_budget} simulations per requirement")
