@@ -296,12 +296,20 @@ def did_you_mean(key: str, candidates) -> str:
 
 
 def _suggest(key: str, candidates) -> str:
+    """The closest spelling, and the key whose last part holds every word of ``key``'s last
+    part sharing most words with ``key`` (``sim.terrain.scale`` ->
+    ``montecarlo.run.terrain_scale``): at most two suggestions."""
+    import re
     candidates = list(candidates)
     close = difflib.get_close_matches(key, candidates, n=1, cutoff=0.6)
+    words = set(re.split(r"[._]", key))
+    leaf_words = set(key.rsplit(".", 1)[-1].split("_"))
+    by_words = sorted((c for c in candidates if leaf_words <= set(c.rsplit(".", 1)[-1].split("_"))),
+                      key=lambda c: (-len(words & set(re.split(r"[._]", c))), c))
+    close += [c for c in by_words[:1] if c not in close]
     if not close:
-        leaf = key.rsplit(".", 1)[-1]
-        close = [c for c in candidates if c.rsplit(".", 1)[-1] == leaf][:1]
-    return f" (did you mean '{close[0]}'?)" if close else ""
+        return ""
+    return " (did you mean " + " or ".join(f"'{c}'" for c in close) + "?)"
 
 
 def _tables(flat: Mapping[str, Any]) -> set[str]:
@@ -631,6 +639,18 @@ def load_policy(path: str | Path) -> dict[str, Any]:
     line and key.
     """
     return _load_policy_entries(path)[0]
+
+
+def differences_from_shipped(config: Mapping[str, Any]) -> list[tuple[str, Any, Any]]:
+    """(key, shipped value, value) of every key whose value in the resolved configuration
+    ``config`` (a results document's ``config``) differs from the shipped design's, sorted by
+    key; a key the shipped design lacks has shipped value ``None``.  Empty for the shipped design."""
+    def norm(v):
+        return [norm(x) for x in v] if isinstance(v, (list, tuple)) else v
+    shipped = _flatten(default_params().to_dict())
+    given = _flatten(config) if isinstance(config, Mapping) else {}
+    return [(k, shipped.get(k), given.get(k)) for k in sorted(set(shipped) | set(given))
+            if norm(shipped.get(k)) != norm(given.get(k))]
 
 
 def default_params() -> Params:
