@@ -157,7 +157,9 @@ def test_date_only_with_source_date_epoch(tmp_path, monkeypatch):
     monkeypatch.setenv("SOURCE_DATE_EPOCH", "1700000000")
     out2 = tmp_path / "b"
     write_report(_doc(), out2, {})
-    assert "generated 2023-11-14 22:13 UTC" in (out2 / "index.html").read_text()
+    html = (out2 / "index.html").read_text()
+    assert '<th scope="row">generated</th><td>2023-11-14 22:13 UTC</td>' in html
+    assert "| generated | 2023-11-14 22:13 UTC |" in (out2 / "report.md").read_text()
 
 
 def test_write_report_is_deterministic_and_drops_stale_figures(tmp_path):
@@ -182,8 +184,11 @@ def shipped_report(committed_render):
 def test_shipped_report_contents(shipped_report):
     out = shipped_report
     doc = json.loads((out / "results.json").read_text())
-    html = (out / "index.html").read_text()
+    raw = (out / "index.html").read_text()
+    html = _plain(raw)
     md = (out / "report.md").read_text()
+    # a signable size: under 1.5 MB of HTML for the shipped design (issue 25: it was 3.3 MB)
+    assert len(raw.encode()) < 1_500_000, len(raw.encode())
     figs = sorted(p.name for p in (out / "figures").iterdir())
     # a root locus for every loop and every branch region, inline
     for name in ("current", "current.with_filter", "cylinder.branch1.A", "cylinder.branch1.B",
@@ -203,7 +208,8 @@ def test_shipped_report_contents(shipped_report):
     # the field path with Sec. 3.3's band about the setpoint
     band = doc["figure_data"]["scenarios"]["field-path"]["meta"]["paper_band"]
     assert f"±{band:.0%} of the setpoint (Sec. 3.3)" in (out / "figures" / "sim.field-path.svg").read_text()
-    assert html.count("<svg") == len(figs)
+    same = raw.count("the same drawing as")   # identical figures are inlined once
+    assert html.count("<svg") == len(figs) - same and same <= 3
     for f in figs:
         assert f"figures/{f}" in md and f"figures/{f}" in html
     # every claim, every assumption, the hash and the versions
@@ -230,7 +236,8 @@ def test_report_is_deterministic(shipped_report):
     for f in sorted(p for p in shipped_report.rglob("*") if p.is_file() and p.suffix in (".html", ".md", ".json")):
         text = f.read_text(encoding="utf-8")
         assert "/tmp/" not in text and "pytest-of-" not in text, f.name
-        assert "· generated" not in text, f.name   # a date only with SOURCE_DATE_EPOCH
+        assert not re.search(r"20\d\d-\d\d-\d\d \d\d:\d\d UTC", text), f.name   # a date only with SOURCE_DATE_EPOCH
+    assert "not stamped (SOURCE_DATE_EPOCH unset" in (shipped_report / "index.html").read_text()
 
 
 # --------------------------------------------------------------------------- sign-off
@@ -251,14 +258,14 @@ def test_sign_off_is_first_and_names_every_failing_item(tmp_path, shipped_checke
     doc["checks"][0] = dict(doc["checks"][0], status="fail", passed=False, detail="made to fail")
     doc["validation"][0] = dict(doc["validation"][0], agrees=False)
     so = sign_off(doc)
-    assert not so["verdict"]["ok"] and "1 gate check failed" in so["verdict"]["text"]
+    assert not so["verdict"]["ok"] and so["verdict"]["text"].startswith("Not ready to sign: 1 of the ")
     hrefs = {a["href"] for a in so["attention"]}
     cid, vid = doc["checks"][0]["id"], doc["validation"][0]["id"]
     bad_claims = [c["id"] for c in doc["claims"] if c["verdict"] == "discrepancy"]
     assert bad_claims and f"#check-{cid}" in hrefs and f"#validation-{vid}" in hrefs
     assert all(f"#claim-{c}" in hrefs for c in bad_claims)
     html = _html(tmp_path, doc)
-    assert html.index('id="sign-off"') < html.index('id="summary"') < html.index('id="current"')
+    assert html.index('id="sign-off"') < html.index('id="decision"') < html.index('id="details"') < html.index('id="current"')
     for h in hrefs:
         assert f'href="{h}"' in html and f'id="{h[1:]}"' in html, h
     assert "Not ready to sign" in html
@@ -306,7 +313,7 @@ def test_sensitivity_table_comes_from_the_document(tmp_path, shipped_checked):
                                           {"key": "sim.switching", "nominal": True, "stated": "the other value",
                                            "tried": [], "limited": [], "flips": []}]}
     html = _html(tmp_path, doc)
-    sec = html[html.index('<section id="sensitivity">'):]
+    sec = html[html.index('<section id="sensitivity" class="appendix">'):]
     assert "0.0577123" in sec and "119 items" in sec and 'href="#check-stability.current"' in sec and "+15.4 %" in sec
     assert 'id="sens-sim.switching"' in sec and "Stale" not in sec
     assert json.loads((tmp_path / "sensitivity.json").read_text())["evaluations"] == 7
@@ -364,3 +371,219 @@ def test_falsification_file_in_the_report(tmp_path, shipped_checked, capsys):
     bad.write_text('{"schema": "nope"}')
     assert main(["report", "--falsification", str(bad), "--out", str(tmp_path / "r")]) == 2
     assert str(bad) in capsys.readouterr().err and not (tmp_path / "r").exists()
+
+
+# --------------------------------------------------------------------------- the verdict, its scope, the title block
+
+def _plain(html: str) -> str:
+    """The page without the identifiers' break markup (render.ids), to look for text in it."""
+    return re.sub(r'<wbr>|<span class="nb">|</span>|<code class="id">|</code>', "", html)
+
+
+def _checked(statuses):
+    doc = _doc()
+    doc["checks"] = [{"id": f"{fam}.x{i}", "status": st, "passed": st == "pass", "detail": f"d{i}"}
+                     for i, (fam, st) in enumerate(statuses)]
+    return doc
+
+
+def test_verdict_is_one_of_two_and_its_counts_add_up():
+    from windrower_verify.report.signoff import NOT_READY, READY, sign_off
+
+    ok = sign_off(_checked([("stability", "pass"), ("stability", "pass"), ("validation", "info")]))["verdict"]
+    assert ok["ok"] and ok["word"] == READY and ok["text"].startswith(READY + ":")
+    assert "all 2 gated checks pass" in ok["text"] and "over the 3 checks this document carries" in ok["text"]
+    # what the document does not include is part of the verdict's sentence
+    assert "not included: falsification search, Monte-Carlo campaign, sensitivity study, whole cascade" in ok["text"]
+    statuses = [("stability", "pass"), ("spec", "fail"), ("spec", "inconclusive"), ("spec", "waived"),
+                ("validation", "info"), ("falsify", "pass")]
+    so = sign_off(_checked(statuses))
+    n = so["verdict"]["counts"]
+    assert not so["verdict"]["ok"] and so["verdict"]["word"] == NOT_READY
+    assert (n["pass"], n["fail"], n["inconclusive"], n["waived"], n["info"]) == (2, 1, 1, 1, 1)
+    assert n["pass"] + n["fail"] + n["inconclusive"] + n["waived"] + n["info"] == n["total"] == len(statuses)
+    assert n["gated"] == n["total"] - n["info"] == 5
+    assert "1 of the 5 gated checks fail and 1 are inconclusive (2 pass, 1 waived)" in so["verdict"]["text"]
+    # one row per family, in the gate's order, each adding up, together the whole
+    fams = so["families"]
+    assert [f["family"] for f in fams] == ["stability", "spec", "validation", "falsify"]
+    assert sum(f["total"] for f in fams) == n["total"]
+    assert all(f["pass"] + f["fail"] + f["inconclusive"] + f["waived"] + f["info"] == f["total"] for f in fams)
+    # the scope's check counts add up to the document's checks too
+    assert sum(r["checks"] for r in so["scope"]) == n["total"]
+
+
+def test_a_status_the_sign_off_does_not_know_blocks_it_and_no_checks_is_not_ready():
+    from windrower_verify.report.signoff import NOT_READY, sign_off
+
+    v = sign_off(_checked([("stability", "pass"), ("spec", "skipped")]))["verdict"]
+    assert not v["ok"] and v["counts"]["skipped"] == 1 and "1 with status 'skipped'" in v["text"]
+    v = sign_off(_doc())["verdict"]
+    assert not v["ok"] and v["text"].startswith(NOT_READY) and "no gate checks" in v["text"]
+
+
+def test_scope_names_each_attached_study_with_its_configuration_and_staleness():
+    from windrower_verify.report.signoff import scope
+
+    doc = _checked([("stability", "pass"), ("falsify", "fail")])
+    point = {"config_hash": "abc123", "robustness": -1.0}
+    doc["falsification"] = {"VEL-SSE": {"falsified": True, "budget": 20, "seed": 3, "counterexample": point,
+                                        "generated": "2026-01-02"}}
+    doc["sensitivity"] = {"config_hash": "ffff0000ffff1111", "stale": True, "evaluations": 9, "assumptions": []}
+    rows = {r["name"]: r for r in scope(doc)}
+    f = rows["falsification search"]
+    assert f["included"] and f["checks"] == 1 and f["hash"] == "abc123" and not f["stale"]
+    assert f["date"] == "2026-01-02" and "1 of 1 requirement falsified; 20 simulations each, seed 3" in f["detail"]
+    s = rows["sensitivity study"]
+    assert s["included"] and s["stale"] and s["hash"] == "ffff0000ffff"
+    assert not rows["Monte-Carlo campaign"]["included"] and not rows["whole cascade"]["included"]
+    point["config_hash"] = "0" * 64   # searched on another configuration
+    assert {r["name"]: r for r in scope(doc)}["falsification search"]["stale"]
+
+
+def test_title_block_reads_versions_inputs_and_the_difference_from_the_shipped_design(tmp_path, monkeypatch):
+    from windrower_verify.config import default_params
+    from windrower_verify.report.signoff import title_block
+
+    doc = _checked([("stability", "pass")])
+    t = title_block(doc)
+    assert t["commit"] == "not recorded in this document" and t["tool"] is None and t["python"] == "3.11.7"
+    assert t["environment"] == [("control", "0.10.2")]
+    doc["config"] = default_params().with_overrides({"velocity.kp": 0.2}).to_dict()
+    doc["versions"] = dict(doc["versions"], windrower_verify="9.9", git_commit=None, numba="0.60")
+    doc["inputs"] = {"config_file": "gains.toml", "overrides": ["velocity.kp=0.2"]}
+    t = title_block(doc)
+    assert t["commit"] == "none (not run from a git checkout)" and t["gain_file"] == "gains.toml"
+    assert t["diff"] == [("velocity.kp", "0.15", "0.2")] and ("numba", "0.60") in t["environment"]
+    doc["versions"]["git_commit"] = "fa3aa59" + "0" * 33
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1700000000")
+    html = _plain(_html(tmp_path, doc))
+    for text in ("windrower-verify 9.9; commit fa3aa59", "gains.toml", "velocity.kp=0.2", "0.15 → <b>0.2</b>",
+                 "numba 0.60", "2023-11-14 22:13 UTC", 'id="decision"', "reviewer", "signature"):
+        assert text in html, text
+    doc["config"] = default_params().to_dict()
+    del doc["inputs"]
+    assert title_block(doc)["gain_file"] == "none: the shipped design" and title_block(doc)["diff"] == []
+
+
+def test_one_count_of_assumptions(tmp_path):
+    """The number of assumptions is the document's assumptions table, in the sign-off, the
+    appendix and `analyze`'s summary alike (the sign-off once counted only those a gated loop
+    reads)."""
+    from windrower_verify.report.signoff import assumption_keys, sign_off
+    from windrower_verify.summary import format_summary
+
+    doc = _checked([("stability", "pass")])
+    doc["assumptions"] = {"current.kpi": "why", "a.b": "why not", "sim.x": "because"}
+    so = sign_off(doc)
+    assert so["assumptions_total"] == len(so["assumed"]) == len(assumption_keys(doc)) == 3
+    assert so["assumed_read"] == 1   # current.kpi, the gain of a gated loop
+    html = _html(tmp_path, doc)
+    assert '<a href="#assumptions">3</a> values the paper does not print' in html
+    assert "<p>3 assumptions;" in html
+    doc["claims"], doc["validation"] = [], []
+    assert "3 configuration values are assumptions" in format_summary(dict(doc, loops={}))
+
+
+def test_summary_names_the_validation_entries_that_disagree():
+    from windrower_verify.summary import format_summary
+
+    doc = dict(_doc(), loops={}, claims=[],
+               validation=[{"id": "V-1", "agrees": True}, {"id": "V-2", "agrees": False},
+                           {"id": "V-3", "agrees": False, "gating": False}])
+    assert "1/3 agree; disagree: V-2, V-3 (informational)" in format_summary(doc)
+
+
+def test_identifiers_break_only_at_their_dots_and_underscores():
+    html = str(render.ids("falsify.CUR-SETTLE and --falsify-budget, certificate_verified = 0.3682 < 1"))
+    assert 'falsify.<wbr><span class="nb">CUR-SETTLE</span>' in html
+    assert '<span class="nb">--falsify-budget</span>' in html and "certificate_<wbr>verified" in html
+    assert "0.3682 &lt; 1" in html   # numbers are not identifiers
+    assert str(render.ident("a<b")) == '<code class="id">a&lt;b</code>'
+    css = (TEMPLATES / "report.css").read_text()
+    # the narrow-screen rules are for screens only: an A4 page is narrower than 760 px too
+    assert "@media (max-width" not in css and "@media screen and (max-width: 760px)" in css
+    assert "anywhere" not in css
+
+
+def test_compact_svg_keeps_the_drawing():
+    import xml.etree.ElementTree as ET
+
+    svg = ('<svg xmlns="http://www.w3.org/2000/svg" xmlns:xlink="http://www.w3.org/1999/xlink" viewBox="0 0 100 50">\n'
+           ' <defs>\n  <path id="m1" d="M 0 -3.5 C 1.23456 -3.5 2 2 3.5 0 z"/>\n </defs>\n'
+           ' <g id="figure_1">\n  <g>\n   <path id="line2d_1" d="M 10.04 20.01 L 12.5649 19.949 L 9.96 25 Z M 1 1 2 2"/>\n'
+           '  </g>\n  <g clip-path="url(#c1)"/>\n  <use xlink:href="#m1" x="30.123456" y="40.987654"/>\n'
+           '  <text x="5.55555" y="6" transform="rotate(-0 5.55555 6)">0.707 ± 0.0125</text>\n </g>\n</svg>\n')
+    out = render._compact_svg(svg)
+    ET.fromstring(out)
+    assert 'id="m1"' in out and "line2d_1" not in out and "figure_1" not in out and "rotate" not in out
+    assert "<g>" not in out and out.count("<g") == 1   # the attribute-less group is gone, the clipped one kept
+    assert 'x="30.12" y="40.99"' in out and ">0.707 ± 0.0125<" in out   # text is never rounded
+    d = re.search(r'<path d="([^"]+)"', out).group(1)
+    assert d == "M10 20l2.6-.1-2.6 5.1zM1 1l1 1"   # relative steps in tenths of a pt
+    assert "C 1.23 -3.5 2 2 3.5 0 z" in out
+
+
+def test_identical_figures_are_inlined_once(tmp_path):
+    a, b = _svg(tmp_path / "a.svg", "SAME"), _svg(tmp_path / "b.svg", "SAME")
+    out = tmp_path / "rep"
+    write_report(_doc(), out, {"rlocus.cylinder.branch1.A": a, "rlocus.cylinder.branch4.A": b})
+    html = (out / "index.html").read_text()
+    assert html.count("<svg") == 1 and 'href="#fig-rlocus.cylinder.branch1.A"' in html
+    assert sorted(p.name for p in (out / "figures").iterdir()) == ["rlocus.cylinder.branch1.A.svg",
+                                                                   "rlocus.cylinder.branch4.A.svg"]
+
+
+def test_page_size_a4_by_default_letter_on_request(tmp_path):
+    write_report(_doc(), tmp_path / "a", {})
+    write_report(_doc(), tmp_path / "l", {}, paper="letter")
+    assert "@page { size: A4;" in (tmp_path / "a" / "index.html").read_text()
+    assert "@page { size: letter;" in (tmp_path / "l" / "index.html").read_text()
+    assert 'content: "page " counter(page) " of " counter(pages)' in (tmp_path / "a" / "index.html").read_text()
+    with pytest.raises(ValueError, match="a4, letter"):
+        write_report(_doc(), tmp_path / "x", {}, paper="a5")
+
+
+def test_appendices_are_lettered_from_one_list(tmp_path):
+    html = _html(tmp_path, _checked([("stability", "pass")]))
+    apps = render.appendices()
+    assert [a["letter"] for a in apps[:3]] == ["A", "B", "C"]
+    pos = [html.index(f'<h2>{a["heading"]}</h2>') for a in apps]
+    assert pos == sorted(pos) and html.index('id="sign-off"') < pos[0]
+    for a in apps:
+        assert f'<section id="{a["id"]}" class="appendix">' in html and f'href="#{a["id"]}"' in html
+
+
+def test_falsification_rows_in_the_requirements_units_when_recorded(tmp_path):
+    doc = _checked([("falsify", "fail")])
+    point = {"config_hash": "abc123", "values": {"v_from": 2.0, "grade": 0.05},
+             "violation": {"amount": 0.35, "unit": "km/h", "time": 12.25, "band": 0.45}}
+    doc["falsification"] = {
+        "VEL-SSE": {"falsified": True, "budget": 20, "seed": 0, "min_robustness": -10.38, "counterexample": point,
+                    "robustness_unit": "multiples of 'sse_band'",
+                    "space": {"v_from": {"unit": "km/h"}, "grade": {"unit": ""}}},
+        "VEL-OVERSHOOT": {"falsified": False, "budget": 20, "seed": 0, "min_robustness": 0.5}}
+    html = _plain(_html(tmp_path, doc))
+    sec = html[html.index('id="falsification"'):]
+    assert "0.35 km/h at t = 12.25 s (band 0.45 km/h)" in sec and "v_from = 2 km/h" in sec
+    assert "not recorded in this document" in sec   # the row without the data says so
+
+
+def test_fresh_and_committed_reports_state_the_same_verdict_for_the_same_checks(shipped_checked, committed_render):
+    """A fresh report (no falsification search, no sensitivity study) and the committed one
+    (both attached) give every check family they share the same counts, and each says what it
+    leaves out (issue 25: "The gate passes" beside "Not ready to sign")."""
+    from windrower_verify.report.signoff import sign_off
+
+    fresh = sign_off(shipped_checked)
+    committed = sign_off(json.loads((committed_render / "results.json").read_text()))
+    f_fams = {f["family"]: f for f in fresh["families"]}
+    c_fams = {f["family"]: f for f in committed["families"]}
+    assert set(c_fams) - set(f_fams) == {"falsify"}
+    for fam, counts in f_fams.items():
+        assert c_fams[fam] == counts, fam
+    assert fresh["verdict"]["ok"] and "not included: falsification search, sensitivity study" in fresh["verdict"]["text"]
+    assert "nothing left out" in committed["verdict"]["text"]
+    assert committed["verdict"]["ok"] == (c_fams["falsify"]["fail"] == 0)
+    # one count of assumptions, whatever is attached
+    assert fresh["assumptions_total"] == committed["assumptions_total"] == len(shipped_checked["assumptions"])

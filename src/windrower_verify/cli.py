@@ -179,6 +179,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_sensitivity(p)
     _add_falsification(p)
     p.add_argument("--out", metavar="DIR", default="reports", help="output folder (default: reports)")
+    p.add_argument("--paper", choices=("a4", "letter"), default="a4",
+                   help="the printed page size of index.html (default: a4)")
 
     from .sim import SCENARIOS
     p = _sub(sub, "simulate", help="run the reference cascade implementation on a named scenario",
@@ -191,7 +193,7 @@ def build_parser() -> argparse.ArgumentParser:
              examples="""
                  windrower-verify simulate --list
                  windrower-verify simulate velocity-step --out step.csv --plot step.png
-                 windrower-verify simulate montecarlo-run --set sim.terrain.scale=0.5 --out run.csv
+                 windrower-verify simulate montecarlo-run --set montecarlo.run.terrain_scale=0.5 --out run.csv
                  windrower-verify simulate --replay cex.json --out cex.csv
              """)
     p.add_argument("scenario", nargs="?", help="scenario name: " + ", ".join(SCENARIOS) + ", montecarlo-run "
@@ -471,8 +473,11 @@ def cmd_report(args) -> int:
     if args.falsification is not None and _falsify_budget(args) is not None:
         raise UsageError("report: --falsification FILE and --falsify-budget N both give the falsification "
                          "section; choose one")
+    inputs = None
+    if getattr(args, "config", None) or getattr(args, "set", None):  # the title block names them
+        inputs = {"config_file": str(args.config) if args.config else None, "overrides": list(args.set or ())}
     return run_report(_params(args), args.out, falsify_budget=_falsify_budget(args), sensitivity=args.sensitivity,
-                      falsification=args.falsification)
+                      falsification=args.falsification, paper=args.paper, inputs=inputs)
 
 
 def cmd_sensitivity(args) -> int:

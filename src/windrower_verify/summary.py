@@ -85,7 +85,10 @@ def format_summary(doc: dict) -> str:
         parts += [f"Switched-system LMI: {lmi.get('status')}, certificate verified exactly: {lmi.get('certificate_verified')}", ""]
     if doc.get("validation"):
         ok = sum(1 for v in doc["validation"] if v.get("agrees"))
-        parts += [f"Validation against the reference implementation: {ok}/{len(doc['validation'])} agree", ""]
+        off = [f"{v.get('id')}" + ("" if v.get("gating") is not False else " (informational)")
+               for v in doc["validation"] if not v.get("agrees")]
+        parts += [f"Validation against the reference implementation: {ok}/{len(doc['validation'])} agree"
+                  + (f"; disagree: {', '.join(off)}" if off else ""), ""]
     rob = doc.get("robustness")
     if rob and rob.get("fraction_meeting"):
         frac = rob["fraction_meeting"]
@@ -93,6 +96,7 @@ def format_summary(doc: dict) -> str:
         parts += [f"Monte-Carlo robustness ({rob['runs']} runs, seed {rob['seed']}): runs meeting each spec: {each}; "
                   f"all together {100 * frac['all']:.1f} %", ""]
     parts += ["Claims ledger", format_claims(doc["claims"])]
-    parts += [f"{len(doc['assumptions'])} configuration values are assumptions (not printed in the paper); "
+    from .report.signoff import assumption_keys
+    parts += [f"{len(assumption_keys(doc))} configuration values are assumptions (not printed in the paper); "
               "see the report or results.json 'assumptions'."]
     return "\n".join(parts) + "\n"

@@ -29,6 +29,64 @@ TEMPLATES = Path(__file__).resolve().parent / "templates"
 #: Sections of the report, in the paper's order (id, title).
 FIGURE_SECTIONS = ("current", "cylinder", "velocity", "validation", "other")
 
+#: The appendices after the sign-off, in their order (anchor, title): their letters, the
+#: contents and the headings all follow from this one list.
+APPENDICES = (
+    ("details", "Sign-off details"),
+    ("current", "Current loop (Sec. 2.3, Fig. 5)"),
+    ("cylinder", "Cylinder position loop (Secs. 2.4–2.5)"),
+    ("switched", "Switched-system certificate"),
+    ("velocity", "Velocity loop (Sec. 2.6, Eq. 14)"),
+    ("validation", "The reference implementation: validation, campaign, falsification, cascade"),
+    ("claims", "Claims ledger"),
+    ("gate", "Gate checks"),
+    ("assumptions", "Assumptions"),
+    ("sensitivity", "Assumption sensitivity"),
+    ("config", "Configuration"),
+    ("versions", "Tool and library versions"),
+)
+
+#: Printed page sizes (``report --paper``): the CSS ``@page`` size of each; A4 by default.
+PAPER_SIZES = {"a4": "A4", "letter": "letter"}
+DEFAULT_PAPER = "a4"
+
+
+def appendices() -> list[dict]:
+    """The appendices with their letters (A, B, ...) and headings ("Appendix A. ...")."""
+    return [{"id": a, "letter": chr(ord("A") + i), "title": t, "heading": f"Appendix {chr(ord('A') + i)}. {t}"}
+            for i, (a, t) in enumerate(APPENDICES)]
+
+
+_IDENT = re.compile(r"(?<![\w-])-{0,2}[A-Za-z0-9]+(?:[._/:-][A-Za-z0-9]+)+|(?<![\w-])--[A-Za-z][\w-]*")
+
+
+def _ident_html(token: str) -> str:
+    """One identifier (escaped) with break opportunities after its dots, underscores and
+    slashes only: each part that holds a hyphen kept on one line (a browser would break after
+    a hyphen), never a break inside a word."""
+    parts = [p for p in re.split(r"(?<=[._/])", token) if p]
+    return "<wbr>".join(f'<span class="nb">{p}</span>' if "-" in p else p for p in parts)
+
+
+def ids(text: Any):
+    """``text`` escaped for HTML, each identifier in it (a check id, a config key, a claim
+    id, a command-line option: a word with dots, underscores, hyphens or slashes and at least
+    two letters) breakable only at its dots, underscores and slashes (``<wbr>``), its
+    hyphenated parts kept whole."""
+    from markupsafe import Markup, escape
+    esc = str(escape("" if text is None else text))
+
+    def one(m):
+        tok = m.group(0)
+        return _ident_html(tok) if sum(ch.isalpha() for ch in tok) >= 2 else tok
+    return Markup(_IDENT.sub(one, esc))
+
+
+def ident(text: Any):
+    """An identifier in ``<code>`` (:func:`ids`)."""
+    from markupsafe import Markup
+    return Markup(f'<code class="id">{ids(text)}</code>')
+
 from ..claims.vocabulary import RANK as _VERDICT_ORDER  # the one order of verdicts, worst first
 from .signoff import anchor, sign_off
 
@@ -398,22 +456,97 @@ def _figure_section(name: str) -> str:
 _KIND_ORDER = {"rlocus": 0, "step": 1, "sweep": 2, "sim": 3}
 
 
+_SVG_ATTR = re.compile(r'(\s(d|points|x|y|x1|x2|y1|y2|cx|cy|r|width|height|transform|viewBox)=")([^"]*)"')
+_SVG_NUM = re.compile(r"-?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+
+
+def _fixed(x: float, digits: int) -> str:
+    t = f"{x:.{digits}f}".rstrip("0").rstrip(".") if digits else f"{x:.0f}"
+    t = "0" if t in ("-0", "") else t
+    return t.replace("0.", ".", 1) if t.startswith("0.") else (t.replace("-0.", "-.", 1) if t.startswith("-0.") else t)
+
+
+def _path_data(d: str) -> str:
+    """A path's ``d`` with 0.1 pt resolution: a path of straight lines (M, L, Z) as its first
+    point and relative steps in tenths (``l``), any other path rounded to 0.01 pt."""
+    tokens = re.findall(r"[A-Za-z]|" + _SVG_NUM.pattern, d)
+    if not tokens or set(t for t in tokens if t.isalpha()) - {"M", "L", "Z"}:
+        return " ".join(_fixed(float(t), 2) if not t.isalpha() else t for t in tokens)
+    out, i, cmd, cur, start, last = [], 0, "", None, None, ""
+    while i < len(tokens):
+        if tokens[i].isalpha():
+            cmd, i = tokens[i], i + 1
+            if cmd == "Z":
+                out.append("z")
+                cur, last = start, "z"
+                continue
+        elif cmd == "M":
+            cmd = "L"  # the pairs after a moveto are linetos
+        if cmd == "Z" or i + 1 >= len(tokens):
+            break
+        x, y = round(float(tokens[i]) * 10), round(float(tokens[i + 1]) * 10)
+        i += 2
+        if cmd == "M" or cur is None:
+            out.append(f"M{_fixed(x / 10, 1)} {_fixed(y / 10, 1)}")
+            start, last = (x, y), "M"
+        else:
+            dx, dy = _fixed((x - cur[0]) / 10, 1), _fixed((y - cur[1]) / 10, 1)
+            step = dx + ("" if dy.startswith("-") else " ") + dy
+            out.append(("l" if last != "l" else ("" if dx.startswith("-") else " ")) + step)
+            last = "l"
+        cur = (x, y)
+    return "".join(out)
+
+
+def _compact_svg(text: str) -> str:
+    """The same drawing in fewer bytes: coordinates to 0.01 pt (paths of lines to 0.1 pt, as
+    relative steps), no zero rotations, no ids nothing refers to, no attribute-less groups,
+    no indentation.  At the report's display scale (at most about 2 px per pt) 0.1 pt is
+    below a pixel's fifth."""
+    def attr(m):
+        name, val = m.group(2), m.group(3)
+        if name == "d":
+            return f'{m.group(1)}{_path_data(val)}"'
+        return m.group(1) + re.sub(r"\s+", " ", _SVG_NUM.sub(lambda n: _fixed(float(n.group()), 2), val)).strip() + '"'
+    text = _SVG_ATTR.sub(attr, text)
+    text = re.sub(r'\s*transform="rotate\(-?0 [^")]*\)"', "", text)
+    refs = set(re.findall(r'(?:href="#|url\(#)([^")]+)', text))
+    text = re.sub(r'\sid="([^"]+)"', lambda m: m.group(0) if m.group(1) in refs else "", text)
+    out, stack, pos = [], [], 0
+    for m in re.finditer(r"<g(\s[^>]*)?>|</g>", text):
+        out.append(text[pos:m.start()])
+        pos = m.end()
+        if m.group(0) == "</g>":
+            if stack.pop():
+                out.append("</g>")
+        elif m.group(0).endswith("/>"):
+            out.append(m.group(0))
+        else:
+            keep = bool((m.group(1) or "").strip())
+            stack.append(keep)
+            if keep:
+                out.append(m.group(0))
+    out.append(text[pos:])
+    return re.sub(r"\n\s*", "\n", "".join(out))
+
+
 def _normalise_svg(text: str, prefix: str) -> str:
     """Inline-ready SVG: no XML declaration, doctype or metadata; ids unique per figure."""
     text = re.sub(r"<\?xml[^>]*\?>\s*", "", text)
     text = re.sub(r"<!DOCTYPE[^>]*>\s*", "", text, flags=re.S)
-    text = re.sub(r"<metadata>.*?</metadata>\s*", "", text, flags=re.S)
+    text = _compact_svg(re.sub(r"<metadata>.*?</metadata>\s*", "", text, flags=re.S))
     text = re.sub(r'(\bid="|href="#|url\(#)([^")]+)', lambda m: f"{m.group(1)}{prefix}-{m.group(2)}", text)
     return text.strip() + "\n"
 
 
 def _file_svg(text: str) -> str:
-    """The figures/ copy: the same drawing, without the date-bearing metadata block."""
-    return re.sub(r"<metadata>.*?</metadata>\s*", "", text, flags=re.S)
+    """The figures/ copy: the same drawing, compacted, without the date-bearing metadata block."""
+    return _compact_svg(re.sub(r"<metadata>.*?</metadata>\s*", "", text, flags=re.S))
 
 
 def _figures(figures: Mapping, fig_dir: Path) -> dict:
     out: dict = {s: [] for s in FIGURE_SECTIONS}
+    seen: dict = {}
     for name in sorted(figures, key=lambda n: (_KIND_ORDER.get(n.split(".", 1)[0], 9), n)):
         spec = figures[name]
         if isinstance(spec, (str, Path)):
@@ -433,9 +566,14 @@ def _figures(figures: Mapping, fig_dir: Path) -> dict:
         dest = fig_dir / f"{safe}.svg"
         dest.write_text(_file_svg(text), encoding="utf-8")
         fid = "f" + re.sub(r"[^A-Za-z0-9]", "", safe)
-        out.setdefault(section, []).append({"name": name, "caption": caption, "file": f"figures/{safe}.svg",
-                                            "kind": name.split(".", 1)[0],
-                                            "svg": _normalise_svg(text, fid), "anchor": f"fig-{safe}"})
+        entry = {"name": name, "caption": caption, "file": f"figures/{safe}.svg", "kind": name.split(".", 1)[0],
+                 "anchor": f"fig-{safe}"}
+        if text in seen:  # the same drawing (e.g. two branches of one design): inlined once
+            entry["same_as"] = seen[text]
+        else:
+            seen[text] = {"anchor": entry["anchor"], "caption": caption}
+            entry["svg"] = _normalise_svg(text, fid)
+        out.setdefault(section, []).append(entry)
     keep = {Path(f["file"]).name for sec in out.values() for f in sec if "file" in f}
     for old in fig_dir.glob("*.svg"):  # a figure of an earlier report that this one does not have
         # (only the report's own kinds: analyses/ scripts keep their figures in the same folder)
@@ -467,8 +605,19 @@ def _flat_config(config: Mapping, prefix: str = "") -> list[tuple[str, Any]]:
     return out
 
 
-def build_view(results: Mapping, figures: dict) -> dict:
+def _cascade_view(cas) -> dict | None:
+    """The whole cascade: the reference implementation's responses and, when the document
+    has it, the lifted linear model (``cascade.linear``), as key/value rows."""
+    if not isinstance(cas, Mapping) or not cas:
+        return None
+    return {"responses": flat_scalars({k: v for k, v in cas.items() if k != "linear"}, depth=3),
+            "linear": flat_scalars(cas["linear"], depth=3) if isinstance(cas.get("linear"), Mapping) else None}
+
+
+def build_view(results: Mapping, figures: dict, *, paper: str = DEFAULT_PAPER) -> dict:
     """Everything the templates print, read from the results document and formatted."""
+    if paper not in PAPER_SIZES:
+        raise ValueError(f"paper must be one of {', '.join(PAPER_SIZES)}, not {paper!r}")
     loops = results.get("loops") or {}
     cur = loops.get("current") or {}
     cyl = (loops.get("cylinder") or {}).get("branches") or {}
@@ -495,11 +644,18 @@ def build_view(results: Mapping, figures: dict) -> dict:
     claims = _claims(results)
     checks = [c for c in results.get("checks") or [] if isinstance(c, Mapping)]
     sat = _saturation(results)
+    generated = _generated()
+    so = sign_off(results, generated=generated)
+    rests = {a["key"]: a for a in so["assumed"]}
+    apps = appendices()
     return {
         "title": "Stability verification of the windrower cascade velocity controller",
         "paper": ("Foster, Strosser, Peters, Sun, “Automatic velocity control of a self-propelled windrower”, "
                   "Computers and Electronics in Agriculture 47 (2005) 41–58"),
-        "generated": _generated(),
+        "generated": generated,
+        "appendices": apps,
+        "app": {a["id"]: a for a in apps},
+        "paper_size": PAPER_SIZES[paper],
         "config_hash": results.get("config_hash", "—"),
         "schema_version": results.get("schema_version", "—"),
         "current": loop_table([("as analysed (Fig. 5)", cur)] + _variants(cur, "")) if cur else None,
@@ -509,7 +665,7 @@ def build_view(results: Mapping, figures: dict) -> dict:
         "regions": _region_rows(results),
         "lmi": _lmi_view(results),
         "sensitivity": _sensitivity_view(results.get("sensitivity")),
-        "signoff": sign_off(results),
+        "signoff": so,
         "velocity": loop_table(vel_cols) if vel else None,
         "saturation": {"proved": list(sat.get("proved") or []), "not_proved": list(sat.get("not_proved") or []),
                        "rows": flat_scalars(sat, skip=("proved", "not_proved"), depth=3)} if sat else None,
@@ -518,7 +674,11 @@ def build_view(results: Mapping, figures: dict) -> dict:
         "falsification": _falsification_view(results.get("falsification")),
         "claims": claims,
         "claim_counts": _claim_counts(claims),
-        "assumptions": [(k, scalar_text(flat_cfg.get(k)), assumptions[k]) for k in sorted(assumptions)],
+        "assumptions": [{"key": k, "value": scalar_text(flat_cfg.get(k)), "why": assumptions[k],
+                         "rests": (rests.get(k) or {}).get("what", "").partition(": ")[2],
+                         "how": (rests.get(k) or {}).get("how", ""), "flips": bool((rests.get(k) or {}).get("flips")),
+                         "href": (rests.get(k) or {}).get("href", "")} for k in sorted(assumptions)],
+        "cascade": _cascade_view(results.get("cascade")),
         "config": [(k, scalar_text(v)) for k, v in sorted(flat_cfg.items())],
         "versions": sorted((results.get("versions") or {}).items()),
         "checks": checks,
@@ -538,7 +698,7 @@ def _env():
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATES)), autoescape=jinja2.select_autoescape(
         enabled_extensions=("html", "html.j2"), default_for_string=False), trim_blocks=True, lstrip_blocks=True,
         keep_trailing_newline=True, undefined=jinja2.StrictUndefined)
-    env.filters.update(num=num, pct=pct, md=_md_cell, scalar=scalar_text, anchor=anchor)
+    env.filters.update(num=num, pct=pct, md=_md_cell, scalar=scalar_text, anchor=anchor, ids=ids, ident=ident)
     return env
 
 
@@ -546,7 +706,7 @@ def _css() -> str:
     return (TEMPLATES / "report.css").read_text(encoding="utf-8")
 
 
-def write_report(results: dict, out_dir, figures: dict) -> None:
+def write_report(results: dict, out_dir, figures: dict, *, paper: str = DEFAULT_PAPER) -> None:
     """Write ``out_dir/index.html``, ``report.md``, ``results.json`` and ``figures/``.
 
     Parameters
@@ -565,7 +725,7 @@ def write_report(results: dict, out_dir, figures: dict) -> None:
     out = Path(out_dir)
     fig_dir = out / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
-    view = build_view(results, _figures(figures or {}, fig_dir))
+    view = build_view(results, _figures(figures or {}, fig_dir), paper=paper)
     env = _env()
     html = env.get_template("index.html.j2").render(v=view, css=_css())
     md = env.get_template("report.md.j2").render(v=view)
@@ -727,9 +887,27 @@ def collect_figures(results: Mapping, fig_dir, *, progress=None) -> dict:
     return figs
 
 
+def _violation_text(e: Mapping) -> str | None:
+    """The worst violation in the requirement's own units and its time, when the
+    falsification entry records it (``violation``: ``amount``/``value``, ``unit``,
+    ``time``/``time_s``, ``band``; on the entry or on its counterexample point)."""
+    for src in (e, e.get("counterexample") if isinstance(e.get("counterexample"), Mapping) else {}):
+        v = src.get("violation")
+        if isinstance(v, Mapping) and v:
+            amount = v.get("amount", v.get("value"))
+            unit = v.get("unit") or ""
+            at = v.get("time", v.get("time_s"))
+            band = v.get("band")
+            return (f"{scalar_text(amount)} {unit}".strip() + (f" at t = {scalar_text(at)} s" if at is not None else "")
+                    + (f" (band {scalar_text(band)} {unit})".rstrip() if band is not None else ""))
+    return None
+
+
 def _falsification_view(sec) -> list | None:
-    """Rows of the falsification table (requirement, result, least robustness, simulations
-    to the first violation, the random baseline's figures, the counterexample's inputs)."""
+    """Rows of the falsification table (requirement, result, least robustness and, when the
+    entry records it, the violation in the requirement's units and its time, simulations to
+    the first violation, the random baseline's figures, the counterexample's inputs with
+    the search space's units)."""
     if not isinstance(sec, Mapping) or not sec:
         return None
     rows = []
@@ -738,13 +916,20 @@ def _falsification_view(sec) -> list | None:
             continue
         rnd = e.get("random") or {}
         cex = e.get("counterexample") or {}
-        inputs = {k: v for k, v in cex.items() if k not in ("config_overrides", "config_hash", "robustness")}
+        space = e.get("space") if isinstance(e.get("space"), Mapping) else {}
+        values = cex.get("values") if isinstance(cex.get("values"), Mapping) else {}
+        if values:
+            inputs = {k: f"{scalar_text(v)} {(space.get(k) or {}).get('unit', '') if isinstance(space.get(k), Mapping) else ''}".strip()
+                      for k, v in values.items() if not isinstance(v, (dict, list))}
+        else:
+            inputs = {k: scalar_text(v) for k, v in cex.items()
+                      if k not in ("config_overrides", "config_hash", "robustness") and not isinstance(v, (dict, list))}
         rows.append({"id": rid, "section": e.get("section"), "falsified": bool(e.get("falsified")),
-                     "min_robustness": e.get("min_robustness"), "sims": e.get("simulations_to_violation"),
+                     "min_robustness": e.get("min_robustness"), "unit": e.get("robustness_unit"),
+                     "violation": _violation_text(e), "sims": e.get("simulations_to_violation"),
                      "budget": e.get("budget"), "random_falsified": bool(rnd.get("falsified")),
                      "random_min": rnd.get("min_robustness"), "random_sims": rnd.get("simulations_to_violation"),
-                     "inputs": ", ".join(f"{k} = {scalar_text(v)}" for k, v in sorted(inputs.items())
-                                         if not isinstance(v, (dict, list)))})
+                     "inputs": ", ".join(f"{k} = {v}" for k, v in sorted(inputs.items()))})
     return rows
 
 
@@ -785,7 +970,8 @@ FALSIFICATION_FILE = "falsification.json"
 REPORT_ENTRIES = ("index.html", "report.md", "results.json", "sensitivity.json", FALSIFICATION_FILE, "figures")
 
 
-def render_report(results: Mapping, out_dir, *, progress=None, extra_files: Mapping[str, bytes] | None = None) -> None:
+def render_report(results: Mapping, out_dir, *, progress=None, extra_files: Mapping[str, bytes] | None = None,
+                  paper: str = DEFAULT_PAPER) -> None:
     """Draw the figures from the results document and write the report into ``out_dir``
     (``results`` must carry ``figure_data`` and, for the gate table, ``checks``).
 
@@ -797,7 +983,7 @@ def render_report(results: Mapping, out_dir, *, progress=None, extra_files: Mapp
     with temporary_directory("wv-figs-") as tmp:
         figures = collect_figures(results, tmp, progress=progress)
         with atomic_directory(out_dir, allowed=REPORT_ENTRIES, what="--out") as new:
-            write_report(dict(results), new, figures)
+            write_report(dict(results), new, figures, paper=paper)
             for name, data in sorted((extra_files or {}).items()):  # e.g. the falsification file, verbatim
                 if name not in REPORT_ENTRIES:
                     raise ValueError(f"{name!r} is not a report entry")
@@ -805,13 +991,17 @@ def render_report(results: Mapping, out_dir, *, progress=None, extra_files: Mapp
 
 
 def cmd_report(params, out_dir, *, pinned_versions: dict | None = None, falsify_budget: int | None = None,
-               sensitivity=None, falsification=None) -> int:
+               sensitivity=None, falsification=None, paper: str = DEFAULT_PAPER,
+               inputs: Mapping | None = None) -> int:
     """``windrower-verify report``: the results document (every analysis, once), the gate's
     checks over it, then the report drawn from it; 0 when written.
 
     ``pinned_versions`` replaces the tool and library versions of this environment (the
     staleness test regenerates the committed report with the versions it records, so
-    that only a change of code or configuration makes it stale)."""
+    that only a change of code or configuration makes it stale).  ``inputs``
+    (``{"config_file": path or None, "overrides": [KEY=VALUE, ...]}``) names the gain file
+    and the ``--set`` items in the document's ``inputs`` (the title block); None for the
+    shipped design, which the title block then names as such."""
     from ..gate import run_gate
     from ..outputs import check_output_dir
     from ..results import build_results
@@ -830,6 +1020,8 @@ def cmd_report(params, out_dir, *, pinned_versions: dict | None = None, falsify_
     results = build_results(params, progress=stage, falsify_budget=falsify_budget)
     if pinned_versions is not None:
         results["versions"] = dict(pinned_versions)
+    if inputs is not None:
+        results["inputs"] = {"config_file": inputs.get("config_file"), "overrides": list(inputs.get("overrides") or ())}
     if sensitivity is not None:
         from ..sensitivity import attach
         results = attach(results, sensitivity)
@@ -841,6 +1033,6 @@ def cmd_report(params, out_dir, *, pinned_versions: dict | None = None, falsify_
     # the failing falsify checks name the copy the report keeps beside index.html
     results = run_gate(params, results=results,
                        replay_file=FALSIFICATION_FILE if falsification is not None else None).results_with_checks()
-    render_report(results, out_dir, progress=lambda msg: stage(f"figure: {msg}"), extra_files=extra)
+    render_report(results, out_dir, progress=lambda msg: stage(f"figure: {msg}"), extra_files=extra, paper=paper)
     stage(f"written to {out_dir}")
     return 0

@@ -67,32 +67,164 @@ def _checks(results: Mapping) -> list[Mapping]:
     return [c for c in results.get("checks") or [] if isinstance(c, Mapping)]
 
 
-def _verdict(results: Mapping) -> dict:
+#: The statuses a gate check can have, in the order the counts are written: the gated ones
+#: (``waived``: a failure a policy accepts, when the gate writes it) then ``info`` (reported,
+#: not gated).  A status outside this list is counted under its own name and blocks the sign-off.
+GATED_STATUSES = ("pass", "waived", "fail", "inconclusive")
+STATUSES = GATED_STATUSES + ("info",)
+#: The words of the one verdict.
+READY, NOT_READY = "Ready to sign", "Not ready to sign"
+
+
+def _plural(n: int, word: str, plural: str | None = None) -> str:
+    return f"{n} {word if n == 1 else (plural or word + 's')}"
+
+
+def check_counts(checks: list) -> dict:
+    """Counts of the checks by status (every status of :data:`STATUSES`, and any other
+    under its own name), ``gated`` (all but ``info``) and ``total``: the counts add up,
+    ``sum(by status) == total`` and ``total - info == gated``."""
+    n = {s: 0 for s in STATUSES}
+    for c in checks:
+        s = str(c.get("status", "pass" if c.get("passed") else "fail"))
+        n[s] = n.get(s, 0) + 1
+    n["total"] = len(checks)
+    n["gated"] = n["total"] - n["info"]
+    return n
+
+
+def families(results: Mapping) -> list[dict]:
+    """One row per check family (the id's first part: ``stability``, ``spec``, ``falsify``...)
+    in the gate's order, with the counts by status: the verdict of every family, so that two
+    documents can be compared over the checks they share."""
+    order: dict[str, list] = {}
+    for c in _checks(results):
+        order.setdefault(str(c.get("id", "")).split(".", 1)[0], []).append(c)
+    return [dict(check_counts(cs), family=f) for f, cs in order.items()]
+
+
+def _short_hash(h: Any) -> str:
+    return str(h)[:12] if h else "—"
+
+
+def _date(sec: Mapping) -> str | None:
+    for k in ("generated", "date", "created"):
+        if isinstance(sec.get(k), str) and sec.get(k):
+            return sec[k]
+    return None
+
+
+def scope(results: Mapping) -> list[dict]:
+    """What the document includes and what it does not: the analyses, the falsification
+    search, the Monte-Carlo campaign, the sensitivity study and the cascade, each with the
+    configuration hash it was computed for, its date when it records one, whether the gate
+    checks it (and with how many checks) and a one-line description."""
     checks = _checks(results)
-    n = {s: sum(1 for c in checks if c.get("status") == s) for s in ("pass", "fail", "inconclusive", "info")}
+    own = results.get("config_hash")
+
+    def gated(prefixes) -> int:
+        return sum(1 for c in checks if str(c.get("id", "")).startswith(prefixes))
+
+    def row(name, included, detail, href, *, checks=0, hash=None, date=None, stale=False):
+        return {"name": name, "included": included, "checks": checks, "hash": hash if included else None,
+                "date": date, "stale": stale, "detail": detail, "href": href}
+
+    cascade_ids = ("spec.cascade.", "stability.cascade.", "robust_stability.cascade.")
+    rows = [row("analyses: loops, valve regions, switching certificate, validation, claims", True,
+                f"results schema {results.get('schema_version', '—')}, scope {results.get('scope', 'full')}",
+                "#current", hash=_short_hash(own),
+                checks=sum(1 for c in checks if not str(c.get("id", "")).startswith(("falsify.",) + cascade_ids)))]
+    fal = results.get("falsification")
+    if isinstance(fal, Mapping) and fal:
+        entries = [e for e in fal.values() if isinstance(e, Mapping)]
+        hashes = sorted({str(pt.get("config_hash")) for e in entries for pt in (e.get("counterexample") or
+                         e.get("closest"),) if isinstance(pt, Mapping) and pt.get("config_hash")})
+        budgets = sorted({e.get("budget") for e in entries if e.get("budget") is not None})
+        seeds = sorted({e.get("seed") for e in entries if e.get("seed") is not None})
+        n_f = sum(1 for e in entries if e.get("falsified"))
+        rows.append(row("falsification search", True,
+                        f"{n_f} of {_plural(len(entries), 'requirement')} falsified; "
+                        f"{', '.join(map(str, budgets)) or '—'} simulations each, seed {', '.join(map(str, seeds)) or '—'}",
+                        "#falsification", checks=gated("falsify."),
+                        hash=", ".join(_short_hash(h) for h in hashes) or "—", stale=bool(hashes) and hashes != [own],
+                        date=next((d for d in map(_date, entries) if d), None)))
+    else:
+        rows.append(row("falsification search", False, "not run: `windrower-verify report --falsify-budget N` or "
+                        "`--falsification FILE`", "#falsification", checks=gated("falsify.")))
+    rob = results.get("robustness")
+    if isinstance(rob, Mapping) and rob.get("runs"):
+        frac = rob.get("fraction_meeting") or {}
+        worst = sorted((v, k) for k, v in frac.items() if k != "all" and isinstance(v, (int, float)))
+        rows.append(row("Monte-Carlo campaign", True, f"{rob.get('runs')} runs, seed {rob.get('seed')}; reported, not "
+                        "gated" + (f"; least met: {worst[0][1]} in {100 * worst[0][0]:.3g} % of runs" if worst else ""),
+                        "#montecarlo", hash=_short_hash(own), date=_date(rob)))
+    else:
+        rows.append(row("Monte-Carlo campaign", False, "not in this document (`windrower-verify report` runs it)",
+                        "#montecarlo"))
+    sens = results.get("sensitivity")
+    if isinstance(sens, Mapping) and sens:
+        rows.append(row("sensitivity study", True, f"{sens.get('evaluations')} configurations decided"
+                        + (f", tool {sens['windrower_verify']}" if sens.get("windrower_verify") else "")
+                        + "; reported, not gated", "#sensitivity", hash=_short_hash(sens.get("config_hash")),
+                        stale=bool(sens.get("stale")), date=_date(sens)))
+    else:
+        rows.append(row("sensitivity study", False, "not attached: `windrower-verify sensitivity --out FILE`, then "
+                        "`report --sensitivity FILE`", "#sensitivity"))
+    cas = results.get("cascade")
+    if isinstance(cas, Mapping) and cas:
+        parts = ["reference-implementation responses" if any(k != "linear" for k in cas) else None,
+                 "lifted linear model (cascade.linear)" if isinstance(cas.get("linear"), Mapping) else None]
+        rows.append(row("whole cascade", True, " and ".join(p for p in parts if p)
+                        + (f"; error: {cas['error']}" if cas.get("error") else ""), "#cascade",
+                        checks=gated(cascade_ids), hash=_short_hash(own), date=_date(cas)))
+    else:
+        rows.append(row("whole cascade", False, "no cascade section in this document", "#cascade",
+                        checks=gated(cascade_ids)))
+    return rows
+
+
+def _verdict(results: Mapping) -> dict:
+    """The one verdict: "Ready to sign" when the document carries gate checks and none of the
+    gated ones fails, is inconclusive or has an unknown status; else "Not ready to sign".
+    Always over the checks the document carries, with what it does not include."""
+    checks = _checks(results)
+    n = check_counts(checks)
+    missing = [r["name"] for r in scope(results) if not r["included"]]
+    scope_text = (f"over the {_plural(n['total'], 'check')} this document carries"
+                  + (f" ({n['gated']} gated, {n['info']} reported without gating)" if n["info"] else "")
+                  + (f"; not included: {', '.join(missing)}" if missing else "; nothing left out"))
+    unknown = sorted(s for s in n if s not in STATUSES + ("total", "gated") and n[s])
+    bad = [c for c in checks if c.get("status") in ("fail", "inconclusive") or c.get("status") in unknown]
+    waived = f", {n['waived']} waived" if n["waived"] else ""
     if not checks:
-        return {"ok": False, "text": "Not signable: the results document carries no gate checks.",
-                "detail": "Run `windrower-verify report` (which runs the gate) or `gate --json`.", "counts": n}
-    if n["fail"] or n["inconclusive"]:
-        bad = [c for c in checks if c.get("status") in ("fail", "inconclusive")]
+        return {"ok": False, "word": NOT_READY, "counts": n, "scope": scope_text,
+                "text": f"{NOT_READY}: the results document carries no gate checks.",
+                "detail": "Run `windrower-verify report` (which runs the gate) or `gate --json`."}
+    if bad:
         searched = [c for c in bad if str(c.get("id", "")).startswith("falsify.")]
-        detail = "Each is listed below under “needs attention”, with a link to its row."
+        detail = "Each is listed under “needs attention” with a link to its row."
         if searched and len(searched) == len(bad):
-            gated = [c for c in checks if c.get("status") != "info" and not str(c.get("id", "")).startswith("falsify.")]
-            detail = (f"All {len(searched)} are counterexamples of the falsification search to the paper's requirements "
-                      f"(each replays with windrower-verify simulate --replay); the other {len(gated)} gated checks "
-                      "(stability, robustness, margins, specs, certificate, validation: the gate without "
-                      "--falsify-budget) pass. " + detail)
-        return {"ok": False, "counts": n,
-                "text": f"Not ready to sign: {n['fail']} gate check{'s' * (n['fail'] != 1)} failed and "
-                        f"{n['inconclusive']} inconclusive (of {len(checks)}).",
+            detail = (f"All {len(bad)} are counterexamples of the falsification search to the paper's requirements "
+                      f"(each replays with windrower-verify simulate --replay); the other {n['gated'] - len(bad)} "
+                      f"gated checks pass{' or are waived' if n['waived'] else ''}. " + detail)
+        extra = "".join(f", {n[s]} with status {s!r}" for s in unknown)
+        return {"ok": False, "word": NOT_READY, "counts": n, "scope": scope_text,
+                "text": f"{NOT_READY}: {n['fail']} of the {n['gated']} gated checks fail and {n['inconclusive']} "
+                        f"are inconclusive{extra} ({n['pass']} pass{waived}), {scope_text}.",
                 "detail": detail}
-    return {"ok": True, "counts": n,
-            "text": f"The gate passes: {n['pass']} gated checks hold, on the hardware models and over the declared "
-                    f"plant uncertainty, with the reference implementation's responses"
-                    + (f"; {n['info']} more are reported without gating" if n["info"] else "") + ".",
-            "detail": "What this rests on is below: what is proved, what is only checked numerically or by "
+    return {"ok": True, "word": READY, "counts": n, "scope": scope_text,
+            "text": f"{READY}: all {n['gated']} gated checks pass{' or are waived' if n['waived'] else ''} "
+                    f"({n['pass']} pass{waived}), {scope_text}.",
+            "detail": "What this rests on follows: what is proved, what is only checked numerically or by "
                       "simulation, the assumptions, and what is not covered."}
+
+
+def assumption_keys(results: Mapping) -> list[str]:
+    """The assumptions of a results document: the configuration values the paper does not
+    print (its ``assumptions`` member, the shipped design's ``[assumptions]`` table), sorted.
+    Their number is the one count of assumptions every output states."""
+    a = results.get("assumptions")
+    return sorted(a) if isinstance(a, Mapping) else []
 
 
 def _attention(results: Mapping) -> list[dict]:
@@ -262,7 +394,7 @@ def _assumed(results: Mapping) -> list[dict]:
             if k in assumptions:
                 readers.setdefault(k, []).append(e.check_id)
     out = []
-    for key in sorted(assumptions):
+    for key in assumption_keys(results):
         a = flips.get(key)
         if a and a.get("flips"):
             fl = a["flips"]
@@ -271,12 +403,18 @@ def _assumed(results: Mapping) -> list[dict]:
                     f"{nearest.get('item')} ({nearest.get('nominal')} → {nearest.get('flipped')}) at "
                     f"{_num(nearest.get('at'))}" + (f", {100 * nearest['margin']:+.3g} %" if
                                                      isinstance(nearest.get("margin"), (int, float)) else ""))
-            out.append({"what": what, "how": "sensitivity study", "href": "#" + anchor("sens", key), "flips": True})
-        elif key in readers:
-            how = (f"nothing flips within {a.get('stated')}" if a else "no sensitivity study in this document")
-            out.append({"what": f"{key}: read by " + ", ".join(sorted(set(readers[key]))), "how": how,
-                        "href": "#assumptions", "flips": False})
-    out.sort(key=lambda a: not a["flips"])  # those a verdict flips under first (stable: key order within)
+            out.append({"key": key, "what": what, "how": "sensitivity study", "href": "#" + anchor("sens", key),
+                        "flips": True, "read": True})
+        else:
+            read = key in readers
+            rests = ("read by " + ", ".join(sorted(set(readers[key]))) if read
+                     else "read by no gated loop directly")
+            how = (f"nothing flips within {a.get('stated')}" if a else
+                   ("not in the sensitivity study" if sens else "no sensitivity study in this document"))
+            out.append({"key": key, "what": f"{key}: {rests}", "how": how,
+                        "href": "#" + anchor("sens", key) if a else "#" + anchor("assumption", key),
+                        "flips": False, "read": read})
+    out.sort(key=lambda a: (not a["flips"], not a["read"]))  # those a verdict flips under first (stable)
     return out
 
 
@@ -355,15 +493,53 @@ ATTENTION_GROUPS = (("gate", "Failing or inconclusive gate checks", "none"),
                     ("simulation", "Simulations that disagree or miss a spec", "none"))
 
 
-def sign_off(results: Mapping) -> dict:
+#: The packages the title block names first (the rest of ``versions`` follows, sorted).
+_TOOL_KEYS = ("windrower_verify", "git_commit", "python")
+
+
+def title_block(results: Mapping, *, generated: str | None = None) -> dict:
+    """The title block: tool version and commit (``versions``: whatever it records), the
+    configuration hash, the gain file (``inputs``, written by ``report``) and how the
+    configuration differs from the shipped design, the environment, the generation time
+    (``generated``: from ``SOURCE_DATE_EPOCH`` only, so that a report is reproducible)."""
+    from ..config import differences_from_shipped
+    versions = results.get("versions") if isinstance(results.get("versions"), Mapping) else {}
+    inputs = results.get("inputs") if isinstance(results.get("inputs"), Mapping) else {}
+    diff = differences_from_shipped(results.get("config") or {}) if results.get("config") else None
+    commit = versions.get("git_commit")
+    if "git_commit" not in versions:
+        commit_text = "not recorded in this document"
+    else:
+        commit_text = str(commit) if commit else "none (not run from a git checkout)"
+    config_file = inputs.get("config_file")
+    overrides = [str(o) for o in inputs.get("overrides") or []]
+    if config_file:
+        gain_file = str(config_file)
+    elif diff == [] and not overrides:
+        gain_file = "none: the shipped design"
+    elif inputs:
+        gain_file = "none: the shipped design with --set overrides"
+    else:
+        gain_file = "not recorded in this document"
+    env = [(k, "—" if v is None else str(v)) for k, v in sorted(versions.items()) if k not in _TOOL_KEYS]
+    return {"tool": versions.get("windrower_verify"), "commit": commit_text, "python": versions.get("python"),
+            "config_hash": results.get("config_hash"), "gain_file": gain_file, "overrides": overrides,
+            "diff": [(k, "—" if a is None else str(a), "—" if b is None else str(b)) for k, a, b in diff or []],
+            "diff_known": diff is not None, "environment": env, "generated": generated}
+
+
+def sign_off(results: Mapping, *, generated: str | None = None) -> dict:
     """The sign-off section's content (see the module docstring)."""
     proved, numeric = _proved(results)
     attention = _attention(results)
     assumed = _assumed(results)
     glance = [{"title": title, "empty": empty, "items": [a for a in attention if a.get("group") == g]}
               for g, title, empty in ATTENTION_GROUPS]
-    return {"verdict": _verdict(results), "attention": attention, "glance": glance,
+    return {"verdict": _verdict(results), "attention": attention, "glance": glance, "scope": scope(results),
+            "families": families(results), "title": title_block(results, generated=generated),
             "nearest": _nearest_gate_flips(results), "proved": proved,
             "numeric": numeric + _simulated(results), "assumed": assumed,
+            "assumptions_total": len(assumption_keys(results)),
+            "assumed_read": sum(1 for a in assumed if a.get("read")),
             "assumed_flipping": sum(1 for a in assumed if a.get("flips")),
             "sensitivity": isinstance(results.get("sensitivity"), Mapping), "not_covered": _not_covered(results)}
