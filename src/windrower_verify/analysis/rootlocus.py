@@ -228,8 +228,12 @@ def locus(params: Params, name: str, n: int = 300, *, max_points: int = MAX_POIN
     top = (gi.upper if gi.upper else 10 * model.gain) * 1.6
     top = max(top, 2 * model.gain)
     L = model.open_loop(1.0)
-    tf = ct.tf(L)
-    ol_poles, ol_zeros = np.asarray(tf.poles()), np.asarray(tf.zeros())
+    import warnings
+    from scipy.signal import BadCoefficients
+    with warnings.catch_warnings():  # ss -> tf leaves a ~1e-17 leading numerator coefficient (plants.zoh)
+        warnings.simplefilter("ignore", BadCoefficients)
+        tf = ct.tf(L)
+        ol_poles, ol_zeros = np.asarray(tf.poles()), np.asarray(tf.zeros())
     design = np.asarray(model.char_poles())
     view = view_limit(ol_poles, ol_zeros, design)
     end = gain_top(L, top, ol_zeros, view)

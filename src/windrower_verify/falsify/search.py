@@ -279,7 +279,7 @@ def falsify(params: Params, reqs: Sequence[R.Requirement], budget: int, seed: in
     out = {}
     try:
         for e, rs in by_exp.items():
-            stage(f"falsify: {e} experiment, {', '.join(r.id for r in rs)} ({budget} simulations each, "
+            stage(f"falsification search, {e} experiment, {', '.join(r.id for r in rs)} ({budget} simulations each, "
                   "random baseline then CMA-ES)")
             ev = _Evaluator(_Context(params, e, terrain if e == "field" else None), client, n_workers)
             dim = len(spaces[e].dims)
