@@ -139,3 +139,13 @@ def test_the_citation_is_a_sentence_of_its_own(params):
     note = next(c["note"] for c in decide(params, falsification=sec) if c["id"] == "VEL-FIELD")
     assert "Falsification search (seed 0): VEL-FIELD-BAND falsified after 1 of 300" in note
     assert re.search(r"[A-Za-z0-9)%] Falsification search", note) is None, note
+
+
+def test_other_branches_note_describes_each_realisation_in_its_own_words(shipped_results):
+    """CYL-OTHER-BRANCHES: the note's sentence per realisation uses that realisation's own
+    description (issue 25: the observer one was described in the direct one's words)."""
+    note = next(c["note"] for c in shipped_results["claims"] if c["id"] == "CYL-OTHER-BRANCHES")
+    for name, var in sorted(shipped_results["lmi"]["variants"].items()):
+        words = var["realisation"].split(": ", 1)[0].rstrip(".")
+        assert f"Under the {name} realisation ({words[:1].lower() + words[1:]})" in note, name
+    assert note.count("(one compensator memory, coefficients switched)") == 0

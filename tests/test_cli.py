@@ -57,7 +57,9 @@ def test_rlocus_writes_figure(tmp_path, capsys):
 def test_rlocus_bad_usage(tmp_path, capsys):
     assert main(["rlocus", "cylinder", "--branch", "2", "--region", "B", "--out", str(tmp_path / "x.png")]) == 2
     assert "drives region(s) 1A" in capsys.readouterr().err
-    assert main(["rlocus", "current", "--out", str(tmp_path / "x.pdf")]) == 2
-    assert ".svg or .png" in capsys.readouterr().err
+    assert main(["rlocus", "current", "--out", str(tmp_path / "x.jpg")]) == 2
+    assert "ending in .svg or .png or .pdf" in capsys.readouterr().err
+    assert main(["rlocus", "current", "--out", str(tmp_path / "x.pdf")]) == 0   # issue 25: .pdf was refused
+    assert (tmp_path / "x.pdf").read_bytes()[:5] == b"%PDF-"
     assert main(["rlocus", "nonsense", "--out", "x.png"]) == 2
     assert main([]) == 2

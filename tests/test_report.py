@@ -587,3 +587,23 @@ def test_fresh_and_committed_reports_state_the_same_verdict_for_the_same_checks(
     assert committed["verdict"]["ok"] == (c_fams["falsify"]["fail"] == 0)
     # one count of assumptions, whatever is attached
     assert fresh["assumptions_total"] == committed["assumptions_total"] == len(shipped_checked["assumptions"])
+
+
+def test_report_command_passes_the_paper_size_and_names_the_gain_file(tmp_path, monkeypatch, capsys, write):
+    """`report --paper letter --config FILE --set K=V`: the page size reaches the renderer and
+    the gain file and overrides the title block (``inputs``); a paper size it does not know is
+    a usage error (exit 2)."""
+    import windrower_verify.report as report_pkg
+    from windrower_verify.cli import main
+
+    seen = {}
+    monkeypatch.setattr(report_pkg, "cmd_report", lambda params, out, **kw: seen.update(kw, out=out) or 0)
+    f = write("[velocity]\nkp = 0.2\n")
+    assert main(["report", "--config", str(f), "--set", "current.kpi=9", "--paper", "letter",
+                 "--out", str(tmp_path / "r")]) == 0
+    assert seen["paper"] == "letter" and seen["inputs"] == {"config_file": str(f), "overrides": ["current.kpi=9"]}
+    seen.clear()
+    assert main(["report", "--out", str(tmp_path / "r")]) == 0
+    assert seen["paper"] == "a4" and seen["inputs"] is None   # the shipped design: nothing to name
+    assert main(["report", "--paper", "a5", "--out", str(tmp_path / "r")]) == 2
+    assert "a5" in capsys.readouterr().err

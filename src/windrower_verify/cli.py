@@ -141,7 +141,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("loop", choices=LOOPS, help="the loop family: current, cylinder or velocity")
     _add_loop_options(p)
     _add_config(p)
-    p.add_argument("--out", metavar="FILE", required=True, help="figure path ending in .svg or .png")
+    p.add_argument("--out", metavar="FILE", required=True, help="figure path ending in .svg, .png or .pdf")
 
     p = _sub(sub, "gate", help="the CI gate: stability and specs of a gain file (exit 1 when a check fails)",
              description="Check a gain file (TOML; partial files allowed, --set adds overrides) against "
@@ -367,7 +367,7 @@ def cmd_rlocus(args) -> int:
     from .outputs import atomic_path, check_output_path
 
     params = _params(args)
-    out = check_output_path(args.out, suffixes=(".svg", ".png"), what="--out")
+    out = check_output_path(args.out, suffixes=(".svg", ".png", ".pdf"), what="--out")
     name = _loop_name("rlocus", params, args)
     entry = catalogue.get(name)
     sides = catalogue.BRANCH_REGIONS.get(entry.branch, ()) if entry.family == "cylinder" else ()

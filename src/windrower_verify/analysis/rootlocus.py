@@ -346,7 +346,7 @@ def plot_loci(lcs, path: str | Path, *, labels=None, title: str | None = None,
     lcs = list(lcs)
     if not 1 <= len(lcs) <= len(_STYLES):
         raise ValueError(f"plot_loci draws 1 to {len(_STYLES)} loci, got {len(lcs)}")
-    path = ps.check_path(path)
+    path = ps.check_path(path, (".svg", ".png", ".pdf"))
     labels = list(labels) if labels is not None else (["root locus"] if len(lcs) == 1 else [lc.name for lc in lcs])
     first = lcs[0]
     zeta_spec = zeta_spec if zeta_spec is not None else (first.zeta_spec if first.zeta_spec is not None else 0.707)

@@ -8,6 +8,12 @@ from ..analysis.regions import PAPER, analyze_regions
 from ..config import Params
 
 
+def _realisation_words(var) -> str:
+    """A realisation's own description (its ``realisation`` text up to the formula), in lower case."""
+    text = str(var.get("realisation") or "its own compensator state").split(": ", 1)[0].rstrip(".")
+    return text[:1].lower() + text[1:]
+
+
 def stability_claims(params: Params, regions: dict | None = None, lmi: dict | None = None) -> dict:
     """Verdicts for CYL-REGION-2, CYL-REGION-3, CYL-OTHER-BRANCHES, each computed:
     {id: {"verdict", "paper", "computed", "note"}}."""
@@ -92,7 +98,7 @@ def stability_claims(params: Params, regions: dict | None = None, lmi: dict | No
         how = ("one common quadratic Lyapunov function V = x'Px for every mode" if (st == "feasible" and verified)
                else "a common quadratic Lyapunov function for each Fig. 9 setpoint group")
         var_txt = "".join(
-            f" Under the {name} realisation (one compensator memory, coefficients switched) "
+            f" Under the {name} realisation ({_realisation_words(var)}) "
             + ("a single P for all modes also exists" if var["joint_status"] == "feasible" else
                "no single P covers all modes" + (", but one exists for each setpoint group (verified exactly), which is "
                                                  "what Fig. 9 needs between setpoint changes" if var["all_groups_verified"]
