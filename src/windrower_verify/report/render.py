@@ -218,6 +218,32 @@ def flat_scalars(d: Any, prefix: str = "", *, depth: int = 3, skip: tuple = ()) 
     return out
 
 
+def side_by_side(d: Any, *, skip: tuple = ()) -> tuple[list[tuple[str, str]], list[dict]]:
+    """A nested mapping as key/value rows plus side-by-side tables: each member that maps two
+    or more names to mappings (``circle: {exact: {...}, none: {...}}``) becomes one table
+    with a column per name and a row per field, instead of one row per name and field; the
+    rest stays key/value rows (:func:`flat_scalars`)."""
+    rows, tables = [], []
+    if not isinstance(d, Mapping):
+        return rows, tables
+    for k in sorted(d, key=str):
+        if k in skip:
+            continue
+        v = d[k]
+        subs = {n: x for n, x in v.items() if isinstance(x, Mapping)} if isinstance(v, Mapping) else {}
+        if len(subs) >= 2:
+            cols = sorted(subs, key=str)
+            flat = {n: dict(flat_scalars(subs[n], depth=2)) for n in cols}
+            fields = sorted({f for n in cols for f in flat[n]})
+            tables.append({"title": str(k), "columns": [str(c) for c in cols],
+                           "rows": [(f, [flat[n].get(f, "—") for n in cols]) for f in fields]})
+            rest = {n: x for n, x in v.items() if n not in subs}
+            rows.extend(flat_scalars(rest, str(k), depth=2))
+        else:
+            rows.extend(flat_scalars({k: v}, depth=3))
+    return rows, tables
+
+
 def _md_cell(s: Any) -> str:
     return str(s).replace("|", "\\|").replace("\n", " ")
 
@@ -667,8 +693,9 @@ def build_view(results: Mapping, figures: dict, *, paper: str = DEFAULT_PAPER) -
         "sensitivity": _sensitivity_view(results.get("sensitivity")),
         "signoff": so,
         "velocity": loop_table(vel_cols) if vel else None,
-        "saturation": {"proved": list(sat.get("proved") or []), "not_proved": list(sat.get("not_proved") or []),
-                       "rows": flat_scalars(sat, skip=("proved", "not_proved"), depth=3)} if sat else None,
+        "saturation": dict(zip(("rows", "tables"), side_by_side(sat, skip=("proved", "not_proved"))),
+                           proved=list(sat.get("proved") or []), not_proved=list(sat.get("not_proved") or []))
+        if sat else None,
         "validation": [e for e in results.get("validation") or [] if isinstance(e, Mapping)],
         "robustness": _robustness_view(results.get("robustness")),
         "falsification": _falsification_view(results.get("falsification")),
