@@ -263,6 +263,24 @@ def test_closest_point_replays_to_1e9(small_section, tmp_path):
     assert head.startswith("t,y_ref,y")
 
 
+def test_one_replay_writes_one_file_unless_asked_otherwise(small_section, tmp_path, capsys):
+    """issue 25: `--out r.csv` silently wrote one r.REQ.csv per requirement of the file."""
+    two = dict(small_section, **{"CYL-SMOOTH": small_section["CYL-TRACK"]})
+    path = write_counterexamples(two, tmp_path / "cex.json", budget=14, seed=0)
+    out = tmp_path / "r.csv"
+    assert main(["simulate", "--replay", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "holds 2 requirements" in err and "--requirement" in err and "--each" in err, err
+    assert not list(tmp_path.glob("r*.csv"))
+    assert main(["simulate", "--replay", str(path), "--requirement", "CYL-TRACK", "--out", str(out)]) == 0
+    assert sorted(p.name for p in tmp_path.glob("r*.csv")) == ["r.csv"]
+    assert main(["simulate", "--replay", str(path), "--requirement", "CYL-TRAK", "--out", str(out)]) == 2
+    assert "did you mean 'CYL-TRACK'" in capsys.readouterr().err
+    assert main(["simulate", "--replay", str(path), "--each", "--out", str(out)]) in (0, 1)
+    assert {"r.CYL-TRACK.csv", "r.CYL-SMOOTH.csv"} <= {p.name for p in tmp_path.glob("r*.csv")}
+    assert main(["simulate", "velocity-step", "--each"]) == 2
+
+
 def _entry(falsified, rob, first):
     return {"falsified": falsified, "min_robustness": rob, "simulations_to_violation": first, "budget": 50,
             "random": {"falsified": False, "min_robustness": 0.5, "simulations_to_violation": None}}

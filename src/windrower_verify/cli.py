@@ -194,7 +194,7 @@ def build_parser() -> argparse.ArgumentParser:
                  windrower-verify simulate --list
                  windrower-verify simulate velocity-step --out step.csv --plot step.png
                  windrower-verify simulate montecarlo-run --set montecarlo.run.terrain_scale=0.5 --out run.csv
-                 windrower-verify simulate --replay cex.json --out cex.csv
+                 windrower-verify simulate --replay cex.json --requirement VEL-SSE --out cex.csv
              """)
     p.add_argument("scenario", nargs="?", help="scenario name: " + ", ".join(SCENARIOS) + ", montecarlo-run "
                                                "(see --list)")
@@ -203,6 +203,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="FILE.csv", help="CSV of the run (t, signals; units in the README)")
     p.add_argument("--plot", metavar="FILE.png", help="paper-style figure (.png or .svg)")
     p.add_argument("--replay", metavar="FILE.json", help="replay the counterexamples of `falsify --out FILE.json`")
+    p.add_argument("--requirement", metavar="REQ", help="with --replay: replay only this requirement of the file")
+    p.add_argument("--each", action="store_true", help="with --replay of several requirements: one --out and "
+                                                       "--plot file per requirement (FILE.REQ.csv)")
 
     p = _sub(sub, "falsify", help="search the reference cascade for violations of the paper's requirements (STL)",
              description="Search the inputs of the reference cascade (steps, terrain, plant parameters within "
@@ -536,7 +539,8 @@ def cmd_simulate(args) -> int:
         _refuse("simulate", args, {"--config": args.config, "--set": args.set},
                 "to --replay (the file records the configuration it replays)")
         stage(f"replaying {args.replay}")
-        return cmd_replay(args.replay, args.out, args.plot)
+        return cmd_replay(args.replay, args.out, args.plot, requirement=args.requirement, each=args.each)
+    _refuse("simulate", args, {"--requirement": args.requirement, "--each": args.each}, "without --replay")
     scenarios = _scenarios()
     if args.list:
         if args.scenario:

@@ -70,11 +70,15 @@ def _fmt(x) -> str:
     return "-inf (diverged)" if x is None else f"{x:.4g}"
 
 
-def cmd_replay(path: str, out: str | None = None, plot: str | None = None) -> int:
-    """``windrower-verify simulate --replay cex.json [--out FILE.csv] [--plot FIG]``.
+def cmd_replay(path: str, out: str | None = None, plot: str | None = None, *, requirement: str | None = None,
+               each: bool = False) -> int:
+    """``windrower-verify simulate --replay cex.json [--requirement REQ | --each] [--out FILE.csv] [--plot FIG]``.
 
-    Replays every requirement of the file; with several, the CSV and figure names get
-    ``.REQ`` before the suffix.  Exit 0 when every robustness agrees to 1e-9, 1 otherwise.
+    Replays every requirement of the file, or only ``requirement``.  One run writes one
+    ``--out`` file and one ``--plot`` figure: a file of several requirements needs
+    ``--requirement REQ`` to choose one, or ``--each`` to ask for one file per requirement
+    (``.REQ`` before the suffix); otherwise a usage error before any work.  Exit 0 when
+    every robustness agrees to 1e-9, 1 otherwise.
     """
     from .. import sim
     from .plot import check_figure_path, plot_replay
@@ -83,6 +87,16 @@ def cmd_replay(path: str, out: str | None = None, plot: str | None = None) -> in
     if plot is not None:
         check_figure_path(plot)
     entries = read_counterexamples(path)
+    if requirement is not None:
+        if requirement not in entries:
+            from ..config import did_you_mean
+            raise ConfigError(f"no requirement {requirement!r} in this file (it holds {', '.join(entries)})"
+                              + did_you_mean(requirement, entries), file=str(path), key="--requirement")
+        entries = {requirement: entries[requirement]}
+    if len(entries) > 1 and (out is not None or plot is not None) and not each:
+        raise ConfigError(f"the file holds {len(entries)} requirements ({', '.join(entries)}): one run writes one "
+                          "--out and one --plot file; choose one with --requirement REQ, or ask for one file per "
+                          "requirement (FILE.REQ.csv) with --each", file=str(path), key="--out")
     by_id = {r.id: r for r in R.load_requirements()}
     ok = True
     for rid, entry in entries.items():
