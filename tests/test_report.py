@@ -607,3 +607,17 @@ def test_report_command_passes_the_paper_size_and_names_the_gain_file(tmp_path, 
     assert seen["paper"] == "a4" and seen["inputs"] is None   # the shipped design: nothing to name
     assert main(["report", "--paper", "a5", "--out", str(tmp_path / "r")]) == 2
     assert "a5" in capsys.readouterr().err
+
+
+def test_waived_checks_admissible_intervals_and_the_linear_cascade_are_rendered_when_present(tmp_path):
+    """Members other parts of the suite add (a gate status ``waived``, a failing check's
+    ``admissible`` interval, ``cascade.linear``) are shown when the document has them."""
+    doc = _checked([("stability", "pass"), ("stability", "waived")])
+    doc["checks"][1]["admissible"] = {"key": "velocity.kp", "interval": [0.0, 0.3334], "method": "exact-rational"}
+    doc["cascade"] = {"velocity_step": {"overshoot": 0.0297}, "linear": {"combination_1": {"spectral_radius": 0.98}}}
+    html = _plain(_html(tmp_path, doc))
+    assert "admissible: velocity.kp in [0, 0.3334] (exact-rational)" in html
+    assert "<th>waived</th>" in html and "Ready to sign" in html and "pass or are waived" in html
+    sec = html[html.index('id="cascade"'):]
+    assert "Lifted linear cascade" in sec and "combination_1.spectral_radius" in sec and "0.98" in sec
+    assert "velocity_step.overshoot" in sec
