@@ -146,12 +146,8 @@ def test_figure_text_is_at_least_9_px_at_1280_px(measured):
     assert w["texts"] > 100 and w["min_text_px"] >= MIN_FIGURE_TEXT_PX, w
 
 
-@pytest.fixture(scope="module")
-def printed(committed_render, tmp_path_factory):
-    if not (shutil.which("pdftotext") and shutil.which("pdfinfo")):
-        pytest.skip("poppler-utils is not installed (apt-get install poppler-utils): the PDF is not read")
-    pdf = tmp_path_factory.mktemp("print") / "report.pdf"
-    run = _chromium("--no-pdf-header-footer", f"--print-to-pdf={pdf}", (committed_render / "index.html").as_uri())
+def _print(html_path: Path, pdf: Path) -> dict:
+    run = _chromium("--no-pdf-header-footer", f"--print-to-pdf={pdf}", html_path.as_uri())
     assert pdf.exists() and pdf.stat().st_size > 0, f"Chromium printed nothing (exit {run.returncode}): " \
                                                     f"{run.stderr[-800:]}"
     info = subprocess.run(["pdfinfo", str(pdf)], capture_output=True, text=True, check=True).stdout
@@ -161,26 +157,56 @@ def printed(committed_render, tmp_path_factory):
     return {"info": info, "pages": text.split("\f")[:pages], "n": pages}
 
 
-def test_prints_on_a4_with_page_numbers(printed):
-    size = re.search(r"^Page size:\s+([\d.]+) x ([\d.]+) pts", printed["info"], re.M)
+@pytest.fixture(scope="module")
+def printed(committed_render, tmp_path_factory):
+    """The committed report printed to PDF, and a page without the report's print rules (the
+    control: the checks below must fail on it)."""
+    if not (shutil.which("pdftotext") and shutil.which("pdfinfo")):
+        pytest.skip("poppler-utils is not installed (apt-get install poppler-utils): the PDF is not read")
+    d = tmp_path_factory.mktemp("print")
+    (d / "control.html").write_text("<!DOCTYPE html><html><body><h1>Not a report</h1>" + "<p>text</p>" * 400
+                                    + "</body></html>", encoding="utf-8")
+    return {"report": _print(committed_render / "index.html", d / "report.pdf"),
+            "control": _print(d / "control.html", d / "control.pdf")}
+
+
+def _a4_problems(p: dict) -> list[str]:
+    size = re.search(r"^Page size:\s+([\d.]+) x ([\d.]+) pts", p["info"], re.M)
     w, h = float(size.group(1)), float(size.group(2))
-    assert abs(w - 595.3) < 2 and abs(h - 841.9) < 2, printed["info"]   # A4: 210 mm x 297 mm
-    n = printed["n"]
-    for i in sorted({1, 2, 3, n}):
-        assert f"page {i} of {n}" in printed["pages"][i - 1], i
+    out = [] if abs(w - 595.3) < 2 and abs(h - 841.9) < 2 else [f"page size {w} x {h} pt, not A4"]
+    n = p["n"]
+    return out + [f"no 'page {i} of {n}' on page {i}" for i in sorted({1, 2, 3, n} & set(range(1, n + 1)))
+                  if f"page {i} of {n}" not in p["pages"][i - 1]]
+
+
+def _signoff_problems(p: dict) -> list[str]:
+    first = "".join(p["pages"][:2])
+    out = [f"{part!r} not on pages 1-2" for part in ("Sign-off", "What this document includes",
+                                                      "Gate checks by family", "At a glance", "Decision", "reviewer",
+                                                      "signature") if part not in first]
+    if not re.search(r"(Not ready|Ready) to sign", first):
+        out.append("no verdict on pages 1-2")
+    if "Appendix A." in first or p["n"] < 3 or "Appendix A." not in p["pages"][2]:
+        out.append("the appendices do not start on page 3")
+    return out
+
+
+def test_prints_on_a4_with_page_numbers(printed):
+    assert _a4_problems(printed["report"]) == []   # A4: 210 mm x 297 mm, "page i of N" on every page
+    assert _a4_problems(printed["control"])        # the check fails on a page without the print rules
 
 
 def test_the_sign_off_fills_pages_1_and_2(printed):
-    first = printed["pages"][0] + printed["pages"][1]
-    assert "Sign-off" in first and re.search(r"(Not ready|Ready) to sign", first)
-    for part in ("What this document includes", "Gate checks by family", "At a glance", "Decision", "reviewer",
-                 "signature"):
-        assert part in first, part
-    assert "Appendix A." not in first and "Appendix A." in printed["pages"][2]
+    assert _signoff_problems(printed["report"]) == []
+    assert _signoff_problems(printed["control"])
 
 
-def test_claim_ids_print_whole(printed, committed_render):
+def test_identifiers_print_whole(printed, committed_render):
+    """Claim ids print whole; check ids may break at their dots only, so each part prints whole."""
     doc = json.loads((committed_render / "results.json").read_text())
-    text = "\f".join(printed["pages"])
+    text = "\f".join(printed["report"]["pages"])
     for c in doc["claims"]:
         assert c["id"] in text, c["id"]
+    for c in doc["checks"]:
+        for part in c["id"].split("."):
+            assert part in text, (c["id"], part)
