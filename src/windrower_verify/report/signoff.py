@@ -191,7 +191,7 @@ def _verdict(results: Mapping) -> dict:
     n = check_counts(checks)
     missing = [r["name"] for r in scope(results) if not r["included"]]
     scope_text = (f"over the {_plural(n['total'], 'check')} this document carries"
-                  + (f" ({n['gated']} gated, {n['info']} reported without gating)" if n["info"] else "")
+                  + (f" ({n['info']} of them reported without gating)" if n["info"] else "")
                   + (f"; not included: {', '.join(missing)}" if missing else "; nothing left out"))
     unknown = sorted(s for s in n if s not in STATUSES + ("total", "gated") and n[s])
     bad = [c for c in checks if c.get("status") in ("fail", "inconclusive") or c.get("status") in unknown]
@@ -213,8 +213,8 @@ def _verdict(results: Mapping) -> dict:
                         f"are inconclusive{extra} ({n['pass']} pass{waived}), {scope_text}.",
                 "detail": detail}
     return {"ok": True, "word": READY, "counts": n, "scope": scope_text,
-            "text": f"{READY}: all {n['gated']} gated checks pass{' or are waived' if n['waived'] else ''} "
-                    f"({n['pass']} pass{waived}), {scope_text}.",
+            "text": f"{READY}: all {n['gated']} gated checks pass"
+                    + (f" or are waived ({n['pass']} pass{waived})" if n["waived"] else "") + f", {scope_text}.",
             "detail": "What this rests on follows: what is proved, what is only checked numerically or by "
                       "simulation, the assumptions, and what is not covered."}
 
