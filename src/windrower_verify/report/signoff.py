@@ -163,9 +163,12 @@ def scope(results: Mapping) -> list[dict]:
                         "#montecarlo"))
     sens = results.get("sensitivity")
     if isinstance(sens, Mapping) and sens:
+        skip = ", ".join(str(t) for t in sens.get("skip_tables") or [])
         rows.append(row("sensitivity study", True, f"{sens.get('evaluations')} configurations decided"
                         + (f", tool {sens['windrower_verify']}" if sens.get("windrower_verify") else "")
-                        + "; reported, not gated", "#sensitivity", hash=_short_hash(sens.get("config_hash")),
+                        + "; reported, not gated"
+                        + (f"; its hash is of the configuration without the tables it leaves out ({skip})" if skip
+                           else ""), "#sensitivity", hash=_short_hash(sens.get("config_hash")),
                         stale=bool(sens.get("stale")), date=_date(sens)))
     else:
         rows.append(row("sensitivity study", False, "not attached: `windrower-verify sensitivity --out FILE`, then "
