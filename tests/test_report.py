@@ -420,6 +420,10 @@ def test_a_status_the_sign_off_does_not_know_blocks_it_and_no_checks_is_not_read
     assert not v["ok"] and v["counts"]["skipped"] == 1 and "1 with status 'skipped'" in v["text"]
     v = sign_off(_doc())["verdict"]
     assert not v["ok"] and v["text"].startswith(NOT_READY) and "no gate checks" in v["text"]
+    doc = _checked([("stability", "pass")])
+    doc["checks"].append({"id": "stability.old", "passed": False, "detail": "a document without statuses"})
+    v = sign_off(doc)["verdict"]
+    assert not v["ok"] and v["counts"]["fail"] == 1
 
 
 def test_scope_names_each_attached_study_with_its_configuration_and_staleness():

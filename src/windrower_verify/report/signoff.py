@@ -80,13 +80,18 @@ def _plural(n: int, word: str, plural: str | None = None) -> str:
     return f"{n} {word if n == 1 else (plural or word + 's')}"
 
 
+def _status(c: Mapping) -> str:
+    """A check's status (a document without statuses: from ``passed``)."""
+    return str(c.get("status", "pass" if c.get("passed") else "fail"))
+
+
 def check_counts(checks: list) -> dict:
     """Counts of the checks by status (every status of :data:`STATUSES`, and any other
     under its own name), ``gated`` (all but ``info``) and ``total``: the counts add up,
     ``sum(by status) == total`` and ``total - info == gated``."""
     n = {s: 0 for s in STATUSES}
     for c in checks:
-        s = str(c.get("status", "pass" if c.get("passed") else "fail"))
+        s = _status(c)
         n[s] = n.get(s, 0) + 1
     n["total"] = len(checks)
     n["gated"] = n["total"] - n["info"]
@@ -197,7 +202,7 @@ def _verdict(results: Mapping) -> dict:
                   + (f" ({n['info']} of them reported without gating)" if n["info"] else "")
                   + (f"; not included: {', '.join(missing)}" if missing else "; nothing left out"))
     unknown = sorted(s for s in n if s not in STATUSES + ("total", "gated") and n[s])
-    bad = [c for c in checks if c.get("status") in ("fail", "inconclusive") or c.get("status") in unknown]
+    bad = [c for c in checks if _status(c) in ("fail", "inconclusive") or _status(c) in unknown]
     waived = f", {n['waived']} waived" if n["waived"] else ""
     if not checks:
         return {"ok": False, "word": NOT_READY, "counts": n, "scope": scope_text,
