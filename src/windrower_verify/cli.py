@@ -193,7 +193,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("loop", choices=LOOPS, help="the loop family: current, cylinder or velocity")
     _add_loop_options(p)
     _add_config(p)
-    p.add_argument("--out", metavar="FILE", required=True, type=_path_arg, help="figure path ending in .svg or .png")
+    p.add_argument("--out", metavar="FILE", required=True, type=_path_arg, help="figure path ending in .svg, .png or .pdf")
 
     p = _sub(sub, "gate", help="the CI gate: stability and specs of a gain file (exit 1 when a check fails)",
              description="Check a gain file (TOML; partial files allowed, --set adds overrides) against "
@@ -235,6 +235,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_falsification(p)
     _add_cache(p)
     p.add_argument("--out", metavar="DIR", default="reports", type=_path_arg, help="output folder (default: reports)")
+    p.add_argument("--paper", choices=("a4", "letter"), default="a4",
+                   help="the printed page size of index.html (default: a4)")
 
     from .sim import SCENARIOS
     p = _sub(sub, "simulate", help="run the reference cascade implementation on a named scenario",
@@ -247,8 +249,8 @@ def build_parser() -> argparse.ArgumentParser:
              examples="""
                  windrower-verify simulate --list
                  windrower-verify simulate velocity-step --out step.csv --plot step.png
-                 windrower-verify simulate montecarlo-run --set sim.terrain.scale=0.5 --out run.csv
-                 windrower-verify simulate --replay cex.json --out cex.csv
+                 windrower-verify simulate montecarlo-run --set montecarlo.run.terrain_scale=0.5 --out run.csv
+                 windrower-verify simulate --replay cex.json --requirement VEL-SSE --out cex.csv
              """)
     p.add_argument("scenario", nargs="?", help="scenario name: " + ", ".join(SCENARIOS) + ", montecarlo-run "
                                                "(see --list)")
@@ -257,6 +259,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="FILE.csv", type=_path_arg, help="CSV of the run (t, signals; units in the README)")
     p.add_argument("--plot", metavar="FILE.png", type=_path_arg, help="paper-style figure (.png or .svg)")
     p.add_argument("--replay", metavar="FILE.json", type=_path_arg, help="replay the counterexamples of `falsify --out FILE.json`")
+    p.add_argument("--requirement", metavar="REQ", help="with --replay: replay only this requirement of the file")
+    p.add_argument("--each", action="store_true", help="with --replay of several requirements: one --out and "
+                                                       "--plot file per requirement (FILE.REQ.csv)")
 
     p = _sub(sub, "falsify", help="search the reference cascade for violations of the paper's requirements (STL)",
              description="Search the inputs of the reference cascade (steps, terrain, plant parameters within "
@@ -459,7 +464,7 @@ def cmd_rlocus(args) -> int:
     from .outputs import atomic_path, check_output_path
 
     params = _params(args)
-    out = check_output_path(args.out, suffixes=(".svg", ".png"), what="--out")
+    out = check_output_path(args.out, suffixes=(".svg", ".png", ".pdf"), what="--out")
     if args.variant == "cascade":
         from .analysis.rootlocus import cascade_loop_name, plot_cascade_locus
         try:
@@ -604,8 +609,11 @@ def cmd_report(args) -> int:
     if args.falsification is not None and _falsify_budget(args) is not None:
         raise UsageError("report: --falsification FILE and --falsify-budget N both give the falsification "
                          "section; choose one")
+    inputs = None
+    if getattr(args, "config", None) or getattr(args, "set", None):  # the title block names them
+        inputs = {"config_file": str(args.config) if args.config else None, "overrides": list(args.set or ())}
     return run_report(_params(args), args.out, falsify_budget=_falsify_budget(args), sensitivity=args.sensitivity,
-                      falsification=args.falsification, cache=_cache(args))
+                      falsification=args.falsification, paper=args.paper, inputs=inputs, cache=_cache(args))
 
 
 def cmd_sensitivity(args) -> int:
@@ -664,7 +672,8 @@ def cmd_simulate(args) -> int:
         _refuse("simulate", args, {"--config": args.config, "--set": args.set},
                 "to --replay (the file records the configuration it replays)")
         stage(f"replaying {args.replay}")
-        return cmd_replay(args.replay, args.out, args.plot)
+        return cmd_replay(args.replay, args.out, args.plot, requirement=args.requirement, each=args.each)
+    _refuse("simulate", args, {"--requirement": args.requirement, "--each": args.each}, "without --replay")
     scenarios = _scenarios()
     if args.list:
         if args.scenario:

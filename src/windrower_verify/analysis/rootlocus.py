@@ -257,8 +257,12 @@ def locus(params: Params, name: str, n: int = 300, *, max_points: int = MAX_POIN
     top = (gi.upper if gi.upper else 10 * model.gain) * 1.6
     top = max(top, 2 * model.gain)
     L = model.open_loop(1.0)
-    tf = ct.tf(L)
-    ol_poles, ol_zeros = np.asarray(tf.poles()), np.asarray(open_loop_zeros(L), dtype=complex)
+    import warnings
+    from scipy.signal import BadCoefficients
+    with warnings.catch_warnings():  # ss -> tf leaves a ~1e-17 leading numerator coefficient (plants.zoh)
+        warnings.simplefilter("ignore", BadCoefficients)
+        tf = ct.tf(L)
+        ol_poles, ol_zeros = np.asarray(tf.poles()), np.asarray(open_loop_zeros(L), dtype=complex)
     design = np.asarray(model.char_poles())
     view = view_limit(ol_poles, ol_zeros, design)
     end = gain_top(L, top, ol_zeros, view)
@@ -371,7 +375,7 @@ def plot_loci(lcs, path: str | Path, *, labels=None, title: str | None = None,
     lcs = list(lcs)
     if not 1 <= len(lcs) <= len(_STYLES):
         raise ValueError(f"plot_loci draws 1 to {len(_STYLES)} loci, got {len(lcs)}")
-    path = ps.check_path(path)
+    path = ps.check_path(path, (".svg", ".png", ".pdf"))
     labels = list(labels) if labels is not None else (["root locus"] if len(lcs) == 1 else [lc.name for lc in lcs])
     first = lcs[0]
     zeta_spec = zeta_spec if zeta_spec is not None else (first.zeta_spec if first.zeta_spec is not None else 0.707)
