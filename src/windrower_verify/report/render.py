@@ -720,7 +720,7 @@ def build_view(results: Mapping, figures: dict, *, paper: str = DEFAULT_PAPER) -
         "saturation": dict(zip(("rows", "tables"), side_by_side(sat, skip=("proved", "not_proved",
                                                                            "checked_numerically"))),
                            proved=list(sat.get("proved") or []), not_proved=list(sat.get("not_proved") or []),
-                           checked_numerically=list(sat.get("checked_numerically") or [])),
+                           checked_numerically=list(sat.get("checked_numerically") or []))
         if sat else None,
         "validation": [e for e in results.get("validation") or [] if isinstance(e, Mapping)],
         "cascade_linear": _cascade_linear_view(results),
