@@ -660,8 +660,8 @@ def _cascade_view(cas) -> dict | None:
     has it, the lifted linear model (``cascade.linear``), as key/value rows."""
     if not isinstance(cas, Mapping) or not cas:
         return None
-    return {"responses": flat_scalars({k: v for k, v in cas.items() if k != "linear"}, depth=3),
-            "linear": flat_scalars(cas["linear"], depth=3) if isinstance(cas.get("linear"), Mapping) else None}
+    # the lifted linear model has its own section (``_cascade_linear_view``): not repeated here as raw rows
+    return {"responses": flat_scalars({k: v for k, v in cas.items() if k != "linear"}, depth=3), "linear": None}
 
 
 def build_view(results: Mapping, figures: dict, *, paper: str = DEFAULT_PAPER) -> dict:
