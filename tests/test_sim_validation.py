@@ -25,9 +25,12 @@ def test_validate_entries_computed(shipped_results):
     ids = [e["id"] for e in entries]
     assert len(set(ids)) == len(ids)
     for e in entries:
-        assert set(e) == {"id", "analysis", "simulation", "agrees", "note", "gating"}
+        assert set(e) == {"id", "analysis", "simulation", "agrees", "note", "gating", "finding", "keys", "value",
+                          "sense"}
         assert e["gating"] is (e["id"] not in ("VEL-STEP-POLES", "VEL-GV-ID", "VEL-FIELD-SIM"))
         assert isinstance(e["agrees"], bool)
+        assert e["finding"] in validation.FINDINGS and e["agrees"] is (e["finding"] in ("agrees", "conservative"))
+        assert e["keys"], e["id"]   # every entry names the config keys it depends on (blame)
     by = {e["id"]: e for e in entries}
     # the exact discretisations must coincide with the linear models
     assert by["CUR-STEP-POLES"]["agrees"] and by["CUR-BOUND"]["agrees"] and by["CYL-BOUND"]["agrees"]
@@ -94,5 +97,74 @@ def test_an_unstable_current_loop_is_described_not_measured():
     by = {e.id: e for e in validation.current_entries(validation.runs_for(p))}
     for tag in ("CUR-STEP-POLES", "CUR-STEP-FILTER"):
         e = by[tag]
-        assert "unstable, the response diverges (spectral radius" in e.analysis and "%" not in e.analysis
-        assert "does not settle" in e.simulation and e.agrees is True
+        assert "lies outside the unit circle, the response diverges" in e.analysis and "%" not in e.analysis
+        assert "does not settle" in e.simulation and "overshoot" not in e.simulation and e.agrees is True
+        assert e.finding == "agrees"
+        # the pole outside the unit circle leads: Eq. 3 at Kpi = 60 has a real pole at -1.366
+        first = e.analysis.split("poles ", 1)[1].split(",")[0].split(":")[0]
+        re_, _, im = first.partition("+/-")
+        assert math.hypot(float(re_), float(im.rstrip("j") or 0.0)) > 1.0, e.analysis
+
+
+# --------------------------------------------------------------------------- issue 21
+
+def test_findings_are_one_sided_seeded():
+    """Seeded: an implementation at least as stable, fast and damped as the analysis predicts
+    is never 'optimistic' (never fails the gate); one worse beyond the tolerance always is."""
+    rng = np.random.default_rng(21)
+    for _ in range(500):
+        b_model = float(rng.uniform(1.0, 1000.0))
+        tol = float(rng.uniform(0.0, 0.2))
+        better = b_model * float(rng.uniform(1.0, 3.0))
+        assert validation.bound_finding(better, b_model, tol) != validation.OPTIMISTIC
+        worse = b_model * (1.0 - tol) * float(rng.uniform(0.01, 0.999))
+        assert validation.bound_finding(worse, b_model, tol) == validation.OPTIMISTIC
+        gain = float(rng.uniform(0.0, 1.0))
+        assert validation.one_sided(-gain, gain, tol) != validation.OPTIMISTIC
+        assert validation.one_sided(tol + 1e-6 + gain, -gain, tol) == validation.OPTIMISTIC
+    assert validation.bracket_finding(True, True) == validation.CONSERVATIVE
+    assert validation.bracket_finding(True, False) == validation.AGREES
+    assert validation.bracket_finding(False, False) == validation.OPTIMISTIC
+    assert validation.bound_finding(float("nan"), 10.0, 0.02) == validation.OPTIMISTIC   # not shown safe
+
+
+@pytest.mark.parametrize("kpi", [12.0, 20.0])
+def test_a_harmless_retune_fails_no_validation_entry(kpi):
+    """Issue 21: Kpi = 12 (every loop stable with margin) made the hardware tolerate more
+    cylinder gain than the linear bound and failed CYL-BOUND-HARDWARE; that is conservative,
+    reported, not a failure, and its text says so."""
+    p = default_params().with_overrides({"current.kpi": kpi})
+    runs = validation.Runs(p)
+    entries = validation.current_entries(runs) + validation.cylinder_entries(runs)
+    for e in entries:
+        assert e.agrees, (e.id, e.simulation, e.note)
+        if e.sense == "min" and e.value is not None and e.value >= 1.0:   # the implementation's bound >= the analysis'
+            assert e.finding != validation.OPTIMISTIC
+    hw = {e.id: e for e in entries}["CYL-BOUND-HARDWARE"]
+    assert hw.finding == validation.CONSERVATIVE and "conservative here, no risk" in hw.note
+    assert "lower than the analysis'" not in hw.note
+    assert "cylinder.branch1.kcp" in hw.keys and "current.kpi" in hw.keys
+
+
+def test_an_unstable_cylinder_branch_has_no_step_figures():
+    """Kcp = 900 > 808 (Sec. 2.4, region 1A): the poles lead with the one outside the unit
+    circle and no entry prints an overshoot (the last release printed 1.5e18 %)."""
+    import re
+    p = default_params().with_overrides({"cylinder.branch1.kcp": 900.0})
+    e = {x.id: x for x in validation.cylinder_entries(validation.Runs(p))}["CYL-STEP-POLES"]
+    assert "poles -1.263" in e.analysis and "outside the unit circle" in e.analysis
+    for x in (e.analysis, e.simulation, e.note):
+        assert "overshoot" not in x.replace("overshoots", "")
+        assert all(float(v) <= 1000 for v in re.findall(r"([\d.]+) ?%", x)), x
+
+
+def test_oscillation_textbook():
+    """A sinusoid of amplitude A and frequency f over whole periods: amplitude sqrt(2) rms = A,
+    2 mean crossings per period (tolerance 1e-6 on A, one crossing on f); a constant: 0, 0."""
+    t = np.arange(0, 10, 1e-3)
+    a, f = identify.oscillation(t, 0.4 * np.sin(2 * np.pi * 20.0 * t + 0.1) + 3.0)
+    assert a[0] == pytest.approx(0.4, abs=1e-6) and f[0] == pytest.approx(20.0, abs=0.1)
+    a, f = identify.oscillation(t, np.full_like(t, 2.0))
+    assert a[0] == 0.0 and f[0] == 0.0
+    a, f = identify.oscillation(t, np.r_[np.zeros(len(t) - 1), np.nan])
+    assert np.isnan(a[0]) and np.isnan(f[0])

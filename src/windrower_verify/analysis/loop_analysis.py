@@ -81,7 +81,9 @@ class LoopResult:
             "gain_scaling": GAIN_SCALING[self.name.split(".")[0]],
             "stable_intervals": [[a, b] for a, b in gi.stable_intervals],
             "characteristic_polynomial": gi.char_poly,
-            "poles": [complex(p) for p in self.poles],
+            # an unstable loop's poles lead with the one outside the unit circle (largest magnitude first)
+            "poles": [complex(p) for p in (self.poles if self.stable else
+                                           sorted(self.poles, key=lambda z: (-abs(z), -complex(z).imag)))],
             "spectral_radius": self.spectral_radius,
             "dominant_pole": complex(self.dominant_pole),
             "damping_ratio": self.damping_ratio,

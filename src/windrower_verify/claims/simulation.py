@@ -77,19 +77,23 @@ def sim_claims(params: Params) -> dict:
     # 'zero' steady-state error: within specs.velocity_steady_state_error or the speed step of one position-resolution step
     ss_tol = max(float(params.specs.velocity_steady_state_error), float(params.sim.vehicle.speed_per_mm * params.sim.cylinder.position_resolution)
                  / s0["to"])
-    ok = s0["overshoot"] < float(params.specs.velocity_overshoot) and s0["ss"] <= ss_tol
+    ok = s0["settles"] and s0["overshoot"] < float(params.specs.velocity_overshoot) and s0["ss"] <= ss_tol
     model = loops.velocity_loop(params, delay="exact")
     os_model = step_overshoot(model_step(model, 600), 0.0, 1.0)
     os_quiet = velocity_step_metrics(Runs(quiet_params(params)))["steps"][0]["overshoot"]
+    os_quiet_txt = f"{os_quiet:.2%}" if os_quiet is not None else "no settled response"
+
+    def _os(x: dict, digits: int) -> str:
+        return f"overshoot {x['overshoot']:.{digits}%}" if x["settles"] else "does not settle"
     out["VEL-SIM"] = {
         "verdict": _verdict(ok, True),
         "paper": "Undisturbed simulation without sensor noise: tracks with less than 3% overshoot, zero steady-state error, smooth response.",
-        "computed": (f"0 -> {s0['to']:g} km/h: overshoot {s0['overshoot']:.2%}, steady-state error {s0['ss']:.2e} of the setpoint (tolerance {ss_tol:.1e}); "
-                     + "; ".join(f"{s['from']:g} -> {s['to']:g}: overshoot {s['overshoot']:.1%}" for s in vm["steps"][1:])),
+        "computed": (f"0 -> {s0['to']:g} km/h: {_os(s0, 2)}, steady-state error {s0['ss']:.2e} of the setpoint (tolerance {ss_tol:.1e}); "
+                     + "; ".join(f"{s['from']:g} -> {s['to']:g}: {_os(s, 1)}" for s in vm["steps"][1:])),
         "note": (f"the step from rest to the field speed (the experiment's reference) in the reference cascade "
                  f"decides; the paper's own simulation model (Eq. 14 on Gv with the delay, linear) overshoots "
                  f"{os_model:.2%}, so the printed < 3 % holds for the model; the cascade sits near the threshold "
-                 f"({os_quiet:.2%} with the PWM dither off), so this verdict is sensitive to the assumed hardware"),
+                 f"({os_quiet_txt} with the PWM dither off), so this verdict is sensitive to the assumed hardware"),
     }
     f = field(runs)
     sens = field_sensitivity(runs)

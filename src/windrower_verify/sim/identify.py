@@ -127,3 +127,27 @@ def prbs_hold(n: int, dt: float, low: float, high: float, min_hold: float, max_h
         level = low if level == high else high
         k += m
     return out
+
+
+def oscillation(t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Sustained oscillation of ``x[..., k]`` over the samples ``t[k]`` (a window after
+    settling): ``(amplitude, frequency)`` per row.
+
+    The amplitude is that of the sinusoid with the same power about the window's mean,
+    ``sqrt(2) * std(x)`` (a sinusoid of amplitude A has rms A/sqrt(2); a constant gives 0);
+    the frequency (Hz) counts the crossings of the mean, two per period.  A row that is not
+    finite gives NaN for both.
+    """
+    t = np.asarray(t, float)
+    x = np.atleast_2d(np.asarray(x, float))
+    span = float(t[-1] - t[0]) + (float(t[1] - t[0]) if len(t) > 1 else 0.0)
+    ok = np.all(np.isfinite(x), axis=-1)
+    xs = np.where(ok[:, None], x, 0.0)
+    x0 = xs - xs.mean(axis=-1, keepdims=True)
+    amp = math.sqrt(2.0) * np.sqrt(np.mean(x0 ** 2, axis=-1))
+    scale = np.maximum(np.max(np.abs(xs), axis=-1, keepdims=True), 1e-300)
+    quiet = np.abs(x0) <= 1e-12 * scale       # rounding about a constant is not an oscillation
+    sg = np.where(quiet, 0.0, np.sign(x0))
+    crossings = np.sum(sg[:, 1:] * sg[:, :-1] < 0, axis=-1)
+    freq = crossings / (2.0 * span) if span > 0 else np.zeros(len(x))
+    return np.where(ok, amp, np.nan), np.where(ok, freq, np.nan)

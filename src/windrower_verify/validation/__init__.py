@@ -127,12 +127,26 @@ def runs_for(params: Params) -> Runs:
 PAPER_COMPARISONS = frozenset({"VEL-STEP-POLES", "VEL-GV-ID", "VEL-FIELD-SIM"})
 
 
+#: What a gating entry found, one-sided (issue 21): the implementation is as predicted
+#: within the stated tolerance ("agrees"), more stable, faster or with less overshoot than
+#: predicted ("conservative": the analysis errs on the safe side, reported, not gated), or
+#: less stable, slower or overshooting more ("optimistic": a risk on the machine, the gate
+#: fails).  A paper comparison (:data:`PAPER_COMPARISONS`) "agrees" or "differs".
+AGREES, CONSERVATIVE, OPTIMISTIC, DIFFERS = "agrees", "conservative", "optimistic", "differs"
+FINDINGS = (AGREES, CONSERVATIVE, OPTIMISTIC, DIFFERS)
+
+
 @dataclass(frozen=True)
 class ValidationEntry:
     """One prediction of the analyses checked on the reference implementation.
 
     ``gating`` is False for the entries whose other side is the paper's identified model or
-    experiment (:data:`PAPER_COMPARISONS`): findings about the paper, reported, not gated."""
+    experiment (:data:`PAPER_COMPARISONS`): findings about the paper, reported, not gated.
+    ``finding`` is one of :data:`FINDINGS`; ``agrees`` is False exactly when the finding is
+    "optimistic" (or "differs" for a paper comparison).  ``keys`` are the configuration keys
+    the entry depends on (the gate blames the first one a configuration changes).  ``value``
+    and ``sense`` give the entry's figure for a waiver: ``sense`` "min" (the figure may not
+    fall below a waiver's limit) or "max" (may not rise above it); None where there is none."""
 
     id: str
     analysis: str
@@ -141,13 +155,18 @@ class ValidationEntry:
     note: str
     gating: bool
     error: str | None = None   # the runs or the analysis failed numerically: not decided
+    finding: str = AGREES
+    keys: tuple = ()
+    value: float | None = None
+    sense: str | None = None
 
     def __getitem__(self, name: str):
         return self.to_dict()[name]
 
     def to_dict(self) -> dict:
         d = {"id": self.id, "analysis": self.analysis, "simulation": self.simulation, "agrees": self.agrees,
-             "note": self.note, "gating": self.gating}
+             "note": self.note, "gating": self.gating, "finding": self.finding, "keys": list(self.keys),
+             "value": self.value, "sense": self.sense}
         if self.error is not None:
             d["error"] = self.error
         return d
@@ -165,12 +184,95 @@ def _guarded(group: str, fn) -> list:
         return [ValidationEntry(group, "not computed", "not computed", False,
                                 "the analysis or the reference implementation failed numerically on this "
                                 "configuration, so these predictions were not checked", group not in PAPER_COMPARISONS,
-                                f"{type(exc).__name__}: {exc}")]
+                                f"{type(exc).__name__}: {exc}", OPTIMISTIC, _keys_of(group))]
 
 
-def _entry(id_, analysis, simulation, agrees, note) -> ValidationEntry:
-    return ValidationEntry(str(id_), str(analysis), str(simulation), bool(agrees), str(note),
-                           id_ not in PAPER_COMPARISONS)
+def _keys_of(id_: str) -> tuple:
+    """The configuration keys an entry depends on (blame order), from the catalogue: the
+    loop it checks first, then the hardware the implementation adds."""
+    from .. import catalogue
+    cur = catalogue.get("current.with_filter").keys + ("sim.current.measurement_filter",)
+    b1 = catalogue.get("cylinder.branch1.A").keys + ("cylinder.plant.kb1",)
+    vel = catalogue.get("velocity.with_delay").keys
+    fam = id_.split("-")[0]
+    if id_ == "CYL-SWITCHING-SIM":
+        return tuple(catalogue.cylinder_keys())
+    if fam == "CUR":
+        return cur
+    if fam == "CYL":
+        return b1 + tuple(k for k in cur if k not in b1)
+    if fam == "VEL":
+        return vel
+    return ()
+
+
+def _entry(id_, analysis, simulation, finding, note, *, value=None, sense=None) -> ValidationEntry:
+    if isinstance(finding, (bool, np.bool_)):  # a paper comparison: agrees or differs
+        finding = bool(finding)
+        finding = AGREES if finding else DIFFERS
+    if finding not in FINDINGS:
+        raise ValueError(f"finding must be one of {FINDINGS}, not {finding!r}")
+    gating = id_ not in PAPER_COMPARISONS
+    agrees = finding in (AGREES, CONSERVATIVE)
+    return ValidationEntry(str(id_), str(analysis), str(simulation), agrees, str(note), gating, None, finding,
+                           _keys_of(str(id_)), None if value is None or not math.isfinite(value) else float(value),
+                           sense)
+
+
+def one_sided(worse_by: float, better_by: float, tol: float) -> str:
+    """The finding of a comparison: "optimistic" when the implementation is worse than the
+    prediction by more than ``tol`` (``worse_by`` > tol), else "conservative" when it is
+    better by more than ``tol``, else "agrees"."""
+    if not (worse_by <= tol):          # NaN counts as worse: not shown to be safe
+        return OPTIMISTIC
+    if better_by > tol:
+        return CONSERVATIVE
+    return AGREES
+
+
+def bound_finding(b_impl: float, b_model: float, tol: float) -> str:
+    """An implementation's stability bound against the analysis' (relative tolerance ``tol``):
+    lower is optimistic (the analysis promises gains the machine does not tolerate), higher
+    conservative."""
+    if not (math.isfinite(b_impl) and math.isfinite(b_model) and b_model > 0):
+        return OPTIMISTIC
+    r = b_impl / b_model
+    return one_sided(1.0 - r, r - 1.0, tol)
+
+
+def bracket_finding(conv_lo: bool, conv_hi: bool) -> str:
+    """Runs just below and just above an analysis' bound: diverging below it is optimistic,
+    converging above it conservative."""
+    if not conv_lo:
+        return OPTIMISTIC
+    return CONSERVATIVE if conv_hi else AGREES
+
+
+def _poles_text(poles) -> str:
+    """Poles, one of each conjugate pair, the one of largest magnitude first (for an
+    unstable loop: the one outside the unit circle leads)."""
+    p = np.asarray(poles, dtype=complex)
+    p = sorted(p[np.imag(p) >= -1e-12], key=lambda z: (-abs(z), -z.imag))
+    return ", ".join(f"{z.real:.3f}+/-{abs(z.imag):.3f}j" if abs(z.imag) > 1e-12 else f"{z.real:.3f}" for z in p)
+
+
+def _outside(poles) -> str:
+    p = np.asarray(poles, dtype=complex)
+    return f"unstable: a pole of magnitude {float(np.max(np.abs(p))):.3f} lies outside the unit circle"
+
+
+def _step_text(y: np.ndarray, t: np.ndarray, y0: float, y1: float, unit: str) -> tuple[str, bool]:
+    """(overshoot and 5 % settling of a response, or what it does instead; whether it
+    settles).  A diverging or non-settling response gets no overshoot or settling figure."""
+    y = np.asarray(y, dtype=float)
+    if not np.all(np.isfinite(y)) or np.max(np.abs(y - y0)) > DIVERGENCE_FACTOR * abs(y1 - y0):
+        return "does not settle: the response diverges", False
+    ts = band_settling_time(t, y, y0, y1)
+    if not math.isfinite(ts):
+        tail = y[int(0.8 * len(y)):]
+        return (f"does not settle: it stays outside the 5 % band, {float(np.ptp(tail)):.3g} {unit} peak to peak "
+                f"over the last 20 % of the run"), False
+    return f"overshoot {step_overshoot(y, y0, y1):.1%}, 5% settling {ts:.3f} s", True
 
 
 # --------------------------------------------------------------------------- current loop
@@ -212,30 +314,43 @@ def current_entries(runs: Runs) -> list[ValidationEntry]:
         os_sim, os_mod = step_overshoot(i_sim, 0.0, 0.5), step_overshoot(i_mod, 0.0, 0.5)
         ts_sim = band_settling_time(t, i_sim, 0.0, 0.5)
         poles = model.poles()
-        pole_txt = ", ".join(f"{z.real:.3f}{z.imag:+.3f}j" for z in poles[np.imag(poles) >= 0])
+        pole_txt = _poles_text(poles)
         what = ("Eq. 3 on ZOH(Gs), filter left out as in Fig. 5" if not filt
                 else "Eq. 3 on the exact ZOH of Gf(s)Gs(s) (the hardware keeps the filter)")
-        note = (f"0.5 A step on solenoid A, dither off; max deviation of the sampled measured current "
-                f"from the model's step response {dev:.2e} of the step (tolerance {LINEAR_MATCH_TOL:g}).")
+        sim_txt, sim_settles = _step_text(i_sim, t, 0.0, 0.5, "A")
         rho = float(np.max(np.abs(poles)))
         if rho >= 1.0:
             # an unstable loop has no overshoot or settling time: say what the response does
-            tail = i_sim[-20:]
-            settles = converges(i_sim - 0.5, 1e-3 * 0.5)
-            ptp = float(np.ptp(tail)) if np.all(np.isfinite(tail)) else math.inf
+            finding = AGREES if not sim_settles else CONSERVATIVE
             out.append(_entry(
-                tag, f"{what}: poles {pole_txt}: unstable, the response diverges (spectral radius {rho:.3f})",
-                ("settles" if settles else
-                 f"does not settle: it oscillates with {ptp:.3g} A peak to peak over the last 20 samples "
-                 "(bounded by the PWM's saturated coil voltage)" if math.isfinite(ptp) and ptp < 10 else
-                 "does not settle: the response diverges"),
-                not settles, "agrees = the implementation does not settle either; " + note))
+                tag, f"{what}: poles {pole_txt}: {_outside(poles)}, the response diverges",
+                sim_txt, finding,
+                ("the implementation does not settle either" if finding == AGREES else
+                 "the implementation settles where the analysis predicts divergence: the analysis is conservative "
+                 "here") + f"; 0.5 A step on solenoid A, dither off, {n} samples."))
             continue
+        ts_mod = band_settling_time(t, i_mod, 0.0, 0.5)
+        if not sim_settles:
+            finding, why = OPTIMISTIC, "the analysis predicts a settling response, the implementation does not settle"
+        else:
+            # one-sided: more overshoot or slower settling than predicted is the risk
+            worse = max(os_sim - os_mod, (ts_sim - ts_mod - model.dt) / max(ts_mod, model.dt))
+            better = max(os_mod - os_sim, (ts_mod - ts_sim - model.dt) / max(ts_mod, model.dt))
+            finding = one_sided(worse, better, LINEAR_MATCH_TOL)
+            why = {AGREES: "the implementation overshoots and settles as predicted",
+                   CONSERVATIVE: "the implementation overshoots less or settles faster than predicted (the analysis "
+                                 "is conservative here)",
+                   OPTIMISTIC: "the implementation overshoots more or settles slower than predicted"}[finding]
         out.append(_entry(
             tag,
-            f"{what}: poles {pole_txt}, overshoot {os_mod:.1%}, 5% settling {_pole_settling(poles, model.dt):.3f} s (pole radius)",
-            f"overshoot {os_sim:.1%}, 5% settling {ts_sim:.3f} s",
-            dev <= LINEAR_MATCH_TOL, note))
+            f"{what}: poles {pole_txt}, overshoot {os_mod:.1%}, 5% settling {ts_mod:.3f} s of the model's step "
+            f"({_pole_settling(poles, model.dt):.3f} s from the pole radius)",
+            sim_txt, finding,
+            f"{why}; 0.5 A step on solenoid A, dither off"
+            + (f"; max deviation of the sampled measured current from the model's step response {dev:.2e} of the "
+               f"step; tolerance {LINEAR_MATCH_TOL:g} (of the step on the overshoot, relative on the settling time, "
+               "plus one sample)" if sim_settles else ""),
+            value=os_sim - os_mod if sim_settles else None, sense="max"))
     # stability bound without the filter (the paper's analysis) and the implementation's own
     b_lin = linear_bound(lin)
     rad_lo = _spectral_radius(lin, (1 - BOUND_MARGIN) * b_lin)
@@ -248,8 +363,12 @@ def current_entries(runs: Runs) -> list[ValidationEntry]:
         f"Eq. 3 on ZOH(Gs) is stable for Kpi < {b_lin:.3f} (bisection on the poles of models.loops.current_loop)",
         f"Kpi = {(1 - BOUND_MARGIN) * b_lin:.2f}: {'converges' if conv_lo else 'does not converge'}; "
         f"Kpi = {(1 + BOUND_MARGIN) * b_lin:.2f}: {'converges' if conv_hi else 'diverges'} ({nb} steps, filter off, PWM limits lifted)",
-        conv_lo and not conv_hi,
-        "converged = error below 0.1 % of the reference over the last 20 % of the run."))
+        bracket_finding(conv_lo, conv_hi),
+        {AGREES: "the implementation changes from converging to diverging at the analysis' bound",
+         CONSERVATIVE: "the implementation still converges above the analysis' bound (the analysis is "
+                       "conservative here)",
+         OPTIMISTIC: "the implementation does not converge below the analysis' bound"}[bracket_finding(conv_lo, conv_hi)]
+        + "; converged = error below 0.1 % of the reference over the last 20 % of the run."))
     exact = loops.current_loop(params, with_filter=True)
     b_exact = linear_bound(exact)
     b_impl = implementation_current_bound(params, b_exact)
@@ -258,11 +377,26 @@ def current_entries(runs: Runs) -> list[ValidationEntry]:
         f"with the anti-aliasing filter kept: Kpi < {b_exact:.3f} (models.loops.current_loop(with_filter=True), "
         f"the exact ZOH of Gs Gf)",
         f"the implementation (filter on the measurement) converges up to Kpi = {b_impl:.3f} (bisection on runs)",
-        abs(b_impl - b_exact) <= BOUND_MARGIN * b_exact,
+        bound_finding(b_impl, b_exact, BOUND_MARGIN),
+        _bound_note(b_impl, b_exact, "Kpi") + "; "
         f"the hardware's bound is {b_exact / b_lin:.0%} of the paper's 0 < Kpi < 56 reading ({b_lin:.2f}); "
         f"at Kpi = {params.current.kpi:g} the filtered loop has pole radius {_spectral_radius(exact, params.current.kpi):.3f} "
-        f"against {_spectral_radius(lin, params.current.kpi):.3f} without the filter."))
+        f"against {_spectral_radius(lin, params.current.kpi):.3f} without the filter.",
+        value=b_impl / b_exact, sense="min"))
     return out
+
+
+def _bound_note(b_impl: float, b_model: float, sym: str) -> str:
+    """The sentence of a bound comparison, from the case at hand."""
+    f = bound_finding(b_impl, b_model, BOUND_MARGIN)
+    r = b_impl / b_model if b_model else math.nan
+    if f == OPTIMISTIC:
+        return (f"the implementation's bound is {r:.0%} of the analysis' ({sym} {b_impl:.1f} against {b_model:.1f}), "
+                f"below it by more than {BOUND_MARGIN:.0%}: the analysis promises gains the machine does not tolerate")
+    if f == CONSERVATIVE:
+        return (f"the implementation tolerates more gain than the analysis ({sym} {b_impl:.1f} against "
+                f"{b_model:.1f}, {r:.0%}): the analysis is conservative here, no risk")
+    return f"the implementation's bound is within {BOUND_MARGIN:.0%} of the analysis' ({r:.1%})"
 
 
 def implementation_current_bound(params: Params, guess: float) -> float:
@@ -308,16 +442,41 @@ def cylinder_entries(runs: Runs) -> list[ValidationEntry]:
     r_id = _cyl_runs(params, [params.cylinder.branch1.kcp], step, 8.0, ideal=True, linear_plant=True)
     dev_id = float(np.max(np.abs(r_id["y"][0][::n_cyl] - y_mod)) / step)
     poles = loopA.poles()
-    out.append(_entry(
-        "CYL-STEP-POLES",
-        f"branch 1 in region 1A (Eq. 5 on ZOH(ka1/s)): poles {poles[1].real:.3f}+/-{abs(poles[1].imag):.3f}j, "
-        f"overshoot {step_overshoot(y_mod, 0, step):.1%}, 5% settling {band_settling_time(t, y_mod, 0, step):.2f} s",
-        f"10 mm step, switching disabled, full hardware: overshoot {step_overshoot(y_sim, 0, step):.1%}, "
-        f"5% settling {band_settling_time(t, y_sim, 0, step):.2f} s, max deviation {dev:.3f} of the step",
-        dev <= HARDWARE_MATCH_TOL,
-        f"tolerance {HARDWARE_MATCH_TOL:g} of the step for the hardware the analysis drops (current loop with filter, "
-        f"15 ms spool lag, supply-pressure and spring load, kb1 != ka1 on the overshoot); with ideal actuation and "
-        f"ka1 = kb1 the deviation is {dev_id:.1e}."))
+    ana = f"branch 1 in region 1A (Eq. 5 on ZOH(ka1/s)): poles {_poles_text(poles)}"
+    sim_txt, sim_settles = _step_text(y_sim, t, 0.0, step, "mm")
+    sim_txt = f"10 mm step, switching disabled, full hardware: {sim_txt}"
+    hw = ("the hardware the analysis drops (current loop with filter, 15 ms spool lag, supply-pressure and spring "
+          "load, kb1 != ka1 on the overshoot)")
+    value = None
+    if float(np.max(np.abs(poles))) >= 1.0:
+        finding = AGREES if not sim_settles else CONSERVATIVE
+        ana += f": {_outside(poles)}, the response diverges"
+        why = ("the implementation does not settle either" if finding == AGREES else
+               "the implementation settles where the analysis predicts divergence (the analysis is conservative here)")
+    else:
+        os_mod, ts_mod = step_overshoot(y_mod, 0, step), band_settling_time(t, y_mod, 0, step)
+        ana += f", overshoot {os_mod:.1%}, 5% settling {ts_mod:.2f} s"
+        if not sim_settles:
+            finding, why = OPTIMISTIC, "the analysis predicts a settling response, the implementation does not settle"
+        else:
+            os_sim, ts_sim = step_overshoot(y_sim, 0, step), band_settling_time(t, y_sim, 0, step)
+            dt = loopA.dt
+            worse = max(os_sim - os_mod, (ts_sim - ts_mod - dt) / max(ts_mod, dt))
+            better = max(os_mod - os_sim, (ts_mod - ts_sim - dt) / max(ts_mod, dt))
+            finding = one_sided(worse, better, HARDWARE_MATCH_TOL)
+            value = worse
+            sim_txt += f", max deviation {dev:.3f} of the step"
+            why = {AGREES: "the implementation overshoots and settles as predicted",
+                   CONSERVATIVE: "the implementation overshoots less or settles faster than predicted (the analysis "
+                                 "is conservative here)",
+                   OPTIMISTIC: f"the implementation overshoots more or settles slower than predicted, by {worse:.3g} "
+                               "(of the step on the overshoot, relative on the settling time)"}[finding]
+    if value is None:   # an unstable model or a response that does not settle: no step figures
+        note = f"{why}; 10 mm step, switching disabled, 8 s run."
+    else:
+        note = (f"{why}; tolerance {HARDWARE_MATCH_TOL:g} (of the step on the overshoot, relative on the settling "
+                f"time, plus one sample) for {hw}; with ideal actuation and ka1 = kb1 the deviation is {dev_id:.1e}.")
+    out.append(_entry("CYL-STEP-POLES", ana, sim_txt, finding, note, value=value, sense="max"))
     # bound of region 1 with switching disabled
     b_lin = linear_bound(loopA)
     rad_lo = _spectral_radius(loopA, (1 - BOUND_MARGIN) * b_lin)
@@ -332,20 +491,24 @@ def cylinder_entries(runs: Runs) -> list[ValidationEntry]:
         f"branch 1 only, ideal actuation, ka1 = kb1: Kcp = {(1 - BOUND_MARGIN) * b_lin:.1f} "
         f"{'converges' if conv_lo else 'does not converge'}, Kcp = {(1 + BOUND_MARGIN) * b_lin:.1f} "
         f"{'converges' if conv_hi else 'diverges'}",
-        conv_lo and not conv_hi,
-        f"{small} mm step so that |uc| stays below uc_max; {dur:.0f} s runs."))
+        bracket_finding(conv_lo, conv_hi),
+        {AGREES: "the implementation changes from converging to diverging at the analysis' bound",
+         CONSERVATIVE: "the implementation still converges above the analysis' bound (the analysis is "
+                       "conservative here)",
+         OPTIMISTIC: "the implementation does not converge below the analysis' bound"}[bracket_finding(conv_lo, conv_hi)]
+        + f"; {small} mm step so that |uc| stays below uc_max; {dur:.0f} s runs."))
     b_impl = implementation_cylinder_bound(params, b_lin)
     b_B = linear_bound(loops.cylinder_loop(params, 1, "B"))
     out.append(_entry(
         "CYL-BOUND-HARDWARE",
         f"Kcp < {b_lin:.1f} (region 1A), < {b_B:.1f} (region 1B, kb1 = {params.cylinder.plant.kb1:g})",
         f"the implementation with its hardware (branch 1 only) holds a 5 mm setpoint within +/-{CYL_HOLD_BAND_MM:g} mm "
-        f"up to Kcp = {b_impl:.1f} ({b_impl / b_lin:.0%} of the region-1A bound)",
-        b_impl <= b_lin * (1 + BOUND_MARGIN),
-        "an oscillation about the setpoint alternates between regions 1A and 1B and passes the current loop "
-        "(with its filter), the spool and the deadzones at each sign change, so the bound the implementation "
-        "actually has is lower than the analysis' (agrees = the analysis' bound is not exceeded; "
-        "nan would mean not even the lowest gain tried holds)."))
+        f"up to Kcp = {b_impl:.1f} ({b_impl / min(b_lin, b_B):.0%} of the branch's bound)",
+        bound_finding(b_impl, min(b_lin, b_B), BOUND_MARGIN),
+        _bound_note(b_impl, min(b_lin, b_B), "Kcp") + " (the analysis' bound of branch 1 is the lower of its regions'"
+        " bounds, as the gate's stability check of the branch; the hardware's oscillation about the setpoint alternates "
+        "between regions 1A and 1B and passes the current loop with its filter, the spool and the deadzones at each sign "
+        "change; nan: not even the lowest gain tried holds)", value=b_impl / min(b_lin, b_B), sense="min"))
     return out
 
 
@@ -464,8 +627,10 @@ def velocity_step_metrics(runs: Runs) -> dict:
         os_ = step_overshoot(v[w], prev, val)
         tail = (t >= t1 - 2.0) & (t < t1)
         ss = float(np.max(np.abs(v[tail] - val)) / abs(val))
-        steps.append({"from": prev, "to": val, "overshoot": os_, "ss": ss,
-                      "settling": band_settling_time(t[w] - t0, v[w], prev, val)})
+        settling = band_settling_time(t[w] - t0, v[w], prev, val)
+        settles = bool(math.isfinite(settling) and not _diverges(v[w] - prev, val - prev))
+        steps.append({"from": prev, "to": val, "overshoot": os_ if settles else None, "settles": settles, "ss": ss,
+                      "settling": settling if settles else None})
         prev = val
     return {"steps": steps, "t": t, "v": v}
 
@@ -523,17 +688,23 @@ def velocity_entries(runs: Runs) -> list[ValidationEntry]:
     dev = float(np.max(np.abs(vs - vm)) / dv)
     ts_ = np.arange(len(vs)) * tv
     poles = model.poles()
-    dom = poles[np.argmax(np.abs(poles))]
+    if float(np.max(np.abs(poles))) >= 1.0:
+        ana = f"{_outside(poles)}, the response diverges"
+    else:
+        ana = (f"overshoot {step_overshoot(vm, v1, v1 + dv):.1%}, "
+               f"5% settling {band_settling_time(ts_, vm, v1, v1 + dv):.2f} s")
+    sim_txt, sim_settles = _step_text(vs, ts_, v1, v1 + dv, "km/h")
+    big = "; ".join(f"{x['from']:g} -> {x['to']:g}: " + (
+        f"overshoot {x['overshoot']:.1%}" if x.get("settles", True) else "does not settle") for x in m["steps"])
     out.append(_entry(
         "VEL-STEP-POLES",
-        f"Eq. 14 on ZOH(Gv) with the delay kept: dominant poles {dom.real:.3f}+/-{abs(dom.imag):.3f}j, "
-        f"overshoot {step_overshoot(vm, v1, v1 + dv):.1%}, 5% settling {band_settling_time(ts_, vm, v1, v1 + dv):.2f} s",
-        f"{v1:g} -> {v1 + dv:g} km/h in the cascade: overshoot {step_overshoot(vs, v1, v1 + dv):.1%}, "
-        f"5% settling {band_settling_time(ts_, vs, v1, v1 + dv):.2f} s, max deviation {dev:.3f} of the step",
-        dev <= HARDWARE_MATCH_TOL,
+        f"Eq. 14 on ZOH(Gv) with the delay kept: poles {_poles_text(poles)}: {ana}",
+        f"{v1:g} -> {v1 + dv:g} km/h in the cascade: {sim_txt}"
+        + (f", max deviation {dev:.3f} of the step" if sim_settles else ""),
+        sim_settles and dev <= HARDWARE_MATCH_TOL,
         f"tolerance {HARDWARE_MATCH_TOL:g}: the cascade is Gv only approximately (branch switching, deadzones, "
         f"region-3 return). Large steps leave the linear region (the valve's flow limits the cylinder speed): "
-        + "; ".join(f"{s['from']:g} -> {s['to']:g}: overshoot {s['overshoot']:.1%}" for s in m["steps"])))
+        + big))
     idr = identification(runs)
     g_ok = abs(idr["gain"] - params.velocity.plant_gain) <= ID_GAIN_TOL * params.velocity.plant_gain
     tau_ok = abs(idr["tau"] - params.velocity.time_constant) <= ID_TAU_TOL * params.velocity.time_constant
@@ -578,7 +749,11 @@ def _switching_entry(runs: Runs) -> ValidationEntry:
         f"circuit changes in the hold windows: branch 1 alone {[w['circuit_changes'] for w in b1['windows']]}, "
         f"switched {[w['circuit_changes'] for w in sv['windows']]}; peak-to-peak y {[round(w['ptp'], 3) for w in b1['windows']]} "
         f"vs {[round(w['ptp'], 3) for w in sv['windows']]} mm",
-        b1["oscillates"] and not sv["oscillates"],
+        (OPTIMISTIC if sv["oscillates"] else AGREES if b1["oscillates"] else CONSERVATIVE),
+        ("the switched control oscillates about its setpoints: a limit cycle the analysis does not predict"
+         if sv["oscillates"] else "the switched control holds its setpoints" + (
+             ", branch 1 alone oscillates as the Remark says" if b1["oscillates"] else
+             "; branch 1 alone does not oscillate either (the Remark's oscillation is not seen: no risk)")) + "; "
         f"setpoints +10 mm then -8 mm, 15 s each, windows the last 8 s of each; oscillation = at least "
         f"{OSC_MIN_SWITCHES} changes of solenoid and a peak-to-peak position above {OSC_MIN_PTP_MM} mm in every window.")
 
@@ -638,9 +813,11 @@ def cascade_responses(params: Params) -> dict:
     sched = scenarios.VELOCITY_SCHEDULE
     t1 = sched[1][0] if len(sched) > 1 else float(np.asarray(vm["t"])[-1])
     vel = {"scenario": "velocity-step", "from": s0["from"], "to": s0["to"], "window": [sched[0][0], float(t1)],
-           "diverges": v_div, "overshoot": None if v_div else s0["overshoot"],
+           "diverges": v_div, "settles": bool(s0["settles"]) and not v_div,
+           "overshoot": None if v_div else s0["overshoot"],
            "steady_state_error": None if v_div else s0["ss"], "steady_state_limit": ss_tol,
            "peak": float(np.nanmax(np.abs(vm["v"]))) if np.any(np.isfinite(vm["v"])) else None}
+    osc = oscillation_metrics(runs, t1)
     res = runs.get("cylinder-steps", lambda: scenarios.run_scenario(runs.params, "cylinder-steps"))
     y = np.asarray(res.columns["y"])
     ref = max(abs(v) for _, v in scenarios.CYLINDER_SCHEDULE) or 1.0
@@ -652,4 +829,36 @@ def cascade_responses(params: Params) -> dict:
     else:
         cyl.update({"steady_state_mm": None, "max_steady_state_error_mm": None,
                     "peak_mm": float(np.nanmax(np.abs(y))) if np.any(np.isfinite(y)) else None})
-    return {"velocity_step": vel, "cylinder_steps": cyl}
+    return {"velocity_step": vel, "cylinder_steps": cyl, "oscillation": osc}
+
+
+#: The window of the sustained-oscillation measurement: the last OSC_WINDOW seconds before
+#: the velocity step's next setpoint change (the response has settled by then: 5 % settling
+#: of the shipped design is about 5 s).
+OSC_WINDOW = 10.0
+#: signal -> (columns: measured, reference; unit; the spec key of its amplitude)
+OSC_SIGNALS = {"current": (("i", "i_ref"), "A", "limit_cycle_current_a"),
+               "cylinder": (("y", "y_ref"), "mm", "limit_cycle_cylinder_mm"),
+               "velocity": (("v", "v_ref"), "km/h", "limit_cycle_velocity_kmh")}
+
+
+def oscillation_metrics(runs: Runs, t_end: float) -> dict:
+    """Sustained oscillation after settling in the reference cascade's speed step
+    (``velocity-step``, the last :data:`OSC_WINDOW` s before ``t_end``): amplitude and
+    frequency (:func:`windrower_verify.sim.identify.oscillation`) of the tracking error of
+    the current, the cylinder position and the speed.  A diverging run has none."""
+    res = runs.get("velocity-step", lambda: scenarios.run_scenario(runs.params, "velocity-step"))
+    c = res.columns
+    t = np.asarray(c["t"])
+    w = (t >= t_end - OSC_WINDOW - 1e-9) & (t < t_end - 1e-9)
+    out = {"scenario": "velocity-step", "window": [float(t_end - OSC_WINDOW), float(t_end)]}
+    for name, ((col, ref), unit, spec) in OSC_SIGNALS.items():
+        e = np.asarray(c[col])[w] - np.asarray(c[ref])[w]
+        full = np.asarray(c[col])
+        div = _diverges(full, max(float(np.max(np.abs(np.asarray(c[ref])))), 1e-9))
+        amp, freq = identify.oscillation(t[w], e)
+        a, f = float(amp[0]), float(freq[0])
+        out[name] = {"unit": unit, "spec": f"specs.{spec}", "diverges": bool(div or not math.isfinite(a)),
+                     "amplitude": None if div or not math.isfinite(a) else a,
+                     "frequency_hz": None if div or not math.isfinite(f) else f}
+    return out
