@@ -114,10 +114,18 @@ def test_shipped_design_passes_every_loop_check(shipped_doc, params):
                  "velocity.with_delay"):
         for kind in ("stability", "gain_margin", "phase_margin"):
             assert ids[f"{kind}.{loop}"].passed, ids[f"{kind}.{loop}"].detail
-    for cid in ("spec.current.damping", "spec.current.settling_time", "spec.velocity.overshoot",
+    for cid in ("spec.velocity.overshoot",
                 "spec.velocity.with_delay.overshoot", "spec.cylinder.branch1.1A.settling_time",
                 "spec.cylinder.branch4.1B.damping"):
         assert ids[cid].passed, ids[cid].detail
+    # specs.model = "hardware" (the default): the current loop's damping and settling are gated on
+    # the model with the filter, where the shipped design's deviations are waived by the shipped
+    # policy at their measured values; the paper's model is reported beside
+    for cid in ("spec.current.with_filter.damping", "spec.current.with_filter.settling_time"):
+        assert ids[cid].status == "waived", ids[cid].detail
+        assert "waived:" in ids[cid].detail and ids[cid].waiver["reason"]
+    for cid in ("spec.current.damping", "spec.current.settling_time"):
+        assert ids[cid].status == "info" and "reported beside, not gated" in ids[cid].detail
     # the shipped design's certificate is verified, so that check passes
     assert shipped_doc["lmi"]["status"] == "feasible" and shipped_doc["lmi"]["certificate_verified"] is True
     assert ids["switched.certificate"].passed
@@ -128,11 +136,13 @@ def test_shipped_design_passes_every_loop_check(shipped_doc, params):
     for e in entries:
         c = ids[f"validation.{e['id']}"]
         if e["gating"]:
-            assert c.status == ("pass" if e["agrees"] else "fail"), e["id"]
+            # one-sided: an entry fails only where the analysis is optimistic about the machine
+            want = {"agrees": "pass", "conservative": "info", "optimistic": "fail"}[e["finding"]]
+            assert c.status == want, e["id"]
         else:
             assert c.status == ("pass" if e["agrees"] else "info"), e["id"]
     assert all(e["agrees"] for e in entries if e["gating"])
-    rest = [c for c in res.checks if c.status != "info"]
+    rest = [c for c in res.checks if c.status not in ("info", "waived")]
     assert all(c.passed for c in rest), [c.detail for c in rest if not c.passed]
     assert res.exit_code == 0
 
@@ -210,12 +220,13 @@ def test_a_non_gain_change_is_blamed(shipped_doc, params):
     p = params.with_overrides({"current.zero": 0.95})
     ids = _by_id(_gate(p, shipped_doc, ["current.zero"]))
     assert ids["stability.current"].passed
-    c = ids["spec.current.settling_time"]
+    c = ids["spec.current.with_filter.settling_time"]
     assert c.status == "fail" and c.key == "current.zero"
+    assert "worse than the waiver's limit" in c.detail
 
 
 @pytest.mark.parametrize("key,value,check", [
-    ("current.kpi", 30.0, "spec.current.damping"),          # inside 0 < Kpi < 56, but underdamped
+    ("current.kpi", 30.0, "spec.current.with_filter.damping"),  # inside 0 < Kpi < 44.15, but underdamped
     ("cylinder.branch1.kcp", 120.0, "spec.cylinder.branch1.1A.damping"),
     ("velocity.kp", 0.3, "gain_margin.velocity"),            # inside 0 < Kp < 0.333: 0.9 dB margin
 ])
@@ -238,7 +249,7 @@ def test_harmless_changes_pass(shipped_doc, params):
 def _changed_failures(res) -> list:
     """Failing checks other than those of sections the helper keeps from the shipped
     design (certificate, validation): the checks a gain change is responsible for."""
-    return [c for c in res.checks if not c.passed and c.status != "info" and c.id != "switched.certificate"
+    return [c for c in res.checks if not c.passed and c.status not in ("info", "waived") and c.id != "switched.certificate"
             and not c.id.startswith("validation")]
 
 
@@ -644,6 +655,7 @@ def test_missing_margins_are_inconclusive_and_no_crossover_passes(params):
 
 
 def test_settling_and_overshoot_wording(params):
+    params = params.with_overrides({"specs.model": "paper"})   # the paper's current loop gated
     doc = {"loops": {"current": _loop(settling_time_5pct=0.05),
                      "velocity": _loop(name="velocity", gain_key="velocity.kp", gain=0.15,
                                        step={"settling_time_5pct": 3.0, "overshoot": 0.041, "steady_state_error": 0})}}
@@ -690,3 +702,178 @@ def test_falsification_checks_fail_on_a_counterexample(shipped_results, params):
     assert _by_id(G.run_gate(params, results=doc))["falsify"].status == "fail"
     del doc["falsification"]
     assert not any(c.id.startswith("falsify") for c in G.run_gate(params, results=doc).checks)
+
+
+# --------------------------------------------------------------------------- issue 21: waivers
+
+def test_shipped_policy_waives_the_measured_hardware_deviations(shipped_doc):
+    """The shipped policy's limits are the shipped design's figures (the current loop with its
+    filter, Eq. 2 kept) at 4 significant digits, rounded on the accepting side: damping
+    0.3747 (specification 0.707, Sec. 2.3) and 5 % settling 0.1320 s (specification 0.03 s)."""
+    from windrower_verify.gate.waivers import load_waivers
+    w = {x.check: x for x in load_waivers()}
+    L = shipped_doc["loops"]["current"]["variants"]["with_filter"]
+    assert w["spec.current.with_filter.damping"].limit == math.floor(L["damping_ratio"] * 1e4) / 1e4
+    assert w["spec.current.with_filter.settling_time"].limit == math.ceil(L["settling_time_5pct"] * 1e4) / 1e4
+    assert all(x.reason for x in w.values())
+
+
+@pytest.mark.parametrize("kpi,status", [(9.0, "waived"), (9.4, "waived"), (9.6, "fail")])
+def test_a_retune_that_worsens_a_waived_figure_fails(shipped_doc, params, kpi, status):
+    """Kpi = 9.0 (examples/gains-retuned-ok.toml) damps the filtered current loop more than the
+    shipped 9.4 (0.389 against 0.3747): waived; 9.6 lowers it to 0.368: fails the waiver."""
+    p = params.with_overrides({"current.kpi": kpi})
+    c = _by_id(_gate(p, shipped_doc, ["current.kpi"]))["spec.current.with_filter.damping"]
+    assert c.status == status, c.detail
+    if status == "fail":
+        assert "worse than the waiver's limit 0.3747" in c.detail and c.key == "current.kpi"
+
+
+def test_policy_waivers_parse_and_fail_on_bad_input(write, shipped_doc, params):
+    from windrower_verify.gate.waivers import load_waivers
+    pol = write('[specs]\nmin_gain_margin_db = 7.0\n\n[[waiver]]\ncheck = "gain_margin.velocity"\nlimit = 6.5\n'
+                'reason = "test"\n', name="policy.toml")
+    (w,) = load_waivers(pol)
+    assert (w.check, w.limit, w.reason, w.line) == ("gain_margin.velocity", 6.5, "test", 4)
+    # the policy's [specs] still load (the waivers are the gate's, not configuration keys)
+    p = load_config(None, allow_specs=False, policy=pol)
+    assert p.specs.min_gain_margin_db == 7.0
+    # Kp = 0.15: 6.94 dB (20 log10(0.3334/0.15)) is below 7.0 but within the waiver's 6.5: waived
+    c = _by_id(G.run_gate(p, results=shipped_doc, waivers=(w,)))["gain_margin.velocity"]
+    assert c.status == "waived" and "waived: 6.94 is at least the waiver's limit 6.50" in c.detail
+    # Kp = 0.16: 6.38 dB, worse than the waiver's limit: fails
+    p16 = p.with_overrides({"velocity.kp": 0.16})
+    c = _by_id(G.run_gate(p16, results=_doc_with(p16, shipped_doc, {"velocity"}), waivers=(w,)))["gain_margin.velocity"]
+    assert c.status == "fail" and "worse than the waiver's limit 6.50" in c.detail
+    # a waiver that names no check of the run fails as a stale policy
+    stale = write('[[waiver]]\ncheck = "spec.nothing"\nlimit = 1\nreason = "x"\n', name="stale.toml")
+    ids = _by_id(G.run_gate(params, results=shipped_doc, waivers=load_waivers(stale)))
+    assert ids["waiver.spec.nothing"].status == "fail"
+    for text, key in [('[[waiver]]\ncheck = "x"\nlimit = 1\n', "waiver[1].reason"),
+                      ('[[waiver]]\ncheck = "x"\nlimit = "low"\nreason = "r"\n', "waiver[1].limit"),
+                      ('[[waiver]]\ncheck = "x"\nlimit = 1\nreason = "r"\nuntil = 2\n', "waiver[1].until"),
+                      ('[[waiver]]\ncheck = "a"\nlimit = 1\nreason = "r"\n[[waiver]]\ncheck = "a"\nlimit = 2\n'
+                       'reason = "r"\n', "waiver[2].check")]:
+        with pytest.raises(ConfigError) as exc:
+            load_waivers(write(text, name="bad.toml"))
+        assert exc.value.key == key and exc.value.line is not None, str(exc.value)
+
+
+def test_a_waiver_cannot_come_from_a_gain_file_or_set(write, capsys):
+    """Waivers are read from the policy file only: a gain file or --set naming one is refused
+    (exit 2, naming the file, the line and the key)."""
+    f = write('[current]\nkpi = 9.4\n\n[[waiver]]\ncheck = "stability.current"\nlimit = 60\nreason = "mine"\n')
+    with pytest.raises(ConfigError) as exc:
+        load_config(f, allow_specs=False)
+    assert exc.value.key == "waiver" and "policy" in str(exc.value) and exc.value.line in (4, 5)
+    with pytest.raises(ConfigError) as exc:
+        load_config(None, ["waiver.limit=60"], allow_specs=False)
+    assert exc.value.file == "--set" and "policy" in str(exc.value)
+    assert _gate_cli([str(f)]) == 2
+    assert "waiver" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- issue 21: unstable loops
+
+@pytest.mark.parametrize("key,value,loops", [
+    ("current.kpi", 60.0, ("current", "current.with_filter")),          # above 0 < Kpi < 56 (Sec. 2.3)
+    ("velocity.kp", 0.3336, ("velocity", "velocity.with_delay")),       # just above 0 < Kp < 0.3334
+])
+def test_no_margin_check_passes_on_an_unstable_loop(shipped_doc, params, key, value, loops):
+    """No margin check, nominal or robust, passes for a loop unstable at its configured gain
+    or anywhere in its box (the README's `gate --set current.kpi=60`)."""
+    p = params.with_overrides({key: value})
+    ids = _by_id(_gate(p, shipped_doc, [key], robust=True))
+    for lid in loops:
+        assert ids[f"stability.{lid}"].status == "fail" or ids[f"robust_stability.{lid}"].status == "fail"
+        for kind in ("gain_margin", "phase_margin", "robust_gain_margin", "robust_phase_margin"):
+            c = ids[f"{kind}.{lid}"]
+            assert c.status == "fail", c.detail
+            assert "unbounded" not in c.detail
+
+
+def test_robust_margin_fails_where_a_plant_of_the_box_is_unstable(params):
+    """Nominally stable (Kpi = 40 < 44.15) but outside the robust interval (31.24): the robust
+    margins fail, whatever the worst-case figures say."""
+    L = _loop(gain=40.0, gain_interval=[0.0, 56.0], stable=True,
+              robust={"gain_interval": [0.0, 31.24], "empty": False, "worst_case": {"current.plant_gain": 0.06},
+                      "worst_case_margins": {"gain_margin": None, "gain_margin_db": None, "phase_margin_deg": None,
+                                             "phase_margin_at": {}}, "box": {}})
+    ids = _by_id(G.run_gate(params, results={"loops": {"current": L}}))
+    for kind in ("robust_gain_margin", "robust_phase_margin"):
+        assert ids[f"{kind}.current"].status == "fail" and "outside" in ids[f"{kind}.current"].detail
+
+
+# --------------------------------------------------------------------------- issue 21: limit cycles
+
+def _osc(amp_i, f_i=20.0, diverges=False):
+    m = {"scenario": "velocity-step", "window": [21.0, 31.0]}
+    for name, unit, spec, a in (("current", "A", "limit_cycle_current_a", amp_i),
+                                ("cylinder", "mm", "limit_cycle_cylinder_mm", 0.02),
+                                ("velocity", "km/h", "limit_cycle_velocity_kmh", 0.01)):
+        m[name] = {"unit": unit, "spec": f"specs.{spec}", "diverges": diverges,
+                   "amplitude": None if diverges else a, "frequency_hz": None if diverges else f_i}
+    return m
+
+
+def test_limit_cycle_checks_pass_fail_and_diverge(shipped_doc, params):
+    doc = copy.deepcopy(shipped_doc)
+    ids = _by_id(G.run_gate(params, results=doc))
+    for s in ("current", "cylinder", "velocity"):
+        assert ids[f"spec.cascade.limit_cycle.{s}"].status == "pass"   # the shipped design
+    doc["cascade"]["oscillation"] = _osc(0.19)
+    c = _by_id(G.run_gate(params, results=doc))["spec.cascade.limit_cycle.current"]
+    assert c.status == "fail" and "limit cycle of amplitude 0.19 A at 20.00 Hz" in c.detail
+    assert "specs.limit_cycle_current_a" in c.detail and c.key == "current.kpi"
+    doc["cascade"]["oscillation"] = _osc(None, diverges=True)
+    c = _by_id(G.run_gate(params, results=doc))["spec.cascade.limit_cycle.current"]
+    assert c.status == "fail" and "diverges" in c.detail and "%" not in c.detail
+    del doc["cascade"]["oscillation"]
+    assert _by_id(G.run_gate(params, results=doc))["spec.cascade.limit_cycle.current"].status == "fail"
+
+
+def test_kpi_46_limit_cycle_is_measured_and_fails(params):
+    """Kpi = 46: the filtered current loop is just unstable (44.15, Sec. 2.3 with Eq. 2) and
+    the PWM's saturation bounds it: a sustained oscillation of about 0.19 A at about 19 Hz in
+    the reference cascade (tolerance: amplitude within 0.1-0.3 A, frequency 15-25 Hz)."""
+    from windrower_verify import validation as V
+    from windrower_verify.sim import scenarios
+    t1 = scenarios.VELOCITY_SCHEDULE[1][0]
+    osc = V.oscillation_metrics(V.Runs(params.with_overrides({"current.kpi": 46.0})), t1)
+    assert 0.1 < osc["current"]["amplitude"] < 0.3 and 15 < osc["current"]["frequency_hz"] < 25
+    c = _by_id(G.run_gate(params, results={"cascade": {"oscillation": osc}}))["spec.cascade.limit_cycle.current"]
+    assert c.status == "fail"
+    quiet = V.oscillation_metrics(V.Runs(params), t1)
+    assert quiet["current"]["amplitude"] < params.specs.limit_cycle_current_a
+
+
+# --------------------------------------------------------------------------- issue 21: one-sided validation
+
+def test_validation_entry_fails_only_when_optimistic(params):
+    base = {"analysis": "a", "simulation": "s", "note": "n", "gating": True, "keys": ["current.kpi"]}
+    doc = {"validation": [dict(base, id="A", agrees=True, finding="agrees"),
+                          dict(base, id="C", agrees=True, finding="conservative"),
+                          dict(base, id="O", agrees=False, finding="optimistic")]}
+    p = params.with_overrides({"current.kpi": 12.0})
+    ids = _by_id(G.run_gate(p, results=doc))
+    assert ids["validation.A"].status == "pass"
+    assert ids["validation.C"].status == "info" and "conservative" in ids["validation.C"].detail
+    assert ids["validation.O"].status == "fail" and "optimistic" in ids["validation.O"].detail
+    assert ids["validation.O"].key == "current.kpi"          # blame from the entry's keys
+
+
+# --------------------------------------------------------------------------- issue 21: admissible
+
+def test_admissible_is_attached_and_printed(shipped_doc, params):
+    doc = copy.deepcopy(shipped_doc)
+    p = params.with_overrides({"velocity.kp": 0.3})
+    doc = _doc_with(p, doc, {"velocity"})
+    doc["admissible"] = {"velocity.kp": {"key": "velocity.kp", "interval": [0.01, 0.16], "method": "m"}}
+    res = G.run_gate(p, results=doc)
+    c = _by_id(res)["gain_margin.velocity"]
+    assert c.status == "fail" and c.admissible == {"key": "velocity.kp", "interval": [0.01, 0.16], "method": "m"}
+    assert c.to_dict()["admissible"]["interval"] == [0.01, 0.16]
+    assert "passes for velocity.kp in (0.01, 0.16) (m)" in G.format_table(res)
+    assert "passes for velocity.kp in" in G.summary_markdown(res)
+    # checks that do not depend on that gain alone get none
+    assert all(x.admissible is None for x in res.checks if x.key != "velocity.kp")

@@ -158,8 +158,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", metavar="KEY=VALUE", action="append", default=[],
                    help="override one config key by its dotted name (repeatable)")
     p.add_argument("--baseline", metavar="PATH", help="a results.json to compare every reported number with")
-    p.add_argument("--policy", metavar="FILE", help="the gate's thresholds (a TOML file with a [specs] table only); "
-                                                    "a gain file or --set may not set specs.*")
+    p.add_argument("--policy", metavar="FILE", help="the gate's thresholds (a [specs] table) and accepted deviations "
+                                                    "([[waiver]]: check, limit, reason); replaces the shipped policy "
+                                                    "(spec/policy.toml); a gain file or --set may set neither")
     p.add_argument("--junit", metavar="PATH", help="write JUnit XML, one testcase per check")
     p.add_argument("--summary", metavar="PATH", help="write a Markdown summary (also appended to $GITHUB_STEP_SUMMARY)")
     p.add_argument("--json", metavar="PATH", help="write the results document with its checks")
@@ -400,6 +401,8 @@ def cmd_gate(args) -> int:
     # the gain file under test cannot relax its own gate: thresholds come from the shipped
     # design or from --policy, and a gain file or --set that touches specs.* is rejected
     params = load_config(file, sets, allow_specs=False, policy=getattr(args, "policy", None))
+    from .gate.waivers import load_waivers
+    waivers = load_waivers(getattr(args, "policy", None))   # the shipped policy's without --policy
     _check_key_use(params, args)
     baseline = None
     if getattr(args, "baseline", None):
@@ -415,14 +418,15 @@ def cmd_gate(args) -> int:
     budget = _falsify_budget(args)
     stage("results " + ("(every analysis, for the baseline)" if baseline is not None else "(what the gate checks)"))
     results = build_results(params, scope="full" if baseline is not None else "gate", falsify_budget=budget,
-                            progress=stage)
+                            progress=stage, waivers=waivers)
     replay_file = None
     if budget is not None:
         from .falsify.replay import write_counterexamples
         replay_file = str(Path(getattr(args, "json", None) or "x").resolve().parent / "falsify-counterexamples.json")
         write_counterexamples(results["falsification"], replay_file, budget=budget, seed=0)
     stage("gate checks")
-    res = run_gate(params, results=results, config_path=file, baseline=baseline, replay_file=replay_file)
+    res = run_gate(params, results=results, config_path=file, baseline=baseline, replay_file=replay_file,
+                   waivers=waivers)
     elapsed = time.perf_counter() - t0
     stage("done")
     print_table(res)

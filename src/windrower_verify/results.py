@@ -158,13 +158,17 @@ SCOPES = ("full", "gate", "verdicts")
 
 
 def build_results(params: Params, *, progress: Callable[[str], None] | None = None, scope: str = "full",
-                  falsify_budget: int | None = None, falsify_seed: int = 0) -> dict:
+                  falsify_budget: int | None = None, falsify_seed: int = 0, waivers=None) -> dict:
     """Every analysis of the suite on one parameter tree.
 
     ``scope="gate"`` leaves out what the gate does not check (the claims ledger, the
     per-region arguments, the velocity saturation study, the LMI's side studies);
     ``scope="verdicts"`` keeps every analysis and the claims ledger but leaves out the
     Monte-Carlo campaign and the figure data; the document says which in ``scope``.
+    Scopes "full" and "gate" add ``admissible``: for each gain key whose configured value
+    fails a gated check, the interval in which every gated check of its loops passes
+    (:mod:`windrower_verify.admissible`), with the policy's ``waivers`` (default the
+    shipped policy's).
     """
     if scope not in SCOPES:
         raise ValueError(f"scope must be one of {SCOPES}, not {scope!r}")
@@ -191,6 +195,10 @@ def build_results(params: Params, *, progress: Callable[[str], None] | None = No
         doc["cascade"] = cascade_responses(params)
     except NUMERIC_ERRORS as exc:
         doc["cascade"] = {"error": f"{type(exc).__name__}: {exc}"}
+    if scope in ("full", "gate"):
+        from .admissible import admissible_intervals
+        say("admissible intervals of failing gains")
+        doc["admissible"] = admissible_intervals(params, _clean(doc), waivers=waivers)
     if falsify_budget is not None:
         from .falsify import falsification_section
         say(f"falsification search, {falsify_budget} simulations per requirement")

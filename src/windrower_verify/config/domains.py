@@ -270,6 +270,10 @@ _DECLARED: dict[str, Domain] = {
     "specs.cylinder_tracking_mm": real("mm", 0.0, 100.0, lo_open=True),
     "specs.velocity_steady_state_error": real("-", 0.0, 1.0, note="a fraction of the setpoint"),
     "specs.model": choice("paper", "hardware"),
+    "specs.limit_cycle_current_a": real("A", 0.0, 10.0, lo_open=True, note="amplitude of i - i_ref after settling"),
+    "specs.limit_cycle_cylinder_mm": real("mm", 0.0, 100.0, lo_open=True, note="amplitude of y - y_ref after settling"),
+    "specs.limit_cycle_velocity_kmh": real("km/h", 0.0, 50.0, lo_open=True,
+                                           note="amplitude of v - v_ref after settling"),
     # the reference implementation (plant.toml)
     "sim.fine_step": real("s", 1e-5, 1e-2),
     "sim.switching": boolean(),

@@ -466,6 +466,9 @@ def _first_words(exc: BaseException) -> str:
 # --------------------------------------------------------------------------- loading
 
 SPECS_TABLE = "specs"
+WAIVER_TABLE = "waiver"
+_WAIVER_REFUSED = ("a waiver ([[waiver]]: check, limit, reason) is read only from the policy file (gate --policy "
+                   "FILE, default the shipped policy), never from the file under test or --set")
 _SPECS_REFUSED = ("the gate's thresholds (specs.*) are not read from the file under test or --set; "
                   "pass them with --policy FILE")
 
@@ -573,6 +576,8 @@ def load_config(path: str | Path | None = None, overrides: list[str] | tuple[str
     source = "<paper defaults>"
 
     def refuse_specs(dotted: str) -> str | None:
+        if dotted == WAIVER_TABLE or dotted.startswith(WAIVER_TABLE + ".") or dotted.startswith(WAIVER_TABLE + "["):
+            return _WAIVER_REFUSED
         if not allow_specs and (dotted == SPECS_TABLE or dotted.startswith(SPECS_TABLE + ".")):
             return _SPECS_REFUSED
         if dotted == ASSUMPTIONS_TABLE:
@@ -606,9 +611,18 @@ def load_config(path: str | Path | None = None, overrides: list[str] | tuple[str
     return Params(data)
 
 
+def load_policy_document(path: str | Path) -> tuple[dict, str, str]:
+    """(parsed TOML, text, source) of a policy file, read as every input is."""
+    source = str(path)
+    text = read_input_text(path, what="policy", max_bytes=D.MAX_CONFIG_BYTES)
+    return _parse_toml(text, source), text, source
+
+
 def _load_policy_entries(path: str | Path) -> tuple[dict[str, Any], dict[str, int | None]]:
     flat = _defaults_flat()
     user, lines, source = _read_toml(path, "policy")
+    # [[waiver]] entries belong to the gate (windrower_verify.gate.waivers), checked there
+    user = {k: v for k, v in user.items() if k != WAIVER_TABLE}
 
     def only_specs(dotted: str) -> str | None:
         top = dotted.split(".", 1)[0]

@@ -17,19 +17,20 @@ from typing import Mapping
 
 from ..config import Params
 from .blame import Blame
-from .checks import (gated_loops, mark_derived, _falsify_checks, _cascade_checks, _lmi_check, _margin_check, _robust_check,
+from .checks import (gated_loops, attach_admissible, _limit_cycle_checks, mark_derived, _falsify_checks, _cascade_checks, _lmi_check, _margin_check, _robust_check,
                      _robust_margin_check, _spec_checks, _stability_check, _validation_checks)
 from .drift import DRIFT_TOLERANCES, _drift_checks, load_baseline, reported_numbers
-from .records import FAIL, INCONCLUSIVE, INFO, PASS, Check, GateResult, fmt
+from .records import FAIL, INCONCLUSIVE, INFO, PASS, WAIVED, Check, GateResult, fmt
 
 __all__ = ["Check", "GateResult", "run_gate", "load_baseline", "DRIFT_TOLERANCES",
            "format_table", "print_table", "junit_xml", "write_junit", "summary_markdown",
            "write_summary", "github_annotations", "write_results_json",
-           "PASS", "FAIL", "INCONCLUSIVE", "INFO", "reported_numbers"]
+           "PASS", "FAIL", "INCONCLUSIVE", "INFO", "WAIVED", "reported_numbers"]
 
 
 def run_gate(params: Params | None, *, results: Mapping, config_path: str | Path | None = None,
-             baseline: Mapping | str | Path | None = None, replay_file: str | None = None) -> GateResult:
+             baseline: Mapping | str | Path | None = None, replay_file: str | None = None,
+             waivers=None) -> GateResult:
     """Every gate check over the results document of ``params``.
 
     Parameters
@@ -43,6 +44,9 @@ def run_gate(params: Params | None, *, results: Mapping, config_path: str | Path
     results : mapping
         The results document (:func:`windrower_verify.results.build_results`); the gate
         reads it and computes nothing of its own.
+    waivers : sequence of Waiver, optional
+        The policy's ``[[waiver]]`` entries (:func:`.waivers.load_waivers`); default the
+        shipped policy's.  ``()`` applies none.
     """
     if isinstance(baseline, (str, Path)):
         baseline = load_baseline(baseline)
@@ -70,8 +74,9 @@ def run_gate(params: Params | None, *, results: Mapping, config_path: str | Path
     for lid, L in loops:
         checks.extend(_spec_checks(lid, L, blame, specs))
     checks.extend(_cascade_checks(results, blame, specs))
+    checks.extend(_limit_cycle_checks(results, blame, specs))
     checks.append(_lmi_check(results, blame))
-    checks.extend(_validation_checks(results))
+    checks.extend(_validation_checks(results, blame))
     checks.extend(_falsify_checks(results, replay_file))
     if baseline is not None:
         drift = _drift_checks(results, baseline, blame)
@@ -80,6 +85,9 @@ def run_gate(params: Params | None, *, results: Mapping, config_path: str | Path
                            "does not pass")]
         checks.extend(drift)
     checks = mark_derived(checks)
+    from .waivers import apply_waivers, load_waivers
+    checks = apply_waivers(checks, load_waivers() if waivers is None else waivers)
+    checks = attach_admissible(checks, results)
     if not checks:
         checks.append(Check("gate.no_checks", FAIL, "no check ran: a gate that checks nothing does not pass"))
     ids = [c.id for c in checks]

@@ -111,6 +111,17 @@ def _stability_check(loop_id: str, L: Mapping, blame: Blame) -> Check:
                  gain, [lo, hi], key, line)
 
 
+def _outside_interval(L: Mapping) -> bool:
+    """The configured gain is outside (or on the bound of) the loop's stable interval."""
+    itv, gain = L.get("gain_interval"), _num(L.get("gain"))
+    if isinstance(itv, (list, tuple)) and len(itv) == 0:
+        return True
+    if gain is None or not isinstance(itv, (list, tuple)) or len(itv) != 2:
+        return False
+    lo, hi = _num(itv[0]), _num(itv[1])
+    return (lo is not None and gain <= lo) or (hi is not None and gain >= hi)
+
+
 def _margin_check(loop_id: str, L: Mapping, blame: Blame, specs: Mapping, kind: str) -> Check:
     gk = L.get("gain_key")
     key, line = blame.pick(loop_candidates(loop_id))
@@ -129,7 +140,7 @@ def _margin_check(loop_id: str, L: Mapping, blame: Blame, specs: Mapping, kind: 
     if not isinstance(m, Mapping) or field_ not in m:
         return Check(cid, INCONCLUSIVE, f"the results document reports no margins.{field_} {at}",
                      None, limit, key, line)
-    if L.get("stable") is False:
+    if L.get("stable") is False or _outside_interval(L):
         return Check(cid, FAIL, f"{what} {at}: the loop is unstable, so it has no {what}", None, limit, key, line)
     v = m.get(field_)
     if v is None:
@@ -267,7 +278,12 @@ def _lmi_check(results: Mapping, blame: Blame) -> Check:
                  status, "feasible", key, line)
 
 
-def _validation_checks(results: Mapping) -> list[Check]:
+def _validation_checks(results: Mapping, blame: Blame | None = None) -> list[Check]:
+    """``validation.ID`` per entry, one-sided: an entry fails only where the analysis is
+    optimistic about the machine (finding "optimistic"); where it is conservative the entry
+    is INFO with its figures.  Each blames the first of its ``keys`` the configuration
+    changes."""
+    blame = blame or Blame(None, None)
     v = results.get("validation")
     if v is None:
         return [Check("validation", FAIL, "the results document has no 'validation' list: the analysis was "
@@ -287,19 +303,29 @@ def _validation_checks(results: Mapping) -> list[Check]:
         ana, sim, note = e.get("analysis"), e.get("simulation"), e.get("note")
         body = f"analysis: {short(ana)}; simulation: {short(sim)}" + (f"; {note}" if note else "")
         agrees = e.get("agrees")
+        finding = e.get("finding")
+        keys = [k for k in (e.get("keys") or []) if isinstance(k, str)]
+        key, line = blame.pick(keys)
+        val = _num(e.get("value"))
+        sense = e.get("sense") if e.get("sense") in ("min", "max") else None
         if e.get("error"):
-            out.append(Check(cid, INCONCLUSIVE, f"not decided: {e['error']} ({note})", None, None))
+            out.append(Check(cid, INCONCLUSIVE, f"not decided: {e['error']} ({note})", None, None, key, line))
+        elif agrees is True and finding == "conservative":
+            out.append(Check(cid, INFO, f"the analysis is conservative about the reference implementation "
+                                        f"(no risk on the machine; reported, not gated: {body})", val, None, key, line))
         elif agrees is True:
-            out.append(Check(cid, PASS, f"analysis and reference implementation agree ({body})", sim, ana))
+            out.append(Check(cid, PASS, f"analysis and reference implementation agree ({body})", val, None, key, line))
         elif agrees is False and e.get("gating") is False:
             # compares the implementation with the paper's identified model or experiment, not
             # with the suite's analysis: a finding for the claims ledger, reported, not gated
             out.append(Check(cid, INFO, f"reference implementation differs from the paper's model/experiment "
-                                        f"(reported, not gated: {body})", sim, ana))
+                                        f"(reported, not gated: {body})", val, None, key, line))
         elif agrees is False:
-            out.append(Check(cid, FAIL, f"analysis and reference implementation disagree ({body})", sim, ana))
+            out.append(Check(cid, FAIL, f"the analysis is optimistic about the reference implementation: a risk on "
+                                        f"the machine ({body})", val, None, key, line, sense=sense))
         else:
-            out.append(Check(cid, INCONCLUSIVE, f"validation entry without a boolean 'agrees' ({body})", sim, ana))
+            out.append(Check(cid, INCONCLUSIVE, f"validation entry without a boolean 'agrees' ({body})", val, None,
+                             key, line))
     return out
 
 
@@ -352,6 +378,24 @@ def _robust_check(loop_id: str, L: Mapping, blame: Blame) -> Check:
                  gain, [lo, hi], key, line)
 
 
+def _unstable_in_box(L: Mapping, rob: Mapping) -> str | None:
+    """Why the loop is unstable at its configured gain for the nominal plant or some plant of
+    its uncertainty box (the robust interval does not contain the gain), or None."""
+    gk, gain = L.get("gain_key"), _num(L.get("gain"))
+    at = f"{gk} = {_val(L.get('gain'))}"
+    if L.get("stable") is False:
+        return f"the loop is unstable at {at} for the nominal plant"
+    if rob.get("empty"):
+        return f"the loop is unstable at every gain for some plant of the box"
+    itv = rob.get("gain_interval")
+    if gain is not None and isinstance(itv, (list, tuple)) and len(itv) == 2:
+        lo, hi = _num(itv[0]), _num(itv[1])
+        if (lo is not None and gain <= lo) or (hi is not None and gain >= hi):
+            return (f"{at} is outside {_interval_text(lo, hi, _symbol(gk or 'K'))}, the interval stable for every "
+                    "plant of the box, so a plant of the box is unstable there")
+    return None
+
+
 def _robust_margin_check(loop_id: str, L: Mapping, blame: Blame, specs: Mapping) -> list[Check]:
     """Worst-case gain and phase margins over the box (``robust_gain_margin.LOOP``,
     ``robust_phase_margin.LOOP``), against the same minimums as the nominal margins."""
@@ -370,6 +414,12 @@ def _robust_margin_check(loop_id: str, L: Mapping, blame: Blame, specs: Mapping)
             out.append(Check(cid, FAIL if not rob else INCONCLUSIVE,
                              f"worst-case {kind} margin of {_what(loop_id)} is not reported" if not rob else
                              f"specs.{spec_key} is not in the configuration", None, limit, key, line))
+            continue
+        where = _unstable_in_box(L, rob)
+        if where is not None:
+            # a margin is a property of a stable loop: none passes where the loop is unstable
+            out.append(Check(cid, FAIL, f"worst-case {kind} margin of {_what(loop_id)}: {where}, so it has no "
+                             f"{kind} margin (minimum {fmt(limit)} {unit}, specs.{spec_key})", None, limit, key, line))
             continue
         if v is None:
             unstable = rob.get("empty") or (kind == "phase" and m.get("phase_margin_at") and m.get("phase_margin_deg") is None
@@ -423,6 +473,11 @@ def _cascade_checks(results: Mapping, blame: Blame, specs: Mapping) -> list[Chec
         out.append(Check("spec.cascade.velocity.overshoot", FAIL, f"{msg}; replay: {run}", None, lim, key, line))
         out.append(Check("spec.cascade.velocity.steady_state_error", FAIL, f"{msg}; replay: {run}", None, None, key,
                          line, derived_from="spec.cascade.velocity.overshoot"))
+    elif vel.get("settles") is False:
+        msg = f"{step}: the response does not settle within its window, so it has no overshoot or error figure"
+        out.append(Check("spec.cascade.velocity.overshoot", FAIL, f"{msg}; replay: {run}", None, lim, key, line))
+        out.append(Check("spec.cascade.velocity.steady_state_error", FAIL, f"{msg}; replay: {run}", None, None, key,
+                         line, derived_from="spec.cascade.velocity.overshoot"))
     else:
         os_ = _num(vel.get("overshoot"))
         if lim is None or os_ is None:
@@ -469,6 +524,56 @@ def _cascade_checks(results: Mapping, blame: Blame, specs: Mapping) -> list[Chec
     return out
 
 
+#: The limit-cycle checks: signal -> (config keys to blame, what it is)
+LIMIT_CYCLE = {"current": (("current.kpi", "current.zero", "sim.current.dither_amplitude"), "valve current"),
+               "cylinder": (("cylinder.branch1.kcp", "current.kpi", "cylinder.branch2.kcp", "cylinder.branch3.kcp",
+                             "cylinder.branch4.kcp"), "cylinder position"),
+               "velocity": (("velocity.kp", "velocity.tau_i", "velocity.tau_d", "cylinder.branch1.kcp", "current.kpi"),
+                            "speed")}
+
+
+def _limit_cycle_checks(results: Mapping, blame: Blame, specs: Mapping) -> list[Check]:
+    """``spec.cascade.limit_cycle.SIGNAL``: the sustained oscillation after settling in the
+    reference cascade's speed step (amplitude of the tracking error) against ``specs.limit_cycle_*``."""
+    cas = results.get("cascade") if isinstance(results.get("cascade"), Mapping) else {}
+    osc = cas.get("oscillation")
+    if cas.get("error"):
+        return []  # spec.cascade already reports the error
+    out = []
+    for name, (keys, what) in LIMIT_CYCLE.items():
+        cid = f"spec.cascade.limit_cycle.{name}"
+        key, line = blame.pick(list(keys))
+        m = osc.get(name) if isinstance(osc, Mapping) else None
+        if not isinstance(m, Mapping):
+            out.append(Check(cid, FAIL, "the results document has no cascade.oscillation."
+                             f"{name}: sustained oscillation of the {what} was not measured", None, None, key, line))
+            continue
+        spec = str(m.get("spec") or "").removeprefix("specs.")
+        lim = _num(specs.get(spec))
+        unit = m.get("unit") or ""
+        win = osc.get("window") or [None, None]
+        where = (f"the {what}'s tracking error in {osc.get('scenario', 'velocity-step')}, "
+                 f"t = {fmt(_num(win[0]))} .. {fmt(_num(win[1]))} s after settling")
+        run = _replay(str(osc.get("scenario", "velocity-step")), blame)
+        if m.get("diverges"):
+            out.append(Check(cid, FAIL, f"{where}: the response diverges, no amplitude; replay: {run}", None, lim,
+                             key, line, sense="max"))
+            continue
+        a, f = _num(m.get("amplitude")), _num(m.get("frequency_hz"))
+        if lim is None or a is None:
+            out.append(Check(cid, INCONCLUSIVE, f"{where}: amplitude or specs.{spec} not reported", a, lim, key, line))
+            continue
+        ftxt = f" at {fmt(f)} Hz" if f is not None and a > 0 else ""
+        if a <= lim:
+            out.append(Check(cid, PASS, f"{where}: sustained oscillation of amplitude {fmt(a)} {unit}{ftxt}, within "
+                             f"{fmt(lim)} {unit} (specs.{spec})", a, lim, key, line, sense="max"))
+        else:
+            out.append(Check(cid, FAIL, f"{where}: a limit cycle of amplitude {fmt(a)} {unit}{ftxt}, above "
+                             f"{fmt(lim)} {unit} (specs.{spec}) by {fmt(a - lim)} {unit}; replay: {run}",
+                             a, lim, key, line, sense="max"))
+    return out
+
+
 SPEC_TAILS = ("damping", "settling_time", "overshoot")
 
 
@@ -511,3 +616,41 @@ def _falsify_checks(results: Mapping, replay_file: str | None) -> list[Check]:
         return [Check("falsify", FAIL, "the falsification section is empty: no requirement was searched")]
     from ..falsify import falsify_checks
     return [Check(cid, status, detail) for cid, status, detail in falsify_checks(dict(sec), replay_file)]
+
+
+# --------------------------------------------------------------------------- admissible intervals
+
+def attach_admissible(checks: list[Check], results: Mapping) -> list[Check]:
+    """Each failing check that depends on one gain -- a check of a loop whose gain key it
+    blames, or a limit-cycle check blaming that gain -- carries the gain's ``admissible``
+    record of the results document (where every gated check of the gain's loops passes)."""
+    from dataclasses import replace
+    adm = results.get("admissible")
+    if not isinstance(adm, Mapping) or not adm:
+        return checks
+    loop_gain = {lid: L.get("gain_key") for lid, L in gated_loops(results)}
+    out = []
+    for c in checks:
+        rec = adm.get(c.key) if c.status == FAIL and c.key else None
+        if isinstance(rec, Mapping) and _single_gain(c.id, c.key, loop_gain):
+            c = replace(c, admissible={"key": rec.get("key", c.key), "interval": list(rec.get("interval") or []),
+                                       "method": rec.get("method")})
+        out.append(c)
+    return out
+
+
+_LOOP_CHECKS = ("stability.", "robust_stability.", "gain_margin.", "phase_margin.", "robust_gain_margin.",
+                "robust_phase_margin.", "spec.")
+
+
+def _single_gain(cid: str, key: str, loop_gain: Mapping) -> bool:
+    if cid.startswith("spec.cascade.limit_cycle."):
+        return key in LIMIT_CYCLE.get(cid.rsplit(".", 1)[-1], ((),))[0]
+    for prefix in _LOOP_CHECKS:
+        if cid.startswith(prefix):
+            tail = cid.removeprefix(prefix)
+            for lid, gk in loop_gain.items():
+                if gk == key and (tail == lid or (tail.startswith(lid + ".") and tail.removeprefix(lid + ".")
+                                                  in SPEC_TAILS)):
+                    return True
+    return False

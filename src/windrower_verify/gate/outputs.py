@@ -8,22 +8,28 @@ import os
 import sys
 from pathlib import Path
 
-from .records import FAIL, INCONCLUSIVE, INFO, PASS, GateResult, Check
+from .records import FAIL, INCONCLUSIVE, INFO, PASS, WAIVED, GateResult, Check, admissible_text
 from .checks import short as _short
 
 
-_MARK = {PASS: "PASS", FAIL: "FAIL", INCONCLUSIVE: "INCONCLUSIVE", INFO: "INFO"}
+_MARK = {PASS: "PASS", FAIL: "FAIL", INCONCLUSIVE: "INCONCLUSIVE", INFO: "INFO", WAIVED: "WAIVED"}
+
+
+def _detail(c: Check) -> str:
+    """A check's detail with where its gain passes (failing single-gain checks)."""
+    return c.detail + (f"; {admissible_text(c.admissible)}" if c.admissible else "")
 
 
 def _verdict_line(res: GateResult) -> str:
     n = res.counts()
     word = "PASSED" if res.passed else "FAILED"
     return (f"gate {word}: {n['passed']} of {n['tests']} checks passed, {n['failures']} failed, "
-            f"{n['inconclusive']} inconclusive" + (f", {n['info']} reported without gating" if n["info"] else ""))
+            f"{n['inconclusive']} inconclusive" + (f", {n['waived']} waived by the policy" if n["waived"] else "")
+            + (f", {n['info']} reported without gating" if n["info"] else ""))
 
 
 def _ordered(res: GateResult) -> list:
-    order = {FAIL: 0, INCONCLUSIVE: 1, INFO: 2, PASS: 3}
+    order = {FAIL: 0, INCONCLUSIVE: 1, WAIVED: 2, INFO: 3, PASS: 4}
     return sorted(res.checks, key=lambda c: order[c.status])  # stable: keeps check order within status
 
 
@@ -34,7 +40,7 @@ def format_table(res: GateResult, *, only_failing: bool = False) -> str:
     lines = [f"{'STATUS':<12}  {'CHECK':<{w}}  DETAIL"]
     for c in rows:
         where = f" [{c.key}" + (f", line {c.line}" if c.line else "") + "]" if (c.key and not c.passed) else ""
-        lines.append(f"{_MARK[c.status]:<12}  {c.id:<{w}}  {c.detail}{where}")
+        lines.append(f"{_MARK[c.status]:<12}  {c.id:<{w}}  {_detail(c)}{where}")
     lines.append("")
     lines.append(_verdict_line(res))
     return "\n".join(lines) + "\n"
@@ -55,10 +61,10 @@ def print_table(res: GateResult, file=None) -> None:
     t.add_column("status", no_wrap=True)
     t.add_column("check", no_wrap=True)
     t.add_column("detail")
-    style = {PASS: "green", FAIL: "bold red", INCONCLUSIVE: "bold yellow", INFO: "cyan"}
+    style = {PASS: "green", FAIL: "bold red", INCONCLUSIVE: "bold yellow", INFO: "cyan", WAIVED: "magenta"}
     for c in _ordered(res):
         where = f" [{c.key}" + (f", line {c.line}" if c.line else "") + "]" if (c.key and not c.passed) else ""
-        t.add_row(f"[{style[c.status]}]{_MARK[c.status]}[/]", c.id, c.detail + where)
+        t.add_row(f"[{style[c.status]}]{_MARK[c.status]}[/]", c.id, _detail(c) + where)
     con.print(t)
     con.print(f"[{'green' if res.passed else 'bold red'}]{_verdict_line(res)}[/]")
 
@@ -70,7 +76,7 @@ def junit_xml(res: GateResult, *, elapsed: float = 0.0) -> bytes:
 
     n = res.counts()
     attrs = {"name": "windrower-verify gate", "tests": str(n["tests"]), "failures": str(n["failures"]),
-             "errors": str(n["inconclusive"]), "skipped": str(n["info"]), "time": f"{elapsed:.3f}"}
+             "errors": str(n["inconclusive"]), "skipped": str(n["info"] + n["waived"]), "time": f"{elapsed:.3f}"}
     root = ET.Element("testsuites", attrs)
     suite = ET.SubElement(root, "testsuite", dict(attrs, id="0", package="windrower_verify.gate"))
     props = ET.SubElement(suite, "properties")
@@ -88,6 +94,8 @@ def junit_xml(res: GateResult, *, elapsed: float = 0.0) -> bytes:
             el.text = _junit_text(c)
         elif c.status == INFO:
             ET.SubElement(tc, "skipped", {"message": "reported, not gated: " + c.detail})
+        elif c.status == WAIVED:
+            ET.SubElement(tc, "skipped", {"message": "waived by the policy: " + c.detail})
         else:
             out = ET.SubElement(tc, "system-out")
             out.text = c.detail
@@ -96,7 +104,7 @@ def junit_xml(res: GateResult, *, elapsed: float = 0.0) -> bytes:
 
 
 def _junit_text(c: Check) -> str:
-    parts = [c.detail]
+    parts = [_detail(c)]
     if c.key:
         parts.append(f"key: {c.key}" + (f" (line {c.line})" if c.line else ""))
     if c.value is not None:
@@ -118,7 +126,7 @@ def _md_cell(s: str) -> str:
 def summary_markdown(res: GateResult) -> str:
     """The Markdown summary (for --summary and $GITHUB_STEP_SUMMARY)."""
     n = res.counts()
-    icon = {PASS: "✅", FAIL: "❌", INCONCLUSIVE: "⚠️", INFO: "ℹ️"}
+    icon = {PASS: "✅", FAIL: "❌", INCONCLUSIVE: "⚠️", INFO: "ℹ️", WAIVED: "🟣"}
     lines = [f"## windrower-verify gate: {'passed' if res.passed else 'FAILED'}", "",
              f"{icon[PASS if res.passed else FAIL]} {_verdict_line(res)}.", "",
              f"Configuration: `{res.config_path or '<paper defaults>'}` (hash `{(res.config_hash or '')[:16]}`)", ""]
@@ -127,11 +135,11 @@ def summary_markdown(res: GateResult) -> str:
         lines += ["### Failing checks", "", "| | check | key | detail |", "|---|---|---|---|"]
         for c in bad:
             k = f"`{c.key}`" + (f" (line {c.line})" if c.line else "") if c.key else ""
-            lines.append(f"| {icon[c.status]} | `{c.id}` | {k} | {_md_cell(c.detail)} |")
+            lines.append(f"| {icon[c.status]} | `{c.id}` | {k} | {_md_cell(_detail(c))} |")
         lines.append("")
     lines += ["<details><summary>All checks</summary>", "", "| | check | detail |", "|---|---|---|"]
     for c in res.checks:
-        lines.append(f"| {icon[c.status]} | `{c.id}` | {_md_cell(c.detail)} |")
+        lines.append(f"| {icon[c.status]} | `{c.id}` | {_md_cell(_detail(c))} |")
     lines += ["", "</details>", ""]
     return "\n".join(lines)
 
@@ -165,7 +173,7 @@ def github_annotations(res: GateResult) -> list[str]:
         elif res.config_path:
             props.append(f"file={_esc_prop(res.config_path)}")
         props.append(f"title={_esc_prop('windrower-verify ' + c.id)}")
-        msg = c.detail + (f" [{c.key}]" if c.key else "")
+        msg = _detail(c) + (f" [{c.key}]" if c.key else "")
         out.append(f"::error {','.join(props)}::{_esc_data(msg)}")
     return out
 

@@ -6,8 +6,11 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
-PASS, FAIL, INCONCLUSIVE, INFO = "pass", "fail", "inconclusive", "info"
-STATUSES = (PASS, FAIL, INCONCLUSIVE, INFO)
+PASS, FAIL, INCONCLUSIVE, INFO, WAIVED = "pass", "fail", "inconclusive", "info", "waived"
+STATUSES = (PASS, FAIL, INCONCLUSIVE, INFO, WAIVED)
+#: Statuses that do not fail the gate: reported (INFO) or a known deviation accepted by the
+#: policy within its limit (WAIVED).
+NOT_GATED = (INFO, WAIVED)
 
 
 # --------------------------------------------------------------------------- records
@@ -24,6 +27,9 @@ class Check:
     key: str | None = None       # config key to blame
     line: int | None = None      # its line in the user's file, when known
     derived_from: str | None = None  # the check whose failure this one follows from
+    sense: str | None = None     # "min": value must be >= limit; "max": <= limit (a figure a waiver can bound)
+    admissible: Mapping | None = None  # {"key", "interval", "method"}: where the failing gain passes
+    waiver: Mapping | None = None      # {"limit", "reason", "source"}: the policy's waiver applied
 
     @property
     def passed(self) -> bool:
@@ -33,9 +39,16 @@ class Check:
         return self.to_dict()[name]
 
     def to_dict(self) -> dict:
-        return {"id": self.id, "passed": self.passed, "status": self.status, "detail": self.detail,
+        d = {"id": self.id, "passed": self.passed, "status": self.status, "detail": self.detail,
                 "value": _jsonable(self.value), "limit": _jsonable(self.limit), "key": self.key,
                 "line": self.line, "derived_from": self.derived_from}
+        if self.admissible is not None:
+            d["admissible"] = {"key": self.admissible["key"], "interval": [_jsonable(x) for x in
+                                                                           self.admissible["interval"]],
+                               "method": self.admissible["method"]}
+        if self.waiver is not None:
+            d["waiver"] = {k: _jsonable(v) for k, v in self.waiver.items()}
+        return d
 
 
 @dataclass(frozen=True)
@@ -47,7 +60,7 @@ class GateResult:
 
     @property
     def passed(self) -> bool:
-        gated = [c for c in self.checks if c.status != INFO]
+        gated = [c for c in self.checks if c.status not in NOT_GATED]
         return bool(gated) and all(c.passed for c in gated)
 
     @property
@@ -55,14 +68,14 @@ class GateResult:
         return 0 if self.passed else 1
 
     def counts(self) -> dict:
-        n = {PASS: 0, FAIL: 0, INCONCLUSIVE: 0, INFO: 0}
+        n = {st: 0 for st in STATUSES}
         for c in self.checks:
             n[c.status] += 1
         return {"tests": len(self.checks), "passed": n[PASS], "failures": n[FAIL],
-                "inconclusive": n[INCONCLUSIVE], "info": n[INFO]}
+                "inconclusive": n[INCONCLUSIVE], "info": n[INFO], "waived": n[WAIVED]}
 
     def failing(self) -> list:
-        return [c for c in self.checks if not c.passed and c.status != INFO]
+        return [c for c in self.checks if not c.passed and c.status not in NOT_GATED]
 
     def to_list(self) -> list:
         return [c.to_dict() for c in self.checks]
@@ -106,6 +119,18 @@ def _val(x: Any) -> str:
     if isinstance(x, float) and x.is_integer() and abs(x) < 1e15:
         return str(int(x))
     return repr(x) if isinstance(x, float) else str(x)
+
+
+def admissible_text(adm) -> str:
+    """``passes for KEY in (LO, HI)`` of an ``admissible`` record, with its method; an empty
+    interval says no value of the key passes with the other keys fixed."""
+    itv = list(adm.get("interval") or [])
+    key, method = adm.get("key"), adm.get("method")
+    if len(itv) != 2:
+        return f"no value of {key} passes every gated check with the other keys fixed ({method})"
+    lo, hi = itv
+    return (f"passes for {key} in ({'-inf' if lo is None else fmt(lo)}, {'inf' if hi is None else fmt(hi)})"
+            f" ({method})")
 
 
 def _symbol(gain_key: str) -> str:

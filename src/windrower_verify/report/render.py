@@ -523,7 +523,7 @@ def build_view(results: Mapping, figures: dict) -> dict:
         "versions": sorted((results.get("versions") or {}).items()),
         "checks": checks,
         "check_counts": {s: sum(1 for c in checks if c.get("status", "pass" if c.get("passed") else "fail") == s)
-                         for s in ("pass", "fail", "inconclusive", "info")},
+                         for s in ("pass", "fail", "inconclusive", "info", "waived")},
         "figures": figures,
         "absent_sections": {"regions": not results.get("regions"), "lmi": not results.get("lmi"),
                             "validation": not results.get("validation")},

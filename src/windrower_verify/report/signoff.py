@@ -69,7 +69,7 @@ def _checks(results: Mapping) -> list[Mapping]:
 
 def _verdict(results: Mapping) -> dict:
     checks = _checks(results)
-    n = {s: sum(1 for c in checks if c.get("status") == s) for s in ("pass", "fail", "inconclusive", "info")}
+    n = {s: sum(1 for c in checks if c.get("status") == s) for s in ("pass", "fail", "inconclusive", "info", "waived")}
     if not checks:
         return {"ok": False, "text": "Not signable: the results document carries no gate checks.",
                 "detail": "Run `windrower-verify report` (which runs the gate) or `gate --json`.", "counts": n}
@@ -90,6 +90,8 @@ def _verdict(results: Mapping) -> dict:
     return {"ok": True, "counts": n,
             "text": f"The gate passes: {n['pass']} gated checks hold, on the hardware models and over the declared "
                     f"plant uncertainty, with the reference implementation's responses"
+                    + (f"; {n['waived']} known deviations are waived by the policy, each within its limit"
+                       if n["waived"] else "")
                     + (f"; {n['info']} more are reported without gating" if n["info"] else "") + ".",
             "detail": "What this rests on is below: what is proved, what is only checked numerically or by "
                       "simulation, the assumptions, and what is not covered."}
