@@ -300,3 +300,27 @@ def test_recorded_delay_shift_is_the_drawn_one(params):
     assert np.array_equal(real, d)                      # nothing clips: the drawn shift, bit for bit
     can2, tau2, real2 = mc._delay_parts(spec, real)     # replaying the record realises the same run
     assert np.array_equal(can, can2) and np.array_equal(tau, tau2)
+
+
+def test_campaign_measures_sustained_oscillation():
+    """Issue 21: at Kpi = 46 the reference cascade's current oscillates about 0.19 A at about
+    19 Hz (the filtered current loop just beyond its 44.15 bound, bounded by the PWM); the
+    campaign measures it per run and no run meets specs.limit_cycle_current_a (0.05 A), where
+    the shipped design's runs all do (the dither ripple, about 0.02 A)."""
+    from windrower_verify.config import default_params
+    bad = mc.campaign(default_params().with_overrides({"current.kpi": 46.0}), 8, seed=0)
+    ok = mc.campaign(default_params(), 8, seed=0)
+    assert "current_oscillation" in mc.SPECS and "current_oscillation_hz" in mc.METRICS
+    assert bad.fraction_meeting()["current_oscillation"] == 0.0 and bad.fraction_meeting()["all"] == 0.0
+    assert ok.fraction_meeting()["current_oscillation"] == 1.0
+    assert 15.0 < bad.percentiles("current_oscillation_hz")["p50"] < 25.0
+    d = bad.to_dict()
+    assert d["specs"]["current_oscillation"]["limit"] == 0.05
+
+
+def test_a_diverging_step_has_no_overshoot_figure():
+    """A response beyond 10x its setpoint diverges: no overshoot or settling figure (inf)."""
+    t = np.arange(0, 10, 0.01)
+    v = np.vstack([np.where(t >= 1, 11.3, 0.0), np.where(t >= 1, 11.3 * np.exp(t), 0.0)])
+    m = mc.batch_step_metrics(t, v, {"t0": 1.0, "t1": 9.0, "v": 11.3})
+    assert np.isfinite(m["overshoot"][0]) and np.isinf(m["overshoot"][1]) and np.isinf(m["settling_time"][1])

@@ -86,9 +86,19 @@ __all__ = ["CampaignResult", "campaign", "draw_uniforms", "plot_campaign", "cmd_
 #: Drawn quantities, in the column order of the uniform draws (never reorder: seeds would change).
 DIMS = ("ka1", "kb1", "ka3", "i_ap", "i_at", "i_bp", "i_bt", "area_ratio", "delay", "terrain_scale")
 #: Per-run metrics.
-METRICS = ("settling_time", "overshoot", "steady_state_error", "field_band", "field_peak", "field_rms")
+METRICS = ("settling_time", "overshoot", "steady_state_error", "field_band", "field_peak", "field_rms",
+           "current_oscillation", "cylinder_oscillation", "velocity_oscillation",
+           "current_oscillation_hz", "cylinder_oscillation_hz", "velocity_oscillation_hz")
 #: Metrics with a spec (a run meets it or not).
-SPECS = ("settling_time", "overshoot", "steady_state_error", "field_band")
+SPECS = ("settling_time", "overshoot", "steady_state_error", "field_band",
+         "current_oscillation", "cylinder_oscillation", "velocity_oscillation")
+#: Sustained oscillation after settling (as the gate's limit-cycle checks): signal -> (the
+#: measured and reference columns of the step run, the spec key of its amplitude, unit)
+OSCILLATION = {"current": (("i", "i_ref"), "limit_cycle_current_a", "A"),
+               "cylinder": (("y", "y_ref"), "limit_cycle_cylinder_mm", "mm"),
+               "velocity": (("v", "v_ref"), "limit_cycle_velocity_kmh", "km/h")}
+OSC_WINDOW = 10.0        # s before the end of the step window (as windrower_verify.validation.OSC_WINDOW)
+DIVERGENCE_FACTOR = 10.0  # a response beyond this multiple of its setpoint diverges (as validation)
 PERCENTILES = (5, 50, 95, 99)
 #: Runs per chunk: >= 32 so that a chunk runs one member per thread (cascade.PARALLEL_MIN_BATCH).
 CHUNK_RUNS = 64
@@ -326,9 +336,28 @@ def batch_step_metrics(t: np.ndarray, v: np.ndarray, step: dict) -> dict[str, np
     settle = np.where(any_out & (last + 1 >= n), np.inf, settle)
     tail = (t >= t1 - SS_WINDOW) & (t < t1)
     ss = np.max(np.abs(v[:, tail] - val), axis=1) / abs(val)
-    bad = ~np.all(np.isfinite(vw), axis=1)                       # a diverged run fails every spec
+    # a diverged run (not finite, or beyond DIVERGENCE_FACTOR x the setpoint) fails every spec
+    # and has no overshoot or settling figure
+    bad = ~np.all(np.isfinite(vw), axis=1) | (np.max(np.abs(np.nan_to_num(vw, nan=np.inf)), axis=1)
+                                              > DIVERGENCE_FACTOR * abs(val))
     return {"overshoot": np.where(bad, np.inf, over), "settling_time": np.where(bad, np.inf, settle),
             "steady_state_error": np.where(bad, np.inf, ss)}
+
+
+def oscillation_metrics(t: np.ndarray, run, t_end: float, diverged: np.ndarray) -> dict[str, np.ndarray]:
+    """Amplitude and frequency of the sustained oscillation of each run's current, cylinder
+    position and speed tracking errors over the last :data:`OSC_WINDOW` s before ``t_end``
+    (:func:`windrower_verify.sim.identify.oscillation`); a diverged run has amplitude inf and
+    no frequency (NaN)."""
+    from ..sim.identify import oscillation
+    w = (t >= t_end - OSC_WINDOW - 1e-9) & (t < t_end - 1e-9)
+    out = {}
+    for name, ((col, ref), _spec, _unit) in OSCILLATION.items():
+        amp, freq = oscillation(t[w], np.asarray(run[col])[:, w] - np.asarray(run[ref])[:, w])
+        bad = diverged | ~np.isfinite(amp)
+        out[f"{name}_oscillation"] = np.where(bad, np.inf, amp)
+        out[f"{name}_oscillation_hz"] = np.where(bad, np.nan, freq)
+    return out
 
 
 def _run_chunk(spec: dict, seed: int, start: int, count: int, u: np.ndarray | None = None) -> dict:
@@ -358,8 +387,9 @@ def _simulate_columns(spec: dict, base: Params, cols: Mapping[str, np.ndarray], 
     ref = np.zeros(n_step)
     ref[np.arange(n_step) * tc >= st["t0"] - 1e-12] = st["v"]
     rows[:, layout.TERRAIN_SCALE] = 0.0
-    rs = cascade.run_rows(rows, "velocity", ref, columns=("t", "v"))
+    rs = cascade.run_rows(rows, "velocity", ref, columns=("t", "v", "v_ref", "i", "i_ref", "y", "y_ref"))
     metrics = batch_step_metrics(rs.t, rs["v"], st)
+    metrics.update(oscillation_metrics(rs.t, rs, st["t1"], np.isinf(metrics["overshoot"])))
     sig = {"step": (np.array(rs.t), np.array(rs["v"]), ref)} if signals else None
     del rs
     # field path, closed loop, each run at its own terrain scale
@@ -417,6 +447,11 @@ def spec_limits(params: Params) -> dict:
                                           "sim.vehicle.speed_per_mm * sim.cylinder.position_resolution / v_ref)")},
         "field_band": {"limit": float(tr.closed_loop_error) + float(tr.error_tolerance), "sense": "<=",
                        "source": "sim.terrain.closed_loop_error + sim.terrain.error_tolerance (Sec. 3.3: +/-4 %)"},
+        **{f"{name}_oscillation": {"limit": float(getattr(sp, key)), "sense": "<=",
+                                   "source": f"specs.{key} ({unit}, amplitude of the sustained oscillation of the "
+                                             f"{name} tracking error over the last {OSC_WINDOW:g} s of the step, as "
+                                             "the gate's limit-cycle check)"}
+           for name, (_cols, key, unit) in OSCILLATION.items()},
     }
 
 
@@ -659,7 +694,9 @@ def _labels(result: CampaignResult) -> dict:
             "overshoot": (f"overshoot of the {step}", "%", 100.0),
             "steady_state_error": (f"steady-state error of the {step}", "% of setpoint", 100.0),
             "field_band": (f"field-path error band ({c['field_band_quantile']:.0%} of samples)",
-                           f"% of {c['field_speed']:g} km/h", 100.0)}
+                           f"% of {c['field_speed']:g} km/h", 100.0),
+            **{f"{name}_oscillation": (f"sustained oscillation of the {name} after the {step}", unit, 1.0)
+               for name, (_cols, _key, unit) in OSCILLATION.items()}}
 
 
 def plot_campaign(result: CampaignResult, path) -> Path:
