@@ -349,3 +349,48 @@ def test_dask_gives_the_same_search():
 def test_bad_scheduler_is_a_config_error():
     with pytest.raises(ConfigError, match="scheduler"):
         search.falsification_section(default_params(), ["CYL-TRACK"], 2, 0, scheduler="nowhere")
+
+
+# --------------------------------------------------------------------------- issue 21
+
+def test_falsify_exits_1_when_a_requirement_is_falsified(tmp_path, capsys):
+    """`falsify VEL-OVERSHOOT --budget 5 --seed 0` finds the shipped design's 2.97 % overshoot
+    at the nominal point (Sec. 3.3: less than 3 %, read per setpoint step): exit 1, the
+    violation in km/h and its time; `simulate --replay --plot` draws the band and the time."""
+    out = tmp_path / "x.json"
+    assert main(["falsify", "VEL-OVERSHOOT", "--budget", "5", "--seed", "0", "--out", str(out)]) == 1
+    text = capsys.readouterr().out
+    assert "violated at the nominal point" in text and " km/h at t = " in text
+    e = json.loads(out.read_text())["requirements"]["VEL-OVERSHOOT"]
+    v = e["counterexample"]["violation"]
+    assert v["unit"] == "km/h" and v["amount"] > 0 and v["time_s"] is not None
+    assert e["violated_at_nominal_point"] and e["nominal"]["violation"]["amount"] > 0
+    fig = tmp_path / "x.png"
+    assert main(["simulate", "--replay", str(out), "--plot", str(fig)]) == 0
+    assert "violated by" in capsys.readouterr().out and fig.stat().st_size > 0
+
+
+def test_violation_in_units_and_time():
+    """The violation of always[0:h] (v - v_ref <= tol) is max(v - v_ref) - tol, in km/h, at
+    the sample of the maximum (tolerance 1e-9 on the amount, exact on the time)."""
+    req = next(r for r in R.load_requirements() if r.id == "VEL-OVERSHOOT")
+    n = 101
+    t = np.arange(n) * 0.05
+    v_ref = np.full(n, 10.0)
+    v = v_ref + 0.3 * np.exp(-((t - 2.0) ** 2))
+    trace = {"v": v, "v_ref": v_ref, "dir": np.ones(n), "overshoot_allowed": np.full(n, 0.1),
+             "ss_allowed": np.full(n, 0.01)}
+    out = R.violation(req, trace, 0.05, {"hold": 4.0, "ss_from": 2.0})
+    assert out["unit"] == "km/h" and out["amount"] == pytest.approx(0.2, abs=1e-9)
+    assert out["time_s"] == pytest.approx(2.0, abs=1e-9)
+    trace["v"] = v_ref + 0.05
+    met = R.violation(req, trace, 0.05, {"hold": 4.0, "ss_from": 2.0})
+    assert met["amount"] == pytest.approx(-0.05, abs=1e-9)
+
+
+def test_describe_says_nominal_point():
+    e = {"falsified": True, "simulations_to_violation": 1, "violated_at_nominal_point": True,
+         "nominal": {"violation": {"amount": 0.05, "unit": "km/h", "time_s": 3.95}}}
+    assert search.describe(e).startswith("FALSIFIED: violated at the nominal point")
+    assert "0.05 km/h at t = 3.950 s" in search.describe(e)
+    assert search.describe({"falsified": False}) == "not falsified"

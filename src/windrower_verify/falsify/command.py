@@ -30,11 +30,11 @@ def cmd_falsify(params: Params, ids: Sequence[str] = (), *, all_: bool = False, 
                 budget: int | None = None, seed: int = 0, out: str | None = None, plot: str | None = None,
                 scheduler: str | None = None) -> int:
     """``windrower-verify falsify [REQ ...|--all] --budget N --seed S --out cex.json [--plot FIG]
-    [--scheduler ADDR]``; ``--list`` names the requirements.  Exit 0 when the search ran
-    (a counterexample is a finding, not an error), 2 on bad input."""
+    [--scheduler ADDR]``; ``--list`` names the requirements.  Exit 1 when a requested
+    requirement is falsified, 0 when none is, 2 on bad input."""
     from .plot import check_figure_path, plot_search
     from .replay import write_counterexamples
-    from .search import _check_int, falsify, section_from
+    from .search import _check_int, describe, falsify, section_from
     if list_:
         return cmd_list()
     reqs = R.select(tuple(ids), all_)
@@ -55,15 +55,14 @@ def cmd_falsify(params: Params, ids: Sequence[str] = (), *, all_: bool = False, 
     w = max(len(r) for r in section)
     for rid, e in section.items():
         rnd = e["random"]
-        mine = (f"FALSIFIED after {e['simulations_to_violation']} simulations" if e["falsified"]
-                else "not falsified")
+        mine = describe(e)
         theirs = (f"falsified after {rnd['simulations_to_violation']}" if rnd["falsified"] else "not falsified")
         print(f"{rid:{w}}  {mine}, min robustness {_fmt(e['min_robustness'])} "
               f"(random: {theirs}, min {_fmt(rnd['min_robustness'])})")
-    n_f = sum(1 for e in section.values() if e["falsified"])
+    n_f = sum(1 for e in section.values() if e["falsified"] or e.get("violated_at_nominal_point"))
     print(f"falsify: {n_f} of {len(section)} requirements falsified within {n} simulations each (seed {s}); "
           f"wrote {out}" + (f" and {plot}" if plot else ""))
-    return 0
+    return 1 if n_f else 0
 
 
 def _fmt(x) -> str:
@@ -93,6 +92,11 @@ def cmd_replay(path: str, out: str | None = None, plot: str | None = None) -> in
         if not rep.config_hash_matches:
             msg += "; the configuration hash differs from the recorded one (the shipped design changed?)"
         ok &= rep.agrees
+        viol = R.violation(by_id[rid], rep.trace, rep.period, rep.windows)
+        if viol["amount"] is not None and viol["amount"] > 0:
+            msg += f"; violated by {viol['amount']:.4g} {viol['unit']}".rstrip()
+            if viol["time_s"] is not None:
+                msg += f" at t = {viol['time_s']:.3f} s of the monitored trace"
         wrote = []
         if out is not None:
             p = Path(out)
@@ -104,7 +108,7 @@ def cmd_replay(path: str, out: str | None = None, plot: str | None = None) -> in
         if plot is not None:
             p = Path(plot)
             target = p.with_name(p.stem + suffix + p.suffix)
-            plot_replay(rep, by_id[rid].experiment, target)
+            plot_replay(rep, by_id[rid].experiment, target, requirement=by_id[rid], violation=viol)
             wrote.append(str(target))
         print(msg + (f"; wrote {', '.join(wrote)}" if wrote else ""))
     return 0 if ok else 1

@@ -66,8 +66,11 @@ def plot_search(section: dict, path) -> Path:
     return path
 
 
-def plot_replay(rep, experiment: str, path) -> Path:
-    """The replayed run: setpoint and response (the monitored part shaded)."""
+def plot_replay(rep, experiment: str, path, *, requirement=None, violation=None) -> Path:
+    """The replayed run: setpoint and response (the monitored part shaded); with the
+    ``requirement``, its tolerance band about the setpoint over the monitored part (the
+    robustness scale, in the requirement's unit), and with a ``violation``, a mark at the
+    time of the largest violation."""
     from .. import plotstyle as ps
     path = check_figure_path(path)
     ref, sig, unit = _SIGNALS[experiment]
@@ -80,12 +83,24 @@ def plot_replay(rep, experiment: str, path) -> Path:
             ax.plot(t, c[name], style, lw=0.9, label=label)
         n = len(next(iter(rep.trace.values())))
         t_end = t[-1]
-        ax.axvspan(t_end - (n - 1) * rep.period, t_end, color="0.92", zorder=0, label="monitored")
+        t0 = t_end - (n - 1) * rep.period
+        ax.axvspan(t0, t_end, color="0.92", zorder=0, label="monitored")
+        scale = getattr(requirement, "scale", None)
+        if isinstance(scale, str) and scale in rep.trace and ref[0] in c:
+            tol = float(rep.trace[scale][0])
+            w = t >= t0 - 1e-9
+            r = np.asarray(c[ref[0]])[w]
+            ax.fill_between(t[w], r - tol, r + tol, color="0.75", alpha=0.5, lw=0, zorder=1,
+                            label=f"tolerance +/-{tol:.3g} {unit}")
+        if violation and violation.get("time_s") is not None and (violation.get("amount") or 0) > 0:
+            tv = t0 + float(violation["time_s"])
+            ax.axvline(tv, color="k", ls=":", lw=1.0,
+                       label=f"violation {violation['amount']:.3g} {violation.get('unit') or unit}, t = {tv:.2f} s")
         ax.set_xlabel("Time (s)")
         ax.set_ylabel(unit)
         ax.set_title(f"{rep.requirement}: replayed {rep.which}, robustness {rep.robustness:.4g}")
         ax.grid(True)
-        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=3)
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2)
         fig.tight_layout()
         _save(fig, path)
     return path

@@ -33,7 +33,7 @@ import numpy as np
 from ..config import ConfigError, did_you_mean
 
 __all__ = ["Requirement", "load_requirements", "select", "robustness", "REQUIREMENTS_FILE",
-           "EXPERIMENTS", "formula_text"]
+           "EXPERIMENTS", "formula_text", "violation", "unit_of", "SCALE_UNITS"]
 
 REQUIREMENTS_FILE = "spec/requirements.toml"
 EXPERIMENTS = ("speed-step", "cylinder-step", "current-step", "field")
@@ -204,3 +204,52 @@ def robustness(req: Requirement, trace: Mapping[str, np.ndarray], period: float,
         raise ConfigError(f"the monitor failed ({type(exc).__name__}: {exc}) on {text}",
                           file=REQUIREMENTS_FILE, key=f"{req.id}.formula") from None
     return float(out[0][1]) / scale
+
+
+#: The unit of each robustness scale (the requirement's tolerance), so that a violation
+#: reads in the requirement's own unit.
+SCALE_UNITS = {"overshoot_allowed": "km/h", "ss_allowed": "km/h", "field_band": "km/h", "track_band": "mm",
+               "res": "mm", "i_on": "A", "cur_band": "A"}
+_ALWAYS = re.compile(r"^\s*always\s*\[\s*([0-9.eE+-]+)\s*:\s*([0-9.eE+-]+)\s*\]\s*\((.*)\)\s*$", re.S)
+
+
+def unit_of(req: Requirement) -> str:
+    """The unit of a requirement's tolerance (its robustness scale)."""
+    return SCALE_UNITS.get(req.scale, "") if isinstance(req.scale, str) else ""
+
+
+def violation(req: Requirement, trace: Mapping[str, np.ndarray], period: float,
+              windows: Mapping[str, float]) -> dict:
+    """How much and when a trace violates ``req``: ``{"robustness", "amount", "unit", "time_s"}``.
+
+    ``amount`` is the violation in the requirement's unit (minus the robustness times its
+    scale: 0.2 km/h means "by 0.2 km/h"; negative when met, None for a diverged trace).
+    ``time_s`` (from the start of the monitored trace) is where the body of a formula
+    ``always[a:b] (body)`` has its least robustness inside [a, b]; None for other formulas
+    (the time is not located) or a diverged trace.
+    """
+    rob = robustness(req, trace, period, windows)
+    scale = float(trace[req.scale][0]) if isinstance(req.scale, str) else float(req.scale)
+    out = {"robustness": rob if math.isfinite(rob) else None, "unit": unit_of(req),
+           "amount": (-rob * scale) if math.isfinite(rob) else None, "time_s": None}
+    m = _ALWAYS.match(formula_text(req, windows))
+    if m is None or not math.isfinite(rob):
+        return out
+    a, b, body = float(m.group(1)), float(m.group(2)), m.group(3)
+    names = tuple(sorted(trace))
+    try:
+        spec, used = _monitor(body, float(period), names)
+    except ConfigError:  # not a formula of its own (e.g. "always[..] (x) and always[..] (y)")
+        return out
+    cols = {n: np.asarray(trace[n], dtype=float) for n in used}
+    k = len(next(iter(cols.values())))
+    data = {"time": [round(i * period, 9) for i in range(k)]}
+    data.update({n: c.tolist() for n, c in cols.items()})
+    try:
+        sig = spec.evaluate(data)
+    except Exception:  # rtamt's own exceptions: leave the time unlocated
+        return out
+    inside = [(float(v), float(t)) for t, v in sig if a - 1e-9 <= float(t) <= b + 1e-9]
+    if inside:
+        out["time_s"] = min(inside)[1]
+    return out

@@ -38,7 +38,7 @@ from . import experiments as E
 from . import requirements as R
 from . import space as S
 
-__all__ = ["SearchResult", "falsify", "falsification_section", "falsify_checks", "config_overrides",
+__all__ = ["SearchResult", "falsify", "falsification_section", "falsify_checks", "config_overrides", "describe",
            "simulations_to_first_violation",
            "CHUNK", "DIVERGED"]
 
@@ -332,6 +332,35 @@ def _figures(res: SearchResult) -> dict:
             "simulations_to_violation": res.simulations_to_violation, "simulations": len(res.robustness)}
 
 
+def _violation(params: Params, req: R.Requirement, space: S.SearchSpace, point: dict) -> dict:
+    """The counterexample's violation in the requirement's unit and the time it occurs
+    (:func:`~.requirements.violation`, on the point run again: one simulation)."""
+    run = E.run_points(params, req.experiment, [{"overrides": point["overrides"], "scenario": point["scenario"]}])[0]
+    v = R.violation(req, run.trace, run.period, E.windows(params, req.experiment))
+    return {"robustness": v["robustness"], "amount": _num(v["amount"]) if v["amount"] is not None else None,
+            "unit": v["unit"],
+            "time_s": v["time_s"], "time_from": "the start of the monitored trace (the step, or the field run's "
+                                                  "settle time)"}
+
+
+def describe(entry: dict) -> str:
+    """One line on a requirement's search: falsified or not, and a counterexample's violation
+    in the requirement's unit, its time, and whether it is the nominal point."""
+    if not (entry.get("falsified") or entry.get("violated_at_nominal_point")):
+        return "not falsified"
+    if entry.get("violated_at_nominal_point"):
+        head = ("FALSIFIED: violated at the nominal point (the centre of the search space: the configured plant, "
+                "mid-range setpoints)")
+        v = (entry.get("nominal") or {}).get("violation") or {}
+    else:
+        head = f"FALSIFIED after {entry.get('simulations_to_violation')} simulations"
+        v = (entry.get("counterexample") or {}).get("violation") or {}
+    amt = v.get("amount")
+    what = "the run diverges" if amt is None else f"violated by {amt:.4g} {v.get('unit') or ''}".rstrip()
+    when = f" at t = {v['time_s']:.3f} s" if v.get("time_s") is not None else ""
+    return f"{head}: {what}{when}"
+
+
 def section_from(params: Params, found: dict, budget: int, seed: int) -> dict:
     """The JSON-ready section of :func:`falsification_section` from :func:`falsify`'s result."""
     by_id = {r.id: r for r in R.load_requirements()}
@@ -342,8 +371,20 @@ def section_from(params: Params, found: dict, budget: int, seed: int) -> dict:
         closest = _point(params, f["space"], cma_r.points[cma_r.min_index], cma_r.min_robustness, f["terrain_scale"])
         closest["config_overrides"] = base
         closest["config_hash"] = config_hash(params)
+        # the nominal point: the centre of the search space (the configured plant, mid-range
+        # setpoints), where CMA-ES starts without a warm-up; one simulation outside the budget
+        centre = [0.5] * len(f["space"].dims)
+        nominal = _point(params, f["space"], centre, math.nan, f["terrain_scale"])
+        nominal["violation"] = _violation(params, req, f["space"], nominal)
+        nominal["robustness"] = nominal["violation"].pop("robustness")
+        if cma_r.falsified:
+            closest["violation"] = _violation(params, req, f["space"], closest)
+            closest["violation"].pop("robustness")
         entry = {**_figures(cma_r), "counterexample": closest if cma_r.falsified else None, "closest": closest,
                  "random": _figures(rnd), "budget": budget, "seed": seed,
+                 "nominal": nominal, "violated_at_nominal_point": bool(nominal["robustness"] is not None
+                                                                         and nominal["robustness"] < 0.0)
+                 or nominal["robustness"] is None,
                  "method": (f"{int(params.falsify.warmup)} uniform points, then CMA-ES from the best"
                             if int(params.falsify.warmup) else "CMA-ES from the centre of the search space")
                            + f", IPOP restarts from the best after {RESTART_AFTER} generations without progress",
@@ -397,10 +438,10 @@ def falsify_checks(section: dict, replay_file: str | None = None) -> list[tuple[
         e = section[rid]
         rob = e.get("min_robustness")
         budget = e.get("budget")
-        if e.get("falsified"):
+        if e.get("falsified") or e.get("violated_at_nominal_point"):
             where = f"; replay: windrower-verify simulate --replay {replay_file}" if replay_file else ""
             out.append((f"falsify.{rid}", "fail",
-                        f"counterexample after {e.get('simulations_to_violation')} of {budget} simulations, "
+                        f"{describe(e)} (of {budget} simulations), "
                         f"robustness {rob if rob is None else format(rob, '.4g')}{where}"))
         elif rob is None or rob == 0.0:
             out.append((f"falsify.{rid}", "inconclusive",
