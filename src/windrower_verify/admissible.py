@@ -44,12 +44,13 @@ __all__ = ["Admissible", "admissible_intervals", "GRID", "BISECTIONS"]
 class Admissible:
     key: str
     interval: tuple            # (lo, hi), None for an unbounded side; () when no value passes
-    method: str
+    method: str                # short: "exact", "exact + bisection on the analysis", "... + on the cascade"
     evaluations: int
+    detail: str = ""           # what was exact, what bisected, on which loops and checks
 
     def to_dict(self) -> dict:
         return {"key": self.key, "interval": list(self.interval), "method": self.method,
-                "evaluations": self.evaluations}
+                "evaluations": self.evaluations, "detail": self.detail}
 
 
 def _num(x):
@@ -160,7 +161,7 @@ def admissible_interval(params: Params, doc: Mapping, key: str, *, waivers=(), s
     names = ", ".join(lid for lid, _ in loops)
     exact_txt = f"exact stable intervals (nominal and robust) of {names}"
     if empty:
-        return Admissible(key, (), f"{exact_txt}: they do not intersect", 0)
+        return Admissible(key, (), "exact", 0, f"{exact_txt}: they do not intersect")
     k0 = float(params.get_path(key))
     passes = _predicate(params, doc, key, loops, waivers, simulate)
     a = lo if lo is not None else 0.0
@@ -179,12 +180,13 @@ def admissible_interval(params: Params, doc: Mapping, key: str, *, waivers=(), s
     from .gate.checks import LIMIT_CYCLE
     sims = [name for name, (keys, _w) in LIMIT_CYCLE.items() if key in keys] if simulate else []
     searched = "" if hi is not None else f", searched up to {b:.6g}"
-    method = (f"{exact_txt}; the gate's margin, damping, settling and overshoot checks of those loops bisected on "
+    method = "exact stable intervals, bisection on the loop analysis" + (" and the cascade" if sims else "")
+    detail = (f"{exact_txt}; the gate's margin, damping, settling and overshoot checks of those loops bisected on "
               f"the loop analysis ({GRID}-point grid, {BISECTIONS} bisection steps per end{searched})"
               + (f"; the limit-cycle checks ({', '.join('spec.cascade.limit_cycle.' + s for s in sims)}) bisected on "
                  "the reference cascade" if sims else ""))
     if not runs:
-        return Admissible(key, (), method + ": no gain of the grid passes", n)
+        return Admissible(key, (), method, n, detail + ": no gain of the grid passes")
 
     def dist(r):
         x0, x1 = pts[r[0]], pts[r[1]]
@@ -211,7 +213,7 @@ def admissible_interval(params: Params, doc: Mapping, key: str, *, waivers=(), s
     else:
         n += 1
         right = b if _end_passes(passes, b, pts[-1]) else refine(pts[-1], b)
-    return Admissible(key, (left, right), method, n)
+    return Admissible(key, (left, right), method, n, detail)
 
 
 def _end_passes(passes, end: float, inner: float) -> bool:
