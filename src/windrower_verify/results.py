@@ -164,7 +164,8 @@ SCOPES = ("full", "gate", "verdicts")
 
 
 def build_results(params: Params, *, progress: Callable[[str], None] | None = None, scope: str = "full",
-                  falsify_budget: int | None = None, falsify_seed: int = 0, cache: StepCache | None = None) -> dict:
+                  falsify_budget: int | None = None, falsify_seed: int = 0, cache: StepCache | None = None,
+                  waivers=None) -> dict:
     """Every analysis of the suite on one parameter tree.
 
     ``scope="gate"`` leaves out what the gate does not check (the claims ledger, the
@@ -174,6 +175,10 @@ def build_results(params: Params, *, progress: Callable[[str], None] | None = No
     ``cache`` (:class:`~windrower_verify.cache.StepCache`) keeps each step's result by the
     keys it read: a step whose keys kept their values is not computed again (the document
     is the same, byte for byte).
+    Scopes "full" and "gate" add ``admissible``: for each gain key whose configured value
+    fails a gated check, the interval in which every gated check of its loops passes
+    (:mod:`windrower_verify.admissible`), with the policy's ``waivers`` (default the
+    shipped policy's).
     """
     if scope not in SCOPES:
         raise ValueError(f"scope must be one of {SCOPES}, not {scope!r}")
@@ -206,6 +211,10 @@ def build_results(params: Params, *, progress: Callable[[str], None] | None = No
         doc["cascade"] = {"error": f"{type(exc).__name__}: {exc}"}
     say("the lifted cascade: stability of the three loops together")
     doc["cascade"]["linear"] = run_step(cache, "cascade_linear", params, cascade_linear)
+    if scope in ("full", "gate"):
+        from .admissible import admissible_intervals
+        say("admissible intervals of failing gains")
+        doc["admissible"] = admissible_intervals(params, _clean(doc), waivers=waivers)
     if falsify_budget is not None:
         from .falsify import falsification_section
         say(f"falsification search, {falsify_budget} simulations per requirement")
