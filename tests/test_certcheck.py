@@ -89,6 +89,11 @@ def test_one_changed_digit_fails_and_is_named(doc, tmp_path, capsys, check, fiel
         node[last] = "1000"               # a gain far outside the interval
     else:
         node[last] = _bump_digit(str(node[last]))
+    if check != "stability.current":
+        # the checker on the tampered certificate alone (cheap); the command on the whole copy once
+        verdict, = certcheck.check_document({"certificate": _first(bad, check)})
+        assert not verdict.ok and verdict.check == check
+        return
     f = tmp_path / "tampered.json"
     f.write_text(json.dumps(bad))
     assert main(["certify", str(f)]) == 1
