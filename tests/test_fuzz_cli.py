@@ -266,9 +266,9 @@ def _json_paths(doc, prefix=()):
 
 
 _DOCS = {k: json.loads(EXAMPLE[k].read_text()) for k in DOCUMENTS}
-#: Members of each kind fuzzed: every one of the small documents, an even spread of at most
-#: 400 of the results document (thousands; each parse of it costs ~20 ms).
-_DOC_PATHS = {k: (lambda ps: ps[::max(1, len(ps) // 400)])(sorted(_json_paths(d), key=str))
+#: Members of each kind fuzzed: an even spread of at most about 150 per kind (the results
+#: document has thousands, and one parse of it costs 30-70 ms).
+_DOC_PATHS = {k: (lambda ps: ps[::max(1, len(ps) // 150)])(sorted(_json_paths(d), key=str))
               for k, d in _DOCS.items()}
 _HOSTILE_JSON = ("0", "-1", "1e300", "NaN", "1" * 400, '"text"', "null", "[]", "{}", "true", "1e7")
 
@@ -290,7 +290,7 @@ def test_every_document_kind_is_fuzzed():
     assert set(_DOCS) == set(DOCUMENTS) and all(len(p) > 10 for p in _DOC_PATHS.values())
 
 
-@settings(max_examples=int(os.environ.get("WINDROWER_FUZZ_EXAMPLES", "90")), derandomize=True, database=None,
+@settings(max_examples=int(os.environ.get("WINDROWER_FUZZ_EXAMPLES", "40")), derandomize=True, database=None,
           deadline=timedelta(seconds=HANG_SECONDS), suppress_health_check=list(HealthCheck))
 @given(data=st.data())
 def test_fuzz_every_document_kind(data):

@@ -232,7 +232,8 @@ def _same(path: str, old, new) -> tuple[bool, str]:
     ab = 0.0 if ab == "dt" else float(ab)
     if _is_number(old) and _is_number(new):
         d = abs(float(new) - float(old))
-        return d <= ab + rel * abs(float(old)), f"{fmt(old)} -> {fmt(new)} (tolerance {name})"
+        ok = d <= ab + rel * abs(float(old))
+        return ok, "" if ok else f"{fmt(old)} -> {fmt(new)} (tolerance {name})"
     on, nn = _numbers(old), _numbers(new)
     if on is not None and nn is not None:
         if len(on) != len(nn):
@@ -246,11 +247,11 @@ def _same(path: str, old, new) -> tuple[bool, str]:
                     return False, f"an element {fmt(a)} -> {fmt(b)} (tolerance {name})"
                 worst = max(worst, abs(b - a))
         return True, ""
-    if type(old) is not type(new) and not (_is_number(old) and _is_number(new)):
-        return False, f"{_short(old, 40)} -> {_short(new, 40)}"
+    if type(old) is type(new) and old == new:
+        return True, ""
     if isinstance(old, float) and isinstance(new, float) and math.isnan(old) and math.isnan(new):
         return True, ""
-    return old == new, f"{_short(old, 40)} -> {_short(new, 40)}"
+    return False, f"{_short(old, 40)} -> {_short(new, 40)}"
 
 
 def _member_checks(results: Mapping, baseline: Mapping, numbered: set) -> list[Check]:
