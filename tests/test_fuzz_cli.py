@@ -116,6 +116,11 @@ def _required(command: str, skip: str) -> list[str]:
             out.append(next(iter(act.choices)) if act.choices else "current")
     if command == "simulate" and skip != "scenario":
         out.insert(0, "velocity-step")
+    # options the command (not the parser) requires, so that valid values reach the work
+    for opt, value in {"falsify": (("--out", "{tmp}/cex.json"), ("--all", None)),
+                       "simulate": (("--out", "{tmp}/run.csv"),)}.get(command, ()):
+        if opt != skip and not (opt == "--all" and skip in ("requirements", "--list")):
+            out += [opt] if value is None else [opt, value]
     return out
 
 
@@ -183,7 +188,7 @@ def _argv(command: str, option: str, value: str, places: dict) -> list[str]:
     v = value.format(**places) if "{" in value else value
     if act.option_strings:
         return [command, *req, option, v]
-    return [command, v, *req] if command != "simulate" else [command, v, *req[1:]]
+    return [command, v, *req]
 
 
 def _allowed(kind: str, value: str, outcome: str) -> bool:
