@@ -324,5 +324,5 @@ def test_fuzz_gate_over_mutated_documents(shipped_results, params, data):
             continue
     res = G.run_gate(params, results=doc)
     assert res.exit_code in (0, 1)
-    gated = [c for c in res.checks if c.status != "info"]
+    gated = [c for c in res.checks if c.status not in ("info", "waived")]   # waived: a deviation the policy accepts
     assert (res.exit_code == 0) == (bool(gated) and all(c.status == "pass" for c in gated))

@@ -147,6 +147,9 @@ def _margin_check(loop_id: str, L: Mapping, blame: Blame, specs: Mapping, kind: 
         cross = "phase crossover" if kind == "gain" else "gain crossover"
         return Check(cid, PASS, f"{what} {at}: no {cross}, unbounded (minimum {fmt(limit)} {unit}, "
                      f"specs.{spec_key})", None, limit, key, line)
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return Check(cid, INCONCLUSIVE, f"{what} {at} is not a number in the results document ({short(v, 40)})",
+                     None, limit, key, line)
     v = float(v)
     if not math.isfinite(v):
         return Check(cid, PASS if v > 0 else FAIL, f"{what} {at} is {fmt(v)} {unit}", None, limit, key, line)
@@ -304,7 +307,7 @@ def _validation_checks(results: Mapping, blame: Blame | None = None) -> list[Che
         body = f"analysis: {short(ana)}; simulation: {short(sim)}" + (f"; {note}" if note else "")
         agrees = e.get("agrees")
         finding = e.get("finding")
-        keys = [k for k in (e.get("keys") or []) if isinstance(k, str)]
+        keys = [k for k in (e.get("keys") if isinstance(e.get("keys"), list) else []) if isinstance(k, str)]
         key, line = blame.pick(keys)
         val = _num(e.get("value"))
         sense = e.get("sense") if e.get("sense") in ("min", "max") else None
@@ -391,7 +394,7 @@ def _unstable_in_box(L: Mapping, rob: Mapping) -> str | None:
     if gain is not None and isinstance(itv, (list, tuple)) and len(itv) == 2:
         lo, hi = _num(itv[0]), _num(itv[1])
         if (lo is not None and gain <= lo) or (hi is not None and gain >= hi):
-            return (f"{at} is outside {_interval_text(lo, hi, _symbol(gk or 'K'))}, the interval stable for every "
+            return (f"{at} is outside {_interval_text(lo, hi, _symbol(str(gk or 'K')))}, the interval stable for every "
                     "plant of the box, so a plant of the box is unstable there")
     return None
 
@@ -551,7 +554,7 @@ def _limit_cycle_checks(results: Mapping, blame: Blame, specs: Mapping) -> list[
         spec = str(m.get("spec") or "").removeprefix("specs.")
         lim = _num(specs.get(spec))
         unit = m.get("unit") or ""
-        win = osc.get("window") or [None, None]
+        win = osc.get("window") if isinstance(osc.get("window"), list) and len(osc.get("window")) == 2 else [None, None]
         where = (f"the {what}'s tracking error in {osc.get('scenario', 'velocity-step')}, "
                  f"t = {fmt(_num(win[0]))} .. {fmt(_num(win[1]))} s after settling")
         run = _replay(str(osc.get("scenario", "velocity-step")), blame)
@@ -632,7 +635,8 @@ def attach_admissible(checks: list[Check], results: Mapping) -> list[Check]:
     out = []
     for c in checks:
         rec = adm.get(c.key) if c.status == FAIL and c.key else None
-        if isinstance(rec, Mapping) and _single_gain(c.id, c.key, loop_gain):
+        if (isinstance(rec, Mapping) and isinstance(rec.get("interval"), list)
+                and _single_gain(c.id, c.key, loop_gain)):
             c = replace(c, admissible={"key": rec.get("key", c.key), "interval": list(rec.get("interval") or []),
                                        "method": rec.get("method")})
         out.append(c)
@@ -646,6 +650,7 @@ _LOOP_CHECKS = ("stability.", "robust_stability.", "gain_margin.", "phase_margin
 def _single_gain(cid: str, key: str, loop_gain: Mapping) -> bool:
     if cid.startswith("spec.cascade.limit_cycle."):
         return key in LIMIT_CYCLE.get(cid.rsplit(".", 1)[-1], ((),))[0]
+    loop_gain = {lid: gk for lid, gk in loop_gain.items() if isinstance(gk, str)}
     for prefix in _LOOP_CHECKS:
         if cid.startswith(prefix):
             tail = cid.removeprefix(prefix)

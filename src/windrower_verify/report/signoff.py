@@ -78,7 +78,8 @@ def _verdict(results: Mapping) -> dict:
         searched = [c for c in bad if str(c.get("id", "")).startswith("falsify.")]
         detail = "Each is listed below under “needs attention”, with a link to its row."
         if searched and len(searched) == len(bad):
-            gated = [c for c in checks if c.get("status") != "info" and not str(c.get("id", "")).startswith("falsify.")]
+            gated = [c for c in checks if c.get("status") not in ("info", "waived")
+                     and not str(c.get("id", "")).startswith("falsify.")]
             detail = (f"All {len(searched)} are counterexamples of the falsification search to the paper's requirements "
                       f"(each replays with windrower-verify simulate --replay); the other {len(gated)} gated checks "
                       "(stability, robustness, margins, specs, certificate, validation: the gate without "
