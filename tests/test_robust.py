@@ -143,7 +143,9 @@ def test_derived_failures_are_marked(shipped_results, params):
     ids = {c.id: c for c in G.run_gate(p, results=doc).checks}
     assert ids["stability.current"].status == "fail" and ids["stability.current"].derived_from is None
     assert ids["gain_margin.current"].derived_from == "stability.current"
-    assert ids["spec.current.damping"].derived_from == "stability.current"
+    # specs.model = "hardware" (the default): the damping gated is the filtered loop's
+    assert ids["spec.current.with_filter.damping"].derived_from == "stability.current.with_filter"
+    assert ids["spec.current.damping"].status == "info"
     assert ids["robust_stability.current.with_filter"].derived_from == "stability.current.with_filter"
 
 
@@ -151,7 +153,10 @@ def test_derived_failures_are_marked(shipped_results, params):
                                               ("hardware", "spec.current.with_filter.damping", "spec.current.damping")])
 def test_specs_model_chooses_the_gated_figures(shipped_results, params, model, gated, info):
     p = params.with_overrides({"specs.model": model})
-    ids = {c.id: c for c in G.run_gate(p, results=shipped_results).checks}
+    ids = {c.id: c for c in G.run_gate(p, results=shipped_results, waivers=()).checks}
     assert ids[gated].status in ("pass", "fail") and ids[info].status == "info"
     if model == "hardware":
         assert ids[gated].status == "fail"   # the filtered loop's damping is 0.37
+        # the shipped policy waives it at its measured value (spec/policy.toml)
+        ids = {c.id: c for c in G.run_gate(p, results=shipped_results).checks}
+        assert ids[gated].status == "waived"
