@@ -30,7 +30,7 @@ def test_every_assumption_outside_the_skipped_tables_has_a_stated_range():
             assert p.low != p.nominal != p.high, p.key
     pg = next(p for p in perts if p.key == "current.plant_gain")
     assert (pg.low, pg.high) == pytest.approx((0.05 * 0.8, 0.05 * 1.2), rel=1e-12)   # the default +/-20 %
-    assert next(p for p in perts if p.key == "specs.model").values == ("hardware",)
+    assert next(p for p in perts if p.key == "specs.model").values == ("paper",)   # the default is "hardware"
     assert next(p for p in perts if p.key == "sim.switching").values == (False,)
 
 
@@ -61,12 +61,13 @@ def test_a_flip_nobody_sees_is_not_reported():
 
 
 def test_specs_model_flips_the_hardware_current_specs(nominal_items):
-    """The real evaluation: with specs.model = "hardware" the filtered current loop's damping
-    (0.375) and settling are gated, and fail; the paper model's become information."""
+    """The real evaluation: with specs.model = "hardware" (the default) the filtered current
+    loop's damping (0.375) is gated and waived by the shipped policy; moved to "paper", it
+    becomes information and the paper model's damping is gated, and passes."""
     res = S.run_sensitivity(None, keys=["specs.model"], nominal=nominal_items).to_dict()
     flips = {f["item"]: (f["nominal"], f["flipped"]) for f in res["assumptions"][0]["flips"]}
-    assert flips["check spec.current.with_filter.damping"] == ("info", "fail")
-    assert flips["check spec.current.damping"] == ("pass", "info")
+    assert flips["check spec.current.with_filter.damping"] == ("waived", "info")
+    assert flips["check spec.current.damping"] == ("info", "pass")
     assert res["evaluations"] == 1
     assert res["config_hash"] == S.study_hash(default_params().to_dict(), res["skip_tables"])
 
