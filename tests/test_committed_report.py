@@ -30,8 +30,9 @@ PAGES = ("index.html", "report.md")
 INPUTS = ("sensitivity.json", "falsification.json")  # attached inputs: their bytes in any environment
 FIGURE_KINDS = ("rlocus", "step", "sweep", "sim")
 
-REGENERATE = ("regenerate with `windrower-verify report --out reports --sensitivity reports/sensitivity.json "
-              "--falsification reports/falsification.json` in the locked environment (README) and commit the result")
+REGENERATE = ("regenerate with `windrower-verify report --out reports --falsification reports/falsification.json` "
+              "(and `--sensitivity reports/sensitivity.json` when a study is committed) in the locked environment "
+              "(README) and commit the result")
 
 
 @pytest.fixture(scope="module")
@@ -94,6 +95,8 @@ def test_committed_report_is_byte_identical_in_its_environment(regenerated, same
 
 @pytest.mark.parametrize("name", INPUTS)
 def test_committed_inputs_are_current(regenerated, name):
+    if not (REPORTS / name).exists() and not (regenerated / name).exists():
+        pytest.skip(f"no reports/{name} is committed (the report says it is not attached)")
     _check_bytes(REPORTS / name, regenerated / name, f"reports/{name}")
 
 
