@@ -38,7 +38,8 @@ from windrower_verify.config import ConfigError
 
 REPORTS = Path(__file__).resolve().parents[1] / "reports"
 EXAMPLE = {"results": REPORTS / "results.json", "falsification": REPORTS / "falsification.json",
-           "sensitivity": REPORTS / "sensitivity.json"}
+           # a valid study document (the 0.2 release's, for an earlier configuration): the reader's example
+           "sensitivity": Path(__file__).resolve().parent / "data" / "sensitivity-example.json"}
 HANG_SECONDS = 20
 
 
