@@ -274,7 +274,7 @@ def test_signals_end_with_one_line_and_no_debris(tmp_path, sig, code):
 
 REPORTS = Path(__file__).resolve().parents[1] / "reports"
 _EXAMPLES = {"results": REPORTS / "results.json", "falsification": REPORTS / "falsification.json",
-             "sensitivity": REPORTS / "sensitivity.json"}
+             "sensitivity": Path(__file__).resolve().parent / "data" / "sensitivity-example.json"}
 
 
 def test_every_document_kind_has_a_schema_and_its_example_validates():
