@@ -20,7 +20,8 @@ def test_checker_imports_nothing_from_the_analyses():
             "print(sorted(m for m in new if m.startswith('windrower_verify')))\n"
             "print(sorted({m.split('.')[0] for m in new} - set(sys.stdlib_module_names)))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.splitlines()
-    assert out[0] == "['windrower_verify', 'windrower_verify.certcheck']"
+    # the package's face and its version string, nothing else of the suite
+    assert out[0] == "['windrower_verify', 'windrower_verify.certcheck', 'windrower_verify.version']"
     assert set(eval(out[1])) <= {"sympy", "mpmath", "flint", "windrower_verify", "_cython_3_2_8limitednofinalize",
                                  "cython_runtime", "_distutils_hack"}
 

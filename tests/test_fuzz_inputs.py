@@ -304,15 +304,22 @@ def _paths(doc, prefix=()):
             yield from _paths(v, prefix + (i,))
 
 
+@pytest.fixture(scope="module")
+def gate_document(shipped_results):
+    """The shipped document without the sections the gate does not read (and the fuzzer does
+    not mutate): cheap to copy per example."""
+    return {k: v for k, v in shipped_results.items() if k not in ("figure_data", "robustness")}
+
+
 @settings(max_examples=40, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(data=st.data())
-def test_fuzz_gate_over_mutated_documents(shipped_results, params, data):
+def test_fuzz_gate_over_mutated_documents(gate_document, params, data):
     """The gate over a results document with members replaced by wrong types or values:
     never an exception, an exit code 0 or 1, and 0 only when every gated check passes."""
     import copy
     from windrower_verify import gate as G
-    doc = copy.deepcopy(shipped_results)
+    doc = copy.deepcopy(gate_document)
     paths = sorted(_paths(doc), key=str)
     for path in data.draw(st.lists(st.sampled_from(paths), min_size=1, max_size=4)):
         node = doc

@@ -613,7 +613,9 @@ def test_fresh_and_committed_reports_state_the_same_verdict_for_the_same_checks(
     for fam, counts in f_fams.items():
         assert c_fams[fam] == counts, fam
     assert fresh["verdict"]["ok"] and "not included: falsification search, sensitivity study" in fresh["verdict"]["text"]
-    assert "nothing left out" in committed["verdict"]["text"]
+    # the committed report attaches the falsification search; a sensitivity study only when one is committed
+    has_study = (Path(__file__).resolve().parents[1] / "reports" / "sensitivity.json").exists()
+    assert ("nothing left out" if has_study else "not included: sensitivity study.") in committed["verdict"]["text"]
     assert committed["verdict"]["ok"] == (c_fams["falsify"]["fail"] == 0)
     # one count of assumptions, whatever is attached
     assert fresh["assumptions_total"] == committed["assumptions_total"] == len(shipped_checked["assumptions"])
@@ -644,10 +646,14 @@ def test_waived_checks_admissible_intervals_and_the_linear_cascade_are_rendered_
     ``admissible`` interval, ``cascade.linear``) are shown when the document has them."""
     doc = _checked([("stability", "pass"), ("stability", "waived")])
     doc["checks"][1]["admissible"] = {"key": "velocity.kp", "interval": [0.0, 0.3334], "method": "exact-rational"}
-    doc["cascade"] = {"velocity_step": {"overshoot": 0.0297}, "linear": {"combination_1": {"spectral_radius": 0.98}}}
+    doc["cascade"] = {"velocity_step": {"overshoot": 0.0297}, "linear": {"combinations": {"branch1.1A": {
+        "stable": True, "spectral_radius": 0.98, "intervals": {"velocity.kp": {
+            "gain": 0.15, "alone": [0.0, 0.3334], "cascade": [0.0, 0.805], "method": "exact"}}}}}}
     html = _plain(_html(tmp_path, doc))
     assert "admissible: velocity.kp in [0, 0.3334] (exact-rational)" in html
     assert "<th>waived</th>" in html and "Ready to sign" in html and "pass or are waived" in html
     sec = html[html.index('id="cascade"'):]
-    assert "Lifted linear cascade" in sec and "combination_1.spectral_radius" in sec and "0.98" in sec
+    assert "0.0297" in sec                      # the reference implementation's responses
+    lin = html[html.index('id="cascade-linear"'):]   # the lifted model, in its own section (not repeated as raw rows)
+    assert "branch1.1A" in lin and "0.98" in lin and "0.805" in lin
     assert "velocity_step.overshoot" in sec

@@ -202,6 +202,10 @@ def _keys_of(id_: str) -> tuple:
     fam = id_.split("-")[0]
     if id_ == "CYL-SWITCHING-SIM":
         return tuple(catalogue.cylinder_keys())
+    if id_ == "LC-CURRENT-PWM":   # the current loop under PWM saturation
+        return cur + ("sim.current.u_max",)
+    if id_ == "LC-POSITION-QUANT":   # branch 1 with the position quantiser
+        return b1 + ("sim.cylinder.position_resolution",)
     if fam == "CUR":
         return cur
     if fam == "CYL":
