@@ -57,10 +57,25 @@ def _fmt(x: Any, digits: int = 4) -> str:
     return str(x)
 
 
+class _DocumentMembers:
+    """Every member of the record's ``document`` is also an attribute (after the fields)."""
+
+    def _owner(self) -> str:  # e.g. "loop 'current'", for the error message
+        return type(self).__name__
+
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("_") or name in ("document", "loops"):
+            raise AttributeError(name)
+        try:
+            return self.document[name]
+        except KeyError:
+            raise AttributeError(f"{self._owner()} has no member {name!r}") from None
+
+
 # --------------------------------------------------------------------------- loops
 
 @dataclass(frozen=True, repr=False)
-class LoopRecord:
+class LoopRecord(_DocumentMembers):
     """One loop object of the results document.
 
     The contract's fields are attributes (``gain_interval`` as a tuple, ``poles`` as complex
@@ -112,13 +127,8 @@ class LoopRecord:
         """The loop object, as read."""
         return _thawed(self.document)
 
-    def __getattr__(self, name: str) -> Any:
-        if name.startswith("_") or name == "document":
-            raise AttributeError(name)
-        try:
-            return self.document[name]
-        except KeyError:
-            raise AttributeError(f"loop {self.name!r} has no member {name!r}") from None
+    def _owner(self) -> str:
+        return f"loop {self.name!r}"
 
     def __repr__(self) -> str:
         gi = self.gain_interval
@@ -176,7 +186,7 @@ def loop_records(loops: Mapping) -> dict[str, LoopRecord]:
 # --------------------------------------------------------------------------- results
 
 @dataclass(frozen=True, repr=False)
-class Results:
+class Results(_DocumentMembers):
     """A results document (schema_version 1) as a record.
 
     ``loops`` maps catalogue names to :class:`LoopRecord`; every top-level section of the
@@ -199,13 +209,8 @@ class Results:
         """The results document (a new, mutable copy)."""
         return _thawed(self.document)
 
-    def __getattr__(self, name: str) -> Any:
-        if name.startswith("_") or name in ("document", "loops"):
-            raise AttributeError(name)
-        try:
-            return self.document[name]
-        except KeyError:
-            raise AttributeError(f"the results document has no section {name!r}") from None
+    def _owner(self) -> str:
+        return "the results document"
 
     def __repr__(self) -> str:
         lines = [f"Results(config {str(self.document.get('config_hash', ''))[:12]}, "
@@ -228,7 +233,7 @@ class Results:
 # --------------------------------------------------------------------------- gate
 
 @dataclass(frozen=True, repr=False)
-class CheckRecord:
+class CheckRecord(_DocumentMembers):
     """One gate check: ``id``, ``status`` (pass, fail, inconclusive, info), ``detail`` and
     the other members of the gate's JSON as attributes."""
 
@@ -248,13 +253,8 @@ class CheckRecord:
     def passed(self) -> bool:
         return self.status == "pass"
 
-    def __getattr__(self, name: str) -> Any:
-        if name.startswith("_") or name == "document":
-            raise AttributeError(name)
-        try:
-            return self.document[name]
-        except KeyError:
-            raise AttributeError(f"check {self.id!r} has no member {name!r}") from None
+    def _owner(self) -> str:
+        return f"check {self.id!r}"
 
     def __repr__(self) -> str:
         return f"{self.status.upper():12s} {self.id}: {self.detail}"
