@@ -151,11 +151,15 @@ def position_quantisation(params: Params, branch: int = 1, side: str = "A") -> L
     freq = abs(float(np.angle(zc))) / (2 * math.pi * lm.dt)
     peak, a_peak = quantiser_peak(q)
     target = gi.upper / k
+    if target <= 1.0:  # the gain is at or beyond the bound: the loop diverges, no balance (N(A) > 1 near 1 for large A)
+        return LimitCycle("position quantisation", name, lm.gain_key, k, gi.upper, False, None, "cylinder position",
+                          freq, None, q, method + f": K_crit/K = {target:.3g} <= 1, the loop is unstable at this "
+                          "gain (it diverges; no limit cycle)")
     if target >= peak:
         return LimitCycle("position quantisation", name, lm.gain_key, k, gi.upper, False, None, "cylinder position",
                           freq, None, q, method + f": K_crit/K = {target:.3g} above the peak 4/pi, no balance")
     lo, hi = a_peak, a_peak
-    while quantiser_df(hi, q) > target:
+    while quantiser_df(hi, q) > target and hi < 1e6 * q:   # N(A) -> 1 < target: a bounded search
         hi *= 1.5
     for _ in range(200):
         mid = 0.5 * (lo + hi)
