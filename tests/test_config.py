@@ -366,17 +366,18 @@ def test_policy_sets_only_specs_within_their_domains(write):
         assert exc.value.key == key and exc.value.line is not None and exc.value.file == str(bad)
 
 
-# --------------------------------------------------------------------------- README table
+# --------------------------------------------------------------------------- README / docs table
 
-def test_readme_domain_table_is_current():
-    """The README's block between the markers is what the declaration generates
-    (``python -m windrower_verify.config.domains --markdown`` prints it)."""
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
-    assert D.MARKER_BEGIN in readme and D.MARKER_END in readme, \
-        "README.md has no domains block: paste `python -m windrower_verify.config.domains --markdown`"
-    block = readme.split(D.MARKER_BEGIN, 1)[1].split(D.MARKER_END, 1)[0]
-    assert block.strip() == D.domain_table_markdown().strip(), \
-        "README.md's domain table is stale: regenerate with `python -m windrower_verify.config.domains --markdown`"
+def test_readme_links_the_generated_domain_reference_and_carries_no_copy():
+    """The domains are documented once, generated: docs/reference/config.rst builds its tables
+    from the declaration at build time (``.. windrower-reference:: config``, covered by
+    tests/test_docs.py); the README links to it and holds no hand-pasted copy that could go stale."""
+    root = Path(__file__).resolve().parents[1]
+    readme = (root / "README.md").read_text(encoding="utf-8")
+    assert D.MARKER_BEGIN not in readme and D.MARKER_END not in readme, \
+        "README.md carries a pasted domains table: the docs' configuration reference is generated instead"
+    assert "(docs/reference/config.rst)" in readme
+    assert ".. windrower-reference:: config" in (root / "docs" / "reference" / "config.rst").read_text(encoding="utf-8")
 
 
 def test_domain_table_lists_every_key():
