@@ -464,11 +464,62 @@ def test_scope_names_each_attached_study_with_its_configuration_and_staleness():
     f = rows["falsification search"]
     assert f["included"] and f["checks"] == 1 and f["hash"] == "abc123" and not f["stale"]
     assert f["date"] == "2026-01-02" and "1 of 1 requirement falsified; 20 simulations each, seed 3" in f["detail"]
-    s = rows["sensitivity study"]
-    assert s["included"] and s["stale"] and s["hash"] == "ffff0000ffff"
+    s = rows["sensitivity study"]   # stale: named, with its hash, but not included
+    assert not s["included"] and s["stale"] and s["hash"] == "ffff0000ffff" and "stale, not included" in s["detail"]
     assert not rows["Monte-Carlo campaign"]["included"] and not rows["whole cascade"]["included"]
     point["config_hash"] = "0" * 64   # searched on another configuration
-    assert {r["name"]: r for r in scope(doc)}["falsification search"]["stale"]
+    f = {r["name"]: r for r in scope(doc)}["falsification search"]
+    assert f["stale"] and not f["included"] and "searched on configuration 000000000000" in f["detail"]
+
+
+def test_a_stale_attachment_is_not_included_and_a_stale_search_is_not_signable():
+    """Issue 25: a falsification search, campaign or sensitivity study whose configuration
+    hash or tool version differs from the document's is not silently "included": the
+    sign-off says it is stale, the verdict's scope lists it as not included, and a stale
+    part that carries gated checks (the falsify.REQ checks: of another design) is not ready
+    to sign."""
+    from windrower_verify.report.signoff import NOT_READY, READY, sign_off, staleness
+
+    doc = _checked([("stability", "pass"), ("falsify", "pass")])
+    doc["versions"]["windrower_verify"] = "0.3.0"
+    point = {"config_hash": "abc123", "robustness": 0.5}
+    doc["falsification"] = {"VEL-SSE": {"falsified": False, "budget": 20, "seed": 3, "closest": point}}
+    doc["robustness"] = {"runs": 8, "seed": 0, "config_hash": "abc123", "fraction_meeting": {}}
+    doc["sensitivity"] = {"config_hash": "abc123", "stale": False, "evaluations": 9, "assumptions": [],
+                          "windrower_verify": "0.3.0"}
+    so = sign_off(doc)
+    assert staleness(doc) == {} and so["verdict"]["ok"] and so["verdict"]["word"] == READY
+    assert "not included: whole cascade" in so["verdict"]["text"]
+    assert not any("stale" in a["what"] for a in so["attention"])
+
+    # the same document with each part computed elsewhere
+    point["config_hash"] = "f" * 64                              # the search: another configuration
+    doc["robustness"]["config_hash"] = "e" * 64                  # the campaign: another configuration
+    doc["sensitivity"]["windrower_verify"] = "0.2.0"             # the study: another tool version
+    stale = staleness(doc)
+    assert set(stale) == {"falsification search", "Monte-Carlo campaign", "sensitivity study"}
+    assert "ffffffffffff" in stale["falsification search"] and "abc123" in stale["falsification search"]
+    assert "eeeeeeeeeeee" in stale["Monte-Carlo campaign"]
+    assert "windrower-verify 0.2.0 (this document's: 0.3.0)" in stale["sensitivity study"]
+    so = sign_off(doc)
+    rows = {r["name"]: r for r in so["scope"]}
+    for name in stale:
+        assert rows[name]["stale"] and not rows[name]["included"], name
+        assert any(a["what"] == f"the {name} is stale" for a in so["attention"]), name
+    v = so["verdict"]
+    assert not v["ok"] and v["word"] == NOT_READY and v["text"].startswith(NOT_READY + ":")
+    assert ("not included: falsification search (stale), Monte-Carlo campaign (stale), sensitivity study (stale), "
+            "whole cascade") in v["text"]
+    assert "the falsification search (1 gated checks) is stale" in v["text"]
+    # stale parts that carry no gated check (reported, not gated) leave the verdict to the checks
+    del doc["falsification"]
+    doc["checks"] = [c for c in doc["checks"] if not c["id"].startswith("falsify.")]
+    v = sign_off(doc)["verdict"]
+    assert v["ok"] and "Monte-Carlo campaign (stale), sensitivity study (stale)" in v["text"]
+    # a stale tool version of the search counts too
+    doc["falsification"] = {"VEL-SSE": {"falsified": False, "closest": {"config_hash": "abc123"},
+                                        "windrower_verify": "0.1.0"}}
+    assert "windrower-verify 0.1.0" in staleness(doc)["falsification search"]
 
 
 def test_title_block_reads_versions_inputs_and_the_difference_from_the_shipped_design(tmp_path, monkeypatch):

@@ -121,20 +121,95 @@ def _date(sec: Mapping) -> str | None:
     return None
 
 
+def _tool_version(sec: Mapping) -> str | None:
+    for k in ("windrower_verify", "tool_version"):
+        if isinstance(sec.get(k), str) and sec.get(k):
+            return sec[k]
+    return None
+
+
+def _point_hashes(fal: Mapping) -> list[str]:
+    return sorted({str(pt.get("config_hash")) for e in fal.values() if isinstance(e, Mapping)
+                   for pt in (e.get("counterexample") or e.get("closest"),)
+                   if isinstance(pt, Mapping) and pt.get("config_hash")})
+
+
+def staleness(results: Mapping) -> dict[str, str]:
+    """The attached studies that do not describe this document's design, each with why:
+    ``{"falsification search": "searched on configuration 1a2b... (this document's: 3c4d...)", ...}``.
+
+    An attachment is stale when the configuration hash it records differs from the
+    document's ``config_hash`` (the falsification search: any of its points'; the Monte-Carlo
+    campaign: its ``config_hash``; the sensitivity study: its ``stale`` flag, set when it was
+    attached, since its hash leaves some tables out), or when it records a tool version
+    (``windrower_verify``) other than the document's (``versions.windrower_verify``).  A stale
+    attachment is *not included* in the verdict's scope (:func:`scope`), and a stale
+    attachment that carries gated checks (the ``falsify.REQ`` checks) makes the document not
+    ready to sign: those checks are of another design."""
+    own = results.get("config_hash")
+    versions = results.get("versions") if isinstance(results.get("versions"), Mapping) else {}
+    own_version = versions.get("windrower_verify")
+    out: dict[str, str] = {}
+
+    def version_reason(sec: Mapping) -> str | None:
+        v = _tool_version(sec)
+        if v and own_version and v != own_version:
+            return f"computed by windrower-verify {v} (this document's: {own_version})"
+        return None
+
+    fal = results.get("falsification")
+    if isinstance(fal, Mapping) and fal:
+        hashes = _point_hashes(fal)
+        reasons = []
+        if hashes and hashes != [str(own)]:
+            reasons.append(f"searched on configuration {', '.join(_short_hash(h) for h in hashes)} "
+                           f"(this document's: {_short_hash(own)})")
+        versions_seen = sorted({v for e in fal.values() if isinstance(e, Mapping) for v in (_tool_version(e),) if v})
+        if own_version and any(v != own_version for v in versions_seen):
+            reasons.append(f"computed by windrower-verify {', '.join(versions_seen)} (this document's: {own_version})")
+        if reasons:
+            out["falsification search"] = "; ".join(reasons)
+    rob = results.get("robustness")
+    if isinstance(rob, Mapping) and rob.get("runs"):
+        reasons = []
+        if rob.get("config_hash") and rob.get("config_hash") != own:
+            reasons.append(f"run on configuration {_short_hash(rob.get('config_hash'))} "
+                           f"(this document's: {_short_hash(own)})")
+        if version_reason(rob):
+            reasons.append(version_reason(rob))
+        if reasons:
+            out["Monte-Carlo campaign"] = "; ".join(reasons)
+    sens = results.get("sensitivity")
+    if isinstance(sens, Mapping) and sens:
+        reasons = []
+        if sens.get("stale"):
+            reasons.append(f"computed for configuration {_short_hash(sens.get('config_hash'))}, not this document's")
+        if version_reason(sens):
+            reasons.append(version_reason(sens))
+        if reasons:
+            out["sensitivity study"] = "; ".join(reasons)
+    return out
+
+
 def scope(results: Mapping) -> list[dict]:
     """What the document includes and what it does not: the analyses, the falsification
     search, the Monte-Carlo campaign, the sensitivity study and the cascade, each with the
     configuration hash it was computed for, its date when it records one, whether the gate
-    checks it (and with how many checks) and a one-line description."""
+    checks it (and with how many checks) and a one-line description.  A stale attachment
+    (:func:`staleness`) is listed as not included, with ``stale`` and the reason."""
     checks = _checks(results)
     own = results.get("config_hash")
+    stale = staleness(results)
 
     def gated(prefixes) -> int:
         return sum(1 for c in checks if str(c.get("id", "")).startswith(prefixes))
 
-    def row(name, included, detail, href, *, checks=0, hash=None, date=None, stale=False):
-        return {"name": name, "included": included, "checks": checks, "hash": hash if included else None,
-                "date": date, "stale": stale, "detail": detail, "href": href}
+    def row(name, included, detail, href, *, checks=0, hash=None, date=None):
+        why = stale.get(name) if included else None
+        if why:
+            detail = f"stale, not included: {why}; rerun it on this configuration. It holds: {detail}"
+        return {"name": name, "included": included and not why, "checks": checks,
+                "hash": hash if included else None, "date": date, "stale": bool(why), "detail": detail, "href": href}
 
     cascade_ids = ("spec.cascade.", "stability.cascade.", "robust_stability.cascade.")
     rows = [row("analyses: loops, valve regions, switching certificate, validation, claims", True,
@@ -144,8 +219,7 @@ def scope(results: Mapping) -> list[dict]:
     fal = results.get("falsification")
     if isinstance(fal, Mapping) and fal:
         entries = [e for e in fal.values() if isinstance(e, Mapping)]
-        hashes = sorted({str(pt.get("config_hash")) for e in entries for pt in (e.get("counterexample") or
-                         e.get("closest"),) if isinstance(pt, Mapping) and pt.get("config_hash")})
+        hashes = _point_hashes(fal)
         budgets = sorted({e.get("budget") for e in entries if e.get("budget") is not None})
         seeds = sorted({e.get("seed") for e in entries if e.get("seed") is not None})
         n_f = sum(1 for e in entries if e.get("falsified"))
@@ -153,7 +227,7 @@ def scope(results: Mapping) -> list[dict]:
                         f"{n_f} of {_plural(len(entries), 'requirement')} falsified; "
                         f"{', '.join(map(str, budgets)) or '—'} simulations each, seed {', '.join(map(str, seeds)) or '—'}",
                         "#falsification", checks=gated("falsify."),
-                        hash=", ".join(_short_hash(h) for h in hashes) or "—", stale=bool(hashes) and hashes != [own],
+                        hash=", ".join(_short_hash(h) for h in hashes) or "—",
                         date=next((d for d in map(_date, entries) if d), None)))
     else:
         rows.append(row("falsification search", False, "not run: `windrower-verify report --falsify-budget N` or "
@@ -164,7 +238,7 @@ def scope(results: Mapping) -> list[dict]:
         worst = sorted((v, k) for k, v in frac.items() if k != "all" and isinstance(v, (int, float)))
         rows.append(row("Monte-Carlo campaign", True, f"{rob.get('runs')} runs, seed {rob.get('seed')}; reported, not "
                         "gated" + (f"; least met: {worst[0][1]} in {100 * worst[0][0]:.3g} % of runs" if worst else ""),
-                        "#montecarlo", hash=_short_hash(own), date=_date(rob)))
+                        "#montecarlo", hash=_short_hash(rob.get("config_hash") or own), date=_date(rob)))
     else:
         rows.append(row("Monte-Carlo campaign", False, "not in this document (`windrower-verify report` runs it)",
                         "#montecarlo"))
@@ -176,7 +250,7 @@ def scope(results: Mapping) -> list[dict]:
                         + "; reported, not gated"
                         + (f"; its hash is of the configuration without the tables it leaves out ({skip})" if skip
                            else ""), "#sensitivity", hash=_short_hash(sens.get("config_hash")),
-                        stale=bool(sens.get("stale")), date=_date(sens)))
+                        date=_date(sens)))
     else:
         rows.append(row("sensitivity study", False, "not attached: `windrower-verify sensitivity --out FILE`, then "
                         "`report --sensitivity FILE`", "#sensitivity"))
@@ -199,7 +273,8 @@ def _verdict(results: Mapping) -> dict:
     Always over the checks the document carries, with what it does not include."""
     checks = _checks(results)
     n = check_counts(checks)
-    missing = [r["name"] for r in scope(results) if not r["included"]]
+    rows = scope(results)
+    missing = [r["name"] + (" (stale)" if r["stale"] else "") for r in rows if not r["included"]]
     scope_text = (f"over the {_plural(n['total'], 'check')} this document carries"
                   + (f" ({n['info']} of them reported without gating)" if n["info"] else "")
                   + (f"; not included: {', '.join(missing)}" if missing else "; nothing left out"))
@@ -210,9 +285,22 @@ def _verdict(results: Mapping) -> dict:
         return {"ok": False, "word": NOT_READY, "counts": n, "scope": scope_text,
                 "text": f"{NOT_READY}: the results document carries no gate checks.",
                 "detail": "Run `windrower-verify report` (which runs the gate) or `gate --json`."}
+    why = staleness(results)
+    stale_gated = [r for r in rows if r["stale"] and r["checks"]]
+    if stale_gated and not bad:
+        names = ", ".join(f"the {r['name']} ({r['checks']} gated checks)" for r in stale_gated)
+        return {"ok": False, "word": NOT_READY, "counts": n, "scope": scope_text,
+                "text": f"{NOT_READY}: {names} is stale, so its checks are of another design; "
+                        f"the other gated checks pass{waived and ' or are waived'}, {scope_text}.",
+                "detail": "Rerun the stale part on this configuration (or leave it out) and regenerate the report; "
+                          + "; ".join(f"the {r['name']} was {why[r['name']]}" if why[r["name"]].startswith("searched")
+                                      else f"the {r['name']}: {why[r['name']]}" for r in stale_gated) + "."}
     if bad:
         searched = [c for c in bad if str(c.get("id", "")).startswith("falsify.")]
         detail = "Each is listed under “needs attention” with a link to its row."
+        if stale_gated:
+            detail = (", ".join(f"The {r['name']} is stale: its {r['checks']} gated checks are of another design"
+                                for r in stale_gated) + ". " + detail)
         if searched and len(searched) == len(bad):
             detail = (f"All {len(bad)} are counterexamples of the falsification search to the paper's requirements "
                       f"(each replays with windrower-verify simulate --replay); the other {n['gated'] - len(bad)} "
@@ -273,18 +361,12 @@ def _attention(results: Mapping) -> list[dict]:
                             f"least robustness {_num(e.get('min_robustness'))} after "
                             f"{e.get('simulations_to_violation')} simulations", "href": "#falsification",
                             "group": "simulation", "short": f"{rid} falsified"})
-    if isinstance(fal, Mapping):
-        hashes = {pt.get("config_hash") for e in fal.values() if isinstance(e, Mapping)
-                  for pt in (e.get("counterexample") or e.get("closest"),) if isinstance(pt, Mapping)}
-        if hashes and hashes != {results.get("config_hash")}:
-            out.append({"what": "the falsification search is stale", "detail": "its points were searched on another "
-                        "configuration; rerun `windrower-verify falsify --all`", "href": "#falsification",
-                        "group": "gate", "short": "falsification search stale"})
-    sens = results.get("sensitivity")
-    if isinstance(sens, Mapping) and sens.get("stale"):
-        out.append({"what": "the sensitivity study is stale", "detail": "it was computed for another configuration "
-                    f"(hash {sens.get('config_hash')}); rerun `windrower-verify sensitivity`", "href": "#sensitivity",
-                    "group": "gate", "short": "sensitivity study stale"})
+    anchors = {"falsification search": "#falsification", "Monte-Carlo campaign": "#montecarlo",
+               "sensitivity study": "#sensitivity"}
+    for name, why in staleness(results).items():
+        out.append({"what": f"the {name} is stale", "detail": f"{why}; it is not included in the verdict's scope: "
+                    "rerun it on this configuration", "href": anchors.get(name, "#sign-off"),
+                    "group": "gate", "short": f"{name} stale"})
     return out
 
 
