@@ -2,7 +2,8 @@
 
 * at 420 px wide no element sticks out of the page (a wide table scrolls in its own box),
   and no identifier (check id, config key, claim id) is broken inside a word;
-* at 1280 px every figure's text is at least 9 px tall on the screen;
+* every figure's text is at least 9 px tall on the screen at 1280 px and at 420 px (where a
+  figure keeps the width its text needs and scrolls in its own box), each figure measured;
 * printed to PDF (A4, the default), every page carries its number ("page i of N"), the
   sign-off with its decision block fills pages 1-2 and the appendices start on page 3, and
   every claim id prints whole (issue 25: the claims ledger printed "C U R - F I L T E R").
@@ -66,14 +67,23 @@ MEASURE = r"""
       if (Object.keys(lines).length > 1) broken.push(node.textContent);
     }
   }
+  function px(t) {  // a text's font size on the screen: its computed size times the SVG's scale
+    var m = t.getScreenCTM();
+    return m ? parseFloat(getComputedStyle(t).fontSize) * Math.sqrt(m.a * m.a + m.b * m.b) : null;
+  }
   var texts = document.querySelectorAll("svg text");
-  for (var j = 0; j < texts.length; j++) {
-    var m = texts[j].getScreenCTM();
-    if (m) sizes.push(parseFloat(getComputedStyle(texts[j]).fontSize) * Math.sqrt(m.a * m.a + m.b * m.b));
+  for (var j = 0; j < texts.length; j++) { var s = px(texts[j]); if (s !== null) sizes.push(s); }
+  var figures = [], figs = document.querySelectorAll("figure");
+  for (var f = 0; f < figs.length; f++) {  // each figure on its own: its number of texts and the smallest
+    if (!figs[f].querySelector("svg")) continue;
+    var ts = figs[f].querySelectorAll("svg text"), least = null;
+    for (var u = 0; u < ts.length; u++) { var z = px(ts[u]); if (z !== null && (least === null || z < least)) least = z; }
+    figures.push({id: figs[f].id, texts: ts.length, min_text_px: least});
   }
   var result = {viewport: vw, scroll_width: document.documentElement.scrollWidth, overflowing: bad.slice(0, 20),
                 n_overflowing: bad.length, identifiers: ids.length, broken_identifiers: broken.slice(0, 20),
-                n_broken: broken.length, texts: sizes.length, min_text_px: sizes.length ? Math.min.apply(null, sizes) : null};
+                n_broken: broken.length, texts: sizes.length, min_text_px: sizes.length ? Math.min.apply(null, sizes) : null,
+                figures: figures};
   window.parent.postMessage(JSON.stringify({frame: window.name, result: result}), "*");
 })();
 """
@@ -81,7 +91,10 @@ MEASURE = r"""
 #: A page that is too wide, so that the measurement is seen to fail.
 CONTROL = ('<!DOCTYPE html><html><head><meta name="viewport" content="width=device-width"></head><body>'
            '<div style="width: 900px">a row that does not fit</div><p><code class="id">break_<wbr>me_'
-           '<wbr>not</code></p><p style="width: 3em"><code class="id" style="overflow-wrap: anywhere">averyveryverylongword</code></p></body></html>')
+           '<wbr>not</code></p><p style="width: 3em"><code class="id" style="overflow-wrap: anywhere">averyveryverylongword</code></p>'
+           '<figure id="fig-tiny"><svg width="300" height="20" viewBox="0 0 3000 200"><text x="0" y="100" '
+           'font-size="40">4 px on the screen</text></svg></figure><figure id="fig-no-text"><svg width="30" '
+           'height="20"></svg></figure></body></html>')
 
 
 def _chromium(*args: str) -> subprocess.CompletedProcess:
@@ -124,6 +137,7 @@ def test_the_measurement_fails_on_a_page_that_is_too_wide(measured):
     c = measured["control"]
     assert c["n_overflowing"] >= 1 and any(x.startswith("div") for x in c["overflowing"])
     assert c["n_broken"] >= 1 and "averyveryverylongword" in c["broken_identifiers"]
+    assert _small_figures(c) == ["fig-tiny: 4.0 px", "fig-no-text: no text"]
 
 
 def test_nothing_is_wider_than_a_420_px_screen(measured):
@@ -141,9 +155,22 @@ def test_no_identifier_is_broken_inside_a_word(measured):
         assert m["n_broken"] == 0, (width, m["broken_identifiers"])
 
 
-def test_figure_text_is_at_least_9_px_at_1280_px(measured):
-    w = measured["wide"]
-    assert w["texts"] > 100 and w["min_text_px"] >= MIN_FIGURE_TEXT_PX, w
+def _small_figures(m: dict) -> list[str]:
+    """The figures whose smallest text is under MIN_FIGURE_TEXT_PX on the screen, or that have no text."""
+    return [f"{f['id']}: " + ("no text" if not f["texts"] or f["min_text_px"] is None else f"{f['min_text_px']:.1f} px")
+            for f in m["figures"] if not f["texts"] or f["min_text_px"] is None or f["min_text_px"] < MIN_FIGURE_TEXT_PX]
+
+
+def test_every_figure_s_text_is_at_least_9_px_at_1280_and_at_420_px(measured, committed_render):
+    """Each figure measured on its own (issue 25: figure text was 6.7-7 px at 420 px): at
+    1280 px and at 420 px, where a figure keeps the width its text needs and scrolls in its box."""
+    html = (committed_render / "index.html").read_text(encoding="utf-8")
+    n_figures = len(re.findall(r"<figure\b(?:(?!</figure>).)*?<svg\b", html, re.S))
+    for width in ("wide", "narrow"):
+        m = measured[width]
+        assert len(m["figures"]) == n_figures >= 30, (width, len(m["figures"]), n_figures)
+        assert m["texts"] > 100 and _small_figures(m) == [], (width, _small_figures(m))
+        assert m["min_text_px"] >= MIN_FIGURE_TEXT_PX, (width, m["min_text_px"])
 
 
 def _print(html_path: Path, pdf: Path) -> dict:
