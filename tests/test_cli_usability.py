@@ -50,6 +50,24 @@ def test_every_subcommand_has_a_description_an_example_and_help_on_every_option(
         assert f"  windrower-verify {name}" in text, name
 
 
+def test_every_key_in_the_help_texts_exists_and_a_near_miss_finds_the_run_key(capsys):
+    """Issue 25: `simulate --help` gave `--set sim.terrain.scale=0.5`, an unknown key, and the
+    did-you-mean did not suggest `montecarlo.run.terrain_scale`.  Every `--set KEY=` and
+    `--grid KEY=` of every command's help (options and examples) names a configuration key."""
+    import re
+    from windrower_verify.config import known_keys
+    keys = set(known_keys())
+    seen = []
+    for name, p in _subparsers(build_parser()).items():
+        for key in re.findall(r"--(?:set|grid)[ =]([a-z_][a-z0-9_]*(?:\.[a-z0-9_]+)+)=", p.format_help()):
+            seen.append(key)
+            assert key in keys, f"{name} --help names the unknown key {key!r}"
+    assert "montecarlo.run.terrain_scale" in seen and len(seen) >= 5, seen
+    assert main(["simulate", "montecarlo-run", "--set", "sim.terrain.scale=0.5", "--out", "run.csv"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown key" in err and "'montecarlo.run.terrain_scale'" in err and "Traceback" not in err, err
+
+
 def test_help_exits_0_and_shows_the_example(capsys):
     assert main(["rlocus", "--help"]) == 0
     out = capsys.readouterr().out

@@ -383,8 +383,11 @@ def test_falsify_exits_1_when_a_requirement_is_falsified(tmp_path, capsys):
     violation in km/h and its time; `simulate --replay --plot` draws the band and the time."""
     out = tmp_path / "x.json"
     assert main(["falsify", "VEL-OVERSHOOT", "--budget", "5", "--seed", "0", "--out", str(out)]) == 1
-    text = capsys.readouterr().out
+    got = capsys.readouterr()
+    text = got.out
     assert "violated at the nominal point" in text and " km/h at t = " in text
+    # the progress lines (stderr) name the command once (issue 25: "falsify: falsify: ...")
+    assert "] falsify: falsification search, " in got.err and "falsify: falsify" not in got.err, got.err
     e = json.loads(out.read_text())["requirements"]["VEL-OVERSHOOT"]
     v = e["counterexample"]["violation"]
     assert v["unit"] == "km/h" and v["amount"] > 0 and v["time_s"] is not None

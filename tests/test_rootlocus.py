@@ -5,6 +5,11 @@ import pytest
 
 from windrower_verify.analysis.rootlocus import locus, plot_root_locus, model_for
 
+#: Issue 25: the root-locus tests printed scipy's "Badly conditioned filter coefficients"
+#: (BadCoefficients) from the filtered loop's ss->tf conversion; the library now handles it
+#: where it arises (models.plants, analysis.rootlocus), so here the warning is an error.
+pytestmark = pytest.mark.filterwarnings("error::scipy.signal.BadCoefficients")
+
 from test_exact_range import same_roots
 
 
