@@ -86,9 +86,23 @@ def _esc(text) -> str:
 
 
 def _md(text) -> str:
-    """Text with Markdown code spans (```x```) as reStructuredText: literals, the rest escaped."""
+    """Text with Markdown code spans (```x```) as reStructuredText: literals, the rest escaped
+    (a literal touching a letter is joined with an escaped space, as reStructuredText needs)."""
     parts = str(text).split("`")
-    return "".join(f"``{p}``" if i % 2 and p else _esc(p) for i, p in enumerate(parts))
+    if len(parts) % 2 == 0:          # an unpaired backtick: plain text, escaped
+        return _esc(text)
+    out = ""
+    for i, p in enumerate(parts):
+        if not (i % 2 and p):
+            out += _esc(p)
+            continue
+        if out and (out[-1].isalnum() or out[-1] in ")_"):
+            out += "\\ "
+        out += f"``{p}``"
+        nxt = parts[i + 1] if i + 1 < len(parts) else ""
+        if nxt[:1].isalnum() or nxt[:1] == "(":
+            out += "\\ "
+    return out
 
 
 def _list_table(title: str, header: list[str], rows: list[list[str]], widths: str) -> list[str]:
@@ -130,12 +144,12 @@ def config_reference() -> str:
             kind, unit, dom = (d.kind, d.unit, d.describe() + (f" ({d.note})" if d.note else "")) if d else \
                 ("?", "?", "not declared")
             rows.append([f"``{key}``", kind, unit, _md(dom), _literal(flat[key]),
-                         ("assumption: " + _esc(why[key])) if key in why else ""])
+                         ("assumption: " + _md(why[key])) if key in why else ""])
         out += _list_table(f"{len(keys)} keys", ["key", "type", "unit", "domain", "shipped", "note"], rows,
                            "26 8 6 20 12 28")
     out += ["Rules between keys", "------------------", "",
             "Checked on the merged configuration; the error names the key you set, with its line.", ""]
-    out += [f"- {_cell(_esc(r.text))}" for r in RULES] + [""]
+    out += [f"- {_cell(_md(r.text))}" for r in RULES] + [""]
     out += ["Size limits", "-----------", ""]
     out += [f"- ``{k}`` = {v:,}" for k, v in LIMITS.items()] + [""]
     return "\n".join(out) + "\n"
