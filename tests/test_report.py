@@ -511,6 +511,7 @@ def test_a_stale_attachment_is_not_included_and_a_stale_search_is_not_signable()
     assert ("not included: falsification search (stale), Monte-Carlo campaign (stale), sensitivity study (stale), "
             "whole cascade") in v["text"]
     assert "the falsification search (1 gated checks) is stale" in v["text"]
+    assert not so["sensitivity"] and so["nearest"] == []   # a stale study's flips are not this design's
     # stale parts that carry no gated check (reported, not gated) leave the verdict to the checks
     del doc["falsification"]
     doc["checks"] = [c for c in doc["checks"] if not c["id"].startswith("falsify.")]

@@ -257,7 +257,7 @@ def build_parser() -> argparse.ArgumentParser:
                                                "(see --list)")
     p.add_argument("--list", action="store_true", help="name the scenarios and exit")
     _add_config(p)
-    p.add_argument("--out", metavar="FILE.csv", type=_path_arg, help="CSV of the run (t, signals; units in the README)")
+    p.add_argument("--out", metavar="FILE.csv", type=_path_arg, help="CSV of the run (t, signals; their units: docs/howto/simulate.rst)")
     p.add_argument("--plot", metavar="FILE.png", type=_path_arg, help="paper-style figure (.png or .svg)")
     p.add_argument("--replay", metavar="FILE.json", type=_path_arg, help="replay the counterexamples of `falsify --out FILE.json`")
     p.add_argument("--requirement", metavar="REQ", help="with --replay: replay only this requirement of the file")

@@ -18,8 +18,10 @@ The size limits (:data:`MAX_GRID_POINTS`, :data:`MAX_DELAY_SAMPLES`,
 :data:`MAX_SIM_STEPS`, ...) bound the work one command may ask for; :func:`check_size`
 raises the error that says the limit.
 
-``python -m windrower_verify.config.domains --markdown`` prints the README's table
-(:func:`domain_table_markdown`).
+``python -m windrower_verify.config.domains --markdown`` prints the domains as one Markdown
+table (:func:`domain_table_markdown`); the documentation's configuration reference
+(docs/reference/config.rst, :mod:`windrower_verify.reference`) is generated from the same
+declaration when the docs are built.
 """
 
 from __future__ import annotations
@@ -768,10 +770,11 @@ def _default_text(v: Any) -> str:
 
 
 def domain_table_markdown() -> str:
-    """The README's table of every shipped key's domain and the rules between keys.
+    """A Markdown table of every shipped key's domain and the rules between keys.
 
-    Generated from :data:`DOMAINS` and :data:`RULES` with the shipped values; the README
-    holds it between ``<!-- domains:begin -->`` and ``<!-- domains:end -->``.
+    Generated from :data:`DOMAINS` and :data:`RULES` with the shipped values, for pasting
+    between ``<!-- domains:begin -->`` and ``<!-- domains:end -->`` (the README no longer
+    holds a copy: the docs' configuration reference is generated instead).
     """
     from .loader import _defaults_flat
 
@@ -799,7 +802,7 @@ def main(argv: list[str] | None = None) -> int:
     import argparse
     ap = argparse.ArgumentParser(prog="python -m windrower_verify.config.domains",
                                  description="Print the configuration's domains.")
-    ap.add_argument("--markdown", action="store_true", help="the README's table, between its markers")
+    ap.add_argument("--markdown", action="store_true", help="the domains as a Markdown table, between its markers")
     args = ap.parse_args(argv)
     if args.markdown:
         print(MARKER_BEGIN + "\n" + domain_table_markdown() + MARKER_END)

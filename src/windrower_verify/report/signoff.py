@@ -648,11 +648,13 @@ def sign_off(results: Mapping, *, generated: str | None = None) -> dict:
     assumed = _assumed(results)
     glance = [{"title": title, "empty": empty, "items": [a for a in attention if a.get("group") == g]}
               for g, title, empty in ATTENTION_GROUPS]
+    # a stale study is not of this design: its flips are not this design's nearest failures
+    sens_current = isinstance(results.get("sensitivity"), Mapping) and "sensitivity study" not in staleness(results)
     return {"verdict": _verdict(results), "attention": attention, "glance": glance, "scope": scope(results),
             "families": families(results), "title": title_block(results, generated=generated),
-            "nearest": _nearest_gate_flips(results), "proved": proved,
+            "nearest": _nearest_gate_flips(results) if sens_current else [], "proved": proved,
             "numeric": numeric + _simulated(results), "assumed": assumed,
             "assumptions_total": len(assumption_keys(results)),
             "assumed_read": sum(1 for a in assumed if a.get("read")),
             "assumed_flipping": sum(1 for a in assumed if a.get("flips")),
-            "sensitivity": isinstance(results.get("sensitivity"), Mapping), "not_covered": _not_covered(results)}
+            "sensitivity": sens_current, "not_covered": _not_covered(results)}
