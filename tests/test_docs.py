@@ -80,3 +80,19 @@ def test_sphinx_sources_hold_the_pages_the_issue_asks_for():
 def test_reference_command_line(capsys):
     assert reference.main(["checks"]) == 0 and "Check families" in capsys.readouterr().out
     assert reference.main(["nope"]) == 2 and "usage:" in capsys.readouterr().err
+
+
+def test_readme_is_short_and_every_link_into_the_docs_resolves():
+    """Issue 25: the README shrinks to what a newcomer needs first and links to the docs;
+    each link names a page that exists (and the index lists it, so Sphinx builds it)."""
+    root = DOCS.parent
+    readme = (root / "README.md").read_text(encoding="utf-8")
+    links = re.findall(r"\]\((docs/[^)#]+)\)", readme)
+    assert {"docs/tutorial.rst", "docs/reference/config.rst", "docs/reference/checks.rst", "docs/theory.rst",
+            "docs/howto/index.rst"} <= set(links), links
+    index = (DOCS / "index.rst").read_text(encoding="utf-8")
+    for link in links:
+        assert (root / link).is_file(), link
+        page = link[len("docs/"):-len(".rst")]
+        assert page == "index" or f"   {page}\n" in index or page.startswith("howto/"), page
+    assert len(readme.splitlines()) < 200, len(readme.splitlines())
