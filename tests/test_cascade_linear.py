@@ -135,11 +135,15 @@ def shipped_cascade(params):
 def test_every_cascade_interval_against_an_independent_eigenvalue_scan(params, shipped_cascade):
     """Each gain's interval inside the cascade against numpy eigenvalues of the float lifted
     matrix: stable just inside both bounds (relative 1e-4), unstable just outside, and a
-    40-point grid over [0, 1.5 upper] stable exactly inside (away from the bounds)."""
+    40-point grid over [0, 1.5 upper] stable exactly inside (away from the bounds).  Every
+    interval comes from the exact engine, Kpi's too (degree n_cur in the gain: the current PI
+    runs five times per frame)."""
     for cid, b, s in ca.combinations():
         res = shipped_cascade.combinations[cid]
         assert res.stable is True
         for g in res.intervals:
+            assert g.method.startswith("exact engine"), (cid, g.gain_key, g.method)
+            assert all(t is not None for t in g.cascade_exact if t != "0"), (cid, g.gain_key)
             at = ca.matrix_of_gain(params, b, s, g.gain_key)
 
             def rho(k):

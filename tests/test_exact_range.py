@@ -471,3 +471,42 @@ def test_long_fractional_delay_balls_are_tight(params):
         b = arb(mid.strip(), rad.strip())
         assert b.rad() < 1e-24 * abs(b.mid())
     check_against_scan(p, "velocity.with_delay", gi)
+
+
+# --------------------------------------------------------------------------- polynomial in K (issue 23)
+
+def test_polynomial_gain_textbook_quadratic_in_k():
+    """z^2 + K^2/4: roots +-i K/2, stable exactly for |K| < 2, a complex pair on the circle
+    at both bounds (exact rationals)."""
+    gi = er.interval_of_polynomial([[1, 0, 0], [0, 0, 0], [0, 0, sp.Rational(1, 4)]], 0.5)
+    assert (gi.lower, gi.upper) == (-2.0, 2.0) and gi.lower_exact == "-2" and gi.upper_exact == "2"
+    assert gi.methods == ("exact-rational", "exact-rational")
+    assert gi.boundary_kinds == ("complex pair", "complex pair")
+
+
+def test_polynomial_gain_textbook_algebraic_bound():
+    """z + K^2 - 1/2: the root 1/2 - K^2 leaves through z = -1 at K^2 = 3/2: +-sqrt(3/2),
+    exact algebraic (minimal polynomial 2 K^2 - 3)."""
+    gi = er.interval_of_polynomial([[1, -0.5], [0, 0], [0, 1]], 0.5)
+    assert math.isclose(gi.upper, math.sqrt(1.5), rel_tol=1e-15) and math.isclose(gi.lower, -math.sqrt(1.5),
+                                                                                   rel_tol=1e-15)
+    assert gi.methods == ("exact-algebraic", "exact-algebraic") and gi.boundary_kinds == ("z=-1", "z=-1")
+    assert gi.upper_exact.startswith("root of 2*K**2 - 3 = 0 in [")
+
+
+@pytest.mark.parametrize("den, num, k0", [([1, -1, 0], [1], 0.5), ([1, -1.5, 0.7], [0, 0.1, 0.05], 0.1),
+                                          ([1, 0, 0, 0], [1, 1], 0.0), ([1, 0, 1], [1, 0], 0.0)])
+def test_polynomial_gain_agrees_with_the_affine_engine(den, num, k0):
+    """Degree 1 in K: the resultant path gives the affine engine's interval (textbook cases
+    above, among them an empty one)."""
+    a = er.interval_of(den, num, k0)
+    b = er.interval_of_polynomial([den, [0] * (len(den) - len(num)) + num], k0)
+    assert a.empty == b.empty and a.lower == b.lower and a.upper == b.upper
+    assert [x.kind.split(" on ")[0] for x in a.boundaries] == [x.kind for x in b.boundaries] or a.empty
+
+
+def test_polynomial_gain_fixed_root_on_the_circle_is_empty():
+    """(z - 1)(z + K^2/4): z = 1 at every gain; the resultant vanishes identically and no gain
+    is stable (as the affine engine says of a root D and N share on the circle)."""
+    gi = er.interval_of_polynomial([[1, -1, 0], [0, 0, 0], [0, 0.25, -0.25]], 0.0)
+    assert gi.empty and gi.unstable_at_every_gain and not gi.contains(0.0) and "every gain" in gi.note

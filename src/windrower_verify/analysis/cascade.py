@@ -729,6 +729,53 @@ def _engine_interval(params: Params, cid: str, branch: int, side: str, key: str,
         f"exact engine on the lifted polynomial ({', '.join(str(x) for x in gi.methods)})", note.strip("; "), gi.empty
 
 
+def _poly_engine_interval(params: Params, cid: str, branch: int, side: str, key: str, gains: Mapping[str, float]):
+    """The cascade interval of a gain whose controller runs ``m`` times per frame (Kpi: the
+    current PI, ``n_cur`` periods per frame): the lifted matrix is a product of ``m`` factors
+    affine in the gain, so ``c(z, K) = sum_{j <= m} K^j C_j(z)``.  The ``C_j`` are interpolated
+    from the ball characteristic polynomials at K = 0..m (the (m+1)-th difference at K = m+1
+    checked to contain 0: the degree is no higher), the exact z = 1 roots of ``C_0`` (the
+    integrators open at K = 0) deflated as in :func:`_engine_interval`, the midpoints (balls
+    of radius < 2^-200 relative) handed to :func:`exact_range.interval_of_polynomial` as exact
+    rationals."""
+    import flint
+    from flint import fmpq, fmpq_mat
+    from . import exact_range
+    m = _consts(params, branch, side, _Floats).n_cur
+    prec = PRECISIONS[1]
+    with flint.ctx.workprec(prec):
+        cps = ball_charpolys(params, branch, side, [{**gains, key: float(x)} for x in range(m + 2)], prec=prec)
+        diffs = cps
+        for _ in range(m + 1):
+            diffs = [[a - b for a, b in zip(hi, lo)] for lo, hi in zip(diffs[:-1], diffs[1:])]
+        if not all(x.contains(0) for x in diffs[0]):
+            raise ArithmeticError(f"the lifted cascade is not a polynomial of degree {m} in {key}")
+        quot, mult = cps[0], 0
+        while mult < MAX_DEFLATE:
+            q, rem = _deflate_one(quot)
+            if not rem.contains(0):
+                break
+            quot, mult = q, mult + 1
+        c0 = [_frac_of(x) for x in quot]
+        for _ in range(mult):                     # times (z - 1), exactly
+            c0 = [-c0[0]] + [c0[i - 1] - c0[i] for i in range(1, len(c0))] + [c0[-1]]
+        at = [c0] + [[_frac_of(x) for x in cp] for cp in cps[1:m + 1]]   # c(z, k) ascending, k = 0..m
+    Vinv = fmpq_mat([[fmpq(k ** j) for j in range(m + 1)] for k in range(m + 1)]).inv()
+    n = len(at[0])
+    cols = [[fmpq(at[k][i].numerator, at[k][i].denominator) for k in range(m + 1)] for i in range(n)]
+    coeffs = []                                   # coeffs[j]: C_j(z), highest power first
+    for j in range(m + 1):
+        asc = [sum((Vinv[j, k] * cols[i][k] for k in range(m + 1)), fmpq(0)) for i in range(n)]
+        coeffs.append([Fraction(int(c.p), int(c.q)) for c in reversed(asc)])
+    gi = exact_range.interval_of_polynomial(coeffs, float(gains[key]), name=f"cascade.{cid}", gain_key=key)
+    exact = tuple(_short_exact(t) for t in (gi.lower_exact, gi.upper_exact))
+    note = (f"c(z, K) of degree {m} in this gain (the current PI runs {m} times per frame)"
+            + (f"; z = 1 is a {mult}-fold root of C_0(z) (the integrators open at zero gain)" if mult else ""))
+    return (gi.lower, gi.upper), exact, \
+        f"exact engine on the lifted polynomial, degree {m} in the gain ({', '.join(str(x) for x in gi.methods)})", \
+        note, gi.empty
+
+
 def _bisect_interval(params: Params, branch: int, side: str, key: str, gains: Mapping[str, float]):
     """The stable interval of a gain by eigenvalues of the lifted matrix: from the configured
     gain, doubling out to the first unstable gain on each side (down to 0), then bisection to
@@ -786,7 +833,11 @@ def gain_ranges(params: Params, branch: int, side: str) -> tuple[GainRange, ...]
         if _affine_once(branch, key):
             itv, exact, method, note, empty = _engine_interval(params, cid, branch, side, key, gains)
         else:
-            itv, exact, method, note, empty = _bisect_interval(params, branch, side, key, gains)
+            try:
+                itv, exact, method, note, empty = _poly_engine_interval(params, cid, branch, side, key, gains)
+            except (ValueError, ArithmeticError) as exc:      # the exact path declined: numerical, said so
+                itv, exact, method, note, empty = _bisect_interval(params, branch, side, key, gains)
+                note = "; ".join(filter(None, [note, f"exact path declined: {exc}"]))
         out.append(GainRange(key, gains[key], loop, (gi.lower, gi.upper), tuple(gi.methods), itv, exact, method,
                              note, empty))
     return tuple(out)

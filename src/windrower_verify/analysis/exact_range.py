@@ -1358,6 +1358,222 @@ _SOLVE_CACHE: dict = {}
 _solve_cached.cache_clear = _SOLVE_CACHE.clear  # type: ignore[attr-defined]
 
 
+# --------------------------------------------------------------------------- polynomial in K
+
+#: Working precisions (bits) of the root enclosures and ball tests of :func:`interval_of_polynomial`.
+POLY_PRECISIONS = (128, 256, 512, 1024, 2048)
+
+
+def _fmpq_of(c) -> fmpq:
+    if isinstance(c, fmpq):
+        return c
+    if isinstance(c, float):
+        c = Fraction(repr(c))
+    c = Fraction(c)
+    return fmpq(c.numerator, c.denominator)
+
+
+def _newton_interpolate(xs: list, ys: list) -> fmpq_poly:
+    """The polynomial of degree < len(xs) through (xs, ys), exactly (Newton's divided differences)."""
+    coef = [fmpq(y) for y in ys]
+    n = len(xs)
+    for j in range(1, n):
+        for i in range(n - 1, j - 1, -1):
+            coef[i] = (coef[i] - coef[i - 1]) / (xs[i] - xs[i - j])
+    poly = fmpq_poly([coef[-1]])
+    for i in range(n - 2, -1, -1):
+        poly = poly * fmpq_poly([-xs[i], 1]) + coef[i]
+    return poly
+
+
+def _in_K(C: list, at_z: int) -> fmpq_poly:
+    """``c(at_z, K)`` as a polynomial in K."""
+    return fmpq_poly([q(at_z) if q.degree() >= 0 else fmpq(0) for q in C])
+
+
+def _reciprocal_resultant(C: list, n: int) -> fmpq_poly:
+    """``Res_z(c, z^n c(1/z))`` as a polynomial in K, exactly: evaluated at integer gains (where
+    neither the leading nor the constant coefficient in z vanishes, so that the formal and the
+    actual degrees agree) and interpolated.  Its degree is at most ``2 n m``."""
+    m = len(C) - 1
+    lead, const = fmpq_poly([q.coeffs()[n] if q.degree() >= n else 0 for q in C]), _in_K(C, 0)
+    need = 2 * n * m + 1
+    xs, ys, k = [], [], 0
+    while len(xs) < need:
+        for cand in ((k,) if k == 0 else (k, -k)):
+            if len(xs) < need and lead(cand) != 0 and const(cand) != 0:
+                ck = sum((C[j] * fmpq(cand) ** j for j in range(m + 1)), fmpq_poly([]))
+                cs = ck.coeffs() + [fmpq(0)] * (n + 1 - len(ck.coeffs()))
+                xs.append(cand)
+                ys.append(ck.resultant(fmpq_poly(cs[::-1])))
+        k += 1
+    return _newton_interpolate(xs, ys)
+
+
+def _int_poly_text(coeffs_asc: list[int]) -> str:
+    """An integer polynomial in K as text, highest power first (``2*K**2 - 3``; what
+    :func:`_poly_text` prints, without sympy: a degree-50 factor costs it a tenth of a second)."""
+    out = []
+    for i in range(len(coeffs_asc) - 1, -1, -1):
+        c = int(coeffs_asc[i])
+        if c == 0:
+            continue
+        mag = abs(c)
+        mono = "" if i == 0 else ("K" if i == 1 else f"K**{i}")
+        term = str(mag) if not mono else (mono if mag == 1 else f"{mag}*{mono}")
+        out.append(("-" if c < 0 else "") + term if not out else (" - " if c < 0 else " + ") + term)
+    return "".join(out) or "0"
+
+
+def _kind_of(fq: fmpq_poly, C: list, lead: fmpq_poly) -> str:
+    if (_in_K(C, 1) % fq).is_zero():
+        return "z=1"
+    if (_in_K(C, -1) % fq).is_zero():
+        return "z=-1"
+    if lead.degree() > 0 and (lead % fq).is_zero():
+        return "infinity"
+    return "complex pair"
+
+
+def _poly_candidates(R: fmpq_poly, C: list, lead: fmpq_poly) -> list:
+    """Every real root of ``R`` (and of the leading coefficient in z): exact rationals, or
+    algebraic numbers given by their irreducible integer polynomial and an isolating interval;
+    refined until the enclosures of different roots are disjoint."""
+    facs = []
+    for poly in (R, lead):
+        if poly.degree() < 1:
+            continue
+        _, fs = fmpz_poly([int(c) for c in (poly * poly.denom()).coeffs()]).factor()
+        facs += [f for f, _ in fs if f.degree() >= 1 and all(f != g for g in facs)]
+    for prec in POLY_PRECISIONS:
+        with flint.ctx.workprec(prec):
+            cands = []
+            for f in facs:
+                fq = fmpq_poly([fmpq(int(c)) for c in f.coeffs()])
+                kind = _kind_of(fq, C, lead)
+                coeffs = [int(c) for c in f.coeffs()]
+                if f.degree() == 1:
+                    cands.append(_rat_cand(Fraction(-coeffs[0], coeffs[1]), kind))
+                    continue
+                for r, _ in f.complex_roots():
+                    if not r.imag.is_zero():
+                        continue
+                    lo, hi = _ends(r.real)
+                    cands.append(_Cand(lo, hi, float(r.real.mid()), kind, "exact-algebraic",
+                                       f"root of {_int_poly_text(coeffs)} = 0 in [{lo}, {hi}]",
+                                       ("alg", tuple(coeffs), float(r.real.mid()))))
+            cands.sort(key=lambda c: (c.lo, c.hi))
+            if all(a.hi < b.lo for a, b in zip(cands, cands[1:])):
+                return cands
+    raise ArithmeticError("the roots of the boundary polynomial could not be separated")
+
+
+def _poly_stable_at(C: list, k) -> bool:
+    """Schur-Cohn at a rational K (exact) or a ball of K (every K in it; raises _Undecided)."""
+    m, n = len(C) - 1, max(q.degree() for q in C)
+    if isinstance(k, Fraction):
+        kq = fmpq(k.numerator, k.denominator)
+        c = sum((C[j] * kq ** j for j in range(m + 1)), fmpq_poly([])).coeffs()
+        return _schur_stable(c[::-1])
+    coeffs = [sum((arb(C[j].coeffs()[i]) * k ** j for j in range(m + 1) if C[j].degree() >= i), arb(0))
+              for i in range(n + 1)]
+    if coeffs[-1].contains(0):
+        raise _Undecided
+    return _schur_stable(coeffs[::-1])
+
+
+def _stable_through(C: list, c: _Cand) -> bool:
+    """Whether the gain of a candidate is itself stable (a root pair ``z, 1/z`` off the circle
+    makes the resultant vanish there too): ball Schur-Cohn on an enclosure of the candidate."""
+    if c.lo == c.hi:
+        return _poly_stable_at(C, c.lo)
+    for prec in POLY_PRECISIONS:
+        with flint.ctx.workprec(prec):
+            lo, hi = arb(fmpq(c.lo.numerator, c.lo.denominator)), arb(fmpq(c.hi.numerator, c.hi.denominator))
+            try:
+                return _poly_stable_at(C, arb.union(lo, hi))
+            except _Undecided:
+                continue
+    return False
+
+
+def interval_of_polynomial(coeffs, k0: float = 0.0, *, name: str = "polynomial", gain_key: str = "K",
+                           char_text: str = "") -> GainInterval:
+    """The stable interval of ``K`` holding ``k0`` for ``c(z, K) = sum_j K^j C_j(z)``, exactly,
+    for rational coefficients (a gain that enters the characteristic polynomial with a power:
+    a controller that runs several times per lifted frame).
+
+    ``coeffs[j]`` are the coefficients of ``C_j`` in z, highest power first (numpy's
+    convention, as :func:`interval_of`); entries int, Fraction, fmpq or float (read as the
+    decimal it prints).
+
+    A root can cross the unit circle only at a gain where ``c`` shares a root with its
+    reciprocal ``z^n c(1/z)`` (a root on the circle is its own reflection), or where the
+    leading coefficient in z vanishes (a root through infinity).  So every boundary is a real
+    root of ``R(K) = Res_z(c, z^n c(1/z))`` (computed exactly by evaluation at integer gains
+    and interpolation) or of the leading coefficient.  The converse does not hold (a pair
+    ``z, 1/z`` off the circle also makes ``R`` vanish): the stability between consecutive
+    roots is decided by exact Schur-Cohn at a rational gain, and a root with stable gaps on
+    both sides is kept as a boundary only when ball Schur-Cohn at its enclosure does not prove
+    it stable.  Every bound is ``"exact-rational"`` or ``"exact-algebraic"`` (the irreducible
+    integer factor of ``R`` and an isolating rational interval); its kind is where the root
+    meets the circle (``z=1``, ``z=-1`` by exact divisibility, else ``complex pair``).
+    When ``R`` vanishes identically (``c`` and its reciprocal share a factor at every gain:
+    a root ``z`` with ``1/z`` a root too, one of them on or outside the circle) the stable
+    set is empty."""
+    C = [fmpq_poly([_fmpq_of(x) for x in reversed(list(cj))]) for cj in coeffs]
+    while len(C) > 1 and C[-1].is_zero():
+        C.pop()
+    n = max(q.degree() for q in C)
+    while n > 0 and all(q.degree() < 0 or q.coeffs()[0] == 0 for q in C):   # z = 0 at every gain
+        C = [fmpq_poly(q.coeffs()[1:]) if q.degree() > 0 else fmpq_poly([]) for q in C]
+        n -= 1
+    lead = fmpq_poly([q.coeffs()[n] if q.degree() >= n else 0 for q in C])
+    if n < 1:
+        raise ValueError("c(z, K) has no root in z")
+    R = _reciprocal_resultant(C, n)
+    text = char_text or f"sum_j K^j C_j(z): degree {n} in z, {len(C) - 1} in K"
+    if R.is_zero():      # a root z with 1/z a root too at every gain: one of them on or outside the circle
+        return GainInterval(name, gain_key, None, None, None, None, (), (None, None), text, empty=True,
+                            unstable_at_every_gain=True, methods=(None, None),
+                            note="c(z, K) and its reciprocal share a factor at every gain: a root on or "
+                                 "reflected through the unit circle for every K")
+    cands = _poly_candidates(R, C, lead)
+    edges = [None] + cands + [None]
+    gaps = [_poly_stable_at(C, _simple_between(None if a is None else a.hi, None if b is None else b.lo))
+            for a, b in zip(edges[:-1], edges[1:])]
+    # merge stable gaps across candidates that are stable gains themselves (spurious roots of R)
+    runs, cur = [], None
+    for i, st in enumerate(gaps):
+        if not st:
+            cur = None
+            continue
+        if cur is not None and cur[1] == i - 1 and _stable_through(C, cands[i - 1]):
+            cur[1] = i
+        else:
+            cur = [i, i]
+            runs.append(cur)
+    stable = [(edges[a], edges[b + 1]) for a, b in runs]
+    bounds = tuple(Boundary(c.value, c.kind, c.method, c.exact) for c in cands)
+    ivs = tuple((None if a is None else a.value, None if b is None else b.value) for a, b in stable)
+    if not stable:
+        return GainInterval(name, gain_key, None, None, None, None, (), (None, None), text, empty=True,
+                            unstable_at_every_gain=True, methods=(None, None), boundaries=bounds)
+    k0f = Fraction(repr(float(k0)))
+    chosen = next(((a, b) for a, b in stable if (a is None or a.hi < k0f) and (b is None or k0f < b.lo)), None)
+    if chosen is None:
+        above = [(a, b) for a, b in stable if b is None or b.lo > 0]
+        chosen = above[0] if above else stable[-1]
+    a, b = chosen
+    return GainInterval(
+        name, gain_key, None if a is None else a.value, None if b is None else b.value,
+        None if a is None else a.exact, None if b is None else b.exact, ivs,
+        (None if a is None else a.kind, None if b is None else b.kind), text, empty=False,
+        unstable_at_every_gain=False, methods=(None if a is None else a.method, None if b is None else b.method),
+        boundaries=bounds,
+        note=f"boundaries among the real roots of Res_z(c, z^{n} c(1/z)), degree {R.degree()} in K")
+
+
 def gain_interval(params: Params, name: str, *, budget_s: float = EXACT_BUDGET_S) -> GainInterval:
     """The stable interval of the loop's scalar gain that holds the configured gain."""
     cp = char_for(params, name)
