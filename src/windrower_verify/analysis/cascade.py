@@ -821,26 +821,31 @@ def _bisect_interval(params: Params, branch: int, side: str, key: str, gains: Ma
 
 
 def gain_ranges(params: Params, branch: int, side: str) -> tuple[GainRange, ...]:
+    """Every gain's interval alone and inside the cascade (:func:`gain_range` per gain key)."""
+    return tuple(gain_range(params, branch, side, key) for key in gain_keys(branch))
+
+
+def gain_range(params: Params, branch: int, side: str, key: str) -> GainRange:
+    """One gain's interval alone (its catalogue loop) and inside the cascade, the other gains configured."""
     from . import exact_range
     cid = f"branch{branch}.1{side}"
     gains = configured_gains(params, branch)
-    out = []
-    for key in gain_keys(branch):
-        loop = GAIN_ENTRIES.get(key, f"cylinder.branch{branch}.{side}")
-        if key == "current.kpi" and not params.sim.current.measurement_filter:
-            loop = "current"
-        gi = exact_range.gain_interval(catalogue.get(loop).params_for(params), loop)
-        if _affine_once(branch, key):
-            itv, exact, method, note, empty = _engine_interval(params, cid, branch, side, key, gains)
-        else:
-            try:
-                itv, exact, method, note, empty = _poly_engine_interval(params, cid, branch, side, key, gains)
-            except (ValueError, ArithmeticError) as exc:      # the exact path declined: numerical, said so
-                itv, exact, method, note, empty = _bisect_interval(params, branch, side, key, gains)
-                note = "; ".join(filter(None, [note, f"exact path declined: {exc}"]))
-        out.append(GainRange(key, gains[key], loop, (gi.lower, gi.upper), tuple(gi.methods), itv, exact, method,
-                             note, empty))
-    return tuple(out)
+    if key not in gains:
+        raise ValueError(f"{key} is not a gain of the combination {cid} (its gains: {', '.join(gains)})")
+    loop = GAIN_ENTRIES.get(key, f"cylinder.branch{branch}.{side}")
+    if key == "current.kpi" and not params.sim.current.measurement_filter:
+        loop = "current"
+    gi = exact_range.gain_interval(catalogue.get(loop).params_for(params), loop)
+    if _affine_once(branch, key):
+        itv, exact, method, note, empty = _engine_interval(params, cid, branch, side, key, gains)
+    else:
+        try:
+            itv, exact, method, note, empty = _poly_engine_interval(params, cid, branch, side, key, gains)
+        except (ValueError, ArithmeticError) as exc:      # the exact path declined: numerical, said so
+            itv, exact, method, note, empty = _bisect_interval(params, branch, side, key, gains)
+            note = "; ".join(filter(None, [note, f"exact path declined: {exc}"]))
+    return GainRange(key, gains[key], loop, (gi.lower, gi.upper), tuple(gi.methods), itv, exact, method, note,
+                     empty)
 
 
 # --------------------------------------------------------------------------- robustness

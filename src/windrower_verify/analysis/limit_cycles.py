@@ -167,3 +167,170 @@ def position_quantisation(params: Params, branch: int = 1, side: str = "A") -> L
     a = 0.5 * (lo + hi)
     return LimitCycle("position quantisation", name, lm.gain_key, k, gi.upper, True, a, "cylinder position", freq, a,
                       q, method)
+
+
+# --------------------------------------------------------------------------- deadzone inversion, mismatched
+
+def _crossing(lm, k_crit: float) -> tuple[complex, float]:
+    """The closed loop's pole on the unit circle at the bound and its frequency (Hz)."""
+    poles = lm.char_poles(k_crit)
+    zc = poles[int(np.argmin(np.abs(np.abs(poles) - 1.0)))]
+    return complex(zc), abs(float(np.angle(zc))) / (2 * math.pi * lm.dt)
+
+
+def mismatch_gain(a: float, slope: float, offset: float, *, sampled: bool) -> float:
+    """The gain ``N(a)`` of the odd map ``g(u) = sign(u) max(0, slope |u| + offset)`` (the
+    mismatched inversion: ``offset > 0`` a relay step at 0 plus a line, ``offset < 0`` a
+    deadzone of half width ``-offset/slope``) at amplitude ``a``.  ``sampled``: the exact gain
+    ``g(a)/a`` of a period-two sequence ``+-a`` (the only frequency it holds is the Nyquist
+    one, so its fundamental is the whole signal); otherwise the describing function of a
+    sinusoid (Gelb and Vander Velde 1968: relay ``4 M/(pi a)``, deadzone ``1 - N_sat``)."""
+    if a <= 0:
+        raise ValueError("the amplitude must be positive")
+    if sampled:
+        return max(0.0, slope * a + offset) / a
+    if offset >= 0:
+        return slope + 4.0 * offset / (math.pi * a)
+    w = -offset / slope
+    return 0.0 if a <= w else slope * (1.0 - saturation_df(a, w))
+
+
+def inversion_mismatch(params: Params, shift: float, branch: int = 1, side: str = "A") -> LimitCycle:
+    """The cylinder loop's limit cycle when the inversion's cracking currents to P lie
+    ``shift`` A above the valve's on both sides (a calibration error; the implementation's
+    row fields ``INV_SHIFT_A/B``).  On branch 1 (Eq. 6) with the current loop ideal, in units
+    of ``uc`` the valve then sees ``g(uc) = sign(uc) max(0, kappa |uc| + delta)`` with
+    ``kappa = 1 - shift/span`` and ``delta = shift uc_max/span`` (``span = i_ap_max - i_ap``):
+    an inversion that overestimates the crack (``shift > 0``) adds a relay step, one that
+    underestimates it leaves a deadzone.  Harmonic balance ``Kcp N(A) = K_crit`` at the
+    catalogue loop's upper bound (the exact engine); where that bound is a ``z = -1``
+    crossing (branch 1: a period-two cycle of the 20 Hz loop) the sampled gain of
+    :func:`mismatch_gain` is exact for the fundamental, elsewhere the describing function.
+    A relay step gives ``N`` falling from infinity to ``kappa``: a cycle at every gain below
+    ``K_crit/kappa``, stable (Loeb); a deadzone gives ``N`` rising from 0 to ``kappa``: no
+    stable cycle (a balance, above ``K_crit/kappa``, would be unstable; below it the loop
+    settles inside the deadzone).  The amplitude reported is the cylinder position's,
+    ``A / (Kcp |Ccp(e^{j w T})|)``."""
+    if side != "A" and side != "B":
+        raise ValueError(f"side must be 'A' or 'B', not {side!r}")
+    name = f"cylinder.branch{branch}.{side}"
+    lm = catalogue.get(name).loop_model(params)
+    k = float(lm.gain)
+    v = params.cylinder.valve
+    span = float(v.i_ap_max - v.i_ap) if side == "A" else float(v.i_bp_max - v.i_bp)
+    umax = float(v.uc_max) if side == "A" else -float(v.uc_min)
+    kappa, delta = 1.0 - shift / span, shift * umax / span
+    gi = exact_range.gain_interval(params, name)
+    what = "overestimates" if shift > 0 else "underestimates"
+    method = (f"the inversion {what} the cracking current by {abs(shift):g} A (slope {kappa:.4g}, "
+              f"{'relay step' if shift > 0 else 'deadzone'} {abs(delta):.4g} in uc) on the {name} loop (ideal "
+              "current loop); harmonic balance Kcp N(A) = K_crit at its upper bound")
+    nl = "inversion with mismatched cracking currents"
+    if gi.upper is None or gi.empty or k <= 0 or shift == 0:
+        return LimitCycle(nl, name, lm.gain_key, k, gi.upper, False, None, "cylinder position", None, None, delta,
+                          method + ": no mismatch or no bound, no cycle")
+    zc, freq = _crossing(lm, gi.upper)
+    sampled = (gi.boundary_kinds[1] if gi.boundary_kinds else "") == "z=-1"
+    method += (": z = -1 crossing, the sampled (period-two) gain g(A)/A, exact for the fundamental" if sampled else
+               ": complex-pair crossing, the sinusoidal describing function")
+    target = gi.upper / k
+    if shift < 0:
+        return LimitCycle(nl, name, lm.gain_key, k, gi.upper, False, None, "cylinder position", freq, None, delta,
+                          method + (f"; N(A) rises from 0 to {kappa:.4g}: K_crit/K = {target:.4g} "
+                                    + ("above it, the loop settles inside the deadzone, no cycle" if target > kappa else
+                                       "below it, an unstable balance (the loop diverges), no limit cycle")))
+    if target <= kappa:
+        return LimitCycle(nl, name, lm.gain_key, k, gi.upper, False, None, "cylinder position", freq, None, delta,
+                          method + f"; K_crit/K = {target:.4g} <= {kappa:.4g}: the loop diverges, no limit cycle")
+    a = delta / (target - kappa) if sampled else 4.0 * delta / (math.pi * (target - kappa))
+    c = abs(complex(lm.ctrl_unit(zc)))
+    return LimitCycle(nl, name, lm.gain_key, k, gi.upper, True, a / (k * c), "cylinder position", freq, a, delta,
+                      method + "; N(A) falls from infinity to the slope: a stable cycle (Loeb)")
+
+
+# --------------------------------------------------------------------------- the velocity PID's anti-windup
+
+#: Quadrature points per period of the dual-input describing function.
+DIDF_POINTS = 4096
+
+
+def _sat_stats(a: float, b: float, lo: float, hi: float) -> tuple[float, float]:
+    """(mean, fundamental gain) of ``sat(b + a sin(theta))`` to ``[lo, hi]`` (midpoint rule)."""
+    th = (np.arange(DIDF_POINTS) + 0.5) * (2 * math.pi / DIDF_POINTS)
+    s = np.sin(th)
+    y = np.clip(b + a * s, lo, hi)
+    return float(np.mean(y)), float(2.0 * np.mean(y * s) / a)
+
+
+def _bisect(f, lo: float, hi: float, n: int = 200) -> float:
+    """The root of an increasing ``f`` in ``[lo, hi]``."""
+    for _ in range(n):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if f(mid) < 0 else (lo, mid)
+        if hi - lo <= 1e-13 * max(1.0, abs(hi)):
+            break
+    return 0.5 * (lo + hi)
+
+
+def saturation_didf(a: float, u0: float, lo: float, hi: float) -> tuple[float, float]:
+    """Dual-input describing function of a saturation to ``[lo, hi]`` whose output must
+    average ``u0`` (Gelb and Vander Velde 1968, Ch. 5): the input's bias ``b`` with
+    ``mean sat(b + a sin) = u0`` (the loop's integral action holds the mean) and the gain of
+    the fundamental at that bias.  Returns ``(b, N)``."""
+    if not lo < u0 < hi:
+        raise ValueError(f"the operating point {u0:g} lies outside the saturation [{lo:g}, {hi:g}]")
+    b = _bisect(lambda x: _sat_stats(a, x, lo, hi)[0] - u0, lo - a, hi + a)
+    return b, _sat_stats(a, b, lo, hi)[1]
+
+
+def velocity_antiwindup(params: Params, speed: float, branch: int = 1, side: str = "A") -> LimitCycle:
+    """The velocity loop's limit cycle under the saturation of the velocity module's output
+    (``velocity.u_min`` / ``u_max``, Eq. 14) with its conditional-integration anti-windup,
+    in a hold at ``speed`` km/h: the lifted cascade of the combination (every loop and the
+    CAN delay, :mod:`.cascade`) as the linear part.  The conditional integration keeps the
+    integral from winding up while the output is saturated, so Eq. 14 is read as the PID
+    followed by the saturation (the usual describing-function reading of an anti-windup,
+    as :func:`current_saturation` reads the current PI's clamp).  About the operating point
+    ``u0 = speed / (speed_per_mm input_unit_mm)`` the saturation is asymmetric: harmonic
+    balance with the dual-input describing function (:func:`saturation_didf`, bias fixed by
+    the mean) ``Kp N(A) = K_crit``, ``K_crit`` the cascade's exact upper bound of
+    ``velocity.kp``, at the frequency of the cascade's pole on the unit circle there.  The
+    amplitude reported is the filtered speed's: ``|H(e^{j w T})| N(A) A`` with ``H`` the
+    lifted cascade from the cylinder reference to the filtered speed (velocity loop open)."""
+    from . import cascade as ca
+    v = params.velocity
+    lo, hi = float(v.u_min), float(v.u_max)
+    unit = float(v.input_unit_mm)
+    u0 = speed / (float(params.sim.vehicle.speed_per_mm) * unit)
+    k = float(v.kp)
+    rng = ca.gain_range(params, branch, side, "velocity.kp")
+    k_crit = rng.cascade[1]
+    nl = "velocity PID saturation with conditional integration"
+    loop = f"cascade.branch{branch}.1{side}"
+    d = min(u0 - lo, hi - u0)
+    method = (f"dual-input describing function of the velocity module's output saturation [{lo:g}, {hi:g}] about "
+              f"u0 = {u0:.4g} (a hold at {speed:g} km/h; the conditional integration read as the PID followed by the "
+              f"saturation) on the lifted cascade {loop}; harmonic balance Kp N(A) = K_crit at the cascade's bound")
+    if k_crit is None or rng.empty or not lo < u0 < hi:
+        return LimitCycle(nl, loop, "velocity.kp", k, k_crit, False, None, "filtered speed", None, None, d,
+                          method + ": no bound or the hold outside the limits, no cycle")
+    m = ca.lifted_model(params, branch, side, gains={"velocity.kp": k_crit})
+    ev = np.linalg.eigvals(m.A)
+    zc = complex(ev[int(np.argmin(np.abs(np.abs(ev) - 1.0)))])
+    theta = abs(float(np.angle(zc)))
+    freq = theta / (2 * math.pi * m.frame)
+    if k <= k_crit:
+        return LimitCycle(nl, loop, "velocity.kp", k, k_crit, False, None, "filtered speed", freq, None, d,
+                          method + ": the gain is below the bound, N(A) <= 1 cannot balance, no cycle")
+    target = k_crit / k
+    # N(A) falls from 1 (the output inside the limits) as A grows: the amplitude where it meets the target
+    a_lo, a_hi = 1e-9, d
+    while saturation_didf(a_hi, u0, lo, hi)[1] > target and a_hi < 1e6 * (hi - lo):
+        a_hi *= 2.0
+    a = _bisect(lambda x: target - saturation_didf(x, u0, lo, hi)[1], a_lo, a_hi)
+    b, n = saturation_didf(a, u0, lo, hi)
+    mo = ca.lifted_model(params, branch, side, outer="cylinder")
+    z = np.exp(1j * theta)
+    h = abs(complex(mo.output("vf") @ np.linalg.solve(z * np.eye(len(mo.states)) - mo.A, mo.B))) * unit
+    return LimitCycle(nl, loop, "velocity.kp", k, k_crit, True, h * n * a, "filtered speed", freq, a, d,
+                      method + f"; input bias {b:.4g}, N(A) = {n:.4g} falling with A: a stable cycle (Loeb)")

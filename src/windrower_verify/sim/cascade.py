@@ -101,6 +101,8 @@ def _run_one(p, mode, ref, n_steps, table, table_ds, out, decimate, init, nv, ny
             y_ref = ref[k]
         if mode >= 1:
             if k % n_cyl == 0:
+                # (the inversion reads the row's INV_SHIFT_A/B: numba inlines it here, so a change of
+                # deadzone.py must touch this file for its cache to be rebuilt)
                 i_ref, branch, uc = switching.cylinder_controller_step(s_cyl, p, y_ref, y_meas)
         else:
             i_ref = ref[k]

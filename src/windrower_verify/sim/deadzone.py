@@ -31,6 +31,11 @@ mirrored: ``eq7(uc, B) = -eq7core(-uc)`` with the B currents, so that a negative
 drives the cylinder further from neutral (region 1B) and a positive ``uc`` lets the
 spring return it (region 3B).
 
+A calibration error of the cracking currents (row fields ``INV_SHIFT_A`` / ``INV_SHIFT_B``,
+0 in every row :func:`.layout.param_row` builds) shifts the consistent maps' cracking
+currents to P away from the valve's (the limit-cycle analysis of a mismatched inversion,
+:mod:`windrower_verify.analysis.limit_cycles`); a zero shift is bit for bit the unshifted map.
+
 Every function takes the scalar ``uc`` and the parameter row ``p`` (see
 :mod:`.layout`); the public wrappers accept arrays and a :class:`Params` tree too.
 """
@@ -51,9 +56,11 @@ def eq6_row(uc, p):
     if uc > p[L.UC_MAX]:
         return p[L.I_AP_MAX]
     if uc >= 0.0:
-        return uc / p[L.UC_MAX] * (p[L.I_AP_MAX] - p[L.I_AP]) + p[L.I_AP]
+        iap = p[L.I_AP] + p[L.INV_SHIFT_A]
+        return uc / p[L.UC_MAX] * (p[L.I_AP_MAX] - iap) + iap
     if uc >= p[L.UC_MIN]:
-        return -(uc / p[L.UC_MIN] * (p[L.I_BP_MAX] - p[L.I_BP]) + p[L.I_BP])
+        ibp = p[L.I_BP] + p[L.INV_SHIFT_B]
+        return -(uc / p[L.UC_MIN] * (p[L.I_BP_MAX] - ibp) + ibp)
     return -p[L.I_BP_MAX]
 
 
@@ -74,14 +81,14 @@ def eq7_core(u, d2, umax, umin, ip, ipmax, ix, it, itmin):
 @njit
 def eq7a_row(uc, p):
     """Branch 2 (r > 0): Eq. 7 with the A currents (all positive)."""
-    return eq7_core(uc, p[L.DELTA2], p[L.UC_MAX], p[L.UC_MIN], p[L.I_AP], p[L.I_AP_MAX],
+    return eq7_core(uc, p[L.DELTA2], p[L.UC_MAX], p[L.UC_MIN], p[L.I_AP] + p[L.INV_SHIFT_A], p[L.I_AP_MAX],
                     p[L.I_AX], p[L.I_AT], p[L.I_AT_MIN])
 
 
 @njit
 def eq7b_row(uc, p):
     """Branch 3 (r < 0): Eq. 7 with the B currents, mirrored (all negative)."""
-    return -eq7_core(-uc, p[L.DELTA2], -p[L.UC_MIN], -p[L.UC_MAX], p[L.I_BP], p[L.I_BP_MAX],
+    return -eq7_core(-uc, p[L.DELTA2], -p[L.UC_MIN], -p[L.UC_MAX], p[L.I_BP] + p[L.INV_SHIFT_B], p[L.I_BP_MAX],
                      p[L.I_BX], p[L.I_BT], p[L.I_BT_MIN])
 
 
@@ -92,11 +99,13 @@ def eq8_row(uc, p):
     if uc > p[L.UC_MAX]:
         return p[L.I_AP_MAX]
     if uc >= d3:
-        return (uc - d3) / (p[L.UC_MAX] - d3) * (p[L.I_AP_MAX] - p[L.I_AP]) + p[L.I_AP]
+        iap = p[L.I_AP] + p[L.INV_SHIFT_A]
+        return (uc - d3) / (p[L.UC_MAX] - d3) * (p[L.I_AP_MAX] - iap) + iap
     if uc > -d3:
         return 0.0
     if uc >= p[L.UC_MIN]:
-        return -p[L.I_BP] - (uc + d3) / (p[L.UC_MIN] + d3) * (p[L.I_BP_MAX] - p[L.I_BP])
+        ibp = p[L.I_BP] + p[L.INV_SHIFT_B]
+        return -ibp - (uc + d3) / (p[L.UC_MIN] + d3) * (p[L.I_BP_MAX] - ibp)
     return -p[L.I_BP_MAX]
 
 

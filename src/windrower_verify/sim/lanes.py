@@ -163,6 +163,8 @@ def run_lanes(P, mode, ref, n_steps, table, table_ds, out, decimate, init, logco
                 y_ref[b] = ref[rr[b], k]
             if mode >= 1:
                 if k % n_cyl == 0:
+                    # (the inversion reads the row's INV_SHIFT_A/B: numba inlines it here, so a change of
+                    # deadzone.py must touch this file for its cache to be rebuilt)
                     ir, br, u = switching.cylinder_controller_step(s_cyl[b], p, y_ref[b], y_meas)
                     S[IREF * W + b] = ir
                     branch[b] = br

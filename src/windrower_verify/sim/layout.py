@@ -42,7 +42,11 @@ TERRAIN_SCALE = 73
 H, TC, N_SUB, N_CYL, N_VEL = range(74, 79)
 IDEAL_CURRENT = 79        # 1: the spool follows i_ref at once (current loop and spool ideal)
 UMIN_I = 80               # lower duty limit (0: a PWM driver cannot push negative current)
-N_PARAMS = 81
+# the inversions' cracking currents to P less the valve's (a calibration error; 0 in every row
+# param_row builds: the inversion and the valve share the currents): Eqs. 6-8 invert with
+# I_AP + INV_SHIFT_A and I_BP + INV_SHIFT_B while the valve cracks at I_AP and I_BP
+INV_SHIFT_A, INV_SHIFT_B = 81, 82
+N_PARAMS = 83
 
 FIELDS = {name: value for name, value in dict(globals()).items()
           if name.isupper() and isinstance(value, int) and name != "N_PARAMS"}

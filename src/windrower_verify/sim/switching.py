@@ -77,6 +77,7 @@ def cylinder_controller_step(s, p, r, y_meas):
     else:
         uc = uc4
     s[S_BRANCH] = float(n)
+    # the inversion of Eqs. 6-8, with the row's calibration error INV_SHIFT_A/B (0 unless set)
     return deadzone.inversion_row(n, uc, p), n, uc
 
 

@@ -920,6 +920,8 @@ def validate(params: Params) -> list[ValidationEntry]:
     out += _guarded("CYL-SWITCHING-SIM", lambda: [_switching_entry(runs)])
     out += _guarded("VEL", lambda: velocity_entries(runs))
     out += _guarded("VEL-FIELD-SIM", lambda: [_field_entry(runs)])
+    from .limit_cycle_entries import limit_cycle_entries   # issue 23: the inversion mismatch, the anti-windup
+    out += _guarded("LC", lambda: limit_cycle_entries(runs))
     return out
 
 
