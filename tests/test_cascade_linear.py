@@ -96,6 +96,31 @@ def test_lifted_model_matches_branch4_and_branch2_with_the_velocity_loop_open(pa
     _compare(model, {"ref": ref[None, :], "y": r["y"], "v": r["v"], "spool": r["spool"]})
 
 
+def test_lifted_model_matches_branch3_and_branch4_on_their_other_sides(params):
+    """The two combinations the tests above leave out: branch 4 in region 1A (from a held
+    negative position the cylinder returns to neutral, Eq. 8's A piece) and branch 3 in
+    region 1B (a small negative step inside delta1, Eq. 7 mirrored), velocity loop open."""
+    n = 300
+    q, row = _linear_rows(params, "A", float(params.cylinder.delta3))
+    r = sc.run_rows(row[None, :], "cylinder", np.zeros(n), init=np.array([[-2.0, 0.0]]), kernel="per-run")
+    assert set(np.unique(r["branch"][0])) == {4.0}
+    uc = r["uc"][0][::5]
+    frames = int(np.argmax(uc < 0))          # up to the lag's overshoot through neutral (circuit change)
+    assert frames >= 10 and np.all(uc[:frames] > 0)
+    model = ca.lifted_model(q, 4, "A")
+    x0 = np.zeros(len(model.states))
+    x0[model.states.index("y")] = -2.0
+    _compare(model, {"ref": np.zeros((1, n)), "y": r["y"], "v": r["v"], "spool": r["spool"]}, x0, frames + 1)
+
+    q, row = _linear_rows(params, "B", float(params.cylinder.delta2))
+    ref = np.full(n, -2.0)                                            # |e| <= delta1, r < 0: branch 3
+    r = sc.run_rows(row[None, :], "cylinder", ref, kernel="per-run")
+    assert set(np.unique(r["branch"][0][5:])) == {3.0} and np.all(r["uc"][0][5::5] <= 0)
+    model = ca.lifted_model(q, 3, "B", outer="cylinder")
+    _compare(model, {"ref": ref[None, :], "y": r["y"], "v": r["v"], "spool": r["spool"]})
+    assert np.min(r["y"][0]) < -1.0                                   # it moved
+
+
 def test_controller_realisations_are_the_catalogue_loops(params):
     """The lifted model's unit controllers are the catalogue's (Eq. 3, Eq. 4, Eq. 14)."""
     k = ca._consts(params, 1, "A", ca._Floats)
