@@ -311,9 +311,12 @@ def velocity_antiwindup(params: Params, speed: float, branch: int = 1, side: str
     method = (f"dual-input describing function of the velocity module's output saturation [{lo:g}, {hi:g}] about "
               f"u0 = {u0:.4g} (a hold at {speed:g} km/h; the conditional integration read as the PID followed by the "
               f"saturation) on the lifted cascade {loop}; harmonic balance Kp N(A) = K_crit at the cascade's bound")
-    if k_crit is None or rng.empty or not lo < u0 < hi:
+    if rng.empty or k_crit is None or not lo < u0 < hi:
+        why = ("the cascade has no stable velocity.kp at the other gains (an inner loop unstable), so no balance of "
+               "this nonlinearity" if rng.empty else "no upper bound of velocity.kp in the cascade" if k_crit is None
+               else f"the hold's output {u0:.4g} outside the limits")
         return LimitCycle(nl, loop, "velocity.kp", k, k_crit, False, None, "filtered speed", None, None, d,
-                          method + ": no bound or the hold outside the limits, no cycle")
+                          method + f": {why}, no cycle predicted")
     m = ca.lifted_model(params, branch, side, gains={"velocity.kp": k_crit})
     ev = np.linalg.eigvals(m.A)
     zc = complex(ev[int(np.argmin(np.abs(np.abs(ev) - 1.0)))])

@@ -168,7 +168,8 @@ def velocity_antiwindup_entry(runs: Runs):
                f"{lc.frequency_hz:.2f} Hz (velocity.kp = {lc.gain:g} above the cascade's bound {lc.critical_gain:.4g})")
     else:
         ana = (f"describing function: no limit cycle (velocity.kp = {lc.gain:g}, the cascade's bound "
-               f"{lc.critical_gain:.4g})" if lc.critical_gain is not None else "describing function: no limit cycle")
+               f"{lc.critical_gain:.4g})" if lc.critical_gain is not None else
+               f"describing function: no limit cycle ({lc.method.split(': ')[-1]})")
     sim = _sim_text(m, "km/h", 3)
     if lc.exists and m["sustained"] and math.isfinite(m["fundamental"]):
         sim += (f"; prediction off by {abs(lc.amplitude - m['fundamental']) / m['fundamental']:.1%} in the "
