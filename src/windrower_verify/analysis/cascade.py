@@ -777,7 +777,8 @@ def _poly_engine_interval(params: Params, cid: str, branch: int, side: str, key:
 
 
 def _bisect_interval(params: Params, branch: int, side: str, key: str, gains: Mapping[str, float]):
-    """The stable interval of a gain by eigenvalues of the lifted matrix: from the configured
+    """The stable interval of a gain by eigenvalues of the lifted matrix (only where the exact
+    path :func:`_poly_engine_interval` declines): from the configured
     gain, doubling out to the first unstable gain on each side (down to 0), then bisection to
     :data:`BISECT_REL`.  Checked numerically, not proved."""
     k0 = float(gains[key])
@@ -815,8 +816,8 @@ def _bisect_interval(params: Params, branch: int, side: str, key: str, gains: Ma
     upper = None if hi_bad is None else bis(hi_ok, hi_bad)
     lower = bis(lo_ok, lo_bad) if lo_bad > 0 else 0.0
     return (lower, upper), (None, None), ("checked numerically: eigenvalues of the lifted matrix, bisection to "
-                                          f"{BISECT_REL:g} (the matrix is a polynomial of degree "
-                                          "n_periods in this gain, outside the exact engine)"), \
+                                          f"{BISECT_REL:g} (the fallback where the exact path of "
+                                          "_poly_engine_interval declines; the note says why)"), \
         ("lower bound 0: at zero gain the loop's integrator is open" if lower == 0.0 else ""), False
 
 

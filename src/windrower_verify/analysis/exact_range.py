@@ -19,6 +19,12 @@ A root can only cross the unit circle at a gain where ``c(z, K)`` has a root on 
 * the leading coefficient ``d_n + K n_n = 0`` (a root leaves through infinity; only
   when ``deg N = deg D``).
 
+A gain that enters with powers, ``c(z, K) = sum_j K^j C_j(z)`` with rational
+coefficients (the current PI inside the lifted cascade, :mod:`.cascade`), is handled by
+:func:`interval_of_polynomial`: its boundaries are among the real roots of the resultant
+``Res_z(c, z^n c(1/z))`` (exact rationals or algebraic numbers), a superset that the gap
+classification below sorts out.
+
 Between consecutive boundaries the stability is constant; each gap is classified at
 one rational gain inside it by the Schur-Cohn-Jury recursion.  The boundary gains are
 themselves never stable (a root is on the circle).
