@@ -109,3 +109,16 @@ def test_shipped_entries(params, shipped_results):
     assert aw["agrees"] and aw["gating"] and "no limit cycle" in aw["analysis"]
     assert "velocity.kp" in aw["keys"] and "montecarlo.cracking_current_rel_uncertainty" in mis["keys"]
     assert np.isfinite(le.aw_speed(params)) and le.aw_speed(params) == pytest.approx(21.6)
+
+
+def test_both_kernels_honour_the_inversion_shift(params):
+    """The lanes kernel and the per-run kernel give the same bits with a calibration error set
+    (numba inlines the inversion into both: a stale cache of either would ignore the shift and
+    show no cycle)."""
+    from windrower_verify.sim import cascade
+    p = le.mismatch_params(params)
+    rows = {"IDEAL_CURRENT": 1.0, "INV_SHIFT_A": 0.044, "INV_SHIFT_B": 0.044}
+    a = cascade.run_batch([p] * 8, "cylinder", np.full(400, 5.0), overrides_rows=rows, kernel="lanes")
+    b = cascade.run_batch([p] * 8, "cylinder", np.full(400, 5.0), overrides_rows=rows, kernel="per-run")
+    assert np.array_equal(a.data, b.data)
+    assert 0.5 * np.ptp(a["y"][0][-100:]) > le.LC_MIN_AMPLITUDE_MM       # the relay step's chatter is there
