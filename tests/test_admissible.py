@@ -40,7 +40,8 @@ def test_admissible_interval_of_kpi(kpi46):
     a = adm["current.kpi"]
     lo, hi = a["interval"]
     assert 1.5 < lo < 3.0 and hi == pytest.approx(9.4, abs=0.05)
-    assert a["method"] == "exact stable intervals, bisection on the loop analysis and the cascade"
+    assert a["method"] == ("exact stable intervals, bisection on the loop analysis, the lifted cascade and the "
+                           "simulated cascade")
     assert "bisected on the reference cascade" in a["detail"]
     # the checks pass inside and fail outside (the same predicate the search used)
     loops = A._loops_of(doc, "current.kpi")

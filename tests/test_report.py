@@ -650,7 +650,7 @@ def test_waived_checks_admissible_intervals_and_the_linear_cascade_are_rendered_
         "stable": True, "spectral_radius": 0.98, "intervals": {"velocity.kp": {
             "gain": 0.15, "alone": [0.0, 0.3334], "cascade": [0.0, 0.805], "method": "exact"}}}}}}
     html = _plain(_html(tmp_path, doc))
-    assert "admissible: velocity.kp in [0, 0.3334] (exact-rational)" in html
+    assert "passes for velocity.kp in (0, 0.3334) (exact-rational)" in html   # the gate's own words (issue 21)
     assert "<th>waived</th>" in html and "Ready to sign" in html and "pass or are waived" in html
     sec = html[html.index('id="cascade"'):]
     assert "0.0297" in sec                      # the reference implementation's responses

@@ -13,6 +13,9 @@ policy's waivers at each gain tried:
   analysis (:func:`windrower_verify.analysis.poles.analyze_poles`) at the gain tried, the
   worst-case margins at the plants of the box where the configured gain has its worst
   margins (``robust.worst_case``, ``robust.worst_case_margins.phase_margin_at``);
+* the lifted cascade's stability checks (``stability.cascade.*``, ``robust_stability.cascade.*``)
+  of the combinations the gain enters: eigenvalues of the lifted matrix at the gain tried,
+  at the nominal plant and on the robust check's grid of the box (checked numerically);
 * the limit-cycle checks of the reference cascade (``spec.cascade.limit_cycle.*``) blaming
   the key are simulated at the gain tried (the speed step of
   :func:`windrower_verify.validation.oscillation_metrics`).
@@ -116,7 +119,8 @@ def _loop_at(params: Params, lid: str, L: Mapping, k: float) -> dict:
     return out
 
 
-def _predicate(params: Params, doc: Mapping, key: str, loops, waivers, simulate: bool) -> Callable[[float], bool]:
+def _predicate(params: Params, doc: Mapping, key: str, loops, waivers, simulate: bool,
+               cascade: bool = True) -> Callable[[float], bool]:
     from .gate.blame import Blame
     from .gate.checks import (LIMIT_CYCLE, _limit_cycle_checks, _margin_check, _robust_check, _robust_margin_check,
                               _spec_checks, _stability_check)
@@ -125,6 +129,8 @@ def _predicate(params: Params, doc: Mapping, key: str, loops, waivers, simulate:
     specs = params.specs
     blame = Blame(None, None)
     signals = [n for n, (keys, _w) in LIMIT_CYCLE.items() if key in keys] if simulate else []
+
+    cascade_ok = _cascade_predicate(params, doc, key) if cascade else (lambda k: True)
 
     def passes(k: float) -> bool:
         checks = []
@@ -139,6 +145,8 @@ def _predicate(params: Params, doc: Mapping, key: str, loops, waivers, simulate:
         ids = {c.id for c in checks}
         if any(c.status in (FAIL, INCONCLUSIVE) for c in apply_waivers(checks, [w for w in waivers if w.check in ids])):
             return False
+        if not cascade_ok(k):
+            return False
         if not signals:
             return True
         from .sim import scenarios
@@ -150,6 +158,71 @@ def _predicate(params: Params, doc: Mapping, key: str, loops, waivers, simulate:
         ids = {c.id for c in lc}
         return all(c.status not in (FAIL, INCONCLUSIVE) for c in apply_waivers(lc, [w for w in waivers if w.check in ids]))
     return passes
+
+
+def _cascade_combinations(doc: Mapping, key: str) -> list:
+    """(id, branch, side) of the lifted cascade's combinations (``cascade.linear``) the gain enters."""
+    from .analysis import cascade as C
+    lin = (doc.get("cascade") or {}).get("linear") if isinstance(doc.get("cascade"), Mapping) else None
+    combos = lin.get("combinations") if isinstance(lin, Mapping) else None
+    if not isinstance(combos, Mapping):
+        return []
+    return [(cid, b, s) for cid, b, s in C.combinations() if cid in combos and key in C.gain_keys(b)]
+
+
+def _cascade_predicate(params: Params, doc: Mapping, key: str) -> Callable[[float], bool]:
+    """Whether the gate's ``stability.cascade.*`` and ``robust_stability.cascade.*`` checks of
+    the combinations the gain enters pass at a gain: the spectral radius of the lifted cascade
+    (:func:`windrower_verify.analysis.cascade.matrix_of_gain`) below 1 at the nominal plant and
+    at the grid of the declared box (the robust check's grid, ``ROBUST_GRID`` points per key);
+    eigenvalues, checked numerically (the gate's checks prove them at the configured gains)."""
+    import itertools
+
+    import numpy as np
+
+    from .analysis import cascade as C
+    combos = _cascade_combinations(doc, key)
+    if not combos:
+        return lambda k: True
+    mats: list = []
+
+    def build():   # on the first call: the plant maps (about 0.2 s per combination)
+        for _cid, b, s in combos:
+            mats.append(C.matrix_of_gain(params, b, s, key))
+            box, _left = C.robust_box(params, b, s)
+            keys = sorted(box)
+            for point in itertools.product(*[np.linspace(box[k][0], box[k][1], C.ROBUST_GRID) for k in keys]):
+                values = dict(zip(keys, (float(x) for x in point)))
+                if values:
+                    mats.append(C.matrix_of_gain(params.with_overrides(values, check_domain=False), b, s, key))
+
+    def ok(k: float) -> bool:
+        if not mats:
+            build()
+        return all(float(np.max(np.abs(np.linalg.eigvals(at(k))))) < 1.0 for at in mats)
+    return ok
+
+
+def _cascade_blames(params: Params, doc: Mapping, key: str) -> bool:
+    """Whether a lifted-cascade check of the results document fails at the configured gains
+    (``cascade.linear``: ``stable`` or ``robust.stable`` false) and blames ``key`` (the first
+    of the combination's keys the configuration changes, as the gate blames)."""
+    from .gate.blame import Blame
+    combos = ((doc.get("cascade") or {}).get("linear") or {}).get("combinations") if isinstance(
+        doc.get("cascade"), Mapping) else None
+    if not isinstance(combos, Mapping):
+        return False
+    blame = Blame(params, None)
+    for cid, _b, _s in _cascade_combinations(doc, key):
+        c = combos.get(cid)
+        if not isinstance(c, Mapping):
+            continue
+        rob = c.get("robust") if isinstance(c.get("robust"), Mapping) else {}
+        if c.get("stable") is False or rob.get("stable") is False:
+            keys = [k for k in (c.get("keys") or []) if isinstance(k, str)]
+            if blame.pick(keys)[0] == key:
+                return True
+    return False
 
 
 def admissible_interval(params: Params, doc: Mapping, key: str, *, waivers=(), simulate: bool = True) -> Admissible | None:
@@ -180,9 +253,16 @@ def admissible_interval(params: Params, doc: Mapping, key: str, *, waivers=(), s
     from .gate.checks import LIMIT_CYCLE
     sims = [name for name, (keys, _w) in LIMIT_CYCLE.items() if key in keys] if simulate else []
     searched = "" if hi is not None else f", searched up to {b:.6g}"
-    method = "exact stable intervals, bisection on the loop analysis" + (" and the cascade" if sims else "")
+    combos = [cid for cid, _b, _s in _cascade_combinations(doc, key)]
+    parts = ["the loop analysis"] + (["the lifted cascade"] if combos else []) + (["the simulated cascade"] if sims
+                                                                                 else [])
+    method = ("exact stable intervals, bisection on " + (", ".join(parts[:-1]) + " and " + parts[-1]
+                                                         if len(parts) > 1 else parts[0]))
     detail = (f"{exact_txt}; the gate's margin, damping, settling and overshoot checks of those loops bisected on "
               f"the loop analysis ({GRID}-point grid, {BISECTIONS} bisection steps per end{searched})"
+              + (f"; the lifted cascade's stability ({', '.join(combos)}: spectral radius below 1 at the nominal "
+                 "plant and on the robust check's grid of the box) bisected by eigenvalues, checked numerically"
+                 if combos else "")
               + (f"; the limit-cycle checks ({', '.join('spec.cascade.limit_cycle.' + s for s in sims)}) bisected on "
                  "the reference cascade" if sims else ""))
     if not runs:
@@ -233,14 +313,17 @@ def gain_keys(doc: Mapping) -> list[str]:
 
 def admissible_intervals(params: Params, doc: Mapping, *, waivers=None, simulate: bool = True) -> dict:
     """``{gain key: Admissible.to_dict()}`` for every gain key whose configured value fails
-    a gated check of its loops (keys that pass are left out: nothing to advise)."""
+    a gated check of its loops, or a lifted-cascade check that blames it (keys that pass are
+    left out: nothing to advise)."""
     from .gate.waivers import load_waivers
     waivers = load_waivers() if waivers is None else tuple(waivers)
     out = {}
     for key in gain_keys(doc):
         loops = _loops_of(doc, key)
         k0 = float(params.get_path(key))
-        if _predicate(params, doc, key, loops, waivers, simulate)(k0):
+        # the lifted cascade's checks at the configured gains are the document's (proved)
+        if (_predicate(params, doc, key, loops, waivers, simulate, cascade=False)(k0)
+                and not _cascade_blames(params, doc, key)):
             continue
         adm = admissible_interval(params, doc, key, waivers=waivers, simulate=simulate)
         if adm is not None:

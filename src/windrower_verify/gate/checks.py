@@ -730,7 +730,7 @@ def _linear_cascade_checks(results: Mapping, blame: Blame) -> list[Check]:
 
 def attach_admissible(checks: list[Check], results: Mapping) -> list[Check]:
     """Each failing check that depends on one gain -- a check of a loop whose gain key it
-    blames, or a limit-cycle check blaming that gain -- carries the gain's ``admissible``
+    blames, a lifted-cascade check or a limit-cycle check blaming that gain -- carries the gain's ``admissible``
     record of the results document (where every gated check of the gain's loops passes)."""
     from dataclasses import replace
     adm = results.get("admissible")
@@ -755,6 +755,12 @@ _LOOP_CHECKS = ("stability.", "robust_stability.", "gain_margin.", "phase_margin
 def _single_gain(cid: str, key: str, loop_gain: Mapping) -> bool:
     if cid.startswith("spec.cascade.limit_cycle."):
         return key in LIMIT_CYCLE.get(cid.rsplit(".", 1)[-1], ((),))[0]
+    if cid.startswith(("stability.cascade.", "robust_stability.cascade.")):
+        # the lifted cascade of a combination blaming one of its gains: the admissible search
+        # decides these checks too (admissible._cascade_predicate)
+        from ..analysis.cascade import combinations, gain_keys
+        comb = cid.split(".cascade.", 1)[1]
+        return any(c == comb and key in gain_keys(b) for c, b, _s in combinations())
     loop_gain = {lid: gk for lid, gk in loop_gain.items() if isinstance(gk, str)}
     for prefix in _LOOP_CHECKS:
         if cid.startswith(prefix):

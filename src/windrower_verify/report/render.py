@@ -752,7 +752,9 @@ def _env():
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATES)), autoescape=jinja2.select_autoescape(
         enabled_extensions=("html", "html.j2"), default_for_string=False), trim_blocks=True, lstrip_blocks=True,
         keep_trailing_newline=True, undefined=jinja2.StrictUndefined)
-    env.filters.update(num=num, pct=pct, md=_md_cell, scalar=scalar_text, anchor=anchor, ids=ids, ident=ident)
+    from ..gate.records import admissible_text
+    env.filters.update(num=num, pct=pct, md=_md_cell, scalar=scalar_text, anchor=anchor, ids=ids, ident=ident,
+                       admissible=admissible_text)
     return env
 
 

@@ -40,6 +40,8 @@ LC_SUSTAINED = 0.8          # ... 'sustained': the last quarter's amplitude at l
 LC_HOLD_S = 5.0             # s: the hold the oscillation is measured on (the last half)
 LC_MIN_AMPLITUDE_MM = 0.01  # mm: a sustained position oscillation, a fifth of the 0.05 mm resolution step
 LC_POSITION_HOLD_S = 30.0   # s: the cylinder hold at 5 mm the quantisation cycle is measured on
+OSC_ROUNDING = 1e-9         # an amplitude below this fraction of the reference (or of 1) is rounding: 0
+STEP_OSC_S = 3.0            # s: the current steps run on this long, their sustained oscillation measured on the last half
 
 
 # --------------------------------------------------------------------------- helpers
@@ -164,6 +166,7 @@ class ValidationEntry:
     keys: tuple = ()
     value: float | None = None
     sense: str | None = None
+    oscillation: dict | None = None   # the sustained oscillation after settling of the entry's run (run_oscillation)
 
     def __getitem__(self, name: str):
         return self.to_dict()[name]
@@ -174,6 +177,8 @@ class ValidationEntry:
              "value": self.value, "sense": self.sense}
         if self.error is not None:
             d["error"] = self.error
+        if self.oscillation is not None:
+            d["oscillation"] = self.oscillation
         return d
 
 
@@ -215,7 +220,7 @@ def _keys_of(id_: str) -> tuple:
     return ()
 
 
-def _entry(id_, analysis, simulation, finding, note, *, value=None, sense=None) -> ValidationEntry:
+def _entry(id_, analysis, simulation, finding, note, *, value=None, sense=None, oscillation=None) -> ValidationEntry:
     if isinstance(finding, (bool, np.bool_)):  # a paper comparison: agrees or differs
         finding = bool(finding)
         finding = AGREES if finding else DIFFERS
@@ -223,9 +228,75 @@ def _entry(id_, analysis, simulation, finding, note, *, value=None, sense=None) 
         raise ValueError(f"finding must be one of {FINDINGS}, not {finding!r}")
     gating = id_ not in PAPER_COMPARISONS
     agrees = finding in (AGREES, CONSERVATIVE)
+    if oscillation is not None:
+        note = f"{note}{' ' if str(note).endswith('.') else '. '}{oscillation_text(oscillation)}."
     return ValidationEntry(str(id_), str(analysis), str(simulation), agrees, str(note), gating, None, finding,
                            _keys_of(str(id_)), None if value is None or not math.isfinite(value) else float(value),
-                           sense)
+                           sense, oscillation)
+
+
+# --------------------------------------------------------------------------- sustained oscillation per run
+
+#: signal -> (unit, the spec key of its amplitude): the signals whose sustained oscillation
+#: after settling each validation run measures (the same specs as the gate's limit-cycle
+#: checks of the cascade, spec.cascade.limit_cycle.*).
+RUN_OSC_SIGNALS = {"current": ("A", "limit_cycle_current_a"), "cylinder": ("mm", "limit_cycle_cylinder_mm"),
+                   "velocity": ("km/h", "limit_cycle_velocity_kmh")}
+
+
+def run_oscillation(run: str, t, signals: dict, window, *, gated: bool) -> dict:
+    """The sustained oscillation of one validation run after settling: for each signal
+    (``name -> (measured, reference)``, names of :data:`RUN_OSC_SIGNALS`) the amplitude and
+    frequency (:func:`windrower_verify.sim.identify.oscillation`) of its tracking error over
+    ``window`` = (t0, t1) s, or ``diverges`` (the run leaves :data:`DIVERGENCE_FACTOR` times
+    its reference, or is not finite) with no figure.  ``gated``: the run has the configured
+    gains and hardware (dither off), so an oscillation above the spec is one the machine shows."""
+    t = np.asarray(t, float)
+    t0, t1 = float(window[0]), float(window[1])
+    w = (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
+    out = {"run": str(run), "window": [t0, t1], "gated": bool(gated), "signals": {}}
+    for name, (x, ref) in signals.items():
+        unit, spec = RUN_OSC_SIGNALS[name]
+        x = np.asarray(x, float)
+        r = np.broadcast_to(np.asarray(ref, float), x.shape)
+        div = _diverges(x, max(float(np.max(np.abs(r))) if r.size else 0.0, 1e-9))
+        amp, freq = identify.oscillation(t[w], (x - r)[w])
+        a, f = float(amp[0]), float(freq[0])
+        if math.isfinite(a) and a <= OSC_ROUNDING * max(float(np.max(np.abs(r))) if r.size else 0.0, 1.0):
+            a, f = 0.0, 0.0      # rounding about the setpoint, not an oscillation
+        bad = bool(div or not math.isfinite(a))
+        out["signals"][name] = {"unit": unit, "spec": f"specs.{spec}", "diverges": bad,
+                                "amplitude": None if bad else a,
+                                "frequency_hz": None if bad or not math.isfinite(f) else f}
+    return out
+
+
+def oscillation_text(rec: dict) -> str:
+    """'sustained oscillation after settling (RUN, t = a .. b s): current 0.001 A at 20 Hz, ...'."""
+    parts = []
+    for name, m in rec["signals"].items():
+        if m["diverges"]:
+            parts.append(f"{name} diverges (no amplitude)")
+        else:
+            f = m["frequency_hz"]
+            parts.append(f"{name} {m['amplitude']:.3g} {m['unit']}" + (f" at {f:.3g} Hz" if f and m["amplitude"] > 0
+                                                                       else ""))
+    t0, t1 = rec["window"]
+    return (f"Sustained oscillation after settling ({rec['run']}, t = {t0:g} .. {t1:g} s; amplitude of the tracking "
+            f"error): " + ", ".join(parts))
+
+
+def oscillation_over_spec(rec: dict, specs) -> list[str]:
+    """The signals of a run record whose oscillation exceeds its ``specs.limit_cycle_*``
+    amplitude (or that diverge), as 'current 0.19 A above 0.05 A (specs.limit_cycle_current_a)'."""
+    out = []
+    for name, m in rec["signals"].items():
+        lim = float(getattr(specs, m["spec"].removeprefix("specs.")))
+        if m["diverges"]:
+            out.append(f"{name} diverges")
+        elif m["amplitude"] > lim:
+            out.append(f"{name} {m['amplitude']:.3g} {m['unit']} above {lim:g} {m['unit']} ({m['spec']})")
+    return out
 
 
 def one_sided(worse_by: float, better_by: float, tol: float) -> str:
@@ -310,18 +381,22 @@ def measured_current_oscillation(params: Params) -> dict:
     amplitude (half peak to peak) and the FFT peak frequency over the last half."""
     tc = float(params.current.sample_time)
     n = int(round(LC_HOLD_S / tc))
-    r = cascade.run_batch(quiet_params(params), "current", np.full(n, float(params.cylinder.valve.i_ap)))
+    i_ap = float(params.cylinder.valve.i_ap)
+    r = cascade.run_batch(quiet_params(params), "current", np.full(n, i_ap))
     i = r["i_true"][0]
     q = n // 4
     last, prev = i[-q:], i[-2 * q:-q]
+    rec = run_oscillation(f"current hold at {i_ap:g} A, dither off", r.t, {"current": (r["i"][0], i_ap)},
+                          (float(r.t[n // 2]), float(r.t[-1])), gated=False)
     if not np.all(np.isfinite(i)):
-        return {"amplitude": math.inf, "frequency_hz": None, "sustained": True}
+        return {"amplitude": math.inf, "frequency_hz": None, "sustained": True, "record": rec}
     amp, amp_prev = 0.5 * float(np.ptp(last)), 0.5 * float(np.ptp(prev))
     x = i[n // 2:] - np.mean(i[n // 2:])
     spec = np.abs(np.fft.rfft(x))
     f = np.fft.rfftfreq(len(x), tc)
     sustained = amp > LC_MIN_AMPLITUDE_A and amp >= LC_SUSTAINED * amp_prev
-    return {"amplitude": amp, "frequency_hz": float(f[1 + int(np.argmax(spec[1:]))]), "sustained": bool(sustained)}
+    return {"amplitude": amp, "frequency_hz": float(f[1 + int(np.argmax(spec[1:]))]), "sustained": bool(sustained),
+            "record": rec}
 
 
 def current_limit_cycle_entry(runs: Runs) -> ValidationEntry:
@@ -352,7 +427,7 @@ def current_limit_cycle_entry(runs: Runs) -> ValidationEntry:
                   f"one-sided: the analysis may not miss an oscillation the implementation shows; hold at "
                   f"cylinder.valve.i_ap = {float(params.cylinder.valve.i_ap):g} A on solenoid A, dither off, "
                   f"{LC_HOLD_S:g} s; 'sustained' = above {LC_MIN_AMPLITUDE_A:g} A and not decaying (last quarter at "
-                  f"least {LC_SUSTAINED:g} of the one before). {lc.method}.")
+                  f"least {LC_SUSTAINED:g} of the one before). {lc.method}.", oscillation=m["record"])
 
 
 def converges(e: np.ndarray, tol: float) -> bool:
@@ -363,12 +438,30 @@ def converges(e: np.ndarray, tol: float) -> bool:
 
 def current_entries(runs: Runs) -> list[ValidationEntry]:
     params = runs.params
+    out = current_step_entries(runs)
+    lin = loops.current_loop(params, with_filter=False)
+    out.append(current_limit_cycle_entry(runs))
+    return out + current_bound_entries(runs, lin)
+
+
+def current_step_entries(runs: Runs) -> list[ValidationEntry]:
+    """CUR-STEP-POLES and CUR-STEP-FILTER: a 0.5 A step of the current loop at its gain
+    against Eq. 3 (filter left out, then kept).  One-sided; the hardware loop (filter on)
+    also fails where the analysis predicts a settling response and the run keeps a sustained
+    oscillation above ``specs.limit_cycle_current_a`` after settling that the model's own
+    response does not show over the same window."""
+    params = runs.params
     out = []
     lin = loops.current_loop(params, with_filter=False)
     n = 60
+    n_long = max(n, int(round(STEP_OSC_S / float(params.current.sample_time))))
     for filt, model, tag in ((False, lin, "CUR-STEP-POLES"), (True, loops.current_loop(params, with_filter=True), "CUR-STEP-FILTER")):
-        i_sim, t = current_step_runs(params, [params.current.kpi], filt, n, lifted=False, i1=0.5)
-        i_sim = i_sim[0]
+        i_long, t_long = current_step_runs(params, [params.current.kpi], filt, n_long, lifted=False, i1=0.5)
+        # the step figures on the first n samples; the sustained oscillation on the last half of the long run
+        i_sim, t = i_long[0][:n], t_long[:n]
+        osc = run_oscillation(f"0.5 A step, filter {'on' if filt else 'off'}, dither off, {t_long[-1]:.3g} s",
+                              t_long, {"current": (i_long[0], 0.5)}, (float(t_long[n_long // 2]), float(t_long[-1])),
+                              gated=filt)
         i_mod = 0.5 * model_step(model, n)
         dev = float(np.max(np.abs(i_sim - i_mod)) / 0.5)
         os_sim, os_mod = step_overshoot(i_sim, 0.0, 0.5), step_overshoot(i_mod, 0.0, 0.5)
@@ -387,7 +480,7 @@ def current_entries(runs: Runs) -> list[ValidationEntry]:
                 sim_txt, finding,
                 ("the implementation does not settle either" if finding == AGREES else
                  "the implementation settles where the analysis predicts divergence: the analysis is conservative "
-                 "here") + f"; 0.5 A step on solenoid A, dither off, {n} samples."))
+                 "here") + f"; 0.5 A step on solenoid A, dither off, {n} samples.", oscillation=osc))
             continue
         ts_mod = band_settling_time(t, i_mod, 0.0, 0.5)
         if not sim_settles:
@@ -401,6 +494,19 @@ def current_entries(runs: Runs) -> list[ValidationEntry]:
                    CONSERVATIVE: "the implementation overshoots less or settles faster than predicted (the analysis "
                                  "is conservative here)",
                    OPTIMISTIC: "the implementation overshoots more or settles slower than predicted"}[finding]
+        over = oscillation_over_spec(osc, params.specs) if osc["gated"] else []
+        if over:
+            # one-sided: only an oscillation the model's own response does not show in the window
+            m_osc = run_oscillation("the model's step", t_long, {"current": (0.5 * model_step(model, n_long), 0.5)},
+                                    osc["window"], gated=False)
+            if oscillation_over_spec(m_osc, params.specs):
+                over = []
+        if over:
+            # the analysis predicts a settling response; the hardware loop keeps oscillating after it
+            why = ((why + "; and it keeps" if finding == OPTIMISTIC else
+                    "the analysis predicts a settling response, the implementation keeps")
+                   + " a sustained oscillation after settling: " + ", ".join(over))
+            finding = OPTIMISTIC
         out.append(_entry(
             tag,
             f"{what}: poles {pole_txt}, overshoot {os_mod:.1%}, 5% settling {ts_mod:.3f} s of the model's step "
@@ -410,8 +516,14 @@ def current_entries(runs: Runs) -> list[ValidationEntry]:
             + (f"; max deviation of the sampled measured current from the model's step response {dev:.2e} of the "
                f"step; tolerance {LINEAR_MATCH_TOL:g} (of the step on the overshoot, relative on the settling time, "
                "plus one sample)" if sim_settles else ""),
-            value=os_sim - os_mod if sim_settles else None, sense="max"))
-    out.append(current_limit_cycle_entry(runs))
+            value=os_sim - os_mod if sim_settles else None, sense="max", oscillation=osc))
+    return out
+
+
+def current_bound_entries(runs: Runs, lin) -> list[ValidationEntry]:
+    """CUR-BOUND and CUR-BOUND-FILTER: the current loop's stability bounds on the implementation."""
+    params = runs.params
+    out = []
     # stability bound without the filter (the paper's analysis) and the implementation's own
     b_lin = linear_bound(lin)
     rad_lo = _spectral_radius(lin, (1 - BOUND_MARGIN) * b_lin)
@@ -419,6 +531,9 @@ def current_entries(runs: Runs) -> list[ValidationEntry]:
     i_b, _ = current_step_runs(params, [(1 - BOUND_MARGIN) * b_lin, (1 + BOUND_MARGIN) * b_lin], False, nb)
     conv_lo = converges(i_b[0] - 0.55, 1e-3 * 0.55)
     conv_hi = converges(i_b[1] - 0.55, 1e-3 * 0.55)
+    t_b = np.arange(nb) * float(params.current.sample_time)
+    osc_b = run_oscillation(f"Kpi = {(1 - BOUND_MARGIN) * b_lin:.2f} (below the bound), filter off, PWM limits lifted",
+                            t_b, {"current": (i_b[0], 0.55)}, (float(t_b[nb // 2]), float(t_b[-1])), gated=False)
     out.append(_entry(
         "CUR-BOUND",
         f"Eq. 3 on ZOH(Gs) is stable for Kpi < {b_lin:.3f} (bisection on the poles of models.loops.current_loop)",
@@ -429,10 +544,12 @@ def current_entries(runs: Runs) -> list[ValidationEntry]:
          CONSERVATIVE: "the implementation still converges above the analysis' bound (the analysis is "
                        "conservative here)",
          OPTIMISTIC: "the implementation does not converge below the analysis' bound"}[bracket_finding(conv_lo, conv_hi)]
-        + "; converged = error below 0.1 % of the reference over the last 20 % of the run."))
+        + "; converged = error below 0.1 % of the reference over the last 20 % of the run.", oscillation=osc_b))
     exact = loops.current_loop(params, with_filter=True)
     b_exact = linear_bound(exact)
-    b_impl = implementation_current_bound(params, b_exact)
+    kept: list = []
+    b_impl = implementation_current_bound(params, b_exact, keep=kept)
+    osc_f = kept[-1] if kept else None
     out.append(_entry(
         "CUR-BOUND-FILTER",
         f"with the anti-aliasing filter kept: Kpi < {b_exact:.3f} (models.loops.current_loop(with_filter=True), "
@@ -443,7 +560,7 @@ def current_entries(runs: Runs) -> list[ValidationEntry]:
         f"the hardware's bound is {b_exact / b_lin:.0%} of the paper's 0 < Kpi < 56 reading ({b_lin:.2f}); "
         f"at Kpi = {params.current.kpi:g} the filtered loop has pole radius {_spectral_radius(exact, params.current.kpi):.3f} "
         f"against {_spectral_radius(lin, params.current.kpi):.3f} without the filter.",
-        value=b_impl / b_exact, sense="min"))
+        value=b_impl / b_exact, sense="min", oscillation=osc_f))
     return out
 
 
@@ -460,15 +577,20 @@ def _bound_note(b_impl: float, b_model: float, sym: str) -> str:
     return f"the implementation's bound is within {BOUND_MARGIN:.0%} of the analysis' ({r:.1%})"
 
 
-def implementation_current_bound(params: Params, guess: float) -> float:
+def implementation_current_bound(params: Params, guess: float, keep: list | None = None) -> float:
     """Bisection on runs (filter on, PWM limits lifted): 6000-step runs, converged = error
-    below 1 % of the reference over the last 20 %."""
+    below 1 % of the reference over the last 20 %.  ``keep`` (a list) gets the sustained
+    oscillation (:func:`run_oscillation`) of each converging run, the largest gain last."""
     lo, hi = 0.5 * guess, 1.5 * guess
     for _ in range(14):
         mid = 0.5 * (lo + hi)
-        i_b, _ = current_step_runs(params, [mid], True, 6000)
+        i_b, t_b = current_step_runs(params, [mid], True, 6000)
         if converges(i_b[0] - 0.55, 1e-2 * 0.55):
             lo = mid
+            if keep is not None:
+                keep.append(run_oscillation(f"Kpi = {mid:.3f} (the largest converging gain of the bisection), filter "
+                                            "on, PWM limits lifted", t_b, {"current": (i_b[0], 0.55)},
+                                            (float(t_b[3000]), float(t_b[-1])), gated=False))
         else:
             hi = mid
     return 0.5 * (lo + hi)
@@ -496,6 +618,9 @@ def cylinder_entries(runs: Runs) -> list[ValidationEntry]:
     # step response in region 1, switching disabled, full hardware
     step = 10.0
     r = _cyl_runs(params, [params.cylinder.branch1.kcp], step, 8.0, ideal=False, linear_plant=False)
+    osc = run_oscillation("10 mm step, branch 1 only (switching disabled), dither off, 8 s", r.t,
+                          {"current": (r["i"][0], r["i_ref"][0]), "cylinder": (r["y"][0], step)},
+                          (4.0, float(r.t[-1])), gated=False)
     y_sim = r["y"][0][::n_cyl]
     t = r.t[::n_cyl]
     y_mod = step * model_step(loopA, len(t))
@@ -537,7 +662,7 @@ def cylinder_entries(runs: Runs) -> list[ValidationEntry]:
     else:
         note = (f"{why}; tolerance {HARDWARE_MATCH_TOL:g} (of the step on the overshoot, relative on the settling "
                 f"time, plus one sample) for {hw}; with ideal actuation and ka1 = kb1 the deviation is {dev_id:.1e}.")
-    out.append(_entry("CYL-STEP-POLES", ana, sim_txt, finding, note, value=value, sense="max"))
+    out.append(_entry("CYL-STEP-POLES", ana, sim_txt, finding, note, value=value, sense="max", oscillation=osc))
     # bound of region 1 with switching disabled
     b_lin = linear_bound(loopA)
     rad_lo = _spectral_radius(loopA, (1 - BOUND_MARGIN) * b_lin)
@@ -546,6 +671,9 @@ def cylinder_entries(runs: Runs) -> list[ValidationEntry]:
     rb = _cyl_runs(params, [(1 - BOUND_MARGIN) * b_lin, (1 + BOUND_MARGIN) * b_lin], small, dur, ideal=True, linear_plant=True)
     e = rb["y"] - small
     conv_lo, conv_hi = converges(e[0], 1e-3 * small), converges(e[1], 1e-3 * small)
+    osc_b = run_oscillation(f"Kcp = {(1 - BOUND_MARGIN) * b_lin:.1f} (below the bound), {small} mm step, ideal "
+                            "actuation, ka1 = kb1", rb.t, {"cylinder": (rb["y"][0], small)},
+                            (0.5 * float(rb.t[-1]), float(rb.t[-1])), gated=False)
     out.append(_entry(
         "CYL-BOUND",
         f"region 1 (Eq. 5 on ZOH(ka1/s)) is stable for Kcp < {b_lin:.2f} (poles of models.loops.cylinder_loop)",
@@ -557,8 +685,9 @@ def cylinder_entries(runs: Runs) -> list[ValidationEntry]:
          CONSERVATIVE: "the implementation still converges above the analysis' bound (the analysis is "
                        "conservative here)",
          OPTIMISTIC: "the implementation does not converge below the analysis' bound"}[bracket_finding(conv_lo, conv_hi)]
-        + f"; {small} mm step so that |uc| stays below uc_max; {dur:.0f} s runs."))
-    b_impl = implementation_cylinder_bound(params, b_lin)
+        + f"; {small} mm step so that |uc| stays below uc_max; {dur:.0f} s runs.", oscillation=osc_b))
+    kept: list = []
+    b_impl = implementation_cylinder_bound(params, b_lin, keep=kept)
     b_B = linear_bound(loops.cylinder_loop(params, 1, "B"))
     out.append(_entry(
         "CYL-BOUND-HARDWARE",
@@ -569,7 +698,8 @@ def cylinder_entries(runs: Runs) -> list[ValidationEntry]:
         _bound_note(b_impl, min(b_lin, b_B), "Kcp") + " (the analysis' bound of branch 1 is the lower of its regions'"
         " bounds, as the gate's stability check of the branch; the hardware's oscillation about the setpoint alternates "
         "between regions 1A and 1B and passes the current loop with its filter, the spool and the deadzones at each sign "
-        "change; nan: not even the lowest gain tried holds)", value=b_impl / min(b_lin, b_B), sense="min"))
+        "change; nan: not even the lowest gain tried holds)", value=b_impl / min(b_lin, b_B), sense="min",
+        oscillation=kept[-1] if kept else None))
     out.append(position_limit_cycle_entry(runs))
     return out
 
@@ -588,14 +718,17 @@ def measured_position_oscillation(params: Params) -> dict:
     r = cascade.run_batch(params.with_overrides(over), "cylinder", np.full(n, 5.0), overrides_rows={"IDEAL_CURRENT": 1.0})
     y = r["y"][0]
     q = n // 4
+    rec = run_oscillation("5 mm hold, branch 1 only, current loop ideal, valve linear, dither off", r.t,
+                          {"cylinder": (y, 5.0)}, (float(r.t[n // 2]), float(r.t[-1])), gated=False)
     if not np.all(np.isfinite(y)):
-        return {"amplitude": math.inf, "frequency_hz": None, "sustained": True}
+        return {"amplitude": math.inf, "frequency_hz": None, "sustained": True, "record": rec}
     amp, amp_prev = 0.5 * float(np.ptp(y[-q:])), 0.5 * float(np.ptp(y[-2 * q:-q]))
     x = y[n // 2:] - np.mean(y[n // 2:])
     spec = np.abs(np.fft.rfft(x))
     f = np.fft.rfftfreq(len(x), tc)
     sustained = amp > LC_MIN_AMPLITUDE_MM and amp >= LC_SUSTAINED * amp_prev
-    return {"amplitude": amp, "frequency_hz": float(f[1 + int(np.argmax(spec[1:]))]), "sustained": bool(sustained)}
+    return {"amplitude": amp, "frequency_hz": float(f[1 + int(np.argmax(spec[1:]))]), "sustained": bool(sustained),
+            "record": rec}
 
 
 def position_limit_cycle_entry(runs: Runs) -> ValidationEntry:
@@ -618,33 +751,43 @@ def position_limit_cycle_entry(runs: Runs) -> ValidationEntry:
     return _entry("LC-POSITION-QUANT", ana, sim, lc.exists or not m["sustained"],
                   f"one-sided: the analysis may not miss an oscillation the implementation shows; 5 mm hold, branch 1 "
                   f"only, current loop ideal, valve linear, dither off, {LC_POSITION_HOLD_S:g} s; 'sustained' = above "
-                  f"{LC_MIN_AMPLITUDE_MM:g} mm and not decaying. {lc.method}.")
+                  f"{LC_MIN_AMPLITUDE_MM:g} mm and not decaying. {lc.method}.", oscillation=m["record"])
 
 
-def implementation_cylinder_bound(params: Params, guess: float) -> float:
+def implementation_cylinder_bound(params: Params, guess: float, keep: list | None = None) -> float:
     """Largest branch-1 gain at which the full implementation (switching disabled) holds a
     5 mm setpoint within +/-1 mm over the last 20 % of a 30 s run.  (With its hardware,
     branch 1 alone never converges exactly: it keeps the small oscillation of the Remark,
-    so the bound is where that oscillation stops being small.)"""
+    so the bound is where that oscillation stops being small.)  ``keep`` (a list) gets the
+    sustained oscillation (:func:`run_oscillation`) of the largest holding gain's run."""
     kcps = np.linspace(0.05 * guess, 1.4 * guess, 28)
 
     def holds(r, b):
         return converges(r["y"][b] - 5.0, CYL_HOLD_BAND_MM)
+
+    def record(r, b, k):
+        if keep is not None:
+            keep.append(run_oscillation(f"Kcp = {k:.1f} (the largest holding gain found), 5 mm hold, branch 1 only, "
+                                        "full hardware, dither off", r.t,
+                                        {"current": (r["i"][b], r["i_ref"][b]), "cylinder": (r["y"][b], 5.0)},
+                                        (15.0, float(r.t[-1])), gated=False))
     r = _cyl_runs(params, kcps, 5.0, 30.0, ideal=False, linear_plant=False)
     ok = [holds(r, b) for b in range(len(kcps))]
-    lo = None
-    for k, good in zip(kcps, ok):
+    lo, lo_b = None, None
+    for b, (k, good) in enumerate(zip(kcps, ok)):
         if not good:
             break
-        lo = k
+        lo, lo_b = k, b
     if lo is None:
         return float("nan")
+    record(r, lo_b, lo)
     hi = lo + (kcps[1] - kcps[0])
     for _ in range(8):
         mid = 0.5 * (lo + hi)
         rm = _cyl_runs(params, [mid], 5.0, 30.0, ideal=False, linear_plant=False)
         if holds(rm, 0):
             lo = mid
+            record(rm, 0, mid)
         else:
             hi = mid
     return 0.5 * (lo + hi)
@@ -753,6 +896,9 @@ def identification(runs: Runs) -> dict:
         ref = np.full(n, 10.0)
         ref[int(round(20.0 / tc)):] = 20.0
         r = cascade.run_batch(params, "cylinder", ref)
+        osc = run_oscillation("step test: cylinder reference 10 -> 20 mm, dither off", r.t,
+                              {"current": (r["i"][0], r["i_ref"][0]), "cylinder": (r["y"][0], ref)},
+                              (30.0, float(r.t[-1])), gated=False)
         delay = identify.tangent_delay(r.t, r["v"][0], 20.0)
         d = max(int(round(delay / ts)), 0)
         # persistent excitation about 11-12 km/h
@@ -768,7 +914,8 @@ def identification(runs: Runs) -> dict:
         yp = identify.simulate_fopdt(tt[skip:], uu[skip:], params.velocity.plant_gain, params.velocity.time_constant,
                                      params.velocity.delay, y0=vv[skip], u0=uu[skip])
         return {"delay": delay, "delay_samples": d, "gain": fit["gain"], "tau": fit["time_constant"],
-                "kappa_id": identify.kappa(vv[skip:], yh), "kappa_paper": identify.kappa(vv[skip:], yp)}
+                "kappa_id": identify.kappa(vv[skip:], yh), "kappa_paper": identify.kappa(vv[skip:], yp),
+                "oscillation": osc}
     return runs.get("identification", go)
 
 
@@ -788,6 +935,9 @@ def velocity_entries(runs: Runs) -> list[ValidationEntry]:
     ref[int(round(t_step / tc)):] = v1 + dv
     rs = runs.get("vel-small-step", lambda: cascade.run_batch(quiet_params(params), "velocity", ref))
     t, v = rs.t, rs["v"][0]
+    osc = run_oscillation(f"{v1:g} -> {v1 + dv:g} km/h step, dither off", t,
+                          {"current": (rs["i"][0], rs["i_ref"][0]), "cylinder": (rs["y"][0], rs["y_ref"][0]),
+                           "velocity": (v, rs["v_ref"][0])}, (float(t[-1]) - 10.0, float(t[-1])), gated=False)
     w = t >= t_step
     vs = v[w][::n_per]
     vm = v1 + dv * model_step(model, len(vs))
@@ -810,7 +960,7 @@ def velocity_entries(runs: Runs) -> list[ValidationEntry]:
         sim_settles and dev <= HARDWARE_MATCH_TOL,
         f"tolerance {HARDWARE_MATCH_TOL:g}: the cascade is Gv only approximately (branch switching, deadzones, "
         f"region-3 return). Large steps leave the linear region (the valve's flow limits the cylinder speed): "
-        + big))
+        + big, oscillation=osc))
     idr = identification(runs)
     g_ok = abs(idr["gain"] - params.velocity.plant_gain) <= ID_GAIN_TOL * params.velocity.plant_gain
     tau_ok = abs(idr["tau"] - params.velocity.time_constant) <= ID_TAU_TOL * params.velocity.time_constant
@@ -825,7 +975,8 @@ def velocity_entries(runs: Runs) -> list[ValidationEntry]:
         g_ok and tau_ok and d_ok,
         f"tolerances: gain {ID_GAIN_TOL:.0%}, time constant {ID_TAU_TOL:.0%}, delay {ID_DELAY_SAMPLES} sample; the "
         f"drivetrain was chosen to make the chain close to Gv, so this checks the chain and the procedure; "
-        f"noise-free data give kappa far above the printed 78.9, which reflects the vehicle's noise and disturbances."))
+        f"noise-free data give kappa far above the printed 78.9, which reflects the vehicle's noise and disturbances.",
+        oscillation=idr["oscillation"]))
     out.append(gv_cascade_entry(runs))
     return out
 
@@ -885,6 +1036,10 @@ def field_sensitivity(runs: Runs) -> list[tuple[float, float]]:
 def _switching_entry(runs: Runs) -> ValidationEntry:
     sw = switching_metrics(runs)
     b1, sv = sw["branch1"], sw["switched"]
+    r, ref = switching_runs(runs)
+    osc = run_oscillation("the switched control's -8 mm hold (its last window)", r.t,
+                          {"current": (r["i"][1], r["i_ref"][1]), "cylinder": (r["y"][1], ref)}, (22.0, 30.0),
+                          gated=False)
     return _entry(
         "CYL-SWITCHING-SIM",
         "Remark (Sec. 2.4): branch 1 alone oscillates about the setpoint through regions 3A/3B; the switched control does not",
@@ -897,7 +1052,8 @@ def _switching_entry(runs: Runs) -> ValidationEntry:
              ", branch 1 alone oscillates as the Remark says" if b1["oscillates"] else
              "; branch 1 alone does not oscillate either (the Remark's oscillation is not seen: no risk)")) + "; "
         f"setpoints +10 mm then -8 mm, 15 s each, windows the last 8 s of each; oscillation = at least "
-        f"{OSC_MIN_SWITCHES} changes of solenoid and a peak-to-peak position above {OSC_MIN_PTP_MM} mm in every window.")
+        f"{OSC_MIN_SWITCHES} changes of solenoid and a peak-to-peak position above {OSC_MIN_PTP_MM} mm in every window.",
+        oscillation=osc)
 
 
 def _field_entry(runs: Runs) -> ValidationEntry:
