@@ -1059,6 +1059,11 @@ def _switching_entry(runs: Runs) -> ValidationEntry:
 def _field_entry(runs: Runs) -> ValidationEntry:
     params = runs.params
     f = field(runs)
+    c = f["closed"]
+    osc = run_oscillation("the closed-loop field path (terrain disturbance: the figure includes the terrain's "
+                          "forcing)", c.t, {"current": (c["i"][0], c["i_ref"][0]), "cylinder": (c["y"][0], c["y_ref"][0]),
+                                            "velocity": (c["v"][0], c["v_ref"][0])},
+                          (float(params.sim.terrain.settle_time), float(c.t[-1])), gated=False)
     return _entry(
         "VEL-FIELD-SIM",
         f"closed loop holds {params.sim.terrain.reference_speed:g} km/h within +/-{params.sim.terrain.closed_loop_error:.0%} "
@@ -1066,7 +1071,7 @@ def _field_entry(runs: Runs) -> ValidationEntry:
         f"terrain scale calibrated to {f['scale']:.4f} (uncontrolled band {f['open_band']:.1%}); closed-loop band "
         f"{f['closed_band']:.1%} (peak {f['closed_peak']:.1%}, rms {f['closed_rms']:.1%})",
         abs(f["closed_band"] - params.sim.terrain.closed_loop_error) <= params.sim.terrain.error_tolerance,
-        "band = 95 % quantile of |v - v_ref|/v_ref after the start-up, same metric for both runs.")
+        "band = 95 % quantile of |v - v_ref|/v_ref after the start-up, same metric for both runs.", oscillation=osc)
 
 
 def validate(params: Params) -> list[ValidationEntry]:
