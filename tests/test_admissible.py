@@ -25,6 +25,14 @@ def kpi46(shipped_results, params):
     cur["variants"]["with_filter"] = R.loop_object(p, "current.with_filter")
     doc["loops"]["current"] = cur
     doc["cascade"]["oscillation"] = V.oscillation_metrics(V.Runs(p), scenarios.VELOCITY_SCHEDULE[1][0])
+    # the lifted cascade at Kpi = 46 (eigenvalues: every combination's spectral radius is about
+    # 1.04, as `gate --set current.kpi=46` proves); the gate blames current.kpi for each
+    from windrower_verify.analysis import cascade as C
+    for cid, b, s in C.combinations():
+        c = doc["cascade"]["linear"]["combinations"][cid]
+        rho = C.lifted_model(p, b, s).spectral_radius()
+        c.update(stable=bool(rho < 1.0), spectral_radius=rho)
+        c["robust"] = dict(c["robust"], stable=bool(rho < 1.0) and c["robust"]["stable"])
     doc["admissible"] = A.admissible_intervals(p, doc)
     return p, doc
 
@@ -53,6 +61,11 @@ def test_admissible_interval_of_kpi(kpi46):
 def test_every_failing_single_gain_check_has_admissible(kpi46):
     p, doc = kpi46
     res = G.run_gate(p, results=doc)
+    # issue 21's "Done when": every failing check blaming the gain -- the loops', the lifted
+    # cascade's and the limit-cycle checks -- carries the admissible interval
+    blamed = [c for c in res.checks if c.status == "fail" and c.key == "current.kpi"]
+    assert any(c.id.startswith("stability.cascade.") for c in blamed)
+    assert all(c.admissible for c in blamed), [c.id for c in blamed if not c.admissible]
     failing = [c for c in res.checks if c.status == "fail" and c.key == "current.kpi"
                and (c.id.startswith(("stability.", "robust_", "gain_margin.", "phase_margin.", "spec.current"))
                     or c.id.startswith("spec.cascade.limit_cycle."))]

@@ -166,7 +166,8 @@ def test_an_unstable_cylinder_branch_gives_no_percentage_above_1000_in_the_gate(
     doc["cascade"].update(V.cascade_responses(p))
     res = G.run_gate(p, results=doc)
     by = {c.id: c for c in res.checks}
-    assert by["stability.cylinder.branch1.A"].status == "fail"
+    from windrower_verify import catalogue
+    assert by[f"stability.{catalogue.get('cylinder.branch1.A').check_id}"].status == "fail"
     for c in res.checks:
         pcts = [float(x) for x in re.findall(r"(\d+(?:\.\d+)?(?:e\+?\d+)?) ?%", c.detail)]
         assert all(x <= 1000.0 for x in pcts), (c.id, c.detail)
