@@ -171,3 +171,18 @@ def test_an_unstable_cylinder_branch_gives_no_percentage_above_1000_in_the_gate(
     for c in res.checks:
         pcts = [float(x) for x in re.findall(r"(\d+(?:\.\d+)?(?:e\+?\d+)?) ?%", c.detail)]
         assert all(x <= 1000.0 for x in pcts), (c.id, c.detail)
+
+
+def test_the_cascade_cylinder_steps_measure_their_oscillation(shipped_results, params):
+    """The gate's simulated cylinder check (spec.cascade.cylinder.tracking, Sec. 3.2) reports
+    the sustained oscillation of the scenario's last hold; a malformed record is left out."""
+    from windrower_verify.gate.checks import _run_oscillation_text
+    cas = copy.deepcopy(shipped_results["cascade"])
+    rec = cas["cylinder_steps"]["oscillation"]
+    assert set(rec["signals"]) == {"current", "cylinder"} and rec["window"][1] > rec["window"][0]
+    assert rec["signals"]["cylinder"]["amplitude"] < params.specs.limit_cycle_cylinder_mm
+    c = {x.id: x for x in G.run_gate(params, results={"cascade": cas}).checks}["spec.cascade.cylinder.tracking"]
+    assert c.status == "pass" and "sustained oscillation after settling (t = " in c.detail
+    assert _run_oscillation_text("not a record") == "" and _run_oscillation_text({"signals": {"x": 3}}) == ""
+    div = {"window": [1, 2], "signals": {"cylinder": {"diverges": True, "amplitude": None, "unit": "mm"}}}
+    assert _run_oscillation_text(div) == "; sustained oscillation after settling (t = 1.00 .. 2.00 s): cylinder diverges"

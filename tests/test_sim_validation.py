@@ -25,8 +25,9 @@ def test_validate_entries_computed(shipped_results):
     ids = [e["id"] for e in entries]
     assert len(set(ids)) == len(ids)
     for e in entries:
+        # issue 21: every entry with a run also carries the run's sustained oscillation (tests/test_oscillation.py)
         assert set(e) == {"id", "analysis", "simulation", "agrees", "note", "gating", "finding", "keys", "value",
-                          "sense"}
+                          "sense"} | ({"oscillation"} if e["id"] != "VEL-GV-CASCADE" else set())
         assert e["gating"] is (e["id"] not in ("VEL-STEP-POLES", "VEL-GV-ID", "VEL-GV-CASCADE", "VEL-FIELD-SIM"))
         assert isinstance(e["agrees"], bool)
         assert e["finding"] in validation.FINDINGS and e["agrees"] is (e["finding"] in ("agrees", "conservative"))

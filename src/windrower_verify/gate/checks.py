@@ -523,8 +523,29 @@ def _cascade_checks(results: Mapping, blame: Blame, specs: Mapping) -> list[Chec
             out.append(Check("spec.cascade.cylinder.tracking", st,
                              f"the reference cascade's cylinder steps hold their setpoints within {fmt(v)} mm over the "
                              f"last 1 s before each change, {'within' if st == PASS else 'outside'} +/-{fmt(lim)} mm "
-                             f"(specs.cylinder_tracking_mm, Sec. 3.2); replay: {run}", v, lim, key, line))
+                             f"(specs.cylinder_tracking_mm, Sec. 3.2){_run_oscillation_text(cyl.get('oscillation'))}; "
+                             f"replay: {run}", v, lim, key, line))
     return out
+
+
+def _run_oscillation_text(rec) -> str:
+    """'; sustained oscillation after settling (t = a .. b s): cylinder 0.01 mm at 2 Hz, ...' of
+    a run's oscillation record (validation.run_oscillation), '' where there is none."""
+    if not isinstance(rec, Mapping) or not isinstance(rec.get("signals"), Mapping):
+        return ""
+    lo, hi = _pair_of(rec.get("window"))
+    parts = []
+    for name, m in rec["signals"].items():
+        if not isinstance(m, Mapping):
+            continue
+        a, f = _num(m.get("amplitude")), _num(m.get("frequency_hz"))
+        if m.get("diverges") is True:
+            parts.append(f"{name} diverges")
+        elif a is not None:
+            parts.append(f"{name} {fmt(a)} {m.get('unit') or ''}".rstrip() + (f" at {fmt(f)} Hz" if f and a > 0 else ""))
+    if not parts:
+        return ""
+    return f"; sustained oscillation after settling (t = {fmt(lo)} .. {fmt(hi)} s): " + ", ".join(parts)
 
 
 #: The limit-cycle checks: signal -> (config keys to blame, what it is)

@@ -1126,6 +1126,13 @@ def cascade_responses(params: Params) -> dict:
     ref = max(abs(v) for _, v in scenarios.CYLINDER_SCHEDULE) or 1.0
     y_div = _diverges(y, ref) or bool(np.max(np.abs(y)) >= float(params.cylinder.plant.stroke) - 1e-9)
     cyl = {"scenario": "cylinder-steps", "diverges": y_div}
+    # the sustained oscillation in the last hold (the final setpoint's last half), as every run measures it
+    tc_ = np.asarray(res.columns["t"])
+    t_last = float(scenarios.CYLINDER_SCHEDULE[-1][0])
+    cyl["oscillation"] = run_oscillation(
+        "cylinder-steps, the last hold", tc_, {"current": (res.columns["i"], res.columns["i_ref"]),
+                                               "cylinder": (y, res.columns["y_ref"])},
+        (0.5 * (t_last + float(tc_[-1])), float(tc_[-1])), gated=False)
     if not y_div:
         tm = tracking_metrics(runs)
         cyl.update({"steady_state_mm": tm["steady_state"], "max_steady_state_error_mm": tm["max_ss"]})
