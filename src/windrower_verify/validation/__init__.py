@@ -5,7 +5,10 @@ Validation compares the implementation (:mod:`windrower_verify.sim`) with the an
 :func:`validate` returns the ``validation`` list of the results document (id, analysis,
 simulation, agrees, note); the metrics it computes also decide the simulation claims
 (:mod:`windrower_verify.claims.simulation`).  Every number comes from a run or from :mod:`..models.loops`;
-tolerances are the module constants below, each with its reason.
+tolerances are the module constants below, each with its reason.  Every entry with a run
+also carries that run's sustained oscillation after settling (:func:`run_oscillation`:
+amplitude and frequency of the current, cylinder position and speed tracking errors it has),
+printed in its note.
 
 Runs shared by several entries are computed once per call (and for the last two
 configurations, so that ``validate`` followed by ``sim_claims`` on the same parameters
