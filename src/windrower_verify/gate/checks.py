@@ -523,8 +523,29 @@ def _cascade_checks(results: Mapping, blame: Blame, specs: Mapping) -> list[Chec
             out.append(Check("spec.cascade.cylinder.tracking", st,
                              f"the reference cascade's cylinder steps hold their setpoints within {fmt(v)} mm over the "
                              f"last 1 s before each change, {'within' if st == PASS else 'outside'} +/-{fmt(lim)} mm "
-                             f"(specs.cylinder_tracking_mm, Sec. 3.2); replay: {run}", v, lim, key, line))
+                             f"(specs.cylinder_tracking_mm, Sec. 3.2){_run_oscillation_text(cyl.get('oscillation'))}; "
+                             f"replay: {run}", v, lim, key, line))
     return out
+
+
+def _run_oscillation_text(rec) -> str:
+    """'; sustained oscillation after settling (t = a .. b s): cylinder 0.01 mm at 2 Hz, ...' of
+    a run's oscillation record (validation.run_oscillation), '' where there is none."""
+    if not isinstance(rec, Mapping) or not isinstance(rec.get("signals"), Mapping):
+        return ""
+    lo, hi = _pair_of(rec.get("window"))
+    parts = []
+    for name, m in rec["signals"].items():
+        if not isinstance(m, Mapping):
+            continue
+        a, f = _num(m.get("amplitude")), _num(m.get("frequency_hz"))
+        if m.get("diverges") is True:
+            parts.append(f"{name} diverges")
+        elif a is not None:
+            parts.append(f"{name} {fmt(a)} {m.get('unit') or ''}".rstrip() + (f" at {fmt(f)} Hz" if f and a > 0 else ""))
+    if not parts:
+        return ""
+    return f"; sustained oscillation after settling (t = {fmt(lo)} .. {fmt(hi)} s): " + ", ".join(parts)
 
 
 #: The limit-cycle checks: signal -> (config keys to blame, what it is)
@@ -730,7 +751,7 @@ def _linear_cascade_checks(results: Mapping, blame: Blame) -> list[Check]:
 
 def attach_admissible(checks: list[Check], results: Mapping) -> list[Check]:
     """Each failing check that depends on one gain -- a check of a loop whose gain key it
-    blames, or a limit-cycle check blaming that gain -- carries the gain's ``admissible``
+    blames, a lifted-cascade check or a limit-cycle check blaming that gain -- carries the gain's ``admissible``
     record of the results document (where every gated check of the gain's loops passes)."""
     from dataclasses import replace
     adm = results.get("admissible")
@@ -755,6 +776,12 @@ _LOOP_CHECKS = ("stability.", "robust_stability.", "gain_margin.", "phase_margin
 def _single_gain(cid: str, key: str, loop_gain: Mapping) -> bool:
     if cid.startswith("spec.cascade.limit_cycle."):
         return key in LIMIT_CYCLE.get(cid.rsplit(".", 1)[-1], ((),))[0]
+    if cid.startswith(("stability.cascade.", "robust_stability.cascade.")):
+        # the lifted cascade of a combination blaming one of its gains: the admissible search
+        # decides these checks too (admissible._cascade_predicate)
+        from ..analysis.cascade import combinations, gain_keys
+        comb = cid.split(".cascade.", 1)[1]
+        return any(c == comb and key in gain_keys(b) for c, b, _s in combinations())
     loop_gain = {lid: gk for lid, gk in loop_gain.items() if isinstance(gk, str)}
     for prefix in _LOOP_CHECKS:
         if cid.startswith(prefix):
