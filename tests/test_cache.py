@@ -108,3 +108,33 @@ def test_a_one_key_change_recomputes_only_the_steps_it_reaches(gate_documents):
     assert "validation" in one.misses
     assert not any(s.startswith(("loop:cylinder", "loop:velocity")) for s in one.misses)
     assert "stability_sections" in one.hits
+
+
+def test_a_memo_charges_a_step_with_the_reads_of_the_value_it_takes(params):
+    """A run shared through a memo (validation.runs_for, analysis.cascade) charges every step
+    that takes it with the keys it was computed from (else a step cached on fewer keys)."""
+    from windrower_verify.cache import memo
+    store, t1, t2 = {}, Tracer(), Tracer()
+    p1, p2 = TracedParams(params, t1), TracedParams(params, t2)
+    v = memo(store, "k", p1, lambda: p1.current.kpi * 2.0, 4)
+    assert memo(store, "k", p2, lambda: pytest.fail("computed again"), 4) == v
+    assert t2.reads == t1.reads == {"current.kpi": json.dumps(params.current.kpi)}
+    # a key the computing view masked (derived from its own reads) is charged to a view
+    # that does not mask it, at its value there
+    retuned = params.with_overrides({"current.kpi": 5.0})
+    store, t3, t4 = {}, Tracer(), Tracer()
+    p3 = TracedParams(params, t3).with_overrides({"current.kpi": 5.0})
+    memo(store, "k", p3, lambda: p3.current.kpi + p3.current.zero, 4)
+    assert "current.kpi" not in t3.reads and "current.zero" in t3.reads
+    memo(store, "k", TracedParams(retuned, t4), lambda: pytest.fail("computed again"), 4)
+    assert t4.reads["current.kpi"] == "5.0" and "current.zero" in t4.reads
+    # a value computed untraced: the step taking it depends on the whole tree
+    store, t5 = {}, Tracer()
+    memo(store, "k", params, lambda: 1, 4)
+    memo(store, "k", TracedParams(params, t5), lambda: 2, 4)
+    assert len(t5.reads) == len(list(cache_mod._leaves(params, "")))
+    # the size bound
+    store = {}
+    for i in range(6):
+        memo(store, i, params, lambda: i, 4)
+    assert sorted(store) == [2, 3, 4, 5]

@@ -414,3 +414,21 @@ def test_uncertainty_box_lies_in_the_domain(item, key):
         load_config(None, [item])
     assert exc.value.key == key and "uncertainty box" in str(exc.value), str(exc.value)
     assert load_config(None, ["cylinder.plant.ka1_rel_uncertainty=0.99"])   # 0.0557 * 0.01 is inside
+
+
+def test_with_overrides_is_the_tree_of_the_assigned_values(params):
+    """with_overrides shares the tables no key enters (speed, issue 24) and is the same tree
+    as the nested dict with the values assigned (the definition it replaced)."""
+    from windrower_verify.config.loader import Params, canonical_json
+    ov = {"current.kpi": 12.0, "cylinder.branch1.kcp": 30.0, "current.filter_num": [0.5, 0.5]}
+    q = params.with_overrides(ov)
+    data = params.to_dict()
+    data["current"]["kpi"], data["cylinder"]["branch1"]["kcp"] = 12.0, 30.0
+    data["current"]["filter_num"] = [0.5, 0.5]
+    want = Params(data)
+    assert canonical_json(q.to_dict()) == canonical_json(want.to_dict()) and repr(q) == repr(want)
+    assert q.current.filter_num == (0.5, 0.5) and q.cylinder.branch1._path == "cylinder.branch1"
+    assert q.velocity is params.velocity and q.cylinder.branch2 is params.cylinder.branch2
+    assert params.current.kpi == 9.4 and params.cylinder.branch1.kcp == 35.1  # the original unchanged
+    with pytest.raises(ConfigError, match="current.kpi"):
+        params.with_overrides({"current.kpi": "fast"})

@@ -90,14 +90,25 @@ def environment_key() -> str:
 # --------------------------------------------------------------------------- tracing
 
 class Tracer:
-    """The keys a step read, with the values it saw (canonical JSON text)."""
+    """The keys a step read, with the values it saw (canonical JSON text).
+
+    ``captures``: the open :func:`memo` computations; each collects the keys read while it
+    runs, so that a later step taking the memo's value without computing it can be charged
+    with the same reads."""
 
     def __init__(self) -> None:
         self.reads: dict[str, str] = {}
+        self.captures: list[dict[str, str]] = []
 
     def record(self, path: str, value: Any) -> None:
-        if path not in self.reads:
-            self.reads[path] = _canonical(value)
+        if path in self.reads and all(path in c for c in self.captures):
+            return
+        self.record_text(path, _canonical(value))
+
+    def record_text(self, path: str, text: str) -> None:
+        self.reads.setdefault(path, text)
+        for c in self.captures:
+            c.setdefault(path, text)
 
 
 def _canonical(value: Any) -> str:
@@ -194,7 +205,7 @@ class TracedParams(Params):
         return Params.to_dict(self)
 
     def with_overrides(self, overrides: Mapping[str, Any], *, check_domain: bool = True) -> Params:
-        new = Params(self._data, self._path).with_overrides(overrides, check_domain=check_domain)
+        new = untraced(self).with_overrides(overrides, check_domain=check_domain)
         keys = frozenset(overrides)
         if check_domain:  # the rules between keys that the overridden ones enter were checked
             from .config.domains import RULES
@@ -207,6 +218,61 @@ class TracedParams(Params):
                             except (KeyError, AttributeError):
                                 pass
         return TracedParams(new, self._tracer, self._masked | keys)
+
+
+def untraced(params: Params) -> Params:
+    """The tree behind a :class:`TracedParams` view (reading it records nothing); a plain
+    :class:`Params` as it is."""
+    if isinstance(params, TracedParams):
+        real = object.__new__(Params)
+        object.__setattr__(real, "_data", params._data)
+        object.__setattr__(real, "_path", params._path)
+        return real
+    return params
+
+
+def memo(store: dict, key: Any, params: Params, fn: Callable[[], Any], size: int) -> Any:
+    """``store[key]``, computing ``fn()`` when absent (the ``size`` newest kept): the memo of a
+    pure function of the tree ``params`` (``key`` names the tree exactly, e.g. the
+    :func:`~windrower_verify.config.config_hash` of :func:`untraced` ``params``).
+
+    Under a step's tracing the computation's reads are kept with the value, and a step that
+    takes the value from the memo is charged with them: a step depends on what its value was
+    computed from, whoever computed it first.  The keys the computing view masked (derived
+    by ``with_overrides`` from keys that view's step recorded) are kept too: a later view that
+    does not mask them is charged with their values.  A value computed untraced has no record
+    of its reads: a traced step taking it depends on the whole tree."""
+    tracer = params._tracer if isinstance(params, TracedParams) else None
+    if key in store:
+        value, reads, masked = store[key]
+        if tracer is not None:
+            if reads is None:
+                params._record_whole()
+            else:
+                for path, text in reads.items():
+                    if not params._is_masked(path):
+                        tracer.record_text(path, text)
+                root = untraced(params)
+                for path in sorted(masked):
+                    if not params._is_masked(path):
+                        try:
+                            tracer.record(path, root.get_path(path))
+                        except (KeyError, AttributeError):
+                            pass
+        return value
+    if tracer is None:
+        value, reads, masked = fn(), None, frozenset()
+    else:
+        reads, masked = {}, params._masked
+        tracer.captures.append(reads)
+        try:
+            value = fn()
+        finally:
+            tracer.captures.pop()
+    while len(store) >= size:
+        store.pop(next(iter(store)))
+    store[key] = (value, reads, masked)
+    return value
 
 
 # --------------------------------------------------------------------------- the cache

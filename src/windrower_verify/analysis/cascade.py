@@ -986,14 +986,11 @@ def analyze_cascade(params: Params, *, robust: bool = True) -> CascadeLinear:
     """Every combination of :func:`combinations` analysed (pure; no output).  The last few
     configurations' records are kept (a frozen record of a pure function: the gate, the
     document and the tests ask for the same configuration several times)."""
+    from ..cache import memo, untraced
     from ..config import config_hash
-    key = (config_hash(params), robust)
-    if key not in _MEMO:
-        if len(_MEMO) >= _MEMO_SIZE:
-            _MEMO.pop(next(iter(_MEMO)))
-        _MEMO[key] = CascadeLinear({cid: analyze_combination(params, b, s, robust=robust)
-                                    for cid, b, s in combinations()})
-    return _MEMO[key]
+    return memo(_MEMO, (config_hash(untraced(params)), robust), params,
+                lambda: CascadeLinear({cid: analyze_combination(params, b, s, robust=robust)
+                                       for cid, b, s in combinations()}), _MEMO_SIZE)
 
 
 # --------------------------------------------------------------------------- Eq. 12

@@ -84,7 +84,30 @@ class Margins:
 
 
 def _freq(loop, w: np.ndarray, T: float) -> np.ndarray:
-    return np.asarray(loop(np.exp(1j * np.asarray(w) * T)), dtype=complex).reshape(-1)
+    return frequency_response(loop, np.exp(1j * np.asarray(w) * T))
+
+
+def frequency_response(loop, z) -> np.ndarray:
+    """``loop(z)`` of a SISO LTI object at the points ``z`` (1-D complex array).
+
+    A state-space loop is evaluated as python-control 0.10 does without Slycot
+    (``StateSpace.horner``: ``C solve(zI - A, B) + D`` at each point, with LAPACK's gesv),
+    the points batched in one call of each (the same routine on each point: the same numbers) and
+    without python-control's per-call attempt to import Slycot; anything else, and a point
+    where ``zI - A`` is singular, by python-control itself."""
+    z = np.atleast_1d(np.asarray(z)).astype(complex, copy=False)
+    if isinstance(loop, ct.StateSpace) and loop.nstates > 1 and loop.ninputs == 1 and loop.noutputs == 1 \
+            and z.ndim == 1:
+        n = loop.nstates
+        A, B, C, D = (np.asarray(m) for m in (loop.A, loop.B, loop.C, loop.D))
+        eye = np.eye(n)
+        try:
+            xr = np.linalg.solve(z[:, None, None] * eye - A, np.broadcast_to(B, (len(z),) + B.shape))
+        except np.linalg.LinAlgError:
+            pass
+        else:
+            return (C @ xr + D)[:, 0, 0]
+    return np.asarray(loop(z), dtype=complex).reshape(-1)
 
 
 def _refine(f, a: float, b: float) -> float:

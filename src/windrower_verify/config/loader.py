@@ -55,13 +55,7 @@ class Params(Mapping[str, Any]):
     def __init__(self, data: Mapping[str, Any], path: str = ""):
         frozen = {}
         for k, v in data.items():
-            sub = f"{path}.{k}" if path else k
-            if isinstance(v, Mapping):
-                frozen[k] = Params(v, sub)
-            elif isinstance(v, list):
-                frozen[k] = tuple(v)
-            else:
-                frozen[k] = v
+            frozen[k] = _frozen(v, f"{path}.{k}" if path else k)
         object.__setattr__(self, "_data", frozen)
         object.__setattr__(self, "_path", path)
 
@@ -116,16 +110,88 @@ class Params(Mapping[str, Any]):
         skips the rules between keys, for analyses that scan one loop's parameter beyond what the whole
         cascade's configuration would accept (e.g. the velocity sample time alone).
         """
-        data = self.to_dict()
-        flat = _defaults_flat()
+        flat = _defaults_flat_shared()
         origins = {}
+        checked = {}
         for dotted, value in overrides.items():
-            value = _check_known(dotted, value, flat, source="<override>", line=None)
-            _assign(data, dotted, value)
+            checked[dotted] = _check_known(dotted, value, flat, source="<override>", line=None)
             origins[dotted] = ("<override>", None, 0)
+        new = _replaced(self, checked)
+        if new is None:  # a section, or a key the tree lacks: rebuilt from its data
+            data = self.to_dict()
+            for dotted, value in checked.items():
+                _assign(data, dotted, value)
+            new = Params(data)
         if check_domain:
-            _check_rules(_flatten(data), origins, source="<override>")
-        return Params(data)
+            _check_rules(new._flat_data(), origins, source="<override>")
+        return new
+
+    def _flat_data(self) -> dict[str, Any]:
+        """``_flatten(self.to_dict())`` without building the nested dict."""
+        out: dict[str, Any] = {}
+
+        def walk(node: Params, prefix: str) -> None:
+            for k, v in node._data.items():
+                key = f"{prefix}.{k}" if prefix else k
+                if isinstance(v, Params):
+                    walk(v, key)
+                else:
+                    out[key] = list(v) if isinstance(v, tuple) else v
+        walk(self, "")
+        return out
+
+
+_LEAF_TYPES = frozenset({float, int, str, bool, type(None)})
+
+
+def _frozen(v: Any, path: str) -> Any:
+    """A value as a :class:`Params` tree stores it: tables as Params (one already at this
+    path kept: it is immutable), lists as tuples."""
+    t = type(v)
+    if t in _LEAF_TYPES:
+        return v
+    if t is Params and v._path == path:
+        return v
+    if isinstance(v, Mapping):
+        return Params(v, path)
+    if isinstance(v, list):
+        return tuple(v)
+    return v
+
+
+def _replaced(tree: Params, values: Mapping[str, Any]) -> Params | None:
+    """A root tree with the dotted keys given new values, sharing every table no key enters
+    (the same tree as ``Params`` of the nested dict with the values assigned); None when a
+    key's table is missing or ``tree`` is not a root."""
+    if tree._path != "":
+        return None
+    root: dict = dict(tree._data)
+    copied: dict[str, dict] = {"": root}   # tables already copied, by path
+    for dotted, value in values.items():
+        parts = dotted.split(".")
+        node, path = root, ""
+        for part in parts[:-1]:
+            path = f"{path}.{part}" if path else part
+            if path not in copied:
+                child = node.get(part)
+                if type(child) is not Params:
+                    return None
+                copied[path] = dict(child._data)
+            node[part] = copied[path]
+            node = copied[path]
+        node[parts[-1]] = _frozen(list(value) if isinstance(value, tuple) else value, dotted)
+    return _rebuilt(root, "", copied)
+
+
+def _rebuilt(data: dict, path: str, copied: Mapping[str, dict]) -> Params:
+    out = {}
+    for k, v in data.items():
+        sub = f"{path}.{k}" if path else k
+        out[k] = _rebuilt(v, sub, copied) if sub in copied and v is copied[sub] else v
+    p = object.__new__(Params)
+    object.__setattr__(p, "_data", out)
+    object.__setattr__(p, "_path", path)
+    return p
 
 
 def canonical_json(obj: Any) -> str:
@@ -185,6 +251,13 @@ def _flatten(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
 
 def _defaults_flat() -> dict[str, Any]:
     return _flatten(paper_defaults())
+
+
+@lru_cache(maxsize=1)
+def _defaults_flat_shared() -> Mapping[str, Any]:
+    """:func:`_defaults_flat` computed once, read-only (the override checks read it)."""
+    from types import MappingProxyType
+    return MappingProxyType(_defaults_flat())
 
 
 def known_keys() -> list[str]:

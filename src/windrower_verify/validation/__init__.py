@@ -101,28 +101,31 @@ def _pole_settling(poles: np.ndarray, dt: float, band: float = 0.05) -> float:
 
 
 class Runs:
-    """Memo of the runs one call shares."""
+    """Memo of the runs one configuration shares (``memo``: shared by every :func:`runs_for`
+    of the same configuration; under a step's tracing a run taken from it charges the step
+    with the keys the run read, :func:`windrower_verify.cache.memo`)."""
 
-    def __init__(self, params: Params):
+    def __init__(self, params: Params, memo: dict | None = None):
         self.params = params
-        self.memo: dict = {}
+        self.memo: dict = {} if memo is None else memo
 
     def get(self, key, fn):
-        if key not in self.memo:
-            self.memo[key] = fn()
-        return self.memo[key]
+        from ..cache import memo
+        return memo(self.memo, key, self.params, fn, size=1 << 30)
 
 
-_CACHE: "OrderedDict[str, Runs]" = OrderedDict()
+_CACHE: "OrderedDict[str, dict]" = OrderedDict()
 
 
 def runs_for(params: Params) -> Runs:
-    key = config_hash(params)
+    """The runs of ``params``' configuration (the last two configurations' runs kept)."""
+    from ..cache import untraced
+    key = config_hash(untraced(params))
     if key not in _CACHE:
-        _CACHE[key] = Runs(params)
+        _CACHE[key] = {}
         while len(_CACHE) > 2:
             _CACHE.popitem(last=False)
-    return _CACHE[key]
+    return Runs(params, _CACHE[key])
 
 
 #: Entries whose 'analysis' side is the paper's identified model or printed experiment
