@@ -57,6 +57,25 @@ def zoh(sys: ct.TransferFunction, dt: float) -> ct.TransferFunction:
     ~1e-17 (a relative-degree-one filter); the tiny coefficient is harmless and the tests
     cross-check the result against the exact ZOH of exact_range.
     """
+    import copy
+    if isinstance(sys, ct.TransferFunction) and sys.isctime() and sys.ninputs == 1 and sys.noutputs == 1:
+        key = (np.asarray(sys.num[0][0], dtype=float).tobytes(), np.asarray(sys.den[0][0], dtype=float).tobytes(),
+               float(dt))
+        hit = _ZOH_MEMO.get(key)
+        if hit is None:
+            hit = _ZOH_MEMO[key] = _c2d(sys, dt)
+            while len(_ZOH_MEMO) > 512:
+                _ZOH_MEMO.pop(next(iter(_ZOH_MEMO)))
+        return copy.deepcopy(hit)
+    return _c2d(sys, dt)
+
+
+#: zoh's results by the continuous coefficients and the step (the same plant is discretised
+#: for every loop, gain and box point that uses it; each caller gets its own copy).
+_ZOH_MEMO: dict = {}
+
+
+def _c2d(sys, dt: float):
     import warnings
     from scipy.signal import BadCoefficients
     with warnings.catch_warnings():

@@ -10,6 +10,8 @@ solenoid and filter, region-1 flow gains) from the paper's keys.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 from scipy.linalg import expm
 
@@ -48,6 +50,19 @@ FIELDS = {name: value for name, value in dict(globals()).items()
           if name.isupper() and isinstance(value, int) and name != "N_PARAMS"}
 
 
+@lru_cache(maxsize=256)
+def _expm_cached(data: bytes) -> np.ndarray:
+    E = expm(np.frombuffer(data, dtype=float).reshape(4, 4))
+    E.setflags(write=False)
+    return E
+
+
+def _expm_memo(data: bytes) -> np.ndarray:
+    """``expm`` of the 4x4 matrix whose bytes are ``data``, computed once per matrix (every
+    run of a configuration builds the same one; a copy, as expm's own result)."""
+    return _expm_cached(data).copy()
+
+
 def electrical_matrices(params, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Exact ZOH discretisation at step ``h`` of the solenoid (Eq. 1) and filter (Eq. 2).
 
@@ -70,7 +85,7 @@ def electrical_matrices(params, h: float) -> tuple[np.ndarray, np.ndarray, np.nd
     B = np.array([a * float(c.plant_gain), 0.0, 0.0])
     M = np.zeros((4, 4))
     M[:3, :3], M[:3, 3] = A, B
-    E = expm(M * h)
+    E = _expm_memo((M * h).tobytes())
     # y = b0 f1 + b1 f2 + b2 f2' ; b2 = 0 for Eq. 2 (strictly proper)
     if b2 != 0.0:
         raise ValueError("the simulation needs a strictly proper anti-aliasing filter")
