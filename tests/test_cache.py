@@ -138,3 +138,17 @@ def test_a_memo_charges_a_step_with_the_reads_of_the_value_it_takes(params):
     for i in range(6):
         memo(store, i, params, lambda: i, 4)
     assert sorted(store) == [2, 3, 4, 5]
+
+
+def test_shared_runs_do_not_make_a_step_depend_on_the_whole_tree(params):
+    """validation.runs_for keys its runs by the configuration without reading it through the
+    step's view: a step depends on the keys its runs read, not on every key (issue 24: a
+    one-key change recomputed the validation and cascade steps whatever the key)."""
+    from windrower_verify import validation
+    t1, t2 = Tracer(), Tracer()
+    r1 = validation.runs_for(TracedParams(params, t1))
+    assert r1.get("test-probe", lambda: r1.params.current.kpi) == params.current.kpi
+    assert set(t1.reads) == {"current.kpi"}
+    r2 = validation.runs_for(TracedParams(params, t2))   # the same configuration: the run is shared
+    assert r2.get("test-probe", lambda: pytest.fail("run again")) == params.current.kpi
+    assert set(t2.reads) == {"current.kpi"}
