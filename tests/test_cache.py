@@ -152,3 +152,19 @@ def test_shared_runs_do_not_make_a_step_depend_on_the_whole_tree(params):
     r2 = validation.runs_for(TracedParams(params, t2))   # the same configuration: the run is shared
     assert r2.get("test-probe", lambda: pytest.fail("run again")) == params.current.kpi
     assert set(t2.reads) == {"current.kpi"}
+
+
+def test_a_section_record_survives_the_cache(tmp_path, params):
+    """The valve regions' records (a MappingProxyType inside) are kept like any step: the
+    full-scope stability step was computed again on every configuration of the sensitivity
+    study because its value could not be pickled (issue 24)."""
+    from windrower_verify.analysis.regions import RegionResult
+    r = RegionResult.of({"verdict": "stable", "argument": "Jury test", "poles": [0.5, 0.25]})
+    c = StepCache(tmp_path)
+    c.run("regions", params, lambda p: {"1A": r})
+    back = StepCache(tmp_path)
+    got = back.run("regions", params, lambda p: pytest.fail("computed again"))["1A"]
+    assert got == r and got["poles"] == [0.5, 0.25] and back.stats.hits == ["regions"]
+    assert not c.stats.unstored
+    c.run("unpicklable", params, lambda p: (lambda: 0))   # a value that cannot be kept is reported
+    assert c.stats.unstored == ["unpicklable"]

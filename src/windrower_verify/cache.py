@@ -281,6 +281,8 @@ def memo(store: dict, key: Any, params: Params, fn: Callable[[], Any], size: int
 class Stats:
     hits: list = field(default_factory=list)
     misses: list = field(default_factory=list)
+    #: steps whose value could not be pickled (computed again on every run: a defect)
+    unstored: list = field(default_factory=list)
 
 
 class StepCache:
@@ -328,16 +330,21 @@ class StepCache:
     def store(self, step: str, extra: str, reads: Mapping[str, str], value: Any) -> None:
         d = self._step_dir(step, extra)
         try:
+            data = pickle.dumps(value, protocol=4)
+        except (pickle.PicklingError, TypeError, AttributeError):
+            self.stats.unstored.append(step)  # the result stands; the step is not kept
+            return
+        try:
             d.mkdir(parents=True, exist_ok=True)
             keys = sorted(reads)
             kfile = d / f"keys-{hashlib.sha256(json.dumps(keys).encode()).hexdigest()[:24]}.json"
             if not kfile.exists():
                 _atomic_write(kfile, json.dumps(keys).encode())
-            _atomic_write(d / f"value-{self._values_hash(reads)}.pickle", pickle.dumps(value, protocol=4))
+            _atomic_write(d / f"value-{self._values_hash(reads)}.pickle", data)
             values = sorted(d.glob("value-*.pickle"), key=lambda p: p.stat().st_mtime)
             for old in values[:-MAX_ENTRIES_PER_STEP]:
                 old.unlink(missing_ok=True)
-        except (OSError, pickle.PicklingError, TypeError, AttributeError):
+        except OSError:
             pass  # a cache that cannot be written is no cache: the result stands
 
     def run(self, step: str, params: Params, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:

@@ -7,6 +7,7 @@ whole JSON-ready section in ``detail``, readable as a mapping (``r["status"]``).
 
 from __future__ import annotations
 
+from types import MappingProxyType
 from typing import Mapping
 
 
@@ -26,3 +27,17 @@ class SectionRecord(Mapping):
 
     def to_dict(self) -> dict:
         return dict(self.detail)
+
+    def __reduce__(self):
+        """Pickled with ``detail`` as a dict (a MappingProxyType cannot be pickled: the step
+        cache, :mod:`windrower_verify.cache`, could not keep a section holding one)."""
+        import dataclasses
+        values = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.init}
+        values["detail"] = dict(self.detail)
+        return (_rebuilt, (type(self), values))
+
+
+def _rebuilt(cls, values: dict):
+    values = dict(values)
+    values["detail"] = MappingProxyType(values["detail"])
+    return cls(**values)
