@@ -7,12 +7,13 @@ Usage: python analyses/fig05_current_root_locus.py [--config FILE]
 import sys
 
 from _paths import FIGURES, run
-from windrower_verify.analysis.rootlocus import plot_root_locus
+from windrower_verify.analysis.rootlocus import locus
+from windrower_verify.figures.rootlocus import plot_locus
 
 
 def draw(params):
-    yield plot_root_locus(params, "current", FIGURES / "fig05_current_root_locus.svg")
-    yield plot_root_locus(params, "current.with_filter", FIGURES / "fig05b_current_root_locus_with_filter.svg")
+    yield plot_locus(locus(params, "current"), FIGURES / "fig05_current_root_locus.svg")
+    yield plot_locus(locus(params, "current.with_filter"), FIGURES / "fig05b_current_root_locus_with_filter.svg")
 
 
 if __name__ == "__main__":

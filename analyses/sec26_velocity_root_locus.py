@@ -7,12 +7,13 @@ Usage: python analyses/sec26_velocity_root_locus.py [--config FILE]
 import sys
 
 from _paths import FIGURES, run
-from windrower_verify.analysis.rootlocus import plot_root_locus
+from windrower_verify.analysis.rootlocus import locus
+from windrower_verify.figures.rootlocus import plot_locus
 
 
 def draw(params):
-    yield plot_root_locus(params, "velocity", FIGURES / "sec26_velocity_root_locus.svg")
-    yield plot_root_locus(params, "velocity.with_delay", FIGURES / "sec26_velocity_root_locus_with_delay.svg")
+    yield plot_locus(locus(params, "velocity"), FIGURES / "sec26_velocity_root_locus.svg")
+    yield plot_locus(locus(params, "velocity.with_delay"), FIGURES / "sec26_velocity_root_locus_with_delay.svg")
 
 
 if __name__ == "__main__":

@@ -154,7 +154,7 @@ def test_figures_never_create_a_directory(tmp_path):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from windrower_verify import plotstyle
+    from windrower_verify.figures import style as plotstyle
     fig = plt.figure()
     with pytest.raises(ConfigError, match="cannot be written"):
         plotstyle.save(fig, tmp_path / "missing" / "f.png")

@@ -49,8 +49,8 @@ class WorkStarted(Exception):
 
 #: Where each command's work starts (module, attribute); replaced by the sentinel.
 WORK = (("windrower_verify.results", "build_results"), ("windrower_verify.claims", "decide"),
-        ("windrower_verify.analysis.rootlocus", "plot_root_locus"),
-        ("windrower_verify.analysis.rootlocus", "plot_root_loci"),
+        ("windrower_verify.analysis.rootlocus", "locus"),
+        ("windrower_verify.analysis.rootlocus", "cascade_pair"),
         ("windrower_verify.sim.scenarios", "run_scenario"), ("windrower_verify.sim", "run_scenario"),
         ("windrower_verify.analysis.montecarlo", "replay_run"), ("windrower_verify.analysis.montecarlo", "campaign"),
         ("windrower_verify.analysis.sweep", "sweep"), ("windrower_verify.falsify.search", "falsify"),

@@ -12,6 +12,8 @@ import numpy as np
 import pytest
 
 from windrower_verify.analysis import montecarlo as mc
+from windrower_verify.cli import run_montecarlo
+from windrower_verify.figures.montecarlo import plot_campaign
 from windrower_verify.config import ConfigError, default_params
 from windrower_verify import validation
 from windrower_verify.sim import cascade, layout, scenarios
@@ -232,14 +234,14 @@ def test_to_dict_json_ready(result):
 
 def test_plot_deterministic(result, tmp_path):
     a, b = tmp_path / "a.svg", tmp_path / "b.svg"
-    mc.plot_campaign(result, a)
-    mc.plot_campaign(result, b)
+    plot_campaign(result, a)
+    plot_campaign(result, b)
     assert a.read_bytes() == b.read_bytes() and b"<svg" in a.read_bytes()
     p = tmp_path / "c.png"
-    mc.plot_campaign(result, p)
+    plot_campaign(result, p)
     assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     with pytest.raises(ConfigError):
-        mc.plot_campaign(result, tmp_path / "c.pdf")
+        plot_campaign(result, tmp_path / "c.pdf")
 
 
 @pytest.mark.parametrize("kw, words", [
@@ -250,7 +252,7 @@ def test_cmd_bad_arguments(params, tmp_path, kw, words):
     args = {"runs": 4, "seed": 0, "out": str(tmp_path / "o.json"), "plot": None, "scheduler": None}
     args.update(kw)
     with pytest.raises(ConfigError, match=words.replace(".", r"\.")):
-        mc.cmd_montecarlo(params, **args)
+        run_montecarlo(params, **args)
     assert not (tmp_path / "o.json").exists()
 
 
@@ -258,7 +260,7 @@ def test_cmd_writes_sorted_deterministic_json(params, tmp_path, capsys):
     outs = []
     for name in ("a", "b"):
         out = tmp_path / f"{name}.json"
-        assert mc.cmd_montecarlo(params, 4, 5, str(out), str(tmp_path / f"{name}.svg"), None) == 0
+        assert run_montecarlo(params, 4, 5, str(out), str(tmp_path / f"{name}.svg"), None) == 0
         outs.append(out.read_bytes())
     assert outs[0] == outs[1]
     doc = json.loads(outs[0])

@@ -202,7 +202,7 @@ def test_shipped_report_contents(shipped_report):
         assert "region 1A" in svg and "region 1B" in svg
     # one style: every figure's text in the one font family of plotstyle
     import re
-    from windrower_verify import plotstyle
+    from windrower_verify.figures import style as plotstyle
     for f in figs:
         fams = set(re.findall(r"font-family: ?([^;\"]+)", (out / "figures" / f).read_text()))
         assert fams <= {f"'{plotstyle.RC['font.family']}'"}, (f, fams)

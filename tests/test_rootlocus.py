@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from windrower_verify.analysis.rootlocus import locus, plot_root_locus, model_for
+from windrower_verify.analysis.rootlocus import locus, model_for
+from windrower_verify.figures import rootlocus as frl
 
 from test_exact_range import same_roots
 
@@ -25,13 +26,13 @@ def test_locus_marks_bounds_on_unit_circle(params):
 
 
 def test_figure_is_deterministic(params, tmp_path):
-    a = plot_root_locus(params, "cylinder.branch1.A", tmp_path / "a.svg").read_bytes()
-    b = plot_root_locus(params, "cylinder.branch1.A", tmp_path / "b.svg").read_bytes()
+    a = frl.plot_locus(locus(params, "cylinder.branch1.A"), tmp_path / "a.svg").read_bytes()
+    b = frl.plot_locus(locus(params, "cylinder.branch1.A"), tmp_path / "b.svg").read_bytes()
     assert a == b and b"<svg" in a
 
 
 def test_figure_png(params, tmp_path):
-    out = plot_root_locus(params, "current", tmp_path / "f.png")
+    out = frl.plot_locus(locus(params, "current"), tmp_path / "f.png")
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
@@ -109,10 +110,10 @@ def test_cluster_box_only_when_crowded(loci):
     cur, vel = loci["current"], loci["velocity"]
     for lc, crowded in ((cur, False), (vel, True)):
         view = rl.view_limit(lc.ol_poles, lc.ol_zeros, lc.poles_at_gain)
-        box = rl.cluster_box(lc.poles_at_gain, np.concatenate([lc.ol_poles, lc.ol_zeros]), view)
+        box = frl.cluster_box(lc.poles_at_gain, np.concatenate([lc.ol_poles, lc.ol_zeros]), view)
         assert (box is not None) == crowded
     view = rl.view_limit(vel.ol_poles, vel.ol_zeros, vel.poles_at_gain)
-    x0, x1, y0, y1 = rl.cluster_box(vel.poles_at_gain, np.concatenate([vel.ol_poles, vel.ol_zeros]), view)
+    x0, x1, y0, y1 = frl.cluster_box(vel.poles_at_gain, np.concatenate([vel.ol_poles, vel.ol_zeros]), view)
     near = vel.poles_at_gain[np.abs(vel.poles_at_gain - 1) < 0.1]
     assert near.size and all(x0 < p.real < x1 and y0 < p.imag < y1 for p in near)
     assert x1 - x0 < 0.2 * view
@@ -120,8 +121,9 @@ def test_cluster_box_only_when_crowded(loci):
 
 def test_overlay_figure(params, tmp_path):
     """Fig. 10: regions 1A and 1B on one figure, both design-pole sets and both bounds named."""
-    a = rl.plot_root_loci(params, ["cylinder.branch1.A", "cylinder.branch1.B"], tmp_path / "a.svg").read_text()
-    b = rl.plot_root_loci(params, ["cylinder.branch1.A", "cylinder.branch1.B"], tmp_path / "b.svg").read_text()
+    lcs = [rl.locus(params, n) for n in ("cylinder.branch1.A", "cylinder.branch1.B")]
+    a = frl.plot_overlay(lcs, tmp_path / "a.svg").read_text()
+    b = frl.plot_overlay(lcs, tmp_path / "b.svg").read_text()
     assert a == b
     for text in ("region 1A", "region 1B", "(1A)", "(1B)", "stability bound", "Fig. 10"):
         assert text in a, text
@@ -132,7 +134,7 @@ def test_overlay_figure(params, tmp_path):
 
 def test_annotation_beside_its_marker_and_off_the_avoided_box():
     """annotate_beside puts the label next to the marker and flips it off an avoided box."""
-    from windrower_verify import plotstyle as ps
+    from windrower_verify.figures import style as ps
     with ps.context():
         fig = ps.figure("wide")
         ax = fig.add_subplot(1, 1, 1)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from windrower_verify.config import default_params
+from windrower_verify.figures.scenarios import plot_scenario
 from windrower_verify.sim import cascade, scenarios
 
 
@@ -82,8 +83,8 @@ def test_field_path_calibrated(results, params):
 def test_csv_deterministic(results, tmp_path):
     r = results["cylinder-steps"]
     a, b = tmp_path / "a.csv", tmp_path / "b.csv"
-    scenarios.write_csv(r, a)
-    scenarios.write_csv(scenarios.run_scenario(default_params(), "cylinder-steps"), b)
+    a.write_text(scenarios.csv_text(r))
+    b.write_text(scenarios.csv_text(scenarios.run_scenario(default_params(), "cylinder-steps")))
     assert a.read_bytes() == b.read_bytes()
     lines = a.read_text().splitlines()
     assert lines[0].split(",")[:5] == ["t", "y_ref", "y", "y_meas", "branch"]
@@ -95,16 +96,17 @@ def test_csv_deterministic(results, tmp_path):
 def test_plot_deterministic(results, tmp_path, suffix):
     r = results["current-step"]
     a, b = tmp_path / ("a" + suffix), tmp_path / ("b" + suffix)
-    scenarios.plot_scenario(r, a)
-    scenarios.plot_scenario(r, b)
+    plot_scenario(r, a)
+    plot_scenario(r, b)
     assert a.read_bytes() == b.read_bytes() and a.stat().st_size > 1000
     with pytest.raises(ValueError):
-        scenarios.plot_scenario(r, tmp_path / "c.pdf")
+        plot_scenario(r, tmp_path / "c.pdf")
 
 
 def test_plot_every_scenario(results, tmp_path):
     for name, r in results.items():
-        scenarios.plot_scenario(r, tmp_path / f"{name}.png")
+        plot_scenario(r, tmp_path / f"{name}.png")
+        assert (tmp_path / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
 
 
 def test_batch_equals_single_runs(params):

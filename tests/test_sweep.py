@@ -20,6 +20,8 @@ import pytest
 from windrower_verify.progress import progress_enabled
 
 from windrower_verify.analysis import sweep as S
+from windrower_verify.cli import run_sweep
+from windrower_verify.figures.sweep import plot_sweep
 from windrower_verify.config import ConfigError, default_params
 
 
@@ -247,9 +249,10 @@ def test_outputs_follow_the_contract(params, tmp_path):
     for r, dims in ((r2, 2), (r1, 1)):
         for ext in ("npz", "json"):
             a, b = tmp_path / f"a{dims}.{ext}", tmp_path / f"b{dims}.{ext}"
-            S.write_sweep(r, a)
-            S.write_sweep(S.sweep(params, r.loop, [(n, ax[0], ax[-1], len(ax)) for n, ax in
-                                                   zip(r.names, (r.axis0, r.axis1)) if ax is not None]), b)
+            a.write_bytes(S.encode_sweep(r, ext))
+            b.write_bytes(S.encode_sweep(S.sweep(params, r.loop, [(n, ax[0], ax[-1], len(ax)) for n, ax in
+                                                                  zip(r.names, (r.axis0, r.axis1))
+                                                                  if ax is not None]), ext))
             assert a.read_bytes() == b.read_bytes()
             d = S.read_sweep(a)
             assert list(d["names"]) == list(r.names)
@@ -266,14 +269,14 @@ def test_outputs_follow_the_contract(params, tmp_path):
 
 def test_cmd_sweep_writes_map_and_figure(params, tmp_path, capsys):
     out, fig = tmp_path / "m.npz", tmp_path / "m.svg"
-    assert S.cmd_sweep(params, "cylinder.branch1.A", ["cylinder.branch1.kcp=0:1000:51"], str(out), str(fig)) == 0
+    assert run_sweep(params, "cylinder.branch1.A", ["cylinder.branch1.kcp=0:1000:51"], str(out), str(fig)) == 0
     assert out.exists() and fig.exists()
     assert "51 points" in capsys.readouterr().out
     text = fig.read_text()
     assert "<dc:date>" not in text
-    S.plot_sweep(S.sweep(params, "cylinder.branch1.A", [("cylinder.branch1.kcp", 0, 1000, 51)]),
+    plot_sweep(S.sweep(params, "cylinder.branch1.A", [("cylinder.branch1.kcp", 0, 1000, 51)]),
                  tmp_path / "n.svg", (0.0, 800.0))
-    S.plot_sweep(S.sweep(params, "cylinder.branch1.A", [("cylinder.branch1.kcp", 0, 1000, 51)]),
+    plot_sweep(S.sweep(params, "cylinder.branch1.A", [("cylinder.branch1.kcp", 0, 1000, 51)]),
                  tmp_path / "o.svg", (0.0, 800.0))
     assert (tmp_path / "n.svg").read_bytes() == (tmp_path / "o.svg").read_bytes()
 
@@ -298,16 +301,16 @@ def test_cmd_sweep_writes_map_and_figure(params, tmp_path, capsys):
 ])
 def test_cmd_sweep_errors(params, tmp_path, loop, specs, words):
     with pytest.raises(ConfigError) as exc:
-        S.cmd_sweep(params, loop, specs, str(tmp_path / "x.npz"), None)
+        run_sweep(params, loop, specs, str(tmp_path / "x.npz"), None)
     for w in words:
         assert w in str(exc.value)
 
 
 def test_cmd_sweep_bad_suffixes(params, tmp_path):
     with pytest.raises(ConfigError, match=r"\.npz or \.json"):
-        S.cmd_sweep(params, "current", ["current.kpi=0:10:5"], str(tmp_path / "x.csv"), None)
+        run_sweep(params, "current", ["current.kpi=0:10:5"], str(tmp_path / "x.csv"), None)
     with pytest.raises(ConfigError, match=r"\.svg or \.png"):
-        S.cmd_sweep(params, "current", ["current.kpi=0:10:5"], str(tmp_path / "x.npz"), str(tmp_path / "f.gif"))
+        run_sweep(params, "current", ["current.kpi=0:10:5"], str(tmp_path / "x.npz"), str(tmp_path / "f.gif"))
 
 
 def test_progress_off_in_ci_and_without_terminal(monkeypatch):

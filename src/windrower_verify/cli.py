@@ -467,27 +467,29 @@ def cmd_rlocus(args) -> int:
     params = _params(args)
     out = check_output_path(args.out, suffixes=(".svg", ".png", ".pdf"), what="--out")
     if args.variant == "cascade":
-        from .analysis.rootlocus import cascade_loop_name, plot_cascade_locus
+        from .analysis.rootlocus import cascade_loop_name, cascade_pair
+        from .figures.rootlocus import plot_cascade_pair
         try:
             name = cascade_loop_name(args.loop, branch=args.branch, region=args.region)
         except ValueError as exc:
             raise UsageError(f"rlocus: {exc}") from None
         with atomic_path(out) as tmp:
-            plot_cascade_locus(params, name, tmp)
+            plot_cascade_pair(*cascade_pair(params, name), tmp)
         print(f"wrote {out} ({name} inside the cascade, beside the loop alone)")
         return 0
     name = _loop_name("rlocus", params, args)
-    from .analysis.rootlocus import plot_root_loci, plot_root_locus   # after every usage check
+    from .analysis.rootlocus import locus   # after every usage check
+    from .figures.rootlocus import plot_locus, plot_overlay
     entry = catalogue.get(name)
     sides = catalogue.BRANCH_REGIONS.get(entry.branch, ()) if entry.family == "cylinder" else ()
     if args.region is None and entry.variant is None and entry.base is None and len(sides) > 1:
         names = [f"cylinder.branch{entry.branch}.{s}" for s in sides]
         with atomic_path(out) as tmp:
-            plot_root_loci(params, names, tmp)
+            plot_overlay([locus(params, n) for n in names], tmp)
         print(f"wrote {out} ({' and '.join(names)} overlaid)")
         return 0
     with atomic_path(out) as tmp:
-        plot_root_locus(params, name, tmp)
+        plot_locus(locus(params, name), tmp)
     print(f"wrote {out} ({name})")
     return 0
 
@@ -701,7 +703,7 @@ def cmd_simulate(args) -> int:
                          "--out writes its signals)")
     if not args.out:
         raise UsageError("simulate: --out FILE.csv is required")
-    from .outputs import atomic_path, check_distinct, check_output_path
+    from .outputs import atomic_path, atomic_write_text, check_distinct, check_output_path
     check_output_path(args.out, suffixes=(".csv",), what="--out")
     if args.plot is not None:
         check_output_path(args.plot, suffixes=(".png", ".svg"), what="--plot")
@@ -712,12 +714,12 @@ def cmd_simulate(args) -> int:
         return _simulate_montecarlo_run(params, args.out)
     result = sim.run_scenario(params, args.scenario)
     stage(f"writing {args.out}")
-    with atomic_path(args.out) as tmp:
-        sim.write_csv(result, tmp)
+    atomic_write_text(args.out, sim.csv_text(result))
     msg = f"wrote {args.out}"
     if args.plot:
+        from .figures.scenarios import plot_scenario
         with atomic_path(args.plot, what="--plot") as tmp:
-            sim.plot_scenario(result, tmp)
+            plot_scenario(result, tmp)
         msg += f" and {args.plot}"
     print(msg)
     return 0
@@ -732,7 +734,7 @@ def _simulate_montecarlo_run(params, out: str) -> int:
 
     from . import sim
     from .analysis.montecarlo import REPLAY_SCENARIO, replay_run
-    from .outputs import atomic_path
+    from .outputs import atomic_write_text
     run = replay_run(params)
     cols = {"phase": [], "t": [], "v_ref": [], "v": []}
     for phase, key in ((1, "step"), (2, "field")):
@@ -744,8 +746,7 @@ def _simulate_montecarlo_run(params, out: str) -> int:
     res = sim.ScenarioResult(REPLAY_SCENARIO, _scenarios()[REPLAY_SCENARIO],
                              MappingProxyType({k: np.concatenate(v) for k, v in cols.items()}))
     stage(f"writing {out}")
-    with atomic_path(out) as tmp:
-        sim.write_csv(res, tmp, int_columns=("phase",))
+    atomic_write_text(out, sim.csv_text(res, int_columns=("phase",)))
     for m, v in run["metrics"].items():
         print(f"{m} = {v!r}")
     print(f"wrote {out}")
@@ -753,10 +754,73 @@ def _simulate_montecarlo_run(params, out: str) -> int:
 
 
 def cmd_montecarlo(args) -> int:
-    from .analysis.montecarlo import cmd_montecarlo as run_campaign
     base = ([f"--config {_shell(args.config)}"] if args.config else []) + [f"--set {_shell(s)}" for s in args.set]
-    return run_campaign(_params(args), args.runs, args.seed, args.out, args.plot, args.scheduler,
-                        replay_prefix=" ".join(base))
+    return run_montecarlo(_params(args), args.runs, args.seed, args.out, args.plot, args.scheduler,
+                          replay_prefix=" ".join(base))
+
+
+def run_montecarlo(params, runs: int | None, seed: int, out: str, plot: str | None,
+                   scheduler: str | None, replay_prefix: str = "") -> int:
+    """``windrower-verify montecarlo [--runs N] [--seed S] --out F.json [--plot F.png|.svg] [--scheduler ADDR]``.
+
+    Writes the campaign's ``CampaignResult.to_dict`` as JSON with sorted keys and prints,
+    for the worst run of each spec, the ``simulate`` command line that replays it.
+
+    Parameters
+    ----------
+    params : Params
+        The configuration.
+    runs : int or None
+        The number of runs; None takes ``montecarlo.runs``.
+    seed : int
+        The seed of the draws.
+    out : str
+        The campaign document, ``.json``.
+    plot : str or None
+        The figure, ``.svg`` or ``.png``.
+    scheduler : str or None
+        ``"local"`` or a Dask scheduler's address; None runs in this process.
+    replay_prefix : str
+        The campaign's own ``--config``/``--set``, put before each run's in the replay lines.
+
+    Returns
+    -------
+    int
+        The exit code, 0.
+    """
+    import json
+
+    from .analysis import montecarlo as mc
+    from .outputs import atomic_write_text, check_distinct, check_output_path
+    n = mc.check_int("--runs", params.montecarlo.runs if runs is None else runs, 1)
+    s = mc.check_int("--seed", seed, 0)
+    check_output_path(out, suffixes=(".json",), what="--out")
+    if plot is not None:
+        check_output_path(plot, suffixes=(".svg", ".png"), what="--plot")
+    check_distinct({"--out": out, "--plot": plot})
+    if scheduler is not None and not isinstance(scheduler, str):
+        raise ConfigError(f"expected a scheduler address, found {scheduler!r}", file="--scheduler")
+    if scheduler is not None and scheduler != "local" and not scheduler.startswith(
+            ("tcp://", "tls://", "inproc://", "ws://", "wss://")):
+        raise ConfigError(f"expected 'local' or an address like 'tcp://host:8786', found {scheduler!r}",
+                          file="--scheduler")
+    mc.check_ranges(params)
+    result = mc.campaign(params, n, seed=s, scheduler=scheduler)
+    stage(f"writing {out}")
+    text = json.dumps(result.to_dict(), sort_keys=True, indent=1, allow_nan=False)
+    atomic_write_text(out, text + "\n", what="--out")
+    if plot is not None:
+        from .figures.montecarlo import plot_campaign
+        plot_campaign(result, plot)
+    frac = result.fraction_meeting()
+    for spec_name in mc.SPECS:
+        (w,) = result.worst(spec_name, 1)
+        print(f"worst {spec_name}: run {w['run']}, {spec_name} = {'inf' if w['value'] is None else repr(w['value'])}"
+              f"; replay: {mc.replay_command(result.params, w['run'], replay_prefix)}")
+    print(f"montecarlo: {n} runs (seed {s}); meeting the specs: "
+          + ", ".join(f"{k} {frac[k]:.1%}" for k in mc.SPECS) + f", all {frac['all']:.1%}; wrote {out}"
+          + (f" and {plot}" if plot else ""))
+    return 0
 
 
 def _shell(word: str) -> str:
@@ -787,9 +851,55 @@ def cmd_sweep(args) -> int:
     check_distinct({"--out": args.out, "--plot": args.plot})
     params = _params(args)
     loop = _loop_name("sweep", params, args)
-    from .analysis.sweep import cmd_sweep as run_sweep   # after every usage check
     stage(f"{loop} over {' x '.join(g.split('=', 1)[0] for g in args.grid)}")
     return run_sweep(params, loop, args.grid, args.out, args.plot)
+
+
+def run_sweep(params, loop: str, grid_specs: list[str], out: str, plot: str | None) -> int:
+    """``windrower-verify sweep LOOP --grid K=LO:HI:N [--grid ...] --out FILE [--plot FIG]``.
+
+    Parameters
+    ----------
+    params : Params
+        The configuration.
+    loop : str
+        The catalogue loop (``windrower_verify.analysis.sweep.loop_names``).
+    grid_specs : list of str
+        ``KEY=LO:HI:N``, one or two.
+    out : str
+        The map, ``.npz`` or ``.json``.
+    plot : str or None
+        The figure, ``.svg`` or ``.png``.
+
+    Returns
+    -------
+    int
+        The exit code, 0.
+    """
+    import numpy as np
+
+    from .analysis import sweep as S
+    from .outputs import atomic_write_bytes
+    S.check_loop(loop)
+    if Path(out).suffix.lower() not in (".npz", ".json"):
+        raise ConfigError(f"expected an output file ending in .npz or .json, found {out!r}", file="--out")
+    if plot is not None and Path(plot).suffix.lower() not in (".svg", ".png"):
+        raise ConfigError(f"expected a figure file ending in .svg or .png, found {plot!r}", file="--plot")
+    grids = [S.parse_grid_spec(s) for s in grid_specs]
+    result = S.sweep(params, loop, grids)
+    atomic_write_bytes(out, S.encode_sweep(result, Path(out).suffix.lower().lstrip(".")))
+    if plot is not None:
+        from .figures.sweep import plot_sweep
+        try:
+            bounds = S.exact_bounds(params, result)
+        except ImportError:
+            bounds = None
+        plot_sweep(result, plot, bounds)
+    n_st = int(np.count_nonzero(result.stable))
+    print(f"sweep {loop} over {' x '.join(result.names)}: {result.stable.size} points, "
+          f"{n_st} stable; design {'stable' if result.shipped_stable else 'unstable'} "
+          f"(spectral radius {result.shipped_radius:.4f}); wrote {out}" + (f" and {plot}" if plot else ""))
+    return 0
 
 
 def cmd_certify(args) -> int:

@@ -66,10 +66,8 @@ differ in the last bit.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 from types import MappingProxyType
 from typing import Mapping
 
@@ -78,7 +76,7 @@ import numpy as np
 from ..progress import ChunkBar as _Bar, progress_enabled as _progress_enabled
 from ..config import ConfigError, Params, config_hash
 
-__all__ = ["CampaignResult", "campaign", "draw_uniforms", "plot_campaign", "cmd_montecarlo",
+__all__ = ["CampaignResult", "campaign", "draw_uniforms", "campaign_from_dict", "check_ranges",
            "DIMS", "METRICS", "SPECS", "PERCENTILES", "CHUNK_RUNS",
            "PARAM_COLUMNS", "run_overrides", "spec_limits", "model_settling_time",
            "RUN_KEYS", "REPLAY_SCENARIO", "replay_overrides", "replay_set", "replay_command", "replay_run"]
@@ -155,7 +153,7 @@ def _number(params: Params, key: str) -> float:
                           file="montecarlo", key=key) from None
 
 
-def _check_ranges(params: Params) -> dict:
+def check_ranges(params: Params) -> dict:
     """Nominal values and half-widths; ConfigError when a range lets a run leave its domain."""
     rel = {}
     for dim, key in _RANGE_KEYS.items():
@@ -180,7 +178,7 @@ def campaign_spec(params: Params, terrain_scale: float, *, check: bool = True) -
     """Everything a chunk needs, as plain data (shipped to Dask workers); ``check=False``
     skips the range check (a replayed run is one plant, not a range about it)."""
     from ..sim import scenarios
-    rel = _check_ranges(params) if check else {d: _number(params, k) for d, k in _RANGE_KEYS.items()}
+    rel = check_ranges(params) if check else {d: _number(params, k) for d, k in _RANGE_KEYS.items()}
     nominal = {d: (_number(params, k) if k else terrain_scale) for d, k in _CONFIG_KEYS.items()}
     tc = float(params.current.sample_time)
     (t0, v_step), (t1, _) = scenarios.VELOCITY_SCHEDULE[0], scenarios.VELOCITY_SCHEDULE[1]
@@ -588,7 +586,8 @@ class CampaignResult:
 
 # --------------------------------------------------------------------------- campaign
 
-def _check_int(name: str, value, lo: int) -> int:
+def check_int(name: str, value, lo: int) -> int:
+    """``value`` as an int not below ``lo``; a ConfigError naming ``name`` otherwise."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer, float)) or \
             (isinstance(value, float) and not value.is_integer()):
         raise ConfigError(f"expected a whole number, found {value!r}", file="montecarlo", key=name)
@@ -627,9 +626,9 @@ def campaign(params: Params, n_runs: int | None = None, *, seed: int = 0, schedu
     CampaignResult
     """
     from ..sim import scenarios
-    n_runs = _check_int("runs", params.montecarlo.runs if n_runs is None else n_runs, 1)
-    seed = _check_int("seed", seed, 0)
-    chunk = _check_int("chunk", chunk, 1)
+    n_runs = check_int("runs", params.montecarlo.runs if n_runs is None else n_runs, 1)
+    seed = check_int("seed", seed, 0)
+    chunk = check_int("chunk", chunk, 1)
     from ..progress import stage
     if terrain_scale is None:
         stage("Monte-Carlo: calibrating the terrain scale on the configured plant")
@@ -686,115 +685,6 @@ def _run_dask(scheduler, spec, seed, chunks, bar) -> list:
 
 
 # --------------------------------------------------------------------------- figures
-
-def _labels(result: CampaignResult) -> dict:
-    c = result.conditions
-    step = f"{c['step_from']:g} -> {c['step_to']:g} km/h step"
-    return {"settling_time": (f"{c['settling_band']:.0%} settling time after the {step}", "s", 1.0),
-            "overshoot": (f"overshoot of the {step}", "%", 100.0),
-            "steady_state_error": (f"steady-state error of the {step}", "% of setpoint", 100.0),
-            "field_band": (f"field-path error band ({c['field_band_quantile']:.0%} of samples)",
-                           f"% of {c['field_speed']:g} km/h", 100.0),
-            **{f"{name}_oscillation": (f"sustained oscillation of the {name} after the {step}", unit, 1.0)
-               for name, (_cols, _key, unit) in OSCILLATION.items()}}
-
-
-def plot_campaign(result: CampaignResult, path) -> Path:
-    """Histograms (left) and empirical CDFs (right) of the four spec metrics, spec and nominal
-    marked; ``.png`` or ``.svg`` by suffix, deterministic bytes."""
-    from .. import plotstyle as ps
-
-    path = Path(path)
-    suffix = path.suffix.lower()
-    if suffix not in (".png", ".svg"):
-        raise ConfigError(f"expected a figure file ending in .png or .svg, found {str(path)!r}", file="--plot")
-    frac = result.fraction_meeting()
-    labels = _labels(result)
-    with ps.context():
-        fig = ps.figure((ps.WIDTH, 2.55 * len(SPECS) + 0.5))
-        for row, m in enumerate(SPECS):
-            title, unit, f = labels[m]
-            x = np.asarray(result.metrics[m], dtype=float)
-            fin = np.sort(x[np.isfinite(x)]) * f
-            n_inf = int(x.size - fin.size)
-            lim = result.specs[m]["limit"] * f
-            nomv = result.nominal["metrics"][m] * f
-            ax_h = fig.add_subplot(len(SPECS), 2, 2 * row + 1)
-            ax_c = fig.add_subplot(len(SPECS), 2, 2 * row + 2)
-            if fin.size:
-                lo, hi = min(fin[0], lim, nomv), max(fin[-1], lim, nomv)
-                pad = 0.05 * (hi - lo) if hi > lo else max(abs(hi), 1e-9) * 0.05
-                bins = np.linspace(lo - pad, hi + pad, 31)
-                ax_h.hist(fin, bins=bins, color="0.6", edgecolor="0.3", linewidth=0.4)
-                ax_c.step(fin, np.arange(1, fin.size + 1) / x.size, "k-", lw=0.9, where="post")
-            for ax in (ax_h, ax_c):
-                ax.axvline(lim, color="k", ls="--", lw=1.0)
-                ax.axvline(nomv, color="0.4", ls=":", lw=1.4)
-                ax.grid(True)
-            # the metric named once per row, across both panels
-            ax_h.set_xlabel(ps.wrap_title(f"{title} ({unit})", 60), x=1.1)
-            ax_h.set_ylabel("runs")
-            ax_c.set_ylabel("fraction of runs")
-            ax_c.set_ylim(0.0, 1.02)
-            note = f"{frac[m]:.1%} of {result.n_runs} runs meet the spec"
-            if n_inf:
-                note += f"; {n_inf} never settle"
-            ax_h.set_title(note)
-            ax_c.set_title(f"spec {result.specs[m]['sense']} {lim:.3g}; configured {nomv:.3g}")
-        from matplotlib.lines import Line2D
-        fig.legend(handles=[Line2D([], [], color="k", ls="--", lw=1.0, label="spec limit"),
-                            Line2D([], [], color="0.4", ls=":", lw=1.4, label="configured plant")],
-                   loc="lower center", ncol=2, bbox_to_anchor=(0.5, 0.0))
-        fig.suptitle(ps.wrap_title(f"Monte-Carlo robustness of the reference cascade (seed {result.seed}, "
-                                   f"{result.n_runs} runs; all specs met: {frac['all']:.1%})", 72),
-                     fontsize=ps.TITLE_SIZE)
-        fig.tight_layout(rect=(0, 0.03, 1, 0.96), h_pad=1.2)
-        ps.save(fig, path)
-    return path
-
-
-# --------------------------------------------------------------------------- CLI
-
-def cmd_montecarlo(params: Params, runs: int | None, seed: int, out: str, plot: str | None,
-                   scheduler: str | None, replay_prefix: str = "") -> int:
-    """``windrower-verify montecarlo [--runs N] [--seed S] --out F.json [--plot F.png|.svg] [--scheduler ADDR]``.
-
-    ``runs`` None takes ``montecarlo.runs``; ``scheduler`` ``"local"`` or an address runs on
-    Dask.  Writes the campaign's :meth:`CampaignResult.to_dict` as JSON with sorted keys
-    and prints, for the worst run of each spec, the ``simulate`` command line that replays
-    it (``replay_prefix``: the campaign's own ``--config``/``--set``, put before the run's).
-    """
-    from ..progress import stage
-    n = _check_int("--runs", params.montecarlo.runs if runs is None else runs, 1)
-    s = _check_int("--seed", seed, 0)
-    from ..outputs import atomic_write_text, check_distinct, check_output_path
-    check_output_path(out, suffixes=(".json",), what="--out")
-    if plot is not None:
-        check_output_path(plot, suffixes=(".svg", ".png"), what="--plot")
-    check_distinct({"--out": out, "--plot": plot})
-    if scheduler is not None and not isinstance(scheduler, str):
-        raise ConfigError(f"expected a scheduler address, found {scheduler!r}", file="--scheduler")
-    if scheduler is not None and scheduler != "local" and not scheduler.startswith(
-            ("tcp://", "tls://", "inproc://", "ws://", "wss://")):
-        raise ConfigError(f"expected 'local' or an address like 'tcp://host:8786', found {scheduler!r}",
-                          file="--scheduler")
-    _check_ranges(params)
-    result = campaign(params, n, seed=s, scheduler=scheduler)
-    stage(f"writing {out}")
-    text = json.dumps(result.to_dict(), sort_keys=True, indent=1, allow_nan=False)
-    atomic_write_text(out, text + "\n", what="--out")
-    if plot is not None:
-        plot_campaign(result, plot)
-    frac = result.fraction_meeting()
-    for spec_name in SPECS:
-        (w,) = result.worst(spec_name, 1)
-        print(f"worst {spec_name}: run {w['run']}, {spec_name} = {'inf' if w['value'] is None else repr(w['value'])}"
-              f"; replay: {replay_command(result.params, w['run'], replay_prefix)}")
-    print(f"montecarlo: {n} runs (seed {s}); meeting the specs: "
-          + ", ".join(f"{k} {frac[k]:.1%}" for k in SPECS) + f", all {frac['all']:.1%}; wrote {out}"
-          + (f" and {plot}" if plot else ""))
-    return 0
-
 
 def campaign_from_dict(d: Mapping) -> CampaignResult:
     """The campaign of a ``to_dict(per_run=True)`` document (the results document's

@@ -55,7 +55,7 @@ from .. import catalogue
 from ..config import ConfigError, Params, did_you_mean as _suggest, known_keys
 
 __all__ = ["SweepResult", "sweep", "loop_keys", "loop_names", "gain_key", "loop_model",
-           "plot_sweep", "write_sweep", "read_sweep", "parse_grid_spec", "cmd_sweep",
+           "encode_sweep", "read_sweep", "parse_grid_spec",
            "exact_bounds", "char_coefficients"]
 
 #: Points per chunk (whole rows of axis0): small enough to stay in cache.
@@ -75,7 +75,8 @@ def loop_names() -> list[str]:
     return [e.name for e in catalogue.entries() if e.overrides is None]
 
 
-def _check_loop(loop: str) -> None:
+def check_loop(loop: str) -> None:
+    """A ConfigError naming the loops a map can be drawn of, unless ``loop`` is one."""
     if loop not in loop_names():
         hint = _suggest(loop, loop_names())
         raise ConfigError(f"unknown loop {loop!r}{hint}: expected one of {', '.join(loop_names())}",
@@ -84,19 +85,19 @@ def _check_loop(loop: str) -> None:
 
 def gain_key(loop: str) -> str:
     """The config key that is the loop's scalar gain K."""
-    _check_loop(loop)
+    check_loop(loop)
     return catalogue.get(loop).gain_key
 
 
 def loop_keys(loop: str) -> tuple[str, ...]:
     """The numeric config keys the loop's characteristic polynomial depends on."""
-    _check_loop(loop)
+    check_loop(loop)
     return tuple(k for k in catalogue.get(loop).keys if k not in _LIST_KEYS)
 
 
 def loop_model(params: Params, loop: str):
     """The python-control :class:`~windrower_verify.models.loops.LoopModel` of a loop name."""
-    _check_loop(loop)
+    check_loop(loop)
     return catalogue.get(loop).loop_model(params)
 
 
@@ -526,7 +527,7 @@ def sweep(params: Params, loop: str, grids: Sequence[tuple], *, scheduler=None,
     -------
     SweepResult
     """
-    _check_loop(loop)
+    check_loop(loop)
     grids = [tuple(g) for g in grids]
     _validate_grids(params, loop, grids)
     names, axes = _grid_axes(grids)
@@ -562,22 +563,20 @@ def _run_dask(scheduler, spec, axis0, axis1, chunks, bar) -> list:
                       advance=bar.advance, source="sweep")
 
 
-# --------------------------------------------------------------------------- files
+# --------------------------------------------------------------------------- encoding
 
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
 
-def write_sweep(result: SweepResult, path: str | Path) -> Path:
-    """Write ``.npz`` or ``.json`` (deterministic bytes; JSON keys sorted), atomically."""
-    from ..outputs import atomic_write_bytes, atomic_write_text
-    path = Path(path)
-    suffix = path.suffix.lower()
-    if suffix == ".json":
+def encode_sweep(result: SweepResult, fmt: str) -> bytes:
+    """The bytes of a map as ``fmt`` ``"npz"`` or ``"json"`` (deterministic: JSON keys sorted,
+    the zip entries in name order with a fixed date); written by the caller
+    (:func:`windrower_verify.outputs.atomic_write_bytes`)."""
+    if fmt == "json":
         text = json.dumps(result.to_dict(), sort_keys=True, separators=(",", ":"), allow_nan=False)
-        atomic_write_text(path, text + "\n")
-        return path
-    if suffix != ".npz":
-        raise ConfigError(f"expected an output file ending in .npz or .json, found {str(path)!r}", file="--out")
+        return (text + "\n").encode("utf-8")
+    if fmt != "npz":
+        raise ConfigError(f"expected an output file ending in .npz or .json, found {fmt!r}", file="--out")
     arrays = {"names": np.array(result.names), "axis0": np.asarray(result.axis0, float),
               "stable": np.asarray(result.stable, bool),
               "spectral_radius": np.asarray(result.spectral_radius, float),
@@ -593,8 +592,7 @@ def write_sweep(result: SweepResult, path: str | Path) -> Path:
             info.external_attr = 0o644 << 16
             info.create_system = 3
             zf.writestr(info, buf.getvalue())
-    atomic_write_bytes(path, data.getvalue())
-    return path
+    return data.getvalue()
 
 
 def read_sweep(path: str | Path) -> dict:
@@ -671,136 +669,6 @@ def exact_bounds(params: Params, result: SweepResult, interval_fn=None, *, sampl
     return curves
 
 
-# --------------------------------------------------------------------------- figure
-
-_LABELS = {"current.kpi": r"$K_{pi}$", "velocity.kp": r"$K_p$", "velocity.tau_i": r"$\tau_i$ (s)",
-           "velocity.tau_d": r"$\tau_d$ (s)", "velocity.delay": "delay (s)",
-           "velocity.time_constant": "time constant (s)", "cylinder.plant.ka1": r"$K_{A1}$ (1/s)",
-           "cylinder.plant.kb1": r"$K_{B1}$ (1/s)"}
-
-
-def _label(key: str) -> str:
-    if key in _LABELS:
-        return f"{_LABELS[key]}   [{key}]"
-    if key.endswith(".kcp"):
-        return rf"$K_{{cp}}$   [{key}]"
-    return key
-
-
-def _grey_map():
-    from matplotlib.colors import ListedColormap
-    return ListedColormap(["0.85"])
-
-
-def _runs(mask: np.ndarray):
-    """(start, stop) index pairs of runs of True."""
-    m = np.concatenate([[False], mask, [False]]).astype(int)
-    d = np.diff(m)
-    return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)))
-
-
-def plot_sweep(result: SweepResult, path: str | Path, bounds=None) -> Path:
-    """Draw the stability map: stable region shaded, exact bounds as lines, design marked.
-
-    ``bounds``: None; an interval object with ``lower``/``upper`` (or a ``(lower, upper)``
-    pair) on the gain key; or ``{label: (x, y)}`` curves in data coordinates
-    (``x`` along axis0, ``y`` along axis1), as :func:`exact_bounds` returns.
-    Written with matplotlib's Agg backend; ``.svg`` with a fixed hash salt and no date.
-    """
-    from matplotlib.lines import Line2D
-    from matplotlib.patches import Patch
-
-    from .. import plotstyle as ps
-
-    path = Path(path)
-    fmt = path.suffix.lower().lstrip(".")
-    if fmt not in ("svg", "png", "pdf"):
-        raise ConfigError(f"expected a figure file ending in .svg or .png, found {str(path)!r}", file="--plot")
-    with ps.context():
-        fig = ps.figure("wide" if result.axis1 is None else "map")
-        ax = fig.add_subplot(1, 1, 1)
-        handles = []
-        x = np.asarray(result.axis0)
-        ival = None
-        if bounds is not None and not isinstance(bounds, Mapping):
-            ival = (bounds.lower, bounds.upper) if hasattr(bounds, "lower") else tuple(bounds)
-        if result.axis1 is None:
-            r = np.asarray(result.spectral_radius)
-            top = float(max(1.2, min(np.nanmax(r) * 1.05, 3.0)))
-            for a, b in _runs(np.asarray(result.stable)):
-                lo = x[a] - (0.5 * (x[a] - x[a - 1]) if a > 0 else 0)
-                hi = x[b - 1] + (0.5 * (x[b] - x[b - 1]) if b < len(x) else 0)
-                ax.axvspan(lo, hi, color="0.85", lw=0, zorder=0)
-            handles.append(Patch(color="0.85", label="stable grid points"))
-            ax.plot(x, r, color="k", lw=1.0, zorder=3)
-            handles.append(Line2D([], [], color="k", lw=1.0, label="spectral radius"))
-            ax.axhline(1.0, color="k", lw=0.6, ls=":", zorder=2)
-            ax.set_ylim(0, top)
-            ax.set_ylabel(r"largest closed-loop $|z|$")
-            if ival is not None:
-                for v in ival:
-                    if v is not None and np.isfinite(v):
-                        ax.axvline(float(v), color="k", lw=0.9, ls="--", zorder=4)
-                lab = ", ".join(f"{v:.4g}" for v in ival if v is not None)
-                handles.append(Line2D([], [], color="k", lw=0.9, ls="--", label=f"exact bounds ({lab})"))
-            ax.plot([result.shipped[0]], [result.shipped_radius], marker="^", ms=7, mfc="k",
-                    mec="k", ls="none", zorder=5)
-            handles.append(Line2D([], [], marker="^", mfc="k", mec="k", ls="none",
-                                  label=f"design, {result.shipped[0]:g}"))
-            if x[0] < x[-1]:
-                ax.set_xlim(x[0], x[-1])
-        else:
-            y = np.asarray(result.axis1)
-            S = np.asarray(result.stable, float).T
-            R = np.asarray(result.spectral_radius).T
-            ax.pcolormesh(x, y, np.ma.masked_less(S, 0.5), shading="nearest", cmap=_grey_map(),
-                          vmin=0, vmax=1, rasterized=True, zorder=0, linewidth=0)
-            handles.append(Patch(color="0.85", label="stable grid points"))
-            if len(x) > 1 and len(y) > 1:
-                Rs = R[S > 0.5]
-                lv = [v for v in (0.2, 0.4, 0.6, 0.8, 0.9, 0.95, 0.98)
-                      if Rs.size and Rs.min() < v < Rs.max()]
-                if lv:
-                    cs = ax.contour(x, y, np.where(S > 0.5, R, np.nan), levels=lv, colors="0.45",
-                                    linewidths=0.5, linestyles="-", zorder=2)
-                    ax.clabel(cs, fmt="%g", fontsize=ps.TICK_SIZE - 1)
-                    handles.append(Line2D([], [], color="0.45", lw=0.5,
-                                          label=r"contours of largest $|z|$"))
-            if isinstance(bounds, Mapping):
-                for i, (lab, (bx, by)) in enumerate(bounds.items()):
-                    ax.plot(bx, by, color="k", lw=1.1, ls="--" if i == 0 else "-.", zorder=4)
-                    handles.append(Line2D([], [], color="k", lw=1.1, ls="--" if i == 0 else "-.", label=lab))
-            elif ival is not None and result.gain_key in result.names:
-                gi = result.names.index(result.gain_key)
-                other = result.shipped[1 - gi]
-                for v in ival:
-                    if v is not None and np.isfinite(v):
-                        pt = (float(v), other) if gi == 0 else (other, float(v))
-                        # a small open diamond on the bound (off the tick labels even on the
-                        # axis), its value beside it
-                        ax.plot([pt[0]], [pt[1]], marker="D", ms=6, mfc="white", mec="k", mew=1.3,
-                                ls="none", zorder=6, clip_on=False)
-                        ps.annotate_beside(ax, f"{float(v):.4g}", pt, direction=(1.0, 0.7), distance=7)
-                handles.append(Line2D([], [], marker="D", ms=6, mfc="white", mec="k", mew=1.3,
-                                      ls="none", label="exact bounds at the design"))
-            ax.plot([result.shipped[0]], [result.shipped[1]], marker="^", ms=7, mfc="k", mec="k",
-                    ls="none", zorder=5)
-            handles.append(Line2D([], [], marker="^", mfc="k", mec="k", ls="none", label="design"))
-            if x[0] < x[-1]:
-                ax.set_xlim(x[0], x[-1])
-            if y[0] < y[-1]:
-                ax.set_ylim(y[0], y[-1])
-            ax.set_ylabel(_label(result.names[1]))
-        ax.set_xlabel(_label(result.names[0]))
-        n_st = int(np.count_nonzero(result.stable))
-        ax.set_title(ps.wrap_title(f"Stability map, {result.loop}: {n_st} of {result.stable.size} grid points "
-                                   "stable", 70))
-        ps.legend_below(ax, handles, ncol=2, bbox_to_anchor=(0.5, -0.22 if result.axis1 is None else -0.14))
-        fig.tight_layout()
-        ps.save(fig, path)
-    return path
-
-
 # --------------------------------------------------------------------------- CLI
 
 def parse_grid_spec(text: str) -> tuple[str, float, float, int]:
@@ -828,24 +696,3 @@ def parse_grid_spec(text: str) -> tuple[str, float, float, int]:
     return key, lo, hi, n
 
 
-def cmd_sweep(params: Params, loop: str, grid_specs: list[str], out: str, plot: str | None) -> int:
-    """``windrower-verify sweep LOOP --grid K=LO:HI:N [--grid ...] --out FILE [--plot FIG]``."""
-    _check_loop(loop)
-    if Path(out).suffix.lower() not in (".npz", ".json"):
-        raise ConfigError(f"expected an output file ending in .npz or .json, found {out!r}", file="--out")
-    if plot is not None and Path(plot).suffix.lower() not in (".svg", ".png"):
-        raise ConfigError(f"expected a figure file ending in .svg or .png, found {plot!r}", file="--plot")
-    grids = [parse_grid_spec(s) for s in grid_specs]
-    result = sweep(params, loop, grids)
-    write_sweep(result, out)
-    if plot is not None:
-        try:
-            bounds = exact_bounds(params, result)
-        except ImportError:
-            bounds = None
-        plot_sweep(result, plot, bounds)
-    n_st = int(np.count_nonzero(result.stable))
-    print(f"sweep {loop} over {' x '.join(result.names)}: {result.stable.size} points, "
-          f"{n_st} stable; design {'stable' if result.shipped_stable else 'unstable'} "
-          f"(spectral radius {result.shipped_radius:.4f}); wrote {out}" + (f" and {plot}" if plot else ""))
-    return 0

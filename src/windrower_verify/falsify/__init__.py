@@ -12,7 +12,8 @@ Public API (imported lazily)::
     cmd_falsify(params, ids, ...), cmd_replay(path, out, plot)   the commands
 
 Modules: requirements (STL + monitors), space (search space), experiments (runs),
-search (CMA-ES and random), replay, plot, command.
+search (CMA-ES and random), replay, command; the figures are
+:mod:`windrower_verify.figures.falsify`.
 """
 
 from __future__ import annotations
@@ -22,7 +23,6 @@ _EXPORTS = {
     "search_space": "space", "decode": "space",
     "falsify": "search", "falsification_section": "search", "falsify_checks": "search",
     "write_counterexamples": "replay", "read_counterexamples": "replay", "replay": "replay",
-    "plot_search": "plot", "plot_replay": "plot",
     "cmd_falsify": "command", "cmd_replay": "command", "cmd_list": "command",
 }
 

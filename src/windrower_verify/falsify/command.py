@@ -27,7 +27,7 @@ def cmd_falsify(params: Params, ids: Sequence[str] = (), *, all_: bool = False, 
     """``windrower-verify falsify [REQ ...|--all] --budget N --seed S --out cex.json [--plot FIG]
     [--scheduler ADDR]``; ``--list`` names the requirements.  Exit 1 when a requested
     requirement is falsified, 0 when none is, 2 on bad input."""
-    from .plot import check_figure_path, plot_search
+    from ..figures.falsify import check_figure_path, plot_search
     from .replay import write_counterexamples
     from .search import _check_int, describe, falsify, section_from
     if list_:
@@ -77,8 +77,8 @@ def cmd_replay(path: str, out: str | None = None, plot: str | None = None, *, re
     every robustness agrees to 1e-9, 1 otherwise.
     """
     from .. import sim
-    from ..outputs import check_distinct, check_output_path
-    from .plot import check_figure_path, plot_replay
+    from ..outputs import atomic_write_text, check_distinct, check_output_path
+    from ..figures.falsify import check_figure_path, plot_replay
     from .replay import REPLAY_TOL, read_counterexamples, replay
     if out is not None:
         check_output_path(out, suffixes=(".csv",), what="--out")
@@ -123,7 +123,7 @@ def cmd_replay(path: str, out: str | None = None, plot: str | None = None, *, re
             target = targets[(rid, "--out")]
             res = sim.ScenarioResult(f"falsify:{rid}", f"replay of {rid}'s {rep.which}",
                                      MappingProxyType(dict(rep.columns)))
-            sim.write_csv(res, target)
+            atomic_write_text(target, sim.csv_text(res))
             wrote.append(str(target))
         if plot is not None:
             target = targets[(rid, "--plot")]

@@ -804,9 +804,9 @@ def _loop_obj(results: Mapping, name: str) -> Mapping:
 
 
 def _svg_rc():
-    """The rc parameters of every figure (:mod:`windrower_verify.plotstyle`)."""
-    from .. import plotstyle
-    return dict(plotstyle.RC)
+    """The rc parameters of every figure (:mod:`windrower_verify.figures.style`)."""
+    from ..figures import style
+    return dict(style.RC)
 
 
 def _plot_step(data: Mapping, L: Mapping, name: str, path: Path) -> None:
@@ -814,7 +814,7 @@ def _plot_step(data: Mapping, L: Mapping, name: str, path: Path) -> None:
     dominant poles predict: 1 +/- e^(-zeta wn t)/sqrt(1 - zeta^2), and the reported settling time."""
     import numpy as np
 
-    from .. import plotstyle as ps
+    from ..figures import style as ps
 
     t = np.asarray(data["t"], dtype=float)
     y = np.asarray(data["y"], dtype=float)
@@ -861,10 +861,13 @@ def collect_figures(results: Mapping, fig_dir, *, progress=None) -> dict:
     import matplotlib
     import numpy as np
 
-    from ..analysis.rootlocus import Locus, overlay_label, overlay_title, plot_loci, plot_locus
+    from ..analysis.rootlocus import Locus
+    from ..figures.rootlocus import plot_locus, plot_overlay
     from ..catalogue import BRANCH_REGIONS
-    from ..analysis.sweep import SweepResult, plot_sweep
-    from ..sim.scenarios import SCENARIOS, ScenarioResult, plot_scenario
+    from ..analysis.sweep import SweepResult
+    from ..figures.scenarios import plot_scenario
+    from ..figures.sweep import plot_sweep
+    from ..sim.scenarios import SCENARIOS, ScenarioResult
     from types import MappingProxyType
 
     fig_dir = Path(fig_dir)
@@ -891,7 +894,7 @@ def collect_figures(results: Mapping, fig_dir, *, progress=None) -> dict:
 
             def overlay(names=names, p=p):
                 lcs = [Locus.from_dict(rl[n]) for n in names]
-                return plot_loci(lcs, p, labels=[overlay_label(lc) for lc in lcs], title=overlay_title(lcs))
+                return plot_overlay(lcs, p)
             _draw(figs, f"rlocus.cylinder.branch{b}",
                   f"Root loci of the cylinder loop, branch {b}, in regions {' and '.join('1' + s for s in sides)} "
                   "overlaid (cf. Fig. 10): the same curve at different gains, each region's closed-loop poles and "
@@ -933,7 +936,7 @@ def collect_figures(results: Mapping, fig_dir, *, progress=None) -> dict:
         figs.update(_robustness_figure(results, fig_dir, step))
         sec = results.get("falsification")
         if isinstance(sec, Mapping) and sec:
-            from ..falsify.plot import plot_search
+            from ..figures.falsify import plot_search
             p = fig_dir / "sim.falsification.svg"
             _draw(figs, "sim.falsification", "Falsification: least robustness so far against simulations, the search "
                   "(CMA-ES after a uniform warm-up) and uniform random sampling, per requirement",
@@ -1011,7 +1014,8 @@ def _robustness_figure(results: Mapping, fig_dir: Path, step) -> dict:
     if not isinstance(rob, Mapping) or not rob.get("runs"):
         return {"sim.montecarlo": {"absent": "the results document has no robustness section", "caption": cap}}
     step("Monte-Carlo campaign figure")
-    from ..analysis.montecarlo import campaign_from_dict, plot_campaign
+    from ..analysis.montecarlo import campaign_from_dict
+    from ..figures.montecarlo import plot_campaign
     p = fig_dir / "sim.montecarlo.svg"
     figs: dict = {}
     _draw(figs, "sim.montecarlo", f"{cap}: {rob['runs']} runs, seed {rob['seed']}; spec lines and the shipped "

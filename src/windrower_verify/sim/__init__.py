@@ -6,8 +6,7 @@ Public API (imported lazily, so ``import windrower_verify.sim`` stays cheap)::
 
     SCENARIOS                       name -> one-line description
     run_scenario(params, name)      -> ScenarioResult (frozen; .columns: name -> numpy array)
-    write_csv(result, path)         deterministic CSV (header row, %.6f)
-    plot_scenario(result, path)     paper-style figure, .png or .svg, deterministic bytes
+    csv_text(result)                deterministic CSV text (header row, %.6f)
     run_batch(params_seq, mode, ref, ...)  many parameter sets stepped together (Monte Carlo)
 
 Blocks (fixed-rate step functions with explicit state, C-like): current_pi, deadzone,
@@ -19,7 +18,7 @@ from __future__ import annotations
 
 _EXPORTS = {
     "SCENARIOS": "names", "COLUMN_UNITS": "names", "ScenarioResult": "scenarios",
-    "run_scenario": "scenarios", "write_csv": "scenarios", "plot_scenario": "scenarios",
+    "run_scenario": "scenarios", "csv_text": "scenarios",
     "run_batch": "cascade", "run_rows": "cascade", "BatchResult": "cascade",
 }
 

@@ -1,7 +1,8 @@
 """Figures of a falsification: the search's progress and a replayed counterexample.
 
-Drawing only: the figures read the section of :func:`.search.section_from` or a
-:class:`.replay.Replay`; ``.png`` or ``.svg`` by suffix, deterministic bytes.
+Drawing only: the figures read the section of
+:func:`windrower_verify.falsify.search.section_from` or a
+:class:`windrower_verify.falsify.replay.Replay`; ``.png`` or ``.svg`` by suffix, deterministic bytes.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ def check_figure_path(path, source: str = "--plot") -> Path:
 
 
 def _save(fig, path: Path) -> None:
-    from .. import plotstyle as ps
+    from . import style as ps
     ps.save(fig, path)
 
 
@@ -39,7 +40,7 @@ def _running_min(xs) -> np.ndarray:
 
 def plot_search(section: dict, path) -> Path:
     """Least robustness so far against simulations, CMA-ES and random, one panel per requirement."""
-    from .. import plotstyle as ps
+    from . import style as ps
     path = check_figure_path(path)
     ids = list(section)
     with ps.context():
@@ -71,7 +72,7 @@ def plot_replay(rep, experiment: str, path, *, requirement=None, violation=None)
     ``requirement``, its tolerance band about the setpoint over the monitored part (the
     robustness scale, in the requirement's unit), and with a ``violation``, a mark at the
     time of the largest violation."""
-    from .. import plotstyle as ps
+    from . import style as ps
     path = check_figure_path(path)
     ref, sig, unit = _SIGNALS[experiment]
     c = rep.columns

@@ -104,7 +104,7 @@ def save(fig, path, *, what: str = "--plot") -> Path:
     meta = {"svg": {"Date": None}, "pdf": {"CreationDate": None}, "png": {"Software": None}}[fmt]
     # written atomically (a temporary beside it, then a rename); its directory must exist:
     # a missing one is an input error (checked before the work by the commands), never created
-    from .outputs import atomic_path
+    from ..outputs import atomic_path
     with atomic_path(path, what=what) as tmp:
         fig.savefig(tmp, format=fmt, metadata=meta, dpi=DPI)
     return path
