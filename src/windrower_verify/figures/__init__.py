@@ -20,4 +20,6 @@ scenarios
     The reference cascade's scenarios (:class:`~windrower_verify.sim.scenarios.ScenarioResult`).
 falsify
     A falsification's search and a replayed counterexample.
+step
+    A loop's linear step response (the results document's ``figure_data.step``).
 """

@@ -803,48 +803,6 @@ def _loop_obj(results: Mapping, name: str) -> Mapping:
         return {}
 
 
-def _svg_rc():
-    """The rc parameters of every figure (:mod:`windrower_verify.figures.style`)."""
-    from ..figures import style
-    return dict(style.RC)
-
-
-def _plot_step(data: Mapping, L: Mapping, name: str, path: Path) -> None:
-    """The closed loop's linear step (``figure_data.step``) with the envelope the reported
-    dominant poles predict: 1 +/- e^(-zeta wn t)/sqrt(1 - zeta^2), and the reported settling time."""
-    import numpy as np
-
-    from ..figures import style as ps
-
-    t = np.asarray(data["t"], dtype=float)
-    y = np.asarray(data["y"], dtype=float)
-    ts = L.get("settling_time_5pct")
-    yf = 1.0 - float((L.get("step") or {}).get("steady_state_error") or 0.0)
-    zeta, wn = L.get("damping_ratio"), L.get("natural_frequency")
-    with ps.context():
-        fig = ps.figure((ps.WIDTH, 4.4))
-        ax = fig.add_subplot(1, 1, 1)
-        ax.axhspan(0.95 * yf, 1.05 * yf, color=ps.COLORS["band"], lw=0, zorder=0, label="±5 % band")
-        ax.step(t, y, where="post", color="k", lw=1.1, label="linear closed loop, step response")
-        if isinstance(zeta, (int, float)) and isinstance(wn, (int, float)) and wn > 0 and zeta > 0:
-            amp = 1.0 / math.sqrt(1 - zeta ** 2) if zeta < 1 else 1.0
-            env = amp * np.exp(-zeta * wn * t)
-            ax.plot(t, yf * (1 + env), color=ps.COLORS["locus"], lw=0.9, ls="--",
-                    label=f"dominant-pole envelope (ζ = {zeta:.3g}, ωn = {wn:.3g} rad/s)")
-            ax.plot(t, yf * (1 - env), color=ps.COLORS["locus"], lw=0.9, ls="--")
-        if isinstance(ts, (int, float)):
-            ax.axvline(ts, color=ps.COLORS["design"], lw=0.9, ls=":", label=f"predicted 5 % settling, {ts:.3g} s")
-        ax.set_xlim(0, t[-1])
-        ax.set_ylim(min(0.0, float(np.nanmin(y))) - 0.05, max(1.6, float(np.nanmax(y)) * 1.05))
-        ax.set_xlabel("Time (s)")
-        ax.set_ylabel("Output / reference")
-        ax.set_title(ps.wrap_title(f"Step response: {L.get('title', name)}", 70))
-        ps.legend_below(ax, ncol=1, bbox_to_anchor=(0.5, -0.2))
-        ax.grid(True)
-        fig.tight_layout()
-        ps.save(fig, path)
-
-
 def _draw(figs: dict, key: str, caption: str, draw) -> None:
     """Draw one figure into ``figs``; a figure that cannot be drawn from its data is recorded
     as absent, with the reason, and the report says so."""
@@ -858,15 +816,16 @@ def collect_figures(results: Mapping, fig_dir, *, progress=None) -> dict:
     """Draw every figure the report shows into ``fig_dir`` from the results document's
     ``figure_data`` and ``robustness`` (nothing is computed here); ``{name: spec}`` for
     :func:`write_report`."""
-    import matplotlib
     import numpy as np
 
     from ..analysis.rootlocus import Locus
+    from ..figures import style as ps
     from ..figures.rootlocus import plot_locus, plot_overlay
     from ..catalogue import BRANCH_REGIONS
     from ..analysis.sweep import SweepResult
     from ..figures.scenarios import plot_scenario
     from ..figures.sweep import plot_sweep
+    from ..figures.step import plot_step
     from ..sim.scenarios import SCENARIOS, ScenarioResult
     from types import MappingProxyType
 
@@ -877,7 +836,7 @@ def collect_figures(results: Mapping, fig_dir, *, progress=None) -> dict:
     figs: dict = {}
     if not data:
         figs["rlocus.current"] = {"absent": "the results document carries no figure_data", "caption": "Figures"}
-    with matplotlib.rc_context(_svg_rc()):
+    with ps.context():
         for name, d in (data.get("rlocus") or {}).items():
             step(f"root locus {name}")
             L = _loop_obj(results, name)
@@ -904,7 +863,7 @@ def collect_figures(results: Mapping, fig_dir, *, progress=None) -> dict:
             step(f"step response {name}")
             p = fig_dir / f"step.{name}.svg"
             _draw(figs, f"step.{name}", f"Step response with the dominant-pole envelope: {L.get('title', name)}",
-                  lambda d=d, L=L, name=name, p=p: (_plot_step(d, L, name, p), p)[1])
+                  lambda d=d, L=L, name=name, p=p: (plot_step(d, L, name, p), p)[1])
         for key, d in (data.get("sweep") or {}).items():
             name = key.removesuffix(".2d")
             L = _loop_obj(results, name)
