@@ -171,7 +171,8 @@ from pathlib import Path  # noqa: E402
 
 from windrower_verify.config import domains as D  # noqa: E402
 from windrower_verify.config import load_policy  # noqa: E402
-from windrower_verify.config.loader import _defaults_flat, paper_defaults, validate  # noqa: E402
+from windrower_verify.config.loader import paper_defaults, validate
+from windrower_verify.config.shipped import shipped_flat  # noqa: E402
 
 
 def test_every_shipped_key_has_a_declared_domain():
@@ -186,7 +187,7 @@ def test_every_shipped_key_has_a_declared_domain():
 
 
 def test_shipped_values_lie_in_their_domains():
-    flat = _defaults_flat()
+    flat = shipped_flat()
     for key, value in flat.items():
         D.check_value(key, value)           # raises ValueError when outside
     validate(paper_defaults(), source="<shipped>", lines={})

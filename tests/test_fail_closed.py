@@ -469,9 +469,9 @@ def test_no_check_limit_moves_with_a_key_outside_the_policy(shipped_checked):
     (the steady-state limit) read the threshold inputs, which the gate refuses above."""
     from windrower_verify import gate as G
     from windrower_verify.config import default_params
-    from windrower_verify.config.loader import _defaults_flat
+    from windrower_verify.config.shipped import shipped_flat
     base = default_params()
-    flat = _defaults_flat()
+    flat = shipped_flat()
     nominal = {c.id: c.limit for c in G.run_gate(base, results=shipped_checked).checks}
     tried = 0
     for key in sorted(D.DOMAINS):

@@ -17,7 +17,7 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 from windrower_verify import outputs
 from windrower_verify.config import ConfigError, Params, known_keys, load_config, load_policy, parse_override
 from windrower_verify.config import domains as D
-from windrower_verify.config.loader import _flatten
+from windrower_verify.config.shipped import flatten
 from windrower_verify.results_schema import parse_baseline, validate_baseline
 
 def FUZZ(n: int) -> settings:
@@ -57,7 +57,7 @@ def _toml(v) -> str:
 
 
 def _assert_valid(p: Params) -> None:
-    flat = _flatten(p.to_dict())
+    flat = flatten(p.to_dict())
     for key, value in flat.items():
         D.check_value(key, value)                  # every value inside its declared domain
     assert not list(D.rule_errors(flat))           # and every rule between keys holds

@@ -102,8 +102,8 @@ def test_terrain_table(params):
 def test_sim_keys_and_assumptions():
     a = assumptions()
     params = default_params()
-    from windrower_verify.config.loader import _flatten
-    sim_keys = [k for k in _flatten(params.to_dict()) if k.startswith("sim.")]
+    from windrower_verify.config.shipped import flatten
+    sim_keys = [k for k in flatten(params.to_dict()) if k.startswith("sim.")]
     assert sim_keys
     for k in sim_keys:
         assert k in a, k

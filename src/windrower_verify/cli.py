@@ -646,7 +646,8 @@ def _check_key_use(params, args) -> None:
     """A --set or config value of a key the chosen command does not read is an error."""
     from .config import default_params
     shipped = default_params()
-    flat_now, flat_ship = _flat(params.to_dict()), _flat(shipped.to_dict())
+    from .config.shipped import flatten
+    flat_now, flat_ship = flatten(params.to_dict()), flatten(shipped.to_dict())
     for prefix, (command, scenario) in _ONE_COMMAND_KEYS.items():
         used_by = getattr(args, "command", "gate")
         if used_by == command and getattr(args, "scenario", None) == scenario:
@@ -656,16 +657,6 @@ def _check_key_use(params, args) -> None:
             raise UsageError(f"{used_by}: {', '.join(changed)} "
                              f"{'is' if len(changed) == 1 else 'are'} read by `windrower-verify {command} "
                              f"{scenario}` only; leave {'it' if len(changed) == 1 else 'them'} unset here")
-
-
-def _flat(d, prefix=""):
-    out = {}
-    for k, v in d.items():
-        if isinstance(v, dict):
-            out.update(_flat(v, f"{prefix}{k}."))
-        else:
-            out[f"{prefix}{k}"] = v
-    return out
 
 
 def cmd_simulate(args) -> int:

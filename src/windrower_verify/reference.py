@@ -109,9 +109,9 @@ def config_reference() -> str:
     """The configuration reference (reStructuredText): one row per key of the shipped design."""
     from .config import assumptions
     from .config.domains import DOMAINS, LIMITS, RULES
-    from .config.loader import _defaults_flat
+    from .config.shipped import shipped_flat
 
-    flat = _defaults_flat()
+    flat = shipped_flat()
     why = assumptions()
     out = ["Every key of the shipped design (``paper.toml``, ``plant.toml``, ``montecarlo.toml``, "
            "``falsify.toml``), from the one domain declaration :data:`windrower_verify.config.domains.DOMAINS`. "

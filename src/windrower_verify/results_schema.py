@@ -231,10 +231,11 @@ class _ConfigValues:
 
     def check(self, v: Any, path: str, depth: int) -> None:
         from .config import domains as D
-        from .config.loader import _check_known, _defaults_flat
+        from .config.loader import _check_known
+        from .config.shipped import shipped_flat
         if not isinstance(v, Mapping):
             raise _Wrong(path, "an object of configuration keys", v)
-        flat = _defaults_flat()
+        flat = shipped_flat()
         for k, x in v.items():
             if k not in flat:
                 raise _Wrong(_join(path, str(k)), "a configuration key", _NAME)

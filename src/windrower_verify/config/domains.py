@@ -470,8 +470,8 @@ def check_value(key: str, value: Any, d: Domain | None = None) -> Any:
             raise ValueError(f"expected space-separated names among {', '.join(d.choices)}, found {_found(value)}")
         return value
     if d.kind == KEY:
-        from .loader import _defaults_flat
-        if not isinstance(value, str) or value not in _defaults_flat() or not value.endswith(d.suffix):
+        from .shipped import shipped_flat
+        if not isinstance(value, str) or value not in shipped_flat() or not value.endswith(d.suffix):
             what = "a configuration key" + (f" ending in {d.suffix!r}" if d.suffix else "")
             raise ValueError(f"expected {what}, found {_found(value)}")
         return value
@@ -773,9 +773,9 @@ def domain_table_markdown() -> str:
     Generated from :data:`DOMAINS` and :data:`RULES` with the shipped values; the README
     holds it between ``<!-- domains:begin -->`` and ``<!-- domains:end -->``.
     """
-    from .loader import _defaults_flat
+    from .shipped import shipped_flat
 
-    flat = _defaults_flat()
+    flat = shipped_flat()
     lines = ["| key | type | unit | domain | shipped |", "|---|---|---|---|---|"]
     for key in sorted(flat):
         d = DOMAINS.get(key)

@@ -20,7 +20,6 @@ import json
 import math
 import re
 import tomllib
-from functools import lru_cache
 from importlib import resources
 from pathlib import Path
 from typing import Any, Callable, Iterator, Mapping
@@ -39,8 +38,7 @@ class _DomainsModule:
 
 D = _DomainsModule()
 
-PAPER_FILE = "paper.toml"
-ASSUMPTIONS_TABLE = "assumptions"
+from .shipped import ASSUMPTIONS_TABLE, PAPER_FILE, flatten, paper_defaults, paper_document, shipped_flat  # noqa: F401
 
 
 class Params(Mapping[str, Any]):
@@ -117,14 +115,14 @@ class Params(Mapping[str, Any]):
         cascade's configuration would accept (e.g. the velocity sample time alone).
         """
         data = self.to_dict()
-        flat = _defaults_flat()
+        flat = shipped_flat()
         origins = {}
         for dotted, value in overrides.items():
             value = _check_known(dotted, value, flat, source="<override>", line=None)
             _assign(data, dotted, value)
             origins[dotted] = ("<override>", None, 0)
         if check_domain:
-            _check_rules(_flatten(data), origins, source="<override>")
+            _check_rules(flatten(data), origins, source="<override>")
         return Params(data)
 
 
@@ -134,68 +132,15 @@ def canonical_json(obj: Any) -> str:
 
 # --------------------------------------------------------------------------- defaults
 
-def _shipped_files() -> list:
-    """paper.toml first, then every other shipped *.toml (e.g. plant.toml), sorted."""
-    root = resources.files(__package__)
-    names = sorted(p.name for p in root.iterdir() if p.name.endswith(".toml"))
-    names.remove(PAPER_FILE)
-    return [root.joinpath(n) for n in [PAPER_FILE] + names]
-
-
-def _merge_new(into: dict, new: Mapping[str, Any], where: str) -> None:
-    for k, v in new.items():
-        if k in into and isinstance(into[k], dict) and isinstance(v, Mapping):
-            _merge_new(into[k], v, f"{where}.{k}")
-        elif k in into:
-            raise RuntimeError(f"shipped configuration defines {where}.{k} twice")
-        else:
-            into[k] = copy.deepcopy(v)
-
-
-@lru_cache(maxsize=1)
-def _paper_document_cached() -> str:
-    doc: dict = {}
-    for f in _shipped_files():
-        _merge_new(doc, tomllib.loads(f.read_text(encoding="utf-8")), f.name)
-    return json.dumps(doc)
-
-
-def _paper_document() -> dict:
-    """The shipped files merged (parsed once per process; a fresh copy each call)."""
-    return json.loads(_paper_document_cached())
-
-
-def paper_defaults() -> dict:
-    """The shipped design as a fresh nested dict (without the assumptions table)."""
-    doc = _paper_document()
-    doc.pop(ASSUMPTIONS_TABLE, None)
-    return doc
-
-
-def _flatten(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    out = {}
-    for k, v in d.items():
-        key = f"{prefix}.{k}" if prefix else k
-        if isinstance(v, Mapping):
-            out.update(_flatten(v, key))
-        else:
-            out[key] = v
-    return out
-
-
-def _defaults_flat() -> dict[str, Any]:
-    return _flatten(paper_defaults())
-
-
 def known_keys() -> list[str]:
     """Every configuration key by its dotted name, sorted."""
-    return sorted(_defaults_flat())
+    return sorted(shipped_flat())
 
 
 def assumptions() -> dict[str, str]:
     """Every value the paper does not print: dotted key -> one line of reasoning."""
-    table = _paper_document().get(ASSUMPTIONS_TABLE, {})
-    keys = set(_defaults_flat())
+    table = paper_document().get(ASSUMPTIONS_TABLE, {})
+    keys = set(shipped_flat())
     missing = sorted(k for k in table if k not in keys)
     if missing:  # a packaging defect, caught by the tests
         raise RuntimeError(f"assumptions table names unknown keys: {missing}")
@@ -404,7 +349,7 @@ def validate(data: Mapping[str, Any], *, source: str, lines: Mapping[str, int]) 
     ``data`` is a nested configuration (possibly without some tables, e.g. ``sim``; rules
     over absent keys are skipped).  Errors name ``source`` and the line from ``lines``.
     """
-    flat = _flatten(data)
+    flat = flatten(data)
     for key, value in flat.items():
         d = D.DOMAINS.get(key)
         if d is not None:
@@ -596,7 +541,7 @@ def load_config(path: str | Path | None = None, overrides: list[str] | tuple[str
         its domain, and for a rule between keys the key the user set.
     """
     data = paper_defaults()
-    flat = _flatten(data)
+    flat = flatten(data)
     origins: dict[str, tuple] = {}
     source = "<paper defaults>"
 
@@ -634,7 +579,7 @@ def load_config(path: str | Path | None = None, overrides: list[str] | tuple[str
         for key, value in values.items():
             _assign(data, key, value)
             origins[key] = (psrc, plines.get(key), _ORDER["policy"])
-    _check_rules(_flatten(data), origins, source=source)
+    _check_rules(flatten(data), origins, source=source)
     return Params(data)
 
 
@@ -646,7 +591,7 @@ def load_policy_document(path: str | Path) -> tuple[dict, str, str]:
 
 
 def _load_policy_entries(path: str | Path) -> tuple[dict[str, Any], dict[str, int | None]]:
-    flat = _defaults_flat()
+    flat = shipped_flat()
     user, lines, source = _read_toml(path, "policy")
     # [[waiver]] entries belong to the gate (windrower_verify.gate.waivers), checked there
     user = {k: v for k, v in user.items() if k != WAIVER_TABLE}
@@ -683,8 +628,8 @@ def differences_from_shipped(config: Mapping[str, Any]) -> list[tuple[str, Any, 
     key; a key the shipped design lacks has shipped value ``None``.  Empty for the shipped design."""
     def norm(v):
         return [norm(x) for x in v] if isinstance(v, (list, tuple)) else v
-    shipped = _flatten(default_params().to_dict())
-    given = _flatten(config) if isinstance(config, Mapping) else {}
+    shipped = flatten(default_params().to_dict())
+    given = flatten(config) if isinstance(config, Mapping) else {}
     return [(k, shipped.get(k), given.get(k)) for k in sorted(set(shipped) | set(given))
             if norm(shipped.get(k)) != norm(given.get(k))]
 

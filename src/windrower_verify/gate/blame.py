@@ -12,7 +12,8 @@ from typing import Sequence
 
 from .. import catalogue
 from ..config import Params
-from ..config.loader import _flatten, key_lines, paper_defaults
+from ..config.loader import key_lines
+from ..config.shipped import flatten, paper_defaults
 
 
 
@@ -23,8 +24,8 @@ class Blame:
     def __init__(self, params: Params | None, config_path: str | None):
         self.changed: set = set()
         if params is not None:
-            shipped = _flatten(paper_defaults())
-            mine = _flatten(params.to_dict())
+            shipped = flatten(paper_defaults())
+            mine = flatten(params.to_dict())
             self.changed = {k for k, v in mine.items() if shipped.get(k) != v}
         self.lines: dict = {}
         if config_path is not None:
