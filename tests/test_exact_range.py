@@ -276,7 +276,7 @@ def test_random_full_precision_configurations(params, name):
         check_against_scan(p, name, gi)
         # the independent checker (certcheck, no code shared with this module) accepts its certificate
         from windrower_verify import catalogue, certcheck
-        cert = er.interval_certificate(catalogue.get(name).char_poly(p), gi, f"stability.{name}")
+        cert = er.interval_certificate(er.entry_char(catalogue.get(name), p), gi, f"stability.{name}")
         if cert is not None:
             verdict, = certcheck.check_document({"certificate": cert})
             assert verdict.ok, (name, verdict.detail)
@@ -443,7 +443,7 @@ def test_certified_margins_match_python_control(params):
     for e in catalogue.active(params):
         gi = er.gain_interval(e.params_for(params), e.model_name)
         m = e.loop_model(params)
-        c = er.certified_margins(e.char_poly(params), gi, float(m.gain))
+        c = er.certified_margins(er.entry_char(e, params), gi, float(m.gain))
         nm = pa.margins(m)
         assert c["certified"] and c["crossovers"] >= 1, e.name
         assert c["gain_margin"] == pytest.approx(nm.gain_margin, rel=1e-9), e.name

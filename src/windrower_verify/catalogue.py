@@ -48,6 +48,17 @@ SETTLING_BRANCHES = (1, 4)
 MODEL_KINDS = ("paper", "hardware", "reading")
 
 
+#: The printed symbol of each loop gain, by its key's last part (the paper's names: Kpi of
+#: Eq. 3, Kcp of Eq. 5, Kp of Eq. 14); any other key is printed by its last part.
+GAIN_SYMBOLS = {"kpi": "Kpi", "kcp": "Kcp", "kp": "Kp"}
+
+
+def gain_symbol(gain_key: str | None) -> str:
+    """The printed symbol of a gain key (``"current.kpi"`` -> ``"Kpi"``; None -> ``"K"``)."""
+    leaf = (gain_key or "K").rsplit(".", 1)[-1]
+    return GAIN_SYMBOLS.get(leaf, leaf)
+
+
 @dataclass(frozen=True)
 class LoopEntry:
     """One linear loop model of the catalogue (see the module docstring)."""
@@ -113,18 +124,6 @@ class LoopEntry:
             return loops.cylinder_loop(p, self.branch, self.side)
         delay = {"velocity": "none", "velocity.with_delay": "exact", "velocity.with_delay.samples": "samples"}
         return loops.velocity_loop(p, delay=delay[self.name])
-
-    def char_poly(self, params: Params):
-        """The exact characteristic polynomial (:mod:`windrower_verify.analysis.exact_range`),
-        derived independently of :meth:`loop_model`."""
-        from .analysis import exact_range as er
-        p = self.params_for(params)
-        if self.family == "current":
-            return er.current_char(p, with_filter=self.name == "current.with_filter")
-        if self.family == "cylinder":
-            return er.cylinder_char(p, self.branch, self.side)
-        delay = {"velocity": "none", "velocity.with_delay": "exact", "velocity.with_delay.samples": "samples"}
-        return er.velocity_char(p, delay=delay[self.name])
 
     def find(self, doc: Mapping) -> Mapping | None:
         """The entry's loop object in a results document, or None."""

@@ -408,6 +408,19 @@ def velocity_char(params: Params, *, delay: str = "none", delay_value=None) -> C
                     f"delay = {d} + {float(fr):.6g} samples (modified z-transform)")
 
 
+def entry_char(entry, params: Params) -> CharPoly:
+    """The exact characteristic polynomial of a catalogue loop
+    (:class:`windrower_verify.catalogue.LoopEntry`), derived independently of its
+    :meth:`~windrower_verify.catalogue.LoopEntry.loop_model`."""
+    p = entry.params_for(params)
+    if entry.family == "current":
+        return current_char(p, with_filter=entry.name == "current.with_filter")
+    if entry.family == "cylinder":
+        return cylinder_char(p, entry.branch, entry.side)
+    delay = {"velocity": "none", "velocity.with_delay": "exact", "velocity.with_delay.samples": "samples"}
+    return velocity_char(p, delay=delay[entry.name])
+
+
 def velocity_delay_family(params: Params, d: int) -> tuple[tuple, tuple, tuple]:
     """(A0, A1, A2), ascending exact coefficients, of the velocity loop with a delay of
     ``d`` whole samples and a fraction f in [0, 1]: ``c(z) = A0 + K A1 + (K e1) A2`` with
@@ -1422,6 +1435,38 @@ def interval_certificate(cp: CharPoly, gi: GainInterval, check: str) -> dict | N
 
 # --------------------------------------------------------------------------- certified margins
 
+def _real_roots(poly: arb_poly, final: bool) -> list:
+    """Enclosures (arb) of every real root of ``poly`` in [-1, 1]; a root whose enclosure
+    touches the real axis is kept (a superset, never a miss)."""
+    c = _trim_balls(poly.coeffs())
+    if c is None:
+        raise _Undecided
+    if len(c) <= 1:
+        return []
+    try:
+        roots = acb_poly(c).roots()
+    except ValueError:
+        roots = _isolate_real_by_midpoint(c, arb_poly(c))
+    out = []
+    gp = arb_poly(c)
+    for r in roots:
+        if not r.imag.contains(0):
+            continue
+        x = r.real
+        if x < -1 or x > 1:
+            continue
+        lo, hi = x.lower(), x.upper()
+        try:
+            sl, sh = _sign(gp(lo)), _sign(gp(hi))
+        except _Undecided:
+            sl = sh = 0
+        if sl and sh and sl != sh:   # a certified real root: tightened by bisection
+            lo, hi = _bisect(gp, lo, hi, sl)
+            x = arb(lo).union(arb(hi))
+        out.append(x)
+    return out
+
+
 def certified_margins(cp: CharPoly, gi: GainInterval, k0: float) -> dict:
     """Gain and phase margins of the loop K N/D at the configured gain, certified.
 
@@ -1433,7 +1478,6 @@ def certified_margins(cp: CharPoly, gi: GainInterval, k0: float) -> dict:
       degrees as a ball; the smallest is the margin.
     Returns a JSON-ready dict (floats and ball texts); ``certified`` False with a reason when a
     step is not decided."""
-    from . import robust as rb
     out: dict = {"method": "gain margin: exact interval upper / K; phase margin: crossovers as the real roots "
                            "of K^2|N|^2 - |D|^2 in cos(wT), isolated in ball arithmetic (python-flint)"}
     kq = Fraction(repr(float(k0)))
@@ -1460,7 +1504,7 @@ def certified_margins(cp: CharPoly, gi: GainInterval, k0: float) -> dict:
                 L = max(len(DD), len(NN))
                 pad = lambda c: list(c) + [arb(0)] * (L - len(c))  # noqa: E731
                 F = [kb * kb * b - a for a, b in zip(pad(DD), pad(NN))]
-                xs = rb._real_roots(arb_poly(F), prec == PRECISIONS[3])
+                xs = _real_roots(arb_poly(F), prec == PRECISIONS[3])
                 pms = []
                 for x in xs:
                     if x.rad() > 2.0 ** (-prec // 2):

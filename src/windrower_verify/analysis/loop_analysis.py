@@ -134,8 +134,8 @@ def analyze_loop(params: Params, entry: catalogue.LoopEntry, *, robust: bool | N
         dominant_pole=a.dominant, damping_ratio=a.damping_ratio, natural_frequency=a.natural_frequency,
         settling_time_5pct=a.settling_time_5pct, step=a.step if a.stable else None, margins=a.margins,
         stable=a.stable, model=entry.model, contents=entry.contents, robust=rob,
-        certificate=exact_range.interval_certificate(entry.char_poly(params), gi, f"stability.{entry.check_id}"),
-        margins_certified=exact_range.certified_margins(entry.char_poly(params), gi, float(model.gain)))
+        certificate=exact_range.interval_certificate(exact_range.entry_char(entry, params), gi, f"stability.{entry.check_id}"),
+        margins_certified=exact_range.certified_margins(exact_range.entry_char(entry, params), gi, float(model.gain)))
 
 
 def worst_region(branch: int, regions: Mapping[str, LoopResult]) -> LoopResult:

@@ -206,7 +206,7 @@ def robust_interval(params: Params, entry: catalogue.LoopEntry,
                                                                   nominal, k_ref)
             methods.append(gmeth)
     if not other and scal:
-        nom = er.interval_certificate(entry.char_poly(params), nominal, f"stability.{entry.check_id}")
+        nom = er.interval_certificate(er.entry_char(entry, params), nominal, f"stability.{entry.check_id}")
         if nom is not None:
             cert = {"kind": "robust_interval", "check": f"robust_stability.{entry.check_id}", "nominal": nom}
     if cert is not None:
@@ -395,38 +395,6 @@ def _curve(fam: _Family):
     return w01, (w12 + w02) * kc, -w02, w12, w12, w01, w02
 
 
-def _real_roots(poly: arb_poly, final: bool) -> list:
-    """Enclosures (arb) of every real root of ``poly`` in [-1, 1]; a root whose enclosure
-    touches the real axis is kept (a superset, never a miss)."""
-    c = er._trim_balls(poly.coeffs())
-    if c is None:
-        raise er._Undecided
-    if len(c) <= 1:
-        return []
-    try:
-        roots = acb_poly(c).roots()
-    except ValueError:
-        roots = er._isolate_real_by_midpoint(c, arb_poly(c))
-    out = []
-    gp = arb_poly(c)
-    for r in roots:
-        if not r.imag.contains(0):
-            continue
-        x = r.real
-        if x < -1 or x > 1:
-            continue
-        lo, hi = x.lower(), x.upper()
-        try:
-            sl, sh = er._sign(gp(lo)), er._sign(gp(hi))
-        except er._Undecided:
-            sl = sh = 0
-        if sl and sh and sl != sh:   # a certified real root: tightened by bisection
-            lo, hi = er._bisect(gp, lo, hi, sl)
-            x = arb(lo).union(arb(hi))
-        out.append(x)
-    return out
-
-
 def _ratio(p: arb_poly, q: arb_poly, x: arb):
     qv = q(x)
     if qv.contains(0):
@@ -457,7 +425,7 @@ def _curve_candidates(fam: _Family, final: bool) -> list:
     ulo, uhi = sorted((er._arb_of(e) for e in fam.u_ends), key=lambda b: float(b.mid()))
     # a whole line of solutions at a root of the determinant (the hyperbola K(u) of a
     # degenerate theta) is not handled: refuse rather than miss it
-    for x in _real_roots(w12, final) if w12.degree() > 0 else []:
+    for x in er._real_roots(w12, final) if w12.degree() > 0 else []:
         if x.contains(1) or x.contains(-1):
             continue
         if w01(x).contains(0) and w02(x).contains(0):
@@ -475,7 +443,7 @@ def _curve_candidates(fam: _Family, final: bool) -> list:
         else:
             raise NotCertified("a constant boundary gain that could not be evaluated")
         return out
-    xs = _real_roots(crit, final) if crit.degree() > 0 else []
+    xs = er._real_roots(crit, final) if crit.degree() > 0 else []
     for x in xs + [arb(-1), arb(1)]:
         if x.contains(1) or x.contains(-1):
             if not (x == 1 or x == -1):
@@ -549,7 +517,7 @@ def _hit(fam: _Family, k: Fraction, final: bool) -> bool:
         if xs is None:
             return True       # K = k along the whole curve
     else:
-        xs = _real_roots(Pk - Qk * kb, final)
+        xs = er._real_roots(Pk - Qk * kb, final)
     for x in xs:
         if Qk(x).contains(0):
             return True

@@ -9,7 +9,8 @@ from typing import Any, Mapping
 
 from .. import catalogue
 from .blame import Blame, cylinder_candidates, loop_candidates
-from .records import FAIL, INCONCLUSIVE, INFO, PASS, Check, _interval_text, _symbol, _val, fmt
+from ..catalogue import gain_symbol
+from .records import FAIL, INCONCLUSIVE, INFO, PASS, Check, _interval_text, _val, fmt
 
 
 def gated_loops(results: Mapping) -> list[tuple[str, Mapping]]:
@@ -64,7 +65,7 @@ def _stability_check(loop_id: str, L: Mapping, blame: Blame) -> Check:
     gain = L.get("gain")
     itv = L.get("gain_interval")
     flag = L.get("stable")
-    sym = _symbol(gk or "K")
+    sym = gain_symbol(gk or "K")
     cid = f"stability.{loop_id}"
     if L.get("error"):
         return Check(cid, INCONCLUSIVE, f"{_what(loop_id)} could not be analysed: {L['error']}", gain, None, key, line)
@@ -355,7 +356,7 @@ def _robust_check(loop_id: str, L: Mapping, blame: Blame) -> Check:
         return Check(cid, FAIL, f"{_what(loop_id)}: the results document has no robust interval (loops' 'robust' "
                      "object): robustness over the declared plant uncertainty was not proved", None, None, key, line)
     lo, hi = (_num(x) for x in rob["gain_interval"])
-    sym = _symbol(gk or "K")
+    sym = gain_symbol(gk or "K")
     box = rob.get("box") or {}
     box_txt = ", ".join(f"{k} in [{fmt(v[0])}, {fmt(v[1])}]" for k, v in sorted(box.items())) or "no declared uncertainty"
     worst = rob.get("worst_case") or {}
@@ -394,7 +395,7 @@ def _unstable_in_box(L: Mapping, rob: Mapping) -> str | None:
     if gain is not None and isinstance(itv, (list, tuple)) and len(itv) == 2:
         lo, hi = _num(itv[0]), _num(itv[1])
         if (lo is not None and gain <= lo) or (hi is not None and gain >= hi):
-            return (f"{at} is outside {_interval_text(lo, hi, _symbol(str(gk or 'K')))}, the interval stable for every "
+            return (f"{at} is outside {_interval_text(lo, hi, gain_symbol(str(gk or 'K')))}, the interval stable for every "
                     "plant of the box, so a plant of the box is unstable there")
     return None
 
@@ -640,7 +641,7 @@ def _cascade_gain_text(c: Mapping) -> str:
     for key, g in sorted(_mapping(c.get("intervals")).items()):
         if not isinstance(g, Mapping):
             continue
-        sym = _symbol(str(key))
+        sym = gain_symbol(str(key))
         lo, hi = _pair_of(g.get("cascade"))
         if g.get("empty") is True:
             txt = f"{key} = {_val(g.get('gain'))}: no stable {sym} in the cascade with the other gains as configured"

@@ -133,11 +133,6 @@ def admissible_text(adm) -> str:
             f" ({method})")
 
 
-def _symbol(gain_key: str) -> str:
-    leaf = gain_key.rsplit(".", 1)[-1]
-    return {"kpi": "Kpi", "kcp": "Kcp", "kp": "Kp"}.get(leaf, leaf)
-
-
 def _interval_text(lo, hi, sym: str) -> str:
     if lo is None and hi is None:
         return f"every {sym}"

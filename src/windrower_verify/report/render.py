@@ -88,6 +88,7 @@ def ident(text: Any):
     return Markup(f'<code class="id">{ids(text)}</code>')
 
 from ..claims.vocabulary import RANK as _VERDICT_ORDER  # the one order of verdicts, worst first
+from ..catalogue import gain_symbol
 from .signoff import anchor, sign_off
 
 
@@ -146,17 +147,12 @@ def poles_text(ps) -> str:
     return ", ".join(items)
 
 
-def _symbol(gain_key: str | None) -> str:
-    leaf = (gain_key or "K").rsplit(".", 1)[-1]
-    return {"kpi": "Kpi", "kcp": "Kcp", "kp": "Kp"}.get(leaf, leaf)
-
-
 def interval_text(itv, gain_key: str | None) -> str:
     if isinstance(itv, (list, tuple)) and len(itv) == 0:
         return "empty: unstable at every gain"
     if not isinstance(itv, (list, tuple)) or len(itv) != 2:
         return "—"
-    s = _symbol(gain_key)
+    s = gain_symbol(gain_key)
     lo, hi = itv
     if lo is None and hi is None:
         return f"every {s}"

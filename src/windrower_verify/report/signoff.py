@@ -28,6 +28,7 @@ from __future__ import annotations
 from typing import Any, Mapping
 
 from .. import catalogue
+from ..catalogue import gain_symbol
 
 _EXACT = {"exact-rational", "exact-closed-form", "exact-algebraic", "certified-interval"}
 
@@ -58,11 +59,6 @@ def _interval(itv, sym: str) -> str:
         return "no stable gain"
     lo, hi = itv[0], itv[1]
     return f"{_num(lo, 5)} < {sym} < {_num(hi, 5)}" if hi is not None else f"{sym} > {_num(lo, 5)}"
-
-
-def _symbol(gain_key: str | None) -> str:
-    from .render import _symbol as sym
-    return sym(gain_key)
 
 
 def _checks(results: Mapping) -> list[Mapping]:
@@ -303,7 +299,7 @@ def _proved(results: Mapping) -> tuple[list[dict], list[dict]]:
         L = e.find(results)
         if not isinstance(L, Mapping) or L.get("error"):
             continue
-        sym = _symbol(L.get("gain_key"))
+        sym = gain_symbol(L.get("gain_key"))
         methods = [m for m in L.get("gain_interval_methods") or [] if m]
         href = "#" + anchor("check", f"stability.{e.check_id}")
         if methods and all(m in _EXACT for m in methods) and not accepted(f"stability.{e.check_id}"):
