@@ -49,7 +49,7 @@ from typing import Mapping, Sequence
 import numpy as np
 import flint
 import sympy as sp
-from flint import acb_poly, arb, arb_poly, fmpq, fmpq_poly, fmpz_poly
+from flint import arb, arb_poly, fmpq, fmpq_poly, fmpz_poly
 from fractions import Fraction
 
 from .. import catalogue

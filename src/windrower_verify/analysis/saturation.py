@@ -81,7 +81,6 @@ def certify_frequency_condition(params: Params, delay: str, eps: float | Fractio
     from flint import arb, arb_poly, fmpq
 
     from . import exact_range as er
-    from . import robust as rb
     name = "velocity" if delay == "none" else "velocity.with_delay"
     cp = er.char_for(params, name)
     e = Fraction(repr(float(eps))) if not isinstance(eps, Fraction) else eps
@@ -116,7 +115,7 @@ def certify_frequency_condition(params: Params, delay: str, eps: float | Fractio
                     R1 = [-c for c in reversed(q)]      # R / (1 - x)
                 else:
                     R1 = R                              # R(1) = eps K^2 |N(1)|^2 > 0: no factor
-                roots = rb._real_roots(arb_poly(R1), prec == er.PRECISIONS[-1])
+                roots = er._real_roots(arb_poly(R1), prec == er.PRECISIONS[-1])
                 at0 = arb_poly(R1)(arb(0))
                 if roots:
                     out.update(certified=False, method=f"the frequency condition fails or is not decided: "

@@ -24,7 +24,7 @@ from .checks import (gated_loops, attach_admissible, _limit_cycle_checks, mark_d
 from .drift import DRIFT_TOLERANCES, _drift_checks, load_baseline, reported_numbers
 from .records import FAIL, INCONCLUSIVE, INFO, PASS, WAIVED, Check, GateResult, fmt
 
-__all__ = ["Check", "GateResult", "run_gate", "load_baseline", "DRIFT_TOLERANCES",
+__all__ = ["Check", "GateResult", "run_gate", "check_results", "load_baseline", "DRIFT_TOLERANCES",
            "format_table", "print_table", "junit_xml", "write_junit", "summary_markdown",
            "write_summary", "github_annotations", "write_results_json",
            "PASS", "FAIL", "INCONCLUSIVE", "INFO", "WAIVED", "reported_numbers"]
@@ -103,6 +103,35 @@ def run_gate(params: Params | None, *, results: Mapping, config_path: str | Path
 
 
 
+def check_results(results, *, policy: str | Path | None = None):
+    """The gate's checks over a results record, with the thresholds of ``policy``
+    (:func:`windrower_verify.api.gate`).
+
+    Parameters
+    ----------
+    results : windrower_verify.document.Results
+        From :func:`windrower_verify.analyze` or :func:`windrower_verify.load_results`.
+    policy : str or Path, optional
+        A policy file (``gate --policy``): its ``[specs]`` give the thresholds.
+
+    Returns
+    -------
+    windrower_verify.document.GateReport
+        ``passed`` and ``exit_code`` as the ``gate`` command would give them on these results.
+    """
+    import copy
+
+    from ..config import load_policy
+    from ..document import CheckRecord, GateReport, Results
+    doc = results.to_dict()
+    params = Params(doc["config"])
+    if policy is not None:
+        params = params.with_overrides(load_policy(policy))
+    res = run_gate(params, results=copy.deepcopy(doc))
+    checks = tuple(CheckRecord.from_dict(c.to_dict()) for c in res.checks)
+    return GateReport(checks, res.exit_code, Results.from_dict(res.results_with_checks()))
+
+
 from .outputs import (format_table, github_annotations, junit_xml, print_table,  # noqa: E402
                       summary_markdown, write_junit, write_results_json, write_summary)
 
@@ -110,11 +139,10 @@ from .outputs import (format_table, github_annotations, junit_xml, print_table, 
 class _GateModule(type(sys.modules[__name__])):
     """``windrower_verify.gate`` is this package and the API's function at once: once the
     package is imported it shadows the function of the same name on ``windrower_verify``, so
-    the package itself is callable as :func:`windrower_verify.api.gate`."""
+    the package itself is callable as :func:`windrower_verify.api.gate` (:func:`check_results`)."""
 
     def __call__(self, results, *, policy=None):
-        from ..api import gate as _gate
-        return _gate(results, policy=policy)
+        return check_results(results, policy=policy)
 
 
 sys.modules[__name__].__class__ = _GateModule
