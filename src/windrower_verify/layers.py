@@ -29,7 +29,7 @@ from __future__ import annotations
 
 #: (layer, module prefixes relative to ``windrower_verify``), lowest first.
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("base", ("version", "textwrap_words", "progress", "reproducibility", "document", "certcheck",
+    ("base", ("version", "textwrap_words", "progress", "reproducibility", "document", "certcheck", "specs",
               "environment", "outputs", "config", "scaleout", "cache")),
     ("models", ("models", "catalogue")),
     ("sim", ("sim",)),

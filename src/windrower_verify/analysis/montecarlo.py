@@ -75,6 +75,7 @@ import numpy as np
 
 from ..progress import ChunkBar as _Bar, progress_enabled as _progress_enabled
 from ..config import ConfigError, Params, config_hash
+from ..specs import settling_limit, velocity_steady_state_limit
 
 __all__ = ["CampaignResult", "campaign", "draw_uniforms", "campaign_from_dict", "check_ranges",
            "DIMS", "METRICS", "SPECS", "PERCENTILES", "CHUNK_RUNS",
@@ -430,13 +431,12 @@ def spec_limits(params: Params) -> dict:
     tol = float(sp.settling_tolerance)
     t_model = model_settling_time(params)
     v_step = _spec_step_speed()
-    ss_tol = max(float(sp.velocity_steady_state_error),
-                 float(params.sim.vehicle.speed_per_mm * params.sim.cylinder.position_resolution) / v_step)
+    ss_tol = velocity_steady_state_limit(params, v_step)
     tr = params.sim.terrain
     return {
         "overshoot": {"limit": float(sp.velocity_overshoot), "sense": "<",
                       "source": "specs.velocity_overshoot (Sec. 3.3: less than 3 % overshoot)"},
-        "settling_time": {"limit": t_model * (1.0 + tol), "sense": "<=",
+        "settling_time": {"limit": settling_limit(t_model, tol), "sense": "<=",
                           "source": (f"5 % step settling of Eq. 14 on ZOH(Gv) with the delay kept ({t_model:g} s, "
                                      f"the design's analysis) x (1 + specs.settling_tolerance = {tol:g}); "
                                      "the paper prints no velocity settling spec")},

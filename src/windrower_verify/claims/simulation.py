@@ -5,6 +5,7 @@ the validation metrics), and the deadzone equations (:mod:`.deadzone`)."""
 from __future__ import annotations
 
 from ..config import Params
+from ..specs import velocity_steady_state_limit
 from ..models import loops
 from ..validation import (ID_DELAY_SAMPLES, ID_GAIN_TOL, ID_TAU_TOL, OSC_MIN_PTP_MM, SS_TOL_CURRENT,
                           Runs, current_step_runs, step_overshoot, quiet_params, runs_for, model_step, field,
@@ -92,8 +93,7 @@ def sim_claims(params: Params) -> dict:
     vm = velocity_step_metrics(runs)
     s0 = vm["steps"][0]
     # 'zero' steady-state error: within specs.velocity_steady_state_error or the speed step of one position-resolution step
-    ss_tol = max(float(params.specs.velocity_steady_state_error), float(params.sim.vehicle.speed_per_mm * params.sim.cylinder.position_resolution)
-                 / s0["to"])
+    ss_tol = velocity_steady_state_limit(params, s0["to"])
     ok = s0["settles"] and s0["overshoot"] < float(params.specs.velocity_overshoot) and s0["ss"] <= ss_tol
     model = loops.velocity_loop(params, delay="exact")
     os_model = step_overshoot(model_step(model, 600), 0.0, 1.0)

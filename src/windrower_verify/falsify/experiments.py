@@ -34,6 +34,7 @@ from typing import Sequence
 import numpy as np
 
 from ..config import ConfigError, Params
+from ..specs import settling_limit, velocity_steady_state_limit
 
 __all__ = ["windows", "run_points", "noise", "Run", "CSV_COLUMNS", "MODE", "NOISE_STREAMS"]
 
@@ -83,7 +84,7 @@ def windows(params: Params, experiment: str) -> dict:
                 "skip": _grid(skip, tcyl, up=True)}
     if experiment == "current-step":
         hold = _f(params, "falsify.current_step.hold")
-        settle = float(params.specs.current_settling_time) * (1.0 + float(params.specs.settling_tolerance))
+        settle = settling_limit(float(params.specs.current_settling_time), float(params.specs.settling_tolerance))
         if not hold > settle:
             raise ConfigError(f"expected a hold > the settling time {settle:g} s", file="falsify.toml",
                               key="falsify.current_step.hold")
@@ -141,8 +142,7 @@ def _trace(params: Params, experiment: str, sc: dict, cols: dict, k0: int, dec: 
         if experiment == "speed-step":
             step = float(sc["to"]) - float(sc["from"])
             to = abs(float(sc["to"]))
-            ss = max(float(params.specs.velocity_steady_state_error),
-                     float(params.sim.vehicle.speed_per_mm) * float(params.sim.cylinder.position_resolution) / to) * to
+            ss = velocity_steady_state_limit(params, to) * to
             tr.update(dir=one * (1.0 if step >= 0 else -1.0),
                       overshoot_allowed=one * float(params.specs.velocity_overshoot) * abs(step),
                       ss_allowed=one * ss)

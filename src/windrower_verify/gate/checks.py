@@ -10,6 +10,7 @@ from typing import Any, Mapping
 from .. import catalogue
 from .blame import Blame, cylinder_candidates, loop_candidates
 from ..catalogue import gain_symbol
+from ..specs import damping_limit, settling_limit
 from .records import FAIL, INCONCLUSIVE, INFO, PASS, Check, _interval_text, _val, fmt
 
 
@@ -175,7 +176,7 @@ def _spec_checks(loop_id: str, L: Mapping, blame: Blame, specs: Mapping) -> list
         spec = _num(specs.get(spec_key))
         if spec is None:
             return Check(cid, INCONCLUSIVE, f"specs.{spec_key} is not in the configuration", None, None, f"specs.{spec_key}")
-        limit = spec - tol_d
+        limit = damping_limit(spec, tol_d)
         v = _num(L.get("damping_ratio"))
         if unstable:
             return Check(cid, FAIL, f"damping ratio of {at}: the loop is unstable (specification {fmt(spec)}, specs.{spec_key})",
@@ -193,7 +194,7 @@ def _spec_checks(loop_id: str, L: Mapping, blame: Blame, specs: Mapping) -> list
         spec = _num(specs.get(spec_key))
         if spec is None:
             return Check(cid, INCONCLUSIVE, f"specs.{spec_key} is not in the configuration", None, None, f"specs.{spec_key}")
-        limit = spec * (1 + tol_s)
+        limit = settling_limit(spec, tol_s)
         v = _num(L.get("settling_time_5pct"))
         if unstable:
             return Check(cid, FAIL, f"5 % settling time of {at}: the loop is unstable and never settles "

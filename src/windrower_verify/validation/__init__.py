@@ -22,6 +22,7 @@ import control as ct
 import numpy as np
 
 from ..config import Params, config_hash
+from ..specs import velocity_steady_state_limit
 from ..models import loops, plants
 from ..sim import cascade, identify, scenarios
 
@@ -950,8 +951,7 @@ def cascade_responses(params: Params) -> dict:
     vm = velocity_step_metrics(runs)
     s0 = vm["steps"][0]
     v_div = _diverges(np.asarray(vm["v"]), s0["to"])
-    ss_tol = max(float(params.specs.velocity_steady_state_error),
-                 float(params.sim.vehicle.speed_per_mm * params.sim.cylinder.position_resolution) / abs(s0["to"]))
+    ss_tol = velocity_steady_state_limit(params, s0["to"])
     sched = scenarios.VELOCITY_SCHEDULE
     t1 = sched[1][0] if len(sched) > 1 else float(np.asarray(vm["t"])[-1])
     vel = {"scenario": "velocity-step", "from": s0["from"], "to": s0["to"], "window": [sched[0][0], float(t1)],
