@@ -10,27 +10,50 @@ suite, so that every layer (the gate, the report, the API) can read records.
 from __future__ import annotations
 
 import html
+from collections import abc
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Iterable, Mapping
 
-__all__ = ["LoopRecord", "Results", "CheckRecord", "GateReport", "loop_records"]
+__all__ = ["LoopRecord", "Results", "CheckRecord", "GateReport", "loop_records", "SCHEMA_VERSION", "SECTIONS",
+           "HEADER", "section_record", "ClaimRecord", "ClaimsSection", "ValidationRecord", "ValidationSection",
+           "ChecksSection", "LoopsSection", "LmiSection", "RegionsSection", "CascadeSection", "RobustnessSection",
+           "FalsificationSection", "CertificationSection", "FigureDataSection", "MappingSection"]
+
+
+#: The leaf types of a JSON value: an array of only these is copied whole (the figure data
+#: hold some 10^5 numbers; an isinstance check per number would cost a second).
+_SCALARS = frozenset((int, float, str, bool, type(None)))
 
 
 def _frozen(obj: Any) -> Any:
     """A read-only deep view of a JSON value: mappings as MappingProxyType, lists as tuples."""
-    if isinstance(obj, Mapping):
+    tp = type(obj)
+    if tp in _SCALARS:
+        return obj
+    if tp is list or tp is tuple:
+        if all(type(v) in _SCALARS for v in obj):   # a flat array: one copy
+            return tuple(obj)
+        return tuple([_frozen(v) for v in obj])
+    if isinstance(obj, abc.Mapping):
         return MappingProxyType({k: _frozen(v) for k, v in obj.items()})
     if isinstance(obj, (list, tuple)):
-        return tuple(_frozen(v) for v in obj)
+        return tuple([_frozen(v) for v in obj])
     return obj
 
 
 def _thawed(obj: Any) -> Any:
     """The JSON value of a :func:`_frozen` view (dicts and lists again)."""
-    if isinstance(obj, Mapping):
+    tp = type(obj)
+    if tp in _SCALARS:
+        return obj
+    if tp is tuple:
+        if all(type(v) in _SCALARS for v in obj):
+            return list(obj)
+        return [_thawed(v) for v in obj]
+    if isinstance(obj, abc.Mapping):
         return {k: _thawed(v) for k, v in obj.items()}
     if isinstance(obj, tuple):
         return [_thawed(v) for v in obj]
@@ -58,10 +81,10 @@ class _DocumentMembers:
     def __getattr__(self, name: str) -> Any:
         if name.startswith("_") or name in ("document", "loops"):
             raise AttributeError(name)
-        try:
-            return self.document[name]
-        except KeyError:
-            raise AttributeError(f"{self._owner()} has no member {name!r}") from None
+        doc = self.__dict__.get("document")
+        if not isinstance(doc, Mapping) or name not in doc:
+            raise AttributeError(f"{self._owner()} has no member {name!r}")
+        return doc[name]
 
 
 # --------------------------------------------------------------------------- loops
@@ -201,6 +224,12 @@ class Results(_DocumentMembers):
         """The results document (a new, mutable copy)."""
         return _thawed(self.document)
 
+    def section(self, name: str):
+        """The frozen record of a section (:data:`SECTIONS`, :func:`section_record`)."""
+        if name not in self.document:
+            raise KeyError(f"the results document has no section {name!r}")
+        return section_record(name, _thawed(self.document[name]))
+
     def _owner(self) -> str:
         return "the results document"
 
@@ -280,3 +309,300 @@ class GateReport:
         rows = [[c.status, c.id, c.detail] for c in self.checks]
         return (f"<p>gate: <b>{'passes' if self.passed else 'fails'}</b> ({len(self.failing)} failing of "
                 f"{len(self.checks)})</p>" + _table(["status", "check", "detail"], rows))
+
+
+# --------------------------------------------------------------------------- sections
+
+#: The version of the results document's layout (``schema_version``); defined once, here.
+SCHEMA_VERSION = 1
+
+
+class _Section(_DocumentMembers):
+    """A section of the results document as a frozen record: its typed members as fields,
+    every member also as an attribute, ``document`` the section as read (read-only).
+
+    ``from_dict(d).to_dict() == d`` and ``from_dict(r.to_dict()) == r`` for every JSON value
+    ``d`` the document holds in the section."""
+
+    #: The document member (``section``) this record reads.
+    section = ""
+
+    @classmethod
+    def _typed(cls, d: Any) -> dict:
+        return {}
+
+    @classmethod
+    def from_dict(cls, d: Any):
+        """The record of the section's JSON value ``d``."""
+        return cls(**cls._typed(d), document=_frozen(d))
+
+    def to_dict(self) -> Any:
+        """The section's JSON value (a new, mutable copy)."""
+        return _thawed(self.document)
+
+    def _owner(self) -> str:
+        return f"section {self.section!r}"
+
+    def __repr__(self) -> str:
+        n = len(self.document) if isinstance(self.document, (Mapping, tuple)) else 1
+        return f"{type(self).__name__}({self.section}: {n} members)"
+
+
+def _get(d: Any, key: str, default: Any = None) -> Any:
+    return d.get(key, default) if isinstance(d, Mapping) else default
+
+
+@dataclass(frozen=True, repr=False)
+class ClaimRecord(_Section):
+    """One claim of the paper's ledger: ``id``, ``verdict``, ``kind`` and ``note``."""
+
+    section = "claims[]"
+    id: str
+    verdict: str
+    kind: str | None
+    note: str | None
+    document: Mapping = field(compare=True)
+
+    @classmethod
+    def _typed(cls, d):
+        return {"id": str(_get(d, "id", "")), "verdict": str(_get(d, "verdict", "")), "kind": _get(d, "kind"),
+                "note": _get(d, "note")}
+
+    def __repr__(self) -> str:
+        return f"{self.verdict:32s} {self.id}"
+
+
+@dataclass(frozen=True, repr=False)
+class ClaimsSection(_Section):
+    """``claims``: the ledger of the paper's claims, one :class:`ClaimRecord` each."""
+
+    section = "claims"
+    claims: tuple
+    document: tuple = field(compare=True)
+
+    @classmethod
+    def _typed(cls, d):
+        return {"claims": tuple(ClaimRecord.from_dict(c) for c in d or ())}
+
+
+@dataclass(frozen=True, repr=False)
+class ValidationRecord(_Section):
+    """One comparison of an analysis with the reference implementation: ``id``, ``agrees``,
+    ``gating``."""
+
+    section = "validation[]"
+    id: str
+    agrees: bool | None
+    gating: bool | None
+    document: Mapping = field(compare=True)
+
+    @classmethod
+    def _typed(cls, d):
+        return {"id": str(_get(d, "id", "")), "agrees": _get(d, "agrees"), "gating": _get(d, "gating")}
+
+
+@dataclass(frozen=True, repr=False)
+class ValidationSection(_Section):
+    """``validation``: the analyses against the reference implementation."""
+
+    section = "validation"
+    entries: tuple
+    document: tuple = field(compare=True)
+
+    @classmethod
+    def _typed(cls, d):
+        return {"entries": tuple(ValidationRecord.from_dict(v) for v in d or ())}
+
+
+@dataclass(frozen=True, repr=False)
+class ChecksSection(_Section):
+    """``checks``: the gate's checks written into the document, one :class:`CheckRecord` each."""
+
+    section = "checks"
+    checks: tuple
+    document: tuple = field(compare=True)
+
+    @classmethod
+    def _typed(cls, d):
+        return {"checks": tuple(CheckRecord.from_dict(c) for c in d or ())}
+
+
+@dataclass(frozen=True, repr=False)
+class LoopsSection(_Section):
+    """``loops``: every loop object by catalogue name (:func:`loop_records`)."""
+
+    section = "loops"
+    loops: Mapping
+    document: Mapping = field(compare=True)
+
+    @classmethod
+    def _typed(cls, d):
+        return {"loops": MappingProxyType(loop_records(d or {}))}
+
+
+@dataclass(frozen=True, repr=False)
+class LmiSection(_Section):
+    """``lmi``: the switched-system certificate: ``status``, ``certificate_verified``,
+    ``decay_rate``, ``dwell_time``, ``margin``."""
+
+    section = "lmi"
+    status: str | None
+    certificate_verified: bool | None
+    decay_rate: Any
+    dwell_time: Any
+    margin: Any
+    document: Mapping = field(compare=True)
+
+    @classmethod
+    def _typed(cls, d):
+        return {k: _frozen(_get(d, k)) for k in ("status", "certificate_verified", "decay_rate", "dwell_time", "margin")}
+
+
+@dataclass(frozen=True, repr=False)
+class RegionsSection(_Section):
+    """``regions``: the valve regions (1A ... 3B), each with its ``verdict``."""
+
+    section = "regions"
+    verdicts: Mapping
+    document: Mapping = field(compare=True)
+
+    @classmethod
+    def _typed(cls, d):
+        return {"verdicts": MappingProxyType({k: _get(v, "verdict") for k, v in (d or {}).items()})}
+
+
+@dataclass(frozen=True, repr=False)
+class CascadeSection(_Section):
+    """``cascade``: the reference cascade's runs (``velocity_step``, ``cylinder_steps``,
+    ``oscillation``) and the lifted linear cascade (``linear``)."""
+
+    section = "cascade"
+    velocity_step: Mapping | None
+    cylinder_steps: Mapping | None
+    oscillation: Mapping | None
+    linear: Mapping | None
+    document: Mapping = field(compare=True)
+
+    @classmethod
+    def _typed(cls, d):
+        return {k: _frozen(_get(d, k)) for k in ("velocity_step", "cylinder_steps", "oscillation", "linear")}
+
+
+@dataclass(frozen=True, repr=False)
+class RobustnessSection(_Section):
+    """``robustness``: the Monte-Carlo campaign: ``seed``, ``runs``, ``fraction_meeting``,
+    ``specs`` (limit, sense and source of each)."""
+
+    section = "robustness"
+    seed: int | None
+    runs: int | None
+    fraction_meeting: Any
+    specs: Mapping | None
+    document: Mapping = field(compare=True)
+
+    @classmethod
+    def _typed(cls, d):
+        return {k: _frozen(_get(d, k)) for k in ("seed", "runs", "fraction_meeting", "specs")}
+
+
+@dataclass(frozen=True, repr=False)
+class FalsificationSection(_Section):
+    """``falsification``: each requirement's search, by id, with ``falsified``."""
+
+    section = "falsification"
+    falsified: Mapping
+    document: Mapping = field(compare=True)
+
+    @classmethod
+    def _typed(cls, d):
+        return {"falsified": MappingProxyType({k: _get(v, "falsified") for k, v in (d or {}).items()})}
+
+
+@dataclass(frozen=True, repr=False)
+class CertificationSection(_Section):
+    """``certification``: the certificates re-checked by ``checker``: ``holds`` and ``fails``."""
+
+    section = "certification"
+    checker: str | None
+    holds: tuple
+    fails: tuple
+    document: Mapping = field(compare=True)
+
+    @classmethod
+    def _typed(cls, d):
+        return {"checker": _get(d, "checker"), "holds": _frozen(_get(d, "holds") or ()),
+                "fails": _frozen(_get(d, "fails") or ())}
+
+
+@dataclass(frozen=True, repr=False)
+class FigureDataSection(_Section):
+    """``figure_data``: what the report draws: ``rlocus``, ``step``, ``sweep``, ``scenarios``."""
+
+    section = "figure_data"
+    rlocus: Mapping | None
+    step: Mapping | None
+    sweep: Mapping | None
+    scenarios: Mapping | None
+    document: Mapping = field(compare=True)
+
+    @classmethod
+    def _typed(cls, d):
+        return {k: _frozen(_get(d, k)) for k in ("rlocus", "step", "sweep", "scenarios")}
+
+
+@dataclass(frozen=True, repr=False)
+class MappingSection(_Section):
+    """A section that is a mapping of names to values: ``config`` (the configuration the
+    document was computed from), ``assumptions`` (key -> the reasoning behind a value the paper
+    does not print), ``versions`` (package -> version, ``git_commit``), ``admissible``."""
+
+    name: str
+    document: Mapping = field(compare=True)
+
+    @classmethod
+    def from_dict(cls, d: Any, name: str = ""):
+        """The record of a mapping section's JSON value ``d`` (``name``: the section)."""
+        return cls(name=name, document=_frozen(d))
+
+    def _owner(self) -> str:
+        return f"section {self.name!r}"
+
+    def __repr__(self) -> str:
+        return f"MappingSection({self.name}: {len(self.document)} members)"
+
+
+#: Every top-level member of the results document: its record type (a section) or the
+#: Python type of a header value.
+SECTIONS: dict[str, type] = {
+    "loops": LoopsSection, "claims": ClaimsSection, "validation": ValidationSection, "checks": ChecksSection,
+    "lmi": LmiSection, "regions": RegionsSection, "cascade": CascadeSection, "robustness": RobustnessSection,
+    "falsification": FalsificationSection, "certification": CertificationSection,
+    "figure_data": FigureDataSection, "config": MappingSection, "assumptions": MappingSection,
+    "versions": MappingSection, "admissible": MappingSection,
+}
+#: The header members: plain values.
+HEADER: dict[str, type] = {"schema_version": int, "config_hash": str, "scope": str}
+
+
+def section_record(name: str, value: Any):
+    """The frozen record of the results document's section ``name``.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`SECTIONS`.
+    value : JSON value
+        The section as the document holds it.
+
+    Returns
+    -------
+    record
+        ``SECTIONS[name].from_dict(value)``; ``to_dict()`` gives ``value`` back.
+
+    Raises
+    ------
+    KeyError
+        When the document has no section of that name.
+    """
+    cls = SECTIONS[name]
+    return cls.from_dict(value, name) if cls is MappingSection else cls.from_dict(value)

@@ -22,7 +22,7 @@ from .environment import versions
 from . import catalogue
 from .analysis.loop_analysis import LoopResult, analyze_loop, worst_region
 
-SCHEMA_VERSION = 1
+from .document import SCHEMA_VERSION  # noqa: E402  (the one definition, beside the records)
 
 #: Numerical failures of a valid but extreme configuration, reported in the document
 #: (``error``) rather than raised.

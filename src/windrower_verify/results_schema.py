@@ -43,7 +43,7 @@ from .config.errors import ConfigError, read_input_text
 __all__ = ["SCHEMA_VERSION", "DOCUMENTS", "validate_baseline", "load_baseline", "parse_baseline", "read_document",
            "parse_document", "validate_document"]
 
-SCHEMA_VERSION = 1
+from .document import SCHEMA_VERSION  # noqa: E402  (the one definition, beside the records)
 #: Deepest nesting of loop objects (a loop's regions / variants / with_delay).
 MAX_LOOP_DEPTH = 6
 
