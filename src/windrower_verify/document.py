@@ -169,10 +169,22 @@ def _table(head: list[str], rows: Iterable[list[str]]) -> str:
 
 
 def loop_records(loops: Mapping) -> dict[str, LoopRecord]:
-    """Every loop object of a ``loops`` section by catalogue name: ``current``,
-    ``current.with_filter``, ``cylinder.branch1`` (its worst region), ``cylinder.branch1.1A``,
-    ``velocity``, ``velocity.with_delay``, and the other readings (``variants``) as
-    ``NAME.VARIANT``."""
+    """Every loop object of a ``loops`` section by catalogue name.
+
+    ``current``, ``current.with_filter``, ``cylinder.branch1`` (its worst region),
+    ``cylinder.branch1.1A``, ``velocity``, ``velocity.with_delay``, and the other readings
+    (``variants``) as ``NAME.VARIANT``.
+
+    Parameters
+    ----------
+    loops : Mapping
+        The results document's ``loops``.
+
+    Returns
+    -------
+    dict of str to LoopRecord
+        The records by name.
+    """
     out: dict[str, LoopRecord] = {}
 
     def add(name: str, obj: Mapping) -> None:

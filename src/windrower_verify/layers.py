@@ -27,6 +27,8 @@ faces
 
 from __future__ import annotations
 
+__all__ = ["LAYERS", "layer_of"]
+
 #: (layer, module prefixes relative to ``windrower_verify``), lowest first.
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("base", ("version", "textwrap_words", "progress", "reproducibility", "document", "certcheck", "specs",

@@ -47,20 +47,44 @@ def _paper_document_cached() -> str:
 
 
 def paper_document() -> dict:
-    """The shipped files merged, the assumptions table included (parsed once per process;
-    a fresh copy each call)."""
+    """The shipped files merged, the assumptions table included.
+
+    Returns
+    -------
+    dict
+        A fresh copy each call (the files are parsed once per process).
+    """
     return json.loads(_paper_document_cached())
 
 
 def paper_defaults() -> dict:
-    """The shipped design as a fresh nested dict (without the assumptions table)."""
+    """The shipped design, without the assumptions table.
+
+    Returns
+    -------
+    dict
+        A fresh nested dict.
+    """
     doc = paper_document()
     doc.pop(ASSUMPTIONS_TABLE, None)
     return doc
 
 
 def flatten(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    """A nested mapping as ``{"dotted.key": value}`` (the one flattener of configurations)."""
+    """A nested mapping as dotted keys: the one flattener of configurations.
+
+    Parameters
+    ----------
+    d : Mapping
+        A nested mapping (a configuration).
+    prefix : str
+        Put before every key, with a dot.
+
+    Returns
+    -------
+    dict
+        ``{"dotted.key": value}``.
+    """
     out = {}
     for k, v in d.items():
         key = f"{prefix}.{k}" if prefix else k
@@ -72,5 +96,11 @@ def flatten(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
 
 
 def shipped_flat() -> dict[str, Any]:
-    """The shipped design flattened: every configuration key -> its shipped value."""
+    """The shipped design flattened.
+
+    Returns
+    -------
+    dict
+        Every configuration key -> its shipped value.
+    """
     return flatten(paper_defaults())

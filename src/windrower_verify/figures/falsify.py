@@ -22,6 +22,25 @@ _SIGNALS = {"speed-step": (("v_ref", "k--", "speed setpoint"), ("v", "k-", "spee
 
 
 def check_figure_path(path, source: str = "--plot") -> Path:
+    """A figure path the falsification figures can write.
+
+    Parameters
+    ----------
+    path : str or Path
+        The figure file.
+    source : str
+        The option that named it, for the error message.
+
+    Returns
+    -------
+    Path
+        ``Path(path)``.
+
+    Raises
+    ------
+    ConfigError
+        When it does not end in ``.png`` or ``.svg``.
+    """
     path = Path(path)
     if path.suffix.lower() not in (".png", ".svg"):
         raise ConfigError(f"expected a figure file ending in .png or .svg, found {str(path)!r}", file=source)
@@ -39,7 +58,20 @@ def _running_min(xs) -> np.ndarray:
 
 
 def plot_search(section: dict, path) -> Path:
-    """Least robustness so far against simulations, CMA-ES and random, one panel per requirement."""
+    """Least robustness so far against simulations, CMA-ES and random, one panel per requirement.
+
+    Parameters
+    ----------
+    section : dict
+        The falsification section (:func:`windrower_verify.falsify.search.section_from`).
+    path : str or Path
+        The figure file, ``.png`` or ``.svg`` (deterministic bytes).
+
+    Returns
+    -------
+    Path
+        The written figure.
+    """
     from . import style as ps
     path = check_figure_path(path)
     ids = list(section)
@@ -68,10 +100,27 @@ def plot_search(section: dict, path) -> Path:
 
 
 def plot_replay(rep, experiment: str, path, *, requirement=None, violation=None) -> Path:
-    """The replayed run: setpoint and response (the monitored part shaded); with the
-    ``requirement``, its tolerance band about the setpoint over the monitored part (the
-    robustness scale, in the requirement's unit), and with a ``violation``, a mark at the
-    time of the largest violation."""
+    """The replayed run: setpoint and response, the monitored part shaded.
+
+    Parameters
+    ----------
+    rep : Replay
+        A replayed counterexample (:func:`windrower_verify.falsify.replay.replay`).
+    experiment : str
+        Its experiment (``speed-step``, ``field``, ``cylinder-step``, ``current-step``).
+    path : str or Path
+        The figure file, ``.png`` or ``.svg`` (deterministic bytes).
+    requirement : Requirement, optional
+        With it, its tolerance band about the setpoint over the monitored part (the robustness
+        scale, in the requirement's unit).
+    violation : Mapping, optional
+        With it, a mark at the time of the largest violation.
+
+    Returns
+    -------
+    Path
+        The written figure.
+    """
     from . import style as ps
     path = check_figure_path(path)
     ref, sig, unit = _SIGNALS[experiment]

@@ -31,8 +31,26 @@ def _labels(result: CampaignResult) -> dict:
 
 
 def plot_campaign(result: CampaignResult, path) -> Path:
-    """Histograms (left) and empirical CDFs (right) of the four spec metrics, spec and nominal
-    marked; ``.png`` or ``.svg`` by suffix, deterministic bytes."""
+    """Histograms (left) and empirical CDFs (right) of the spec metrics, spec and nominal marked.
+
+    Parameters
+    ----------
+    result : CampaignResult
+        A campaign (:func:`windrower_verify.analysis.montecarlo.campaign`, or
+        ``campaign_from_dict`` of a results document's ``robustness``).
+    path : str or Path
+        The figure file, ``.svg`` or ``.png``; its directory must exist.
+
+    Returns
+    -------
+    Path
+        ``path``, written with deterministic bytes.
+
+    Raises
+    ------
+    ConfigError
+        For another suffix.
+    """
     from . import style as ps
 
     path = Path(path)

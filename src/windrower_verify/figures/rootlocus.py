@@ -29,13 +29,39 @@ def _zeta_curve(zeta: float, n: int = 400) -> np.ndarray:
 
 def plot_overlay(lcs, path: str | Path, *, title: str | None = None) -> Path:
     """Write several computed loci overlaid on one figure (Fig. 10: the cylinder loop in
-    regions 1A and 1B), each named by :func:`overlay_label`, titled by :func:`overlay_title`."""
+    regions 1A and 1B), each named by :func:`overlay_label`, titled by :func:`overlay_title`.
+
+    Parameters
+    ----------
+    lcs : sequence of Locus
+        One or two loci.
+    path : str or Path
+        The figure file, ``.svg`` or ``.png``; its directory must exist.
+    title : str, optional
+        The title; by default :func:`overlay_title` of the loci.
+
+    Returns
+    -------
+    Path
+        ``path``, written with deterministic bytes.
+    """
     lcs = list(lcs)
     return plot_loci(lcs, path, labels=[overlay_label(lc) for lc in lcs], title=title or overlay_title(lcs))
 
 
 def overlay_label(lc: Locus) -> str:
-    """The legend name of one locus of an overlay: its valve region, else its loop name."""
+    """The legend name of one locus of an overlay: its valve region, else its loop name.
+
+    Parameters
+    ----------
+    lc : Locus
+        A computed locus.
+
+    Returns
+    -------
+    str
+        E.g. ``"region 1A (KA1)"``.
+    """
     parts = lc.name.split(".")
     if len(parts) >= 3 and parts[0] == "cylinder" and parts[2] in ("A", "B"):
         return f"region 1{parts[2]} (K{parts[2]}1)"
@@ -43,7 +69,18 @@ def overlay_label(lc: Locus) -> str:
 
 
 def overlay_title(lcs) -> str:
-    """The title of an overlay: the loops' titles with the region named once for all."""
+    """The title of an overlay: the loops' titles with the region named once for all.
+
+    Parameters
+    ----------
+    lcs : sequence of Locus
+        The loci drawn together.
+
+    Returns
+    -------
+    str
+        The title.
+    """
     titles = [lc.title for lc in lcs]
     if all(lc.name.startswith("cylinder.branch") for lc in lcs):
         regions = " and ".join(overlay_label(lc).split(" ")[1] for lc in lcs)
@@ -67,8 +104,23 @@ def _unique(z, tol: float = 1e-6) -> np.ndarray:
 
 
 def cluster_box(design, markers, view: float):
-    """The zoom box (x0, x1, y0, y1) around closed-loop poles at the configured gain that sit
-    closer than 5 % of the view's width to another marked point, or None when none does."""
+    """The zoom box around closed-loop poles at the configured gain that sit closer than
+    5 % of the view's width to another marked point.
+
+    Parameters
+    ----------
+    design : array of complex
+        The closed-loop poles at the configured gain.
+    markers : array of complex
+        The other marked points (open-loop poles and zeros, poles at the bounds).
+    view : float
+        The half-width of the drawn z-plane.
+
+    Returns
+    -------
+    tuple of float or None
+        ``(x0, x1, y0, y1)``, or None when no pole is crowded.
+    """
     design = _unique(design)
     markers = _unique(np.concatenate([np.asarray(markers, complex), design]))
     near = 0.05 * 2 * view
@@ -91,18 +143,54 @@ def cluster_box(design, markers, view: float):
 
 
 def plot_locus(lc: Locus, path: str | Path, *, zeta_spec: float | None = None) -> Path:
-    """Write the root-locus figure of computed locus data; deterministic bytes."""
+    """Write the root-locus figure of one computed locus (Figs. 5 and 10).
+
+    Parameters
+    ----------
+    lc : Locus
+        From :func:`windrower_verify.analysis.rootlocus.locus`.
+    path : str or Path
+        The figure file, ``.svg`` or ``.png``; its directory must exist.
+    zeta_spec : float, optional
+        The damping of the constant-damping curve; by default the locus's specification.
+
+    Returns
+    -------
+    Path
+        ``path``, written with deterministic bytes.
+    """
     return plot_loci([lc], path, zeta_spec=zeta_spec)
 
 
 def plot_loci(lcs, path: str | Path, *, labels=None, title: str | None = None,
               zeta_spec: float | None = None) -> Path:
-    """Write the root-locus figure of one or two computed loci (overlaid, distinct styles) in the
-    style of Figs. 5 and 10: the z-plane with the unit circle, open-loop poles (x) and zeros
-    (o), the closed-loop poles at the configured gain (triangles, labelled beside them), the
-    poles at each stability bound (squares, labelled), the constant-damping curve of the
-    specification, the legend below the axes and, where closed-loop poles crowd other marks,
-    an inset zoomed on them with its box drawn.  Deterministic bytes."""
+    """Write the root-locus figure of one or two computed loci (overlaid, distinct styles) in
+    the style of Figs. 5 and 10.
+
+    The z-plane with the unit circle, open-loop poles (x) and zeros (o), the closed-loop poles
+    at the configured gain (triangles, labelled beside them), the poles at each stability
+    bound (squares, labelled), the constant-damping curve of the specification, the legend
+    below the axes and, where closed-loop poles crowd other marks, an inset zoomed on them
+    with its box drawn.
+
+    Parameters
+    ----------
+    lcs : sequence of Locus
+        One or two loci.
+    path : str or Path
+        The figure file, ``.svg``, ``.png`` or ``.pdf``.
+    labels : sequence of str, optional
+        The legend name of each locus.
+    title : str, optional
+        The title; by default the first locus's.
+    zeta_spec : float, optional
+        The damping of the constant-damping curve; by default the first locus's specification.
+
+    Returns
+    -------
+    Path
+        ``path``, written with deterministic bytes.
+    """
     from . import style as ps
     from matplotlib.lines import Line2D
 
@@ -240,6 +328,22 @@ def plot_loci(lcs, path: str | Path, *, labels=None, title: str | None = None,
 
 def plot_cascade_pair(own: Locus, cas: Locus, path: str | Path) -> Path:
     """The gain's locus inside the cascade beside (overlaid on) the loop's own, on the
-    cascade's frame (the pair of :func:`windrower_verify.analysis.rootlocus.cascade_pair`)."""
+    cascade's frame.
+
+    Parameters
+    ----------
+    own : Locus
+        The loop's own locus on the cascade's frame.
+    cas : Locus
+        The gain's locus inside the lifted cascade (the pair of
+        :func:`windrower_verify.analysis.rootlocus.cascade_pair`).
+    path : str or Path
+        The figure file, ``.svg`` or ``.png``; its directory must exist.
+
+    Returns
+    -------
+    Path
+        ``path``, written with deterministic bytes.
+    """
     # the overlay tags each mark with its label's second word: "(alone)", "(cascade)"
     return plot_loci([own, cas], path, labels=["loop alone", "in cascade"], title=cas.title)

@@ -18,8 +18,22 @@ __all__ = ["plot_scenario"]
 
 
 def plot_scenario(result: ScenarioResult, path) -> None:
-    """The paper-style figure of a scenario (PNG or SVG by suffix), deterministic bytes; the
-    field path with Sec. 3.3's +/-4 % band about the setpoint (``meta["paper_band"]``)."""
+    """The paper-style figure of a scenario; the field path with Sec. 3.3's +/-4 % band about
+    the setpoint (``meta["paper_band"]``).
+
+    Parameters
+    ----------
+    result : ScenarioResult
+        From :func:`windrower_verify.sim.scenarios.run_scenario` (or rebuilt from the results
+        document's ``figure_data.scenarios``).
+    path : str or Path
+        The figure file, ``.svg`` or ``.png`` (deterministic bytes).
+
+    Raises
+    ------
+    ValueError
+        For another suffix.
+    """
     from . import style as ps
 
     c = result.columns

@@ -17,7 +17,19 @@ __all__ = ["plot_step"]
 
 def plot_step(data: Mapping, L: Mapping, name: str, path: Path) -> None:
     """The closed loop's linear step (``figure_data.step``) with the envelope the reported
-    dominant poles predict: 1 +/- e^(-zeta wn t)/sqrt(1 - zeta^2), and the reported settling time."""
+    dominant poles predict, 1 +/- e^(-zeta wn t)/sqrt(1 - zeta^2), and the reported settling time.
+
+    Parameters
+    ----------
+    data : Mapping
+        ``figure_data.step.NAME``: ``t`` and ``y``.
+    L : Mapping
+        The loop object (``damping_ratio``, ``natural_frequency``, ``settling_time_5pct``).
+    name : str
+        The loop's catalogue name (the title when the loop has none).
+    path : Path
+        The figure file, ``.svg`` or ``.png`` (deterministic bytes).
+    """
     from . import style as ps
 
     t = np.asarray(data["t"], dtype=float)

@@ -22,6 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
+__all__ = ["WIDTH", "SIZES", "COLORS", "RC", "DPI", "context", "figure", "check_path", "save", "legend_below",
+           "axes_fraction", "annotate_beside", "choose_inset", "wrap_title"]
+
 #: Figure width (inches) of every figure; heights from :data:`SIZES`.
 WIDTH = 6.4
 #: Named figure sizes (width, height) in inches.
@@ -73,7 +76,13 @@ RC = {
 
 @contextmanager
 def context(extra=None):
-    """matplotlib's rc parameters of every figure (updated by the mapping ``extra``)."""
+    """matplotlib's rc parameters of every figure, as a context manager.
+
+    Parameters
+    ----------
+    extra : Mapping, optional
+        rc parameters updating :data:`RC`.
+    """
     import matplotlib
     rc = dict(RC)
     rc.update(extra or {})
@@ -82,7 +91,18 @@ def context(extra=None):
 
 
 def figure(size: str = "wide"):
-    """A new matplotlib figure (Agg canvas, no pyplot state) of a named size (or (w, h) inches)."""
+    """A new matplotlib figure (Agg canvas, no pyplot state).
+
+    Parameters
+    ----------
+    size : str or tuple of float
+        A name of :data:`SIZES` or ``(width, height)`` in inches.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+    """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     fig = Figure(figsize=SIZES[size] if isinstance(size, str) else tuple(size))
@@ -91,6 +111,25 @@ def figure(size: str = "wide"):
 
 
 def check_path(path, suffixes=(".svg", ".png")) -> Path:
+    """A figure path with an accepted suffix.
+
+    Parameters
+    ----------
+    path : str or Path
+        The figure file.
+    suffixes : tuple of str
+        The accepted suffixes.
+
+    Returns
+    -------
+    Path
+        ``Path(path)``.
+
+    Raises
+    ------
+    ValueError
+        For another suffix.
+    """
     path = Path(path)
     if path.suffix.lower() not in suffixes:
         raise ValueError(f"figure must end in {' or '.join(suffixes)}, not {path.name!r}")
@@ -98,7 +137,23 @@ def check_path(path, suffixes=(".svg", ".png")) -> Path:
 
 
 def save(fig, path, *, what: str = "--plot") -> Path:
-    """Write ``fig`` by the path's suffix (``.svg``, ``.png``, ``.pdf``) with deterministic bytes."""
+    """Write ``fig`` by the path's suffix (``.svg``, ``.png``, ``.pdf``) with deterministic bytes,
+    atomically (:func:`windrower_verify.outputs.atomic_path`).
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    path : str or Path
+        The file; its directory must exist (a missing one is an input error, never created).
+    what : str
+        The option that named the file, for the error message.
+
+    Returns
+    -------
+    Path
+        ``Path(path)``.
+    """
     path = Path(path)
     fmt = path.suffix.lower().lstrip(".")
     meta = {"svg": {"Date": None}, "pdf": {"CreationDate": None}, "png": {"Software": None}}[fmt]
@@ -111,7 +166,24 @@ def save(fig, path, *, what: str = "--plot") -> Path:
 
 
 def legend_below(ax, handles=None, ncol: int = 2, **kw):
-    """The legend outside the axes, below them, so it covers no data or label."""
+    """The legend outside the axes, below them, so it covers no data or label.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The axes.
+    handles : sequence of artists, optional
+        The legend's entries; by default the axes' labelled artists.
+    ncol : int
+        Columns of the legend.
+    **kw
+        Further ``Axes.legend`` arguments (``bbox_to_anchor``, ...).
+
+    Returns
+    -------
+    matplotlib.legend.Legend
+        The legend.
+    """
     kw.setdefault("loc", "upper center")
     kw.setdefault("bbox_to_anchor", (0.5, -0.13))
     kw.setdefault("ncol", ncol)
@@ -141,6 +213,20 @@ def _label_box(ax, text: str, xy, offset, ha, va, fontsize) -> tuple:
 
 
 def axes_fraction(ax, xy) -> tuple:
+    """A data point in axes fraction.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The axes (their limits set).
+    xy : tuple of float
+        The point in data coordinates.
+
+    Returns
+    -------
+    tuple of float
+        ``(fx, fy)``, 0 to 1 inside the axes.
+    """
     x0, x1 = ax.get_xlim()
     y0, y1 = ax.get_ylim()
     return ((float(xy[0]) - x0) / (x1 - x0), (float(xy[1]) - y0) / (y1 - y0))
@@ -153,12 +239,38 @@ def _overlap(a, b) -> float:
 
 
 def annotate_beside(ax, text: str, xy, *, direction=None, distance: float = 10.0, color="k", avoid=(), **kw):
-    """A label beside the marker at data point ``xy``, offset ``distance`` points in
-    ``direction`` (a vector in display orientation; default: away from the centre of the
-    axes) and aligned so that the text grows away from the marker.  Of the direction and
-    its mirror images the first whose label stays inside the axes and off the ``avoid``
-    boxes (axes fraction ``(x0, y0, x1, y1)``, e.g. an inset) is taken; ``avoid`` grows by
-    the label's box, so that later labels avoid it too."""
+    """A label beside the marker at data point ``xy``.
+
+    Offset ``distance`` points in ``direction`` (a vector in display orientation; default:
+    away from the centre of the axes) and aligned so that the text grows away from the
+    marker.  Of the direction and its mirror images the first whose label stays inside the
+    axes and off the ``avoid`` boxes is taken; ``avoid`` grows by the label's box, so that
+    later labels avoid it too.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The axes.
+    text : str
+        The label.
+    xy : tuple of float
+        The marker in data coordinates.
+    direction : tuple of float, optional
+        The preferred direction.
+    distance : float
+        The offset in points.
+    color : color
+        The text colour.
+    avoid : list of tuple
+        Boxes ``(x0, y0, x1, y1)`` in axes fraction to keep clear (e.g. an inset).
+    **kw
+        Further ``Axes.annotate`` arguments.
+
+    Returns
+    -------
+    matplotlib.text.Annotation
+        The label.
+    """
     fx, fy = axes_fraction(ax, xy)
     if direction is None:
         direction = (fx - 0.5, fy - 0.5)
@@ -189,10 +301,29 @@ def annotate_beside(ax, text: str, xy, *, direction=None, distance: float = 10.0
 
 
 def choose_inset(ax, curves, markers, keep_clear, size: float = 0.38) -> tuple:
-    """The inset rectangle (axes fraction x0, y0, w, h) of ``ax`` that hides the least: of
-    the corners and edge middles, the one covering the least length of ``curves`` (arrays
-    of complex data points), the fewest ``markers`` and none of ``keep_clear`` (a box in
-    axes fraction)."""
+    """The inset rectangle that hides the least of the axes.
+
+    Of the corners and edge middles, the one covering the least length of ``curves``, the
+    fewest ``markers`` and none of ``keep_clear``.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The axes (their limits set).
+    curves : sequence of arrays of complex
+        The drawn curves, in data points.
+    markers : array of complex
+        The marked points.
+    keep_clear : tuple of float or None
+        A box ``(x0, y0, x1, y1)`` in axes fraction the inset must not cover.
+    size : float
+        The inset's side in axes fraction.
+
+    Returns
+    -------
+    tuple of float
+        ``(x0, y0, width, height)`` in axes fraction.
+    """
     m = 0.03
     c = 0.5 - size / 2
     cands = [(m, 1 - m - size), (1 - m - size, 1 - m - size), (m, m), (1 - m - size, m),
@@ -220,5 +351,19 @@ def choose_inset(ax, curves, markers, keep_clear, size: float = 0.38) -> tuple:
 
 
 def wrap_title(text: str, width: int = 70) -> str:
+    """A title wrapped on words.
+
+    Parameters
+    ----------
+    text : str
+        The title.
+    width : int
+        The longest line, in characters.
+
+    Returns
+    -------
+    str
+        The lines joined by newlines.
+    """
     import textwrap
     return "\n".join(textwrap.wrap(text, width))

@@ -46,12 +46,28 @@ def _runs(mask: np.ndarray):
 
 
 def plot_sweep(result: SweepResult, path: str | Path, bounds=None) -> Path:
-    """Draw the stability map: stable region shaded, exact bounds as lines, design marked.
+    """Draw the stability map: stable grid points shaded, exact bounds as lines, design marked.
 
-    ``bounds``: None; an interval object with ``lower``/``upper`` (or a ``(lower, upper)``
-    pair) on the gain key; or ``{label: (x, y)}`` curves in data coordinates
-    (``x`` along axis0, ``y`` along axis1), as :func:`exact_bounds` returns.
-    Written with matplotlib's Agg backend; ``.svg`` with a fixed hash salt and no date.
+    Parameters
+    ----------
+    result : SweepResult
+        From :func:`windrower_verify.analysis.sweep.sweep`.
+    path : str or Path
+        The figure file, ``.svg``, ``.png`` or ``.pdf``.
+    bounds : optional
+        None; an interval with ``lower``/``upper`` (or a ``(lower, upper)`` pair) on the gain
+        key; or ``{label: (x, y)}`` curves in data coordinates (``x`` along axis0, ``y``
+        along axis1), as :func:`windrower_verify.analysis.sweep.exact_bounds` returns.
+
+    Returns
+    -------
+    Path
+        ``path``, written with deterministic bytes.
+
+    Raises
+    ------
+    ConfigError
+        For another suffix.
     """
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
