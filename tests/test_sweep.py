@@ -181,7 +181,8 @@ def test_exact_zero_gain_is_marginal(params):
 # --------------------------------------------------------------------------- exact_range
 
 def _exact_range():
-    return pytest.importorskip("windrower_verify.analysis.exact_range")
+    from windrower_verify.analysis import exact_range   # the project's own module: a broken import fails
+    return exact_range
 
 
 @pytest.mark.parametrize("loop,top", [("current", 80.0), ("cylinder.branch1.A", 1000.0),

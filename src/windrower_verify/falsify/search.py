@@ -209,47 +209,11 @@ def _check_int(name: str, value, lo: int) -> int:
     return v
 
 
-def _client(scheduler):
-    """(client, n_workers, close) for a scheduler address, 'local' or a Client; None: in process."""
-    if scheduler is None:
-        return None, 1, lambda: None
-    try:
-        from distributed import Client, LocalCluster
-    except ImportError as exc:  # pragma: no cover - optional dependency
-        raise ConfigError(f"the Dask scheduler needs the optional dependency dask[distributed] ({exc})",
-                          file="--scheduler") from None
-    import os
-    from ..scaleout import ADDRESS_PREFIXES
-    if not isinstance(scheduler, str):
-        return scheduler, max(1, len(scheduler.scheduler_info().get("workers", {}))), lambda: None
-    if scheduler == "local":
-        cluster = LocalCluster(n_workers=max(1, min(os.cpu_count() or 1, 4)), threads_per_worker=1,
-                               processes=True, dashboard_address=None)
-        client = Client(cluster)
-
-        def close():
-            client.close()
-            cluster.close()
-    elif scheduler.startswith(ADDRESS_PREFIXES):
-        client = Client(scheduler)
-        close = client.close
-    else:
-        raise ConfigError(f"expected 'local' or an address like 'tcp://host:8786', found {scheduler!r}",
-                          file="--scheduler")
-    return client, max(1, len(client.scheduler_info().get("workers", {}))), close
-
-
 def config_overrides(params: Params) -> dict:
     """Every key whose value differs from the shipped design (so that a file replays anywhere)."""
     from ..config import default_params
-
-    def flat(d, prefix=""):
-        out = {}
-        for k, v in d.items():
-            key = f"{prefix}.{k}" if prefix else k
-            out.update(flat(v, key) if isinstance(v, dict) else {key: v})
-        return out
-    a, b = flat(params.to_dict()), flat(default_params().to_dict())
+    from ..config.shipped import flatten
+    a, b = flatten(params.to_dict()), flatten(default_params().to_dict())
     return {k: v for k, v in sorted(a.items()) if b.get(k) != v}
 
 
@@ -275,9 +239,12 @@ def falsify(params: Params, reqs: Sequence[R.Requirement], budget: int, seed: in
         from ..sim import scenarios
         terrain = float(scenarios.calibrate_terrain(params)["scale"])
     from ..progress import stage
-    client, n_workers, close = _client(scheduler)
+    from contextlib import nullcontext
+
+    from ..scaleout import dask_client
     out = {}
-    try:
+    with dask_client(scheduler) if scheduler is not None else nullcontext() as client:
+        n_workers = 1 if client is None else max(1, len(client.scheduler_info().get("workers", {})))
         for e, rs in by_exp.items():
             stage(f"falsification search, {e} experiment, {', '.join(r.id for r in rs)} ({budget} simulations each, "
                   "random baseline then CMA-ES)")
@@ -289,8 +256,6 @@ def falsify(params: Params, reqs: Sequence[R.Requirement], budget: int, seed: in
                                                 restart_sigma=sigma0),
                              "random": rand[r.id], "space": spaces[e],
                              "terrain_scale": terrain if e == "field" else None}
-    finally:
-        close()
     return {r.id: out[r.id] for r in reqs}
 
 
