@@ -43,7 +43,7 @@ from .config.errors import ConfigError, read_input_text
 __all__ = ["SCHEMA_VERSION", "DOCUMENTS", "validate_baseline", "load_baseline", "parse_baseline", "read_document",
            "parse_document", "validate_document"]
 
-SCHEMA_VERSION = 1
+from .document import SCHEMA_VERSION  # noqa: E402  (the one definition, beside the records)
 #: Deepest nesting of loop objects (a loop's regions / variants / with_delay).
 MAX_LOOP_DEPTH = 6
 
@@ -231,10 +231,11 @@ class _ConfigValues:
 
     def check(self, v: Any, path: str, depth: int) -> None:
         from .config import domains as D
-        from .config.loader import _check_known, _defaults_flat
+        from .config.loader import _check_known
+        from .config.shipped import shipped_flat
         if not isinstance(v, Mapping):
             raise _Wrong(path, "an object of configuration keys", v)
-        flat = _defaults_flat()
+        flat = shipped_flat()
         for k, x in v.items():
             if k not in flat:
                 raise _Wrong(_join(path, str(k)), "a configuration key", _NAME)
