@@ -129,25 +129,30 @@ def test_unstable_mode_is_infeasible():
     assert res["status"] == "infeasible" and res["unstable_modes"] == ["A1"]
 
 
-def test_solver_failure_is_inconclusive(params, monkeypatch):
-    monkeypatch.setattr(lmi, "SOLVER", "NO_SUCH_SOLVER")
-    monkeypatch.setattr(lmi, "FALLBACK_SOLVER", "NO_SUCH_SOLVER_EITHER")
-    res = lmi.analyze_lmi(params, simulate=False, variants=False)
+def test_solver_failure_is_inconclusive(params):
+    none = lmi.SolverChoice("NO_SUCH_SOLVER", "NO_SUCH_SOLVER_EITHER")
+    res = lmi.analyze_lmi(params, simulate=False, variants=False, solvers=none)
     assert res["status"] == "inconclusive" and res["certificate_verified"] is False
     assert [a["status"] for a in res["solver"]["attempts"]] == ["error: SolverError"] * 4
 
 
-def _starved(monkeypatch, iters=3):
+def _starved(iters=3, fallback=lmi.FALLBACK_SOLVER):
     """Clarabel limited to a few iterations: an inaccurate first answer (user_limit)."""
     opts = dict(lmi.SOLVER_OPTIONS)
     opts["CLARABEL"] = {"max_iter": iters}
-    monkeypatch.setattr(lmi, "SOLVER_OPTIONS", opts)
+    return lmi.SolverChoice(lmi.SOLVER, fallback, opts)
 
 
-def test_inaccurate_first_solve_is_retried_with_the_second_solver(params, monkeypatch):
-    _starved(monkeypatch)
+def test_solver_choice_defaults_are_the_shipped_ones():
+    """The default choice is the module's documented one; the order is without repeats."""
+    assert lmi.DEFAULT_SOLVERS.order == (lmi.SOLVER, lmi.FALLBACK_SOLVER) == ("CLARABEL", "SCS")
+    assert lmi.SolverChoice("SCS", "SCS").order == ("SCS",)
+    assert lmi.DEFAULT_SOLVERS.options_for("SCS")["eps_abs"] == 1e-9 and lmi.DEFAULT_SOLVERS.options_for("X") == {}
+
+
+def test_inaccurate_first_solve_is_retried_with_the_second_solver(params):
     modes = lmi.merge_identical(lmi.cylinder_modes(params)[0])
-    res = lmi.common_lyapunov(modes, decay=False)
+    res = lmi.common_lyapunov(modes, decay=False, solvers=_starved())
     att = res["solver"]["attempts"]
     assert att[0] == {"solver": "CLARABEL", "problem": "as built", "status": "user_limit"}
     assert att[1]["problem"] == "rescaled" and att[1]["status"] != "optimal"
@@ -178,23 +183,21 @@ def _direct_negative_group(params):
     return [m for m in modes if "r>0" in m.group]
 
 
-def test_inaccurate_3x3_decided_by_the_second_solver(params, monkeypatch):
-    _starved(monkeypatch)
+def test_inaccurate_3x3_decided_by_the_second_solver(params):
     modes = _direct_negative_group(params)
     assert modes[0].n == 3
-    res = lmi.common_lyapunov(modes, decay=False)
+    res = lmi.common_lyapunov(modes, decay=False, solvers=_starved())
     att = res["solver"]["attempts"]
     assert att[0]["status"] == "user_limit" and att[-1]["solver"] == "SCS" and att[-1]["status"] == "optimal"
     assert res["status"] == "infeasible" and res["decided_by"] == "solver margin" and res["solver"]["t_opt"] < 0
 
 
-def test_inaccurate_3x3_decided_by_the_exact_negative_control(params, monkeypatch):
+def test_inaccurate_3x3_decided_by_the_exact_negative_control(params):
     """No solver reaches an accurate answer: the exactly proved destabilising product
     (spectral radius > 1) makes the result infeasible, not inconclusive."""
-    _starved(monkeypatch)
-    monkeypatch.setattr(lmi, "FALLBACK_SOLVER", "NO_SUCH_SOLVER")
+    starved = _starved(fallback="NO_SUCH_SOLVER")
     modes = _direct_negative_group(params)
-    res = lmi.common_lyapunov(modes, decay=False)
+    res = lmi.common_lyapunov(modes, decay=False, solvers=starved)
     assert all(a["status"] != "optimal" for a in res["solver"]["attempts"])
     assert res["status"] == "infeasible" and res["decided_by"] == "exact negative control"
     seq = res["negative_control"]
@@ -203,17 +206,15 @@ def test_inaccurate_3x3_decided_by_the_exact_negative_control(params, monkeypatc
     prod = ex.product_growth([m.exact() for m in modes], seq["sequence_index"])
     assert ex.spectral_radius_at_least(prod, Fraction(seq["proved_bound"])) and Fraction(seq["proved_bound"]) > 1
     # without the negative control the same solves are inconclusive
-    res2 = lmi.common_lyapunov(modes, decay=False, negative_control=False)
+    res2 = lmi.common_lyapunov(modes, decay=False, negative_control=False, solvers=starved)
     assert res2["status"] == "inconclusive"
 
 
-def test_negative_control_does_not_flip_a_stable_set(params, monkeypatch):
+def test_negative_control_does_not_flip_a_stable_set(params):
     """The shipped modes have no destabilising product: with every solver failing they
     stay inconclusive."""
-    _starved(monkeypatch)
-    monkeypatch.setattr(lmi, "FALLBACK_SOLVER", "NO_SUCH_SOLVER")
     modes = lmi.merge_identical(lmi.cylinder_modes(params)[0])
-    res = lmi.common_lyapunov(modes, decay=False)
+    res = lmi.common_lyapunov(modes, decay=False, solvers=_starved(fallback="NO_SUCH_SOLVER"))
     assert res["status"] == "inconclusive" and "decided_by" not in res
 
 

@@ -71,7 +71,8 @@ from .records import SectionRecord
 SOLVER = "CLARABEL"
 FALLBACK_SOLVER = "SCS"    # tried when SOLVER does not reach an accurate "optimal"
 #: keyword options per solver (cvxpy names); SCS is run to tight tolerances
-SOLVER_OPTIONS = {"CLARABEL": {}, "SCS": {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iters": 20000}}
+SOLVER_OPTIONS = MappingProxyType({"CLARABEL": MappingProxyType({}),
+                                   "SCS": MappingProxyType({"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iters": 20000})})
 MARGIN_TOL = 1e-9          # solver margin t below this is not a certificate
 BISECTION_STEPS = 12
 DECAY_SLACK = 0.05         # certified rho^2 = rho*^2 + slack (1 - rho*^2)
@@ -257,6 +258,45 @@ def classify(mode: Mode) -> dict:
 
 # --------------------------------------------------------------------------- the LMI
 
+@dataclass(frozen=True)
+class SolverChoice:
+    """The conic solvers an LMI analysis tries, in order, and their options.
+
+    Parameters
+    ----------
+    primary : str
+        cvxpy name of the solver tried first (default ``SOLVER``, Clarabel).
+    fallback : str
+        cvxpy name of the solver tried when ``primary`` gives no accurate "optimal"
+        (default ``FALLBACK_SOLVER``, SCS); equal to ``primary`` means one solver only.
+    options : Mapping
+        Keyword options per solver name, passed to ``cvxpy.Problem.solve`` (default
+        ``SOLVER_OPTIONS``); a solver without an entry is run with its defaults.
+
+    Notes
+    -----
+    Every public function of this module that solves an LMI takes ``solvers=`` (default
+    ``DEFAULT_SOLVERS``): the choice is an argument, not a module global to patch.
+    """
+
+    primary: str = SOLVER
+    fallback: str = FALLBACK_SOLVER
+    options: Mapping = field(default_factory=lambda: SOLVER_OPTIONS)
+
+    @property
+    def order(self) -> tuple:
+        """The distinct solver names in the order they are tried."""
+        return tuple(dict.fromkeys([self.primary, self.fallback]))
+
+    def options_for(self, name: str) -> dict:
+        """The keyword options for solver ``name`` (empty when none are given)."""
+        return dict(self.options.get(name, {}))
+
+
+#: the shipped choice: Clarabel, then SCS at tight tolerances
+DEFAULT_SOLVERS = SolverChoice()
+
+
 class _CommonLyapunov:
     """max t  s.t.  P >= t I, trace P = tr, rho2 P - A'PA >= t I (stable),
     Q'PV = 0 and W'(P - A'PA)W >= t I (marginal).  rho2 is a cvxpy Parameter (DPP).
@@ -266,7 +306,7 @@ class _CommonLyapunov:
     certificate maps back as P = D^-1 P' D^-1 (see ``scale``)."""
 
     def __init__(self, stable: list, marginal: list, n: int, parametric: bool = True,
-                 trace: float = 1.0, scale: np.ndarray | None = None):
+                 trace: float = 1.0, scale: np.ndarray | None = None, solvers: SolverChoice | None = None):
         import cvxpy as cp
         self.cp = cp
         self.P = cp.Variable((n, n), symmetric=True)
@@ -290,7 +330,8 @@ class _CommonLyapunov:
                 cons.append(0.5 * (mw + mw.T) >> t * np.eye(k))
         self.prob = cp.Problem(cp.Maximize(t), cons)
         self.solves = 0
-        self.solver = SOLVER
+        self.solvers = solvers or DEFAULT_SOLVERS
+        self.solver = self.solvers.primary
 
     def solve(self, rho2: float, solver: str | None = None) -> tuple[str, float | None, np.ndarray | None]:
         if self.parametric:
@@ -301,7 +342,7 @@ class _CommonLyapunov:
         try:
             with warnings.catch_warnings():  # an inaccurate status is handled (retried), not warned about
                 warnings.simplefilter("ignore", UserWarning)
-                self.prob.solve(solver=name, **SOLVER_OPTIONS.get(name, {}))
+                self.prob.solve(solver=name, **self.solvers.options_for(name))
         except Exception as err:  # solver failure is inconclusive, never a pass
             self.solves += 1
             return f"error: {type(err).__name__}", None, None
@@ -331,9 +372,12 @@ def _scaled_mode(m: Mode, d: np.ndarray) -> Mode:
     return Mode(m.name, tuple(tuple(r) for r in a), m.branch, m.regions, m.group, m.gain)
 
 
-def solve_attempts(stable: list, marginal: list, mdata: list, n: int, parametric: bool):
-    """The problems tried in order until one is solved accurately: SOLVER, SOLVER on the
-    rescaled problem, FALLBACK_SOLVER, FALLBACK_SOLVER rescaled."""
+def solve_attempts(stable: list, marginal: list, mdata: list, n: int, parametric: bool, *,
+                   solvers: SolverChoice | None = None):
+    """The problems tried in order until one is solved accurately: the primary solver of
+    ``solvers`` (default ``DEFAULT_SOLVERS``), it on the rescaled problem, the fallback
+    solver, the fallback on the rescaled problem."""
+    solvers = solvers or DEFAULT_SOLVERS
     def build(scale):
         if scale is None:
             st, mg = stable, list(zip(marginal, mdata))
@@ -344,12 +388,12 @@ def solve_attempts(stable: list, marginal: list, mdata: list, n: int, parametric
             mg = list(zip(sm, [marginal_data(m) for m in sm]))
             trace = float(n)
         return _CommonLyapunov([m.float() for m in st], [(m.float(), d[3], d[4], d[5]) for m, d in mg], n,
-                               parametric=parametric, trace=trace, scale=scale)
+                               parametric=parametric, trace=trace, scale=scale, solvers=solvers)
     mats = [m.float() for m in stable + marginal]
     scale = _balance(mats) if mats else np.ones(n)
     plain, scaled = build(None), build(scale)
     out = []
-    for solver in dict.fromkeys([SOLVER, FALLBACK_SOLVER]):
+    for solver in solvers.order:
         for prob, label in ((plain, "as built"), (scaled, "rescaled")):
             out.append((solver, label, prob))
     return out
@@ -362,7 +406,7 @@ def marginal_data(mode: Mode):
 
 
 def common_lyapunov(modes: list, *, dt: float | None = None, decay: bool = True,
-                    negative_control: bool = True) -> dict:
+                    negative_control: bool = True, solvers: SolverChoice | None = None) -> dict:
     """Common quadratic Lyapunov function for ``modes`` with exact verification.
 
     Returns status ("feasible" | "infeasible" | "inconclusive"), certificate_verified,
@@ -378,21 +422,24 @@ def common_lyapunov(modes: list, *, dt: float | None = None, decay: bool = True,
     would otherwise be inconclusive) a periodic switching product is proved exactly to
     have spectral radius > 1 ("exact negative control"), which rules out every common
     quadratic Lyapunov function.  Otherwise no accurate answer is "inconclusive".
+    ``solvers`` (default ``DEFAULT_SOLVERS``: SOLVER, then FALLBACK_SOLVER) names the two
+    solvers and their options.
     """
+    solvers = solvers or DEFAULT_SOLVERS
     info = [classify(m) for m in modes]
     stable = [m for m, c in zip(modes, info) if c["kind"] == "stable"]
     marginal = [m for m, c in zip(modes, info) if c["kind"] == "marginal"]
     unstable = [m.name for m, c in zip(modes, info) if c["kind"] == "unstable"]
     out = {"status": "inconclusive", "certificate_verified": False, "certificate": None,
            "margin": None, "contraction": None, "contraction_solver": None, "decay_rate": None,
-           "solver": {"name": SOLVER, "status": None, "solves": 0, "t_opt": None},
+           "solver": {"name": solvers.primary, "status": None, "solves": 0, "t_opt": None},
            "exact_check": None, "numeric_check": None, "unstable_modes": unstable,
            "mode_kinds": [c["kind"] for c in info]}
     if unstable:
         out["status"] = "infeasible"
         out["reason"] = "a mode is not Schur stable by itself"
         return out
-    res = _common_lyapunov_solved(modes, stable, marginal, out, dt=dt, decay=decay)
+    res = _common_lyapunov_solved(modes, stable, marginal, out, dt=dt, decay=decay, solvers=solvers)
     if res["status"] == "inconclusive" and negative_control:
         seq = destabilising_sequence(modes)
         if seq and seq["proved_exact"]:
@@ -406,10 +453,11 @@ def common_lyapunov(modes: list, *, dt: float | None = None, decay: bool = True,
     return res
 
 
-def _common_lyapunov_solved(modes: list, stable: list, marginal: list, out: dict, *, dt, decay) -> dict:
+def _common_lyapunov_solved(modes: list, stable: list, marginal: list, out: dict, *, dt, decay,
+                            solvers: SolverChoice) -> dict:
     n = modes[0].n
     mdata = [marginal_data(m) for m in marginal]
-    attempts = solve_attempts(stable, marginal, mdata, n, parametric=bool(decay and stable))
+    attempts = solve_attempts(stable, marginal, mdata, n, parametric=bool(decay and stable), solvers=solvers)
     tried = []
     prob = None
     st, t1, p1 = "not solved", None, None
@@ -422,7 +470,7 @@ def _common_lyapunov_solved(modes: list, stable: list, marginal: list, out: dict
             break
     solves = sum(c.solves for c in {id(c): c for _s, _l, c in attempts}.values())
     out["solver"].update(status=st, t_opt=t1, attempts=tried,
-                         name=prob.solver if prob is not None else SOLVER)
+                         name=prob.solver if prob is not None else solvers.primary)
     try:
         import clarabel
         import cvxpy
@@ -639,7 +687,7 @@ def simulate_switching(modes: list, *, P=None, sequence=None, steps: int = 400, 
 
 # --------------------------------------------------------------------------- dwell time
 
-def _dwell_feasible(stable: list, pairs: list, N: int):
+def _dwell_feasible(stable: list, pairs: list, N: int, solvers: SolverChoice):
     import cvxpy as cp
     n = stable[0].n
     I = np.eye(n)
@@ -657,11 +705,11 @@ def _dwell_feasible(stable: list, pairs: list, N: int):
         cons.append(0.5 * (e + e.T) >> t * I)
     prob = cp.Problem(cp.Maximize(t), cons)
     status = "error"
-    for name in dict.fromkeys([SOLVER, FALLBACK_SOLVER]):
+    for name in solvers.order:
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", UserWarning)
-                prob.solve(solver=name, **SOLVER_OPTIONS.get(name, {}))
+                prob.solve(solver=name, **solvers.options_for(name))
         except Exception:
             status = "error"
             continue
@@ -671,14 +719,16 @@ def _dwell_feasible(stable: list, pairs: list, N: int):
     return status, None, None
 
 
-def dwell_time(modes: list, dt: float | None = None, n_max: int = DWELL_MAX) -> dict:
+def dwell_time(modes: list, dt: float | None = None, n_max: int = DWELL_MAX, *,
+               solvers: SolverChoice | None = None) -> dict:
     """Minimum dwell time (Geromel & Colaneri, 2006, discrete time) for the asymptotically
     stable modes along the allowed transitions: P_i > 0, A_i'P_iA_i < P_i and
     (A_i^N)' P_j A_i^N < P_i for every allowed i -> j; then every switching signal that
     stays >= N samples in each mode is stable.  Feasibility is monotone in N (if N works,
     N + 1 does), so N is found by doubling and bisection; the certificate at N is proved
     exactly.  Marginal modes (eigenvalue 1) cannot be part of a dwell-time argument and
-    are left out (listed)."""
+    are left out (listed).  ``solvers``: as in :func:`common_lyapunov`."""
+    solvers = solvers or DEFAULT_SOLVERS
     kinds = [classify(m)["kind"] for m in modes]
     stable = [m for m, k in zip(modes, kinds) if k == "stable"]
     left_out = [m.name for m, k in zip(modes, kinds) if k != "stable"]
@@ -691,7 +741,7 @@ def dwell_time(modes: list, dt: float | None = None, n_max: int = DWELL_MAX) -> 
     if not pairs:
         out.update(samples=1, seconds=dt, verified=True, reason="no transitions between stable modes")
         return out
-    ok = lambda N: (lambda r: r[0] == "optimal" and r[1] is not None and r[1] > MARGIN_TOL)(_dwell_feasible(stable, pairs, N))
+    ok = lambda N: (lambda r: r[0] == "optimal" and r[1] is not None and r[1] > MARGIN_TOL)(_dwell_feasible(stable, pairs, N, solvers))
     N, prev = 1, 0
     while N <= n_max and not ok(N):
         prev, N = N, N * 2
@@ -707,7 +757,7 @@ def dwell_time(modes: list, dt: float | None = None, n_max: int = DWELL_MAX) -> 
             hi = mid
         else:
             lo = mid
-    st, t, Ps = _dwell_feasible(stable, pairs, hi)
+    st, t, Ps = _dwell_feasible(stable, pairs, hi, solvers)
     # exact check
     Pr = [ex.rationalize(P.tolist(), normalise=False) for P in Ps]
     items = []
@@ -727,9 +777,10 @@ def dwell_time(modes: list, dt: float | None = None, n_max: int = DWELL_MAX) -> 
 # --------------------------------------------------------------------------- the analyses
 
 def switched_stability(modes: list, *, dt: float | None = None, simulate: bool = True,
-                       dwell: bool = True) -> dict:
-    """The whole switched-system analysis of a list of modes (JSON-ready)."""
-    res = common_lyapunov(modes, dt=dt)
+                       dwell: bool = True, solvers: SolverChoice | None = None) -> dict:
+    """The whole switched-system analysis of a list of modes (JSON-ready); ``solvers``: as
+    in :func:`common_lyapunov`."""
+    res = common_lyapunov(modes, dt=dt, solvers=solvers)
     res["modes"] = [{"name": m.name, "kind": k, "branch": m.branch, "regions": list(m.regions),
                      "groups": list(m.group), "A": m.float().tolist(), "A_exact": ex.to_str(m.exact()),
                      "spectral_radius": classify(m)["spectral_radius"]}
@@ -739,7 +790,7 @@ def switched_stability(modes: list, *, dt: float | None = None, simulate: bool =
     if res["status"] != "feasible":
         res["destabilising_sequence"] = destabilising_sequence(modes)
         if dwell:
-            res["dwell_time"] = dwell_time(modes, dt)
+            res["dwell_time"] = dwell_time(modes, dt, solvers=solvers)
     else:
         res["dwell_time"] = {"needed": False, "reason": "a common quadratic Lyapunov function exists "
                              "(verified exactly): stability under arbitrary switching, no dwell time needed"}
@@ -753,15 +804,16 @@ def switched_stability(modes: list, *, dt: float | None = None, simulate: bool =
 GROUPS = ("r>0", "r<0", "r=0")
 
 
-def per_group(modes: list, dt: float | None) -> dict:
+def per_group(modes: list, dt: float | None, *, solvers: SolverChoice | None = None) -> dict:
     """A common quadratic Lyapunov function for each Fig. 9 setpoint group (the modes
-    that can follow one another without a setpoint change), each verified exactly."""
+    that can follow one another without a setpoint change), each verified exactly;
+    ``solvers``: as in :func:`common_lyapunov`."""
     out = {}
     for g in GROUPS:
         mg = [m for m in modes if g in m.group]
         if not mg:
             continue
-        r = common_lyapunov(mg, dt=dt, decay=False)
+        r = common_lyapunov(mg, dt=dt, decay=False, solvers=solvers)
         out[g] = {"modes": [m.name for m in mg], "status": r["status"],
                   "certificate_verified": r["certificate_verified"], "margin": r["margin"],
                   "t_opt": r["solver"]["t_opt"], "solver_status": r["solver"]["status"],
@@ -770,14 +822,15 @@ def per_group(modes: list, dt: float | None) -> dict:
     return out
 
 
-def realisation_variant(params: Params, realisation: str) -> dict:
+def realisation_variant(params: Params, realisation: str, *, solvers: SolverChoice | None = None) -> dict:
     """The same analysis under another controller-state realisation (no simulation,
-    no dwell time): joint common P, per-group common P, destabilising-sequence search."""
+    no dwell time): joint common P, per-group common P, destabilising-sequence search;
+    ``solvers``: as in :func:`common_lyapunov`."""
     raw, states = cylinder_modes(params, realisation)
     modes = merge_identical(raw)
     dt = float(params.cylinder.sample_time)
-    joint = common_lyapunov(modes, dt=dt, decay=False)
-    groups = per_group(modes, dt)
+    joint = common_lyapunov(modes, dt=dt, decay=False, solvers=solvers)
+    groups = per_group(modes, dt, solvers=solvers)
     seq = destabilising_sequence(modes) if joint["status"] != "feasible" else None
     return {"realisation": REALISATIONS[realisation], "states": states, "modes": len(modes),
             "joint_status": joint["status"], "joint_certificate_verified": joint["certificate_verified"],
@@ -810,7 +863,8 @@ class SwitchedResult(SectionRecord):
                    MappingProxyType(dict(d)))
 
 
-def analyze_lmi(params: Params, *, simulate: bool = True, variants: bool = True) -> SwitchedResult:
+def analyze_lmi(params: Params, *, simulate: bool = True, variants: bool = True,
+                solvers: SolverChoice | None = None) -> SwitchedResult:
     """Switched-system Lyapunov analysis of the cylinder loop of ``params`` (JSON-ready).
 
     Keys: status, certificate_verified, certificate {P, P_exact, rho2_exact}, margin,
@@ -821,11 +875,12 @@ def analyze_lmi(params: Params, *, simulate: bool = True, variants: bool = True)
     {"r>0" | "r<0" | "r=0": {...}}, all_groups_verified, variants {"observer", "direct"}
     (if ``variants``).  ``status`` is that of ONE common P for every mode (arbitrary
     switching among all of them); ``per_group`` is what Fig. 9 needs between setpoint changes.
+    ``solvers`` (default ``DEFAULT_SOLVERS``) is the solver choice of every LMI solved.
     """
     raw, states = cylinder_modes(params)
     modes = merge_identical(raw)
     dt = float(params.cylinder.sample_time)
-    res = switched_stability(modes, dt=dt, simulate=simulate)
+    res = switched_stability(modes, dt=dt, simulate=simulate, solvers=solvers)
     res["realisation"] = REALISATION
     res["states"] = states
     res["modes_before_merging"] = len(raw)
@@ -833,11 +888,11 @@ def analyze_lmi(params: Params, *, simulate: bool = True, variants: bool = True)
                           "r = 0: branch 4 only; regions within a branch switch arbitrarily. The "
                           "common-P search (status) covers arbitrary switching among all modes; "
                           "per_group covers each setpoint group.")
-    groups = per_group(modes, dt)
+    groups = per_group(modes, dt, solvers=solvers)
     res["per_group"] = groups
     res["all_groups_verified"] = bool(groups) and all(r["certificate_verified"] for r in groups.values())
     if variants:
-        res["variants"] = {name: realisation_variant(params, name) for name in ("observer", "direct")}
+        res["variants"] = {name: realisation_variant(params, name, solvers=solvers) for name in ("observer", "direct")}
     return SwitchedResult.from_section(res)
 
 
@@ -853,10 +908,11 @@ def classic_unstable_pairs() -> dict:
     }
 
 
-def negative_control(mats, names=None) -> dict:
-    """Switched analysis of an arbitrary set of matrices (all may switch arbitrarily)."""
+def negative_control(mats, names=None, *, solvers: SolverChoice | None = None) -> dict:
+    """Switched analysis of an arbitrary set of matrices (all may switch arbitrarily);
+    ``solvers``: as in :func:`common_lyapunov`."""
     modes = modes_from_matrices(mats, names)
-    return switched_stability(modes, dt=None, simulate=True)
+    return switched_stability(modes, dt=None, simulate=True, solvers=solvers)
 
 
 #: Overrides of this very loop: branch 1 (and 4) with a gain that passes the root-locus
@@ -866,21 +922,22 @@ LOOP_NEGATIVE_OVERRIDES = {"cylinder.branch1.kcp": 600.0, "cylinder.branch4.kcp"
                            "cylinder.plant.ka1_rel_uncertainty": 0.0}
 
 
-def loop_negative_control(params: Params, overrides: dict | None = None) -> dict:
+def loop_negative_control(params: Params, overrides: dict | None = None, *,
+                          solvers: SolverChoice | None = None) -> dict:
     """analyze_lmi on the shipped design with ``LOOP_NEGATIVE_OVERRIDES`` (or others)."""
-    return analyze_lmi(params.with_overrides(overrides or LOOP_NEGATIVE_OVERRIDES))
+    return analyze_lmi(params.with_overrides(overrides or LOOP_NEGATIVE_OVERRIDES), solvers=solvers)
 
 
 # --------------------------------------------------------------------------- robustness
 
 def max_certified_uncertainty(params: Params, key: str = "cylinder.plant.ka1_rel_uncertainty",
-                              steps: int = 12, hi: float = 0.95) -> dict:
+                              steps: int = 12, hi: float = 0.95, *, solvers: SolverChoice | None = None) -> dict:
     """Largest value of ``key`` (a relative uncertainty) for which ONE common P exists
     for every bank-realisation mode, by bisection on the solver's margin; the lower end
     found is then verified exactly (the upper end is a solver estimate, not a proof)."""
     def ok(val: float) -> bool:
         modes = merge_identical(cylinder_modes(params.with_overrides({key: val}))[0])
-        r = common_lyapunov(modes, decay=False, negative_control=False)
+        r = common_lyapunov(modes, decay=False, negative_control=False, solvers=solvers)
         return r["status"] == "feasible"
     lo = 0.0
     if not ok(lo):
