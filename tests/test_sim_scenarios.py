@@ -102,9 +102,45 @@ def test_plot_deterministic(results, tmp_path, suffix):
         scenarios.plot_scenario(r, tmp_path / "c.pdf")
 
 
+#: signals drawn per panel of each scenario's figure: Fig. 11 (current setpoint and
+#: measured), Figs. 13-14 (position setpoint and position; current setpoint; branch),
+#: Fig. 15 (velocity setpoint and measured), Figs. 16-17 (setpoint, cylinder held, closed
+#: loop; terrain load)
+PANELS = {"current-step": (2,), "cylinder-steps": (2, 1, 1), "velocity-step": (2,), "field-path": (3, 1)}
+
+
+def _svg_panels(path):
+    """Per axes of a matplotlib SVG: the vertex lists of its clipped line paths (data and grid)."""
+    import re
+    import xml.etree.ElementTree as ET
+    ns = "{http://www.w3.org/2000/svg}"
+    panels = []
+    for g in ET.parse(path).iter(f"{ns}g"):
+        if re.fullmatch(r"axes_\d+", g.get("id", "")):
+            lines = []
+            for line in g.iter(f"{ns}g"):
+                if line.get("id", "").startswith("line2d_"):
+                    for pth in line.findall(f"{ns}path"):
+                        if pth.get("clip-path"):
+                            nums = [float(v) for v in re.findall(r"[-+]?[0-9.]+(?:e[-+]?\d+)?|nan|inf", pth.get("d"))]
+                            lines.append(list(zip(nums[0::2], nums[1::2])))
+            panels.append(lines)
+    return panels
+
+
 def test_plot_every_scenario(results, tmp_path):
+    """Every scenario draws its paper figure: one axes per panel, each with its signals drawn
+    (clipped lines of more than two vertices, i.e. not grid lines), all coordinates finite."""
     for name, r in results.items():
-        scenarios.plot_scenario(r, tmp_path / f"{name}.png")
+        out = tmp_path / f"{name}.svg"
+        scenarios.plot_scenario(r, out)
+        panels = _svg_panels(out)
+        assert len(panels) == len(PANELS[name]), name
+        for k, (lines, want) in enumerate(zip(panels, PANELS[name])):
+            data = [v for v in lines if len(v) > 2]
+            assert len(data) == want, (name, k)
+            assert all(np.isfinite(v).all() for v in data), (name, k)
+        assert all(np.isfinite(np.asarray(r.columns[c], dtype=float)).all() for c in CONTRACT[name]), name
 
 
 def test_batch_equals_single_runs(params):
