@@ -3,7 +3,7 @@
 * destabilising changes of every loop and branch fail the gate, with a message naming
   the gain, the check, the amount and the limit; harmless changes pass;
 * a change that keeps every branch stable on its own but breaks the switched-system
-  certificate fails it (needs windrower_verify.analysis.lmi: importorskip);
+  certificate fails it (windrower_verify.analysis.lmi);
 * the JUnit output parses and its counts are right; every bad input exits 2;
 * seeded mutations over every gain key: the gate's stability verdict agrees with the
   spectral radius of a characteristic polynomial derived here from the paper's
@@ -29,6 +29,7 @@ import numpy as np
 import pytest
 
 from windrower_verify import gate as G
+from windrower_verify.analysis import lmi
 from windrower_verify.config import ConfigError, load_config
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -271,7 +272,6 @@ def test_examples_as_shipped(shipped_doc):
 def test_certificate_fails_while_every_branch_is_stable(shipped_doc, params):
     """Branches 1 and 4 at Kcp = 600 pass the root-locus test in 1A and 1B, but switching
     among the modes has no common Lyapunov function (the LMI module's negative control)."""
-    lmi = pytest.importorskip("windrower_verify.analysis.lmi")
     p = params.with_overrides(lmi.LOOP_NEGATIVE_OVERRIDES)
     doc = _doc_with(p, shipped_doc, {"branch1", "branch2", "branch3", "branch4"})
     doc["lmi"] = lmi.analyze_lmi(p, simulate=False)
