@@ -5,7 +5,7 @@
 * on every grid line of the 2nd-order loops: the interval of the closed-form Jury
   inequalities, derived here from the python-control open loop ``N/D`` (not from the
   sweep's own coefficients);
-* the lead's exact intervals (analysis/exact_range.py) where that module is present.
+* the lead's exact intervals (analysis/exact_range.py).
 """
 
 from __future__ import annotations
@@ -179,7 +179,9 @@ def test_exact_zero_gain_is_marginal(params):
 # --------------------------------------------------------------------------- exact_range
 
 def _exact_range():
-    return pytest.importorskip("windrower_verify.analysis.exact_range")
+    # a plain import: a broken exact_range is an error, never a skip
+    from windrower_verify.analysis import exact_range
+    return exact_range
 
 
 @pytest.mark.parametrize("loop,top", [("current", 80.0), ("cylinder.branch1.A", 1000.0),
