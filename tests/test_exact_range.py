@@ -15,6 +15,8 @@ import sympy as sp
 from windrower_verify.analysis import exact_range as er
 from windrower_verify.analysis.rootlocus import model_for
 
+import textbook
+
 
 def same_roots(a, b, atol):
     """Multisets of roots equal within atol (greedy nearest matching)."""
@@ -312,10 +314,23 @@ def test_textbook_first_order():
 
 @pytest.mark.parametrize("num, expected", [([1], (-0.5, 0.5)), ([1, 0], (-0.5, 2.5))])
 def test_textbook_jury_degree_two(num, expected):
-    """z^2 - z + 0.5 + K N(z); Jury: |a0| < 1, 1 + a1 + a0 > 0, 1 - a1 + a0 > 0.
+    """z^2 - z + 0.5 + K N(z); Jury ([AW] Sec. 3.2): |a0| < 1, 1 + a1 + a0 > 0, 1 - a1 + a0 > 0.
     N = 1: a0 = 0.5 + K, a1 = -1 -> -0.5 < K < 0.5.  N = z: a1 = K - 1 -> -0.5 < K < 2.5."""
     gi = er.interval_of([1, -1, 0.5], num, 0.0)
     assert (gi.lower, gi.upper) == expected
+    # the shared Jury test (tests/textbook.py) agrees just inside and just outside each end
+    coeffs = lambda K: np.polyadd([1, -1, 0.5], K * np.array(num, float))[1:]
+    for end, inward in ((expected[0], 1), (expected[1], -1)):
+        assert textbook.jury_second_order(*coeffs(end + inward * 1e-6))
+        assert not textbook.jury_second_order(*coeffs(end - inward * 1e-6))
+
+
+def test_textbook_ogata_type1():
+    """Ogata's ZOH K/(s(s+1)) at T = 1 s ([Oga] Ch. 4, tests/textbook.py): stable for
+    0 < K < (1 - e^-1)/(1 - 2 e^-1) = 2.3922."""
+    gi = er.interval_of(*textbook.ogata_type1(sp.exp(-1)), 1.0)
+    assert gi.lower == 0 and math.isclose(gi.upper, textbook.OGATA_TYPE1_K_MAX, rel_tol=1e-12)
+    assert gi.boundary_kinds[0] == "z=1"
 
 
 def test_textbook_algebraic_bound():
@@ -329,16 +344,17 @@ def test_textbook_algebraic_bound():
 
 
 def test_textbook_triple_pole_gain_margin_8():
-    """1/(s+1)^3 has gain margin 8: the continuous Routh bound, checked through the
-    machinery at a tiny sample time (Tustin keeps the j-axis crossing)."""
+    """1/(s+1)^3 has gain margin 8 ([FPE] Sec. 3.6, tests/textbook.py): the continuous Routh
+    bound, checked through the machinery at a tiny sample time (Tustin keeps the j-axis crossing)."""
     T = sp.Rational(1, 1000)
     zz = sp.Symbol("zz")
     den = sp.Poly(sp.expand(((2 / T) * (zz - 1) + (zz + 1)) ** 3), zz).all_coeffs()
     num = sp.Poly(sp.expand((zz + 1) ** 3), zz).all_coeffs()
     gi = er.interval_of(den, num, 1.0)
-    assert math.isclose(gi.upper, 8.0, rel_tol=1e-12) and math.isclose(gi.lower, -1.0, rel_tol=1e-12)
-    gm, *_ = ct.stability_margins(ct.tf([1], [1, 3, 3, 1]))
-    assert np.isclose(gm, 8.0)
+    lo, hi = textbook.TRIPLE_POLE_K_RANGE
+    assert math.isclose(gi.upper, hi, rel_tol=1e-12) and math.isclose(gi.lower, lo, rel_tol=1e-12)
+    gm, *_ = ct.stability_margins(ct.tf([1], textbook.TRIPLE_POLE_DEN))
+    assert np.isclose(gm, hi)
 
 
 def test_textbook_never_stable_reciprocal_roots():
