@@ -11,6 +11,8 @@ import pytest
 from windrower_verify import catalogue, certcheck
 from windrower_verify.cli import main
 
+import textbook
+
 
 def test_checker_imports_nothing_from_the_analyses():
     """A fresh interpreter: importing the checker loads no other module of the package and no
@@ -114,12 +116,14 @@ def test_lyapunov_checker_rejects_an_indefinite_difference():
 
 
 def test_textbook_interval_certificate():
-    """Ogata's ZOH 1/(s(s+1)) at T = 1 s (DESIGN.md): stable for 0 < K < (1 - e^-1)/(1 - 2 e^-1)
-    = 2.3922; its certificate holds, one with the upper enclosure moved to 2.5 does not."""
-    a = "exp(-1)"
+    """Ogata's ZOH 1/(s(s+1)) at T = 1 s (tests/textbook.py, [Oga] Ch. 4; DESIGN.md): stable
+    for 0 < K < (1 - e^-1)/(1 - 2 e^-1) = 2.3922; its certificate holds, one with the upper
+    enclosure moved to 2.5 does not."""
+    a = textbook.OGATA_TYPE1_A
     cert = {"kind": "gain_interval", "check": "ogata", "den": [a, f"-1 - {a}", "1"],
             "num": [f"1 - 2*{a}", a], "lower": ["0", "0"],
             "upper": ["2.39221119", "2.39221120"], "sample": "1", "gain": "1", "contains": True}
+    assert float(cert["upper"][0]) < textbook.OGATA_TYPE1_K_MAX < float(cert["upper"][1])
     v, = certcheck.check_document({"certificate": cert})
     assert v.ok, v.detail
     cert["upper"] = ["2.5", "2.5"]
