@@ -10,9 +10,12 @@ from windrower_verify.analysis import exact_range as er
 from windrower_verify.analysis import poles as pa
 from windrower_verify.analysis.rootlocus import model_for
 
+import textbook
+
 
 def test_damping_from_known_continuous_pole():
-    # s = -3 + 4j at T = 0.05 -> z = e^{sT}; zeta = 3/5, wn = 5
+    # s = -3 + 4j at T = 0.05 -> z = e^{sT}; zeta = 3/5, wn = 5 (|s| = 5, cos(angle) = 3/5;
+    # Franklin-Powell-Emami-Naeini Sec. 3.3); the 5 % envelope e^{-zeta wn t} = 0.05 at ln(20)/3
     s = complex(-3, 4)
     z = np.exp(s * 0.05)
     assert math.isclose(pa.damping_ratio(z, 0.05), 0.6, rel_tol=1e-12)
@@ -21,11 +24,12 @@ def test_damping_from_known_continuous_pole():
 
 
 def test_step_metrics_of_known_second_order():
-    # discretised wn = 5, zeta = 0.5 (matched pole-zero keeps the poles exact): overshoot ~16.3 %
+    # discretised wn = 5, zeta = 0.5 (ZOH keeps the poles exact: z = e^{sT}): overshoot ~16.3 %,
+    # exp(-pi zeta/sqrt(1 - zeta^2)) (tests/textbook.py, [FPE] Sec. 3.3)
     wn, zeta, T = 5.0, 0.5, 0.001
     sysd = ct.c2d(ct.tf([wn ** 2], [1, 2 * zeta * wn, wn ** 2]), T, method="zoh")
     m = pa.step_metrics(sysd, 5.0)
-    assert abs(m.overshoot - math.exp(-math.pi * zeta / math.sqrt(1 - zeta ** 2))) < 2e-3
+    assert abs(m.overshoot - textbook.second_order_overshoot(zeta)) < 2e-3
     assert abs(m.steady_state_error) < 1e-9
 
 
