@@ -70,6 +70,8 @@ def test_exact_check_rejects_a_perturbed_certificate(shipped):
 
 
 def test_modes_cover_every_branch_and_region(shipped):
+    # Fig. 9's branches 1-4 in the regions of Sec. 2.5 (1A/1B Sec. 2.5.1, 2A Sec. 2.5.2, 3A/3B
+    # Sec. 2.5.3); the +/-20 % vertices are the configured ka1 uncertainty (an assumption, paper.toml)
     names = " ".join(m["name"] for m in shipped["modes"])
     for token in ("branch1.1A", "branch1.1B", "branch2.1A", "branch2.2A/3A", "branch2.3A",
                   "branch3.1B", "branch3.3B", "branch4.1A", "branch4.1B", "zero current"):
@@ -80,6 +82,8 @@ def test_modes_cover_every_branch_and_region(shipped):
 
 @pytest.mark.parametrize("name", sorted(lmi.classic_unstable_pairs()))
 def test_classic_negative_controls(name):
+    # two Schur-stable matrices whose switching diverges: per-mode stability does not imply
+    # stability under arbitrary switching (Liberzon, Switching in Systems and Control, 2003, Sec. 2.1)
     a1, a2 = lmi.classic_unstable_pairs()[name]
     for a in (a1, a2):
         assert max(abs(np.linalg.eigvals(np.array(a, dtype=float)))) < 1   # each one stable
@@ -93,7 +97,8 @@ def test_classic_negative_controls(name):
 
 
 def test_loop_negative_control(params):
-    """Branch gains that each pass the root-locus test in 1A and 1B but break the switched loop."""
+    """Branch gains that each pass the root-locus test in 1A and 1B but break the switched loop:
+    Kcp = 600 < 808 (Sec. 2.5.1's range 0 < Kcp < 2.25/(K T), both sides) on branches 1 and 4."""
     bad = params.with_overrides(lmi.LOOP_NEGATIVE_OVERRIDES)
     reg = analyze_regions(bad)
     assert reg["1A"]["verdict"] == "stable" and reg["1B"]["verdict"] == "stable"
@@ -125,6 +130,7 @@ def test_certified_design_never_diverges_under_switching(shipped):
 
 
 def test_unstable_mode_is_infeasible():
+    # diag(1.1, 0.5): spectral radius 1.1 > 1, no P > 0 with P - A'PA > 0 (Lyapunov, discrete time)
     res = lmi.negative_control([[[Fraction(11, 10), 0], [0, Fraction(1, 2)]]])
     assert res["status"] == "infeasible" and res["unstable_modes"] == ["A1"]
 
@@ -233,6 +239,8 @@ def test_deterministic_json(params):
 
 def test_exact_helpers():
     F = Fraction
+    # [[2, 1], [1, 1]]: leading minors 2, 1 > 0 (Sylvester); [[1, 2], [2, 1]]: det -3 < 0;
+    # [[0, 2], [2, 0]]: eigenvalues +/-2; [[1, 2], [3, 4]]: z^2 - (trace 5) z + (det -2)
     assert ex.is_pd([[F(2), F(1)], [F(1), F(1)]])[0]
     assert not ex.is_pd([[F(1), F(2)], [F(2), F(1)]])[0]
     assert ex.spectral_radius_at_least([[F(0), F(2)], [F(2), F(0)]], F(19, 10))
@@ -241,7 +249,8 @@ def test_exact_helpers():
 
 
 def test_modes_read_the_configured_decimals(params, shipped):
-    """Issue 22: the mode matrices hold the decimals (pole 0.8 is 4/5, T = 0.05 is 1/20), the
+    """Issue 22: the mode matrices hold the decimals (pole 0.8 of Eq. 5 is 4/5, T = 0.05 s of
+    Sec. 2.4 is 1/20), the
     exact intervals' reading, and the shipped certificate is exact for them."""
     modes, _ = lmi.cylinder_modes(params)
     entries = {x for m in modes for row in m.A for x in row}
