@@ -44,6 +44,7 @@ def test_region1_poles_match_fig10(reg):
 
 
 def test_region1_unstable_gain_detected(params):
+    # Kcp = 900 is above Sec. 2.5.1's "stable when 0 < Kcp < 808"
     bad = regions.analyze_regions(params.with_overrides({"cylinder.branch1.kcp": 900.0}))
     assert bad["1A"]["verdict"] == "unstable"
     assert bad["1A"]["branches"]["1"]["stable"] is False
@@ -60,6 +61,9 @@ def test_region2_marginal(reg):
 
 
 def test_region2_jordan_block_is_unstable(params):
+    # a lag-compensator pole (Eq. 5) moved to z = 1 beside region 2's eigenvalue 1 (the held
+    # cylinder position): a repeated eigenvalue 1 in a Jordan block grows as k, so Sec. 2.5.2's
+    # "marginally stable" must not hold
     bad = params.with_overrides({"cylinder.branch2.pole": 1.0})
     r = regions.analyze_regions(bad)
     assert r["2A"]["verdict"] == "unstable"
@@ -79,6 +83,8 @@ def test_region3_lyapunov(reg):
 
 
 def test_region3_setpoint_loop_can_fail(params):
+    # Eq. 11's region-3A gain ka3 (not printed; 0.002 1/(mm s) assumed in paper.toml) raised
+    # 50-fold: the setpoint loop of Sec. 2.5.3 loses stability
     bad = regions.analyze_regions(params.with_overrides({"cylinder.plant.ka3": 0.1}))
     assert bad["3A"]["verdict"] == "unstable"
     assert claims_regions.stability_claims(params, bad, {"status": "inconclusive"})["CYL-REGION-3"]["verdict"] == "discrepancy"
