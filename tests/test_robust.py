@@ -71,7 +71,9 @@ def test_robust_interval_holds_over_the_box(params, robust_of, name):
 
 
 def test_cylinder_vertex_is_exact(params, robust_of):
-    """ka1 multiplies Kcp: the robust bound is the nominal bound scaled by 1/(1 + rel)."""
+    """ka1 multiplies Kcp: the robust bound is the nominal bound scaled by 1/(1 + rel).
+    Sec. 2.5.1's range 0 < Kcp < 808 is 2.25/(ka1 T) (Eqs. 4, 5, 9; zero 0.6, pole 0.8), so
+    ka1 (1 + rel) at the upper vertex gives 2.25/(ka1 (1 + rel) T) exactly."""
     r = robust_of["cylinder.branch1.A"]
     rel = params.cylinder.plant.ka1_rel_uncertainty
     from windrower_verify.analysis import exact_range
@@ -82,6 +84,7 @@ def test_cylinder_vertex_is_exact(params, robust_of):
 
 
 def test_no_uncertainty_gives_the_nominal_interval(params):
+    # the velocity loop (Eqs. 12-14, Sec. 2.6) has no declared uncertainty in paper.toml
     r = robust.robust_interval(params, catalogue.get("velocity"))
     from windrower_verify.analysis import exact_range
     assert r.upper == exact_range.gain_interval(params, "velocity").upper and r.worst_case == {}
@@ -112,13 +115,13 @@ def test_shipped_results_carry_robust_everywhere(shipped_results):
 
 def test_cascade_overshoot_check_names_its_replay(shipped_results, params):
     doc = copy.deepcopy(shipped_results)
-    doc["cascade"]["velocity_step"]["overshoot"] = 0.0368
+    doc["cascade"]["velocity_step"]["overshoot"] = 0.0368   # above Sec. 3.3's "less than 3% overshoot"
     c = {x.id: x for x in G.run_gate(params, results=doc).checks}["spec.cascade.velocity.overshoot"]
     assert c.status == "fail" and "simulate velocity-step" in c.detail and "3.68 %" in c.detail
     doc["cascade"]["velocity_step"]["diverges"] = True
     c = {x.id: x for x in G.run_gate(params, results=doc).checks}["spec.cascade.velocity.overshoot"]
     assert c.status == "fail" and "diverges" in c.detail and "%" not in c.detail.split(";")[0]
-    doc["cascade"]["cylinder_steps"]["max_steady_state_error_mm"] = 1.2
+    doc["cascade"]["cylinder_steps"]["max_steady_state_error_mm"] = 1.2   # outside Sec. 3.2's +/-1 mm
     c = {x.id: x for x in G.run_gate(params, results=doc).checks}["spec.cascade.cylinder.tracking"]
     assert c.status == "fail" and "simulate cylinder-steps" in c.detail
 
@@ -135,7 +138,7 @@ def test_shipped_design_passes_the_hardware_checks(shipped_results, params):
 
 def test_derived_failures_are_marked(shipped_results, params):
     from windrower_verify import results as R
-    p = params.with_overrides({"current.kpi": 60.0})
+    p = params.with_overrides({"current.kpi": 60.0})   # above Sec. 2.3's "stable when 0 < Kpi < 56"
     doc = copy.deepcopy(shipped_results)
     cur = R.loop_object(p, "current")
     cur["variants"]["with_filter"] = R.loop_object(p, "current.with_filter")
@@ -187,8 +190,8 @@ def _grid_check(params, name, key, r, n):
 
 
 def test_delay_cusp_is_the_certified_worst_case(params):
-    """Issue 22: with velocity.delay = 0.16 the loop at 0.2 s (4 whole samples, inside the box)
-    is unstable from 0.333429 on; the certified robust bound is at most 0.333430 and is
+    """Issue 22: with velocity.delay = 0.16 the loop (Eq. 14 with the delayed Eq. 12 plant,
+    T = 0.05 s, Sec. 2.6) at 0.2 s (4 whole samples, inside the box) is unstable from 0.333429 on; the certified robust bound is at most 0.333430 and is
     reached at the cusp (a grid over the box found 0.333720 at 0.19997 s)."""
     p = params.with_overrides({"velocity.delay": 0.16})
     r = robust.robust_interval(p, catalogue.get("velocity.with_delay"))
