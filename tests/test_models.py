@@ -9,21 +9,34 @@ import pytest
 from windrower_verify.models import loops, plants
 
 from test_exact_range import same_roots
+import textbook
 
 
 def test_zoh_first_order_matches_closed_form(params):
-    # ZOH of Kc*500/(s+500) at 10 ms: Kc (1 - e^-5)/(z - e^-5)
+    # ZOH of Kc*500/(s+500) (Eq. 1, Sec. 2.3) at 10 ms (100 Hz, Sec. 2.1): Kc (1 - e^-5)/(z - e^-5)
+    # (tests/textbook.py, [FPW] Ch. 4); Kc = current.plant_gain
     g = plants.zoh(plants.solenoid(params), 0.01)
-    a = np.exp(-5.0)
+    ref_num, ref_den = textbook.zoh_first_order(params.current.plant_gain, params.current.solenoid_pole, 0.01)
     num, den = ct.tfdata(g)
-    assert np.allclose(np.squeeze(den), [1, -a], atol=1e-12)
-    assert np.allclose(np.atleast_1d(np.squeeze(num))[-1], 0.05 * (1 - a), atol=1e-12)
+    assert np.allclose(np.squeeze(den), ref_den, atol=1e-12)
+    assert np.allclose(np.atleast_1d(np.squeeze(num))[-1], ref_num[-1], atol=1e-12)
 
 
 def test_integrator_zoh(params):
+    # ZOH of ka1/s (Eq. 9) at 50 ms (20 Hz, Sec. 2.4): ka1 T/(z - 1) (tests/textbook.py, [FPW] Ch. 4)
     g = plants.zoh(plants.cylinder_plant(params, "A"), 0.05)
+    ref_num, ref_den = textbook.zoh_integrator(params.cylinder.plant.ka1, 0.05)
     num, den = ct.tfdata(g)
-    assert np.allclose(np.squeeze(den), [1, -1]) and np.isclose(np.atleast_1d(np.squeeze(num))[-1], params.cylinder.plant.ka1 * 0.05)
+    assert np.allclose(np.squeeze(den), ref_den) and np.isclose(np.atleast_1d(np.squeeze(num))[-1], ref_num[-1])
+
+
+def test_double_integrator_zoh():
+    # ZOH of 1/s^2 at T: T^2 (z + 1)/(2 (z - 1)^2) (tests/textbook.py, [FPW] Ch. 4)
+    T = 0.05
+    num, den = ct.tfdata(plants.zoh(ct.tf([1], [1, 0, 0]), T))
+    ref_num, ref_den = textbook.zoh_double_integrator(T)
+    assert np.allclose(np.squeeze(den), ref_den, atol=1e-12)
+    assert np.allclose(np.trim_zeros(np.atleast_1d(np.squeeze(num)), "f"), ref_num, atol=1e-12)
 
 
 def test_closed_loop_poles_equal_feedback_poles(params):
