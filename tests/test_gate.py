@@ -32,6 +32,8 @@ from windrower_verify import gate as G
 from windrower_verify.analysis import lmi
 from windrower_verify.config import ConfigError, load_config
 
+import textbook
+
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
 
@@ -491,9 +493,8 @@ def test_drift_of_a_gain_change(shipped_doc, params):
 def _char_current(c) -> np.ndarray:
     """Eq. 3 on ZOH of Eq. 1 (times the loop's DC gain Kc): Gd = Kc (1 - p)/(z - p),
     p = e^{-a T}; (z - 1)(z - p) + Kpi Kc (1 - p)(z - zero) = 0."""
-    p = math.exp(-c["solenoid_pole"] * c["sample_time"])
-    g = c["kpi"] * c["plant_gain"] * (1 - p)
-    return np.polyadd(np.polymul([1, -1], [1, -p]), g * np.array([1, -c["zero"]]))
+    (num,), den = textbook.zoh_first_order(c["plant_gain"], c["solenoid_pole"], c["sample_time"])
+    return np.polyadd(np.polymul([1, -1], den), c["kpi"] * num * np.array([1, -c["zero"]]))
 
 
 def _char_current_filter(c) -> np.ndarray:
@@ -511,8 +512,8 @@ def _char_current_filter(c) -> np.ndarray:
 def _char_cylinder(cyl, n: int, side: str) -> np.ndarray:
     """Eq. 4 on ZOH of Eq. 9 (K/s -> K T/(z - 1)): (z - 1)(z - pole) + Kcp K T (z - zero)."""
     b = cyl[f"branch{n}"]
-    K = cyl["plant"]["ka1" if side == "A" else "kb1"]
-    return np.polyadd(np.polymul([1, -1], [1, -b["pole"]]), b["kcp"] * K * cyl["sample_time"] * np.array([1, -b["zero"]]))
+    (num,), den = textbook.zoh_integrator(cyl["plant"]["ka1" if side == "A" else "kb1"], cyl["sample_time"])
+    return np.polyadd(np.polymul(den, [1, -b["pole"]]), b["kcp"] * num * np.array([1, -b["zero"]]))
 
 
 def _char_velocity(v, delay: bool) -> np.ndarray:
@@ -613,7 +614,7 @@ def test_independent_polynomials_reproduce_the_paper():
     r = np.sort_complex(np.roots(_char_velocity(cfg["velocity"], False)))
     assert np.allclose(r, [-0.44, 0.96 - 0.017j, 0.96 + 0.017j], atol=0.006)
     c = copy.deepcopy(cfg)
-    c["current"]["kpi"] = 55.5
+    c["current"]["kpi"] = 55.5          # either side of Sec. 2.3's "stable when 0 < Kpi < 56"
     assert np.abs(np.roots(_char_current(c["current"]))).max() < 1
     c["current"]["kpi"] = 56.5
     assert np.abs(np.roots(_char_current(c["current"]))).max() > 1
