@@ -161,13 +161,15 @@ def test_results_carry_what_the_checker_accepts_and_signoff_reads_it(shipped_res
     assert cert["fails"] == [] and "stability.current" in cert["holds"]
     assert {"circle_criterion.velocity", "circle_criterion.velocity.with_delay"} <= set(cert["holds"])
     from windrower_verify.report import signoff
-    proved, numeric = signoff._proved(shipped_results)
+    so = signoff.sign_off(shipped_results)
+    proved, numeric = so["proved"], so["numeric"]
     assert any(i["what"].startswith("current: stable") for i in proved)
     assert any("circle criterion" in i["what"] for i in proved)
     doc = copy.deepcopy(shipped_results)
     doc["certification"]["holds"] = [c for c in cert["holds"] if c not in ("stability.current",
                                                                             "circle_criterion.velocity")]
-    proved, numeric = signoff._proved(doc)
+    so = signoff.sign_off(doc)
+    proved, numeric = so["proved"], so["numeric"]
     assert not any(i["what"].startswith("current: stable") for i in proved)
     assert any(i["what"].startswith("current: stable") for i in numeric)
     assert not any("(delay none)" in i["what"] for i in proved)
