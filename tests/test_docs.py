@@ -42,9 +42,14 @@ def test_check_reference_covers_every_check_of_the_shipped_gate(shipped_checked)
     for f in families:
         assert f"   * - ``{f}``" in page, f
     # every falsification requirement (the gate's falsify.REQ ids) and every claim
-    for req in reference._requirements():
+    # (read through the public loaders, not the reference module's own readers)
+    from windrower_verify.claims.vocabulary import load_claims
+    from windrower_verify.falsify import load_requirements
+    reqs, claims = [r.id for r in load_requirements()], [c.id for c in load_claims()]
+    assert reqs and claims
+    for req in reqs:
         assert f"``{req}``" in page, req
-    for claim in reference._claims():
+    for claim in claims:
         assert f"``{claim}``" in page, claim
 
 
