@@ -21,7 +21,7 @@ from .blame import Blame
 from .checks import (gated_loops, attach_admissible, _limit_cycle_checks, mark_derived, _falsify_checks, _cascade_checks, _lmi_check, _margin_check, _robust_check,
                      _linear_cascade_checks,
                      _robust_margin_check, _spec_checks, _stability_check, _validation_checks)
-from .drift import DRIFT_TOLERANCES, _drift_checks, load_baseline, reported_numbers
+from .drift import DRIFT_TOLERANCES, drift_checks, load_baseline, reported_numbers
 from .records import FAIL, INCONCLUSIVE, INFO, PASS, WAIVED, Check, GateResult, fmt
 
 __all__ = ["Check", "GateResult", "run_gate", "load_baseline", "DRIFT_TOLERANCES",
@@ -82,7 +82,7 @@ def run_gate(params: Params | None, *, results: Mapping, config_path: str | Path
     checks.extend(_validation_checks(results, blame))
     checks.extend(_falsify_checks(results, replay_file))
     if baseline is not None:
-        drift = _drift_checks(results, baseline, blame)
+        drift = drift_checks(results, baseline, blame)
         if not drift:
             drift = [Check("drift", FAIL, "the baseline yields no drift check: a comparison that compares nothing "
                            "does not pass")]

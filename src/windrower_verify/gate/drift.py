@@ -5,11 +5,14 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Mapping
+from typing import TYPE_CHECKING, Mapping
 
 from ..config import ConfigError
 from .records import FAIL, PASS, Check, fmt
 from .checks import _num, short as _short
+
+if TYPE_CHECKING:  # annotation only
+    from .blame import Blame
 
 #: Drift tolerances per metric (leaf name, or "step.x" / "margins.x" / "lmi.x"):
 #: (relative, absolute); a number passes when ``|new - old| <= abs + rel * |old|``.
@@ -104,7 +107,26 @@ def reported_numbers(results: Mapping) -> dict:
     return out
 
 
-def _drift_checks(results: Mapping, baseline: Mapping, blame: _Blame) -> list[Check]:
+def drift_checks(results: Mapping, baseline: Mapping, blame: Blame | None) -> list[Check]:
+    """The drift checks of a results document against a baseline.
+
+    Parameters
+    ----------
+    results : Mapping
+        The new results document.
+    baseline : Mapping
+        The baseline results document (:func:`load_baseline`).
+    blame : Blame or None
+        The gate's blame of the changed inputs; the drift checks do not read it (``None`` is
+        fine), the gate passes it for one signature across its check families.
+
+    Returns
+    -------
+    list of Check
+        One ``drift.PATH`` check per number the baseline reports (:func:`reported_numbers`),
+        failing beyond the per-metric tolerance of ``DRIFT_TOLERANCES``, missing or no longer
+        finite; then the checks of the other members (verdicts, strings) of both documents.
+    """
     new = reported_numbers(results)
     old = reported_numbers(baseline)
     out = []
