@@ -374,7 +374,7 @@ def test_a_sensitivity_study_that_contradicts_itself_is_refused(tmp_path, capsys
 
 def _drift(results, baseline):
     from windrower_verify.gate import drift
-    return {c.id: c for c in drift._drift_checks(results, baseline, None)}
+    return {c.id: c for c in drift.drift_checks(results, baseline, None)}
 
 
 def _shipped_doc():
