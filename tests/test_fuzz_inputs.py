@@ -183,7 +183,7 @@ def _drift_reads(doc):
     from windrower_verify.gate import drift
     nums = drift.reported_numbers(doc)
     assert nums, "a valid baseline gives drift checks"
-    checks = drift._drift_checks(_SHIPPED, doc, None)
+    checks = drift.drift_checks(_SHIPPED, doc, None)
     assert len(checks) >= len(nums)
     return nums
 
