@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -124,14 +124,50 @@ class _Evaluator:
         return {rid: np.concatenate([o[rid] for o in out]) for rid in req_ids}
 
 
-def _cma_search(evaluate: _Evaluator, req_id: str, dim: int, budget: int, seed: int, sigma0: float,
-                popsize: int, stop_at_violation: bool = False, warmup: int = 0,
-                restart_sigma: float | None = None, ipop: bool = True,
-                stall: int | None = None) -> SearchResult:
-    """Warm-up points, then CMA-ES from the best point so far (the centre of the cube without
-    a warm-up); a run that stops, or whose best does not improve for ``stall`` generations
-    (default :data:`RESTART_AFTER`; 0: never), restarts there with the population doubled
-    (IPOP) when ``ipop``."""
+def cma_search(evaluate: Callable, req_id: str, dim: int, budget: int, seed: int, sigma0: float,
+               popsize: int, stop_at_violation: bool = False, warmup: int = 0,
+               restart_sigma: float | None = None, ipop: bool = True,
+               stall: int | None = None) -> SearchResult:
+    """Minimise one requirement's robustness over the unit cube with CMA-ES (restarts, IPOP).
+
+    Warm-up points, then CMA-ES from the best point so far (the centre of the cube without
+    a warm-up); a run that stops, or whose best does not improve for ``stall`` generations,
+    restarts there with the population doubled (IPOP) when ``ipop``.
+
+    Parameters
+    ----------
+    evaluate : callable
+        ``evaluate(U, (req_id,))`` -> ``{req_id: robustness per row of U}``, U an (n, dim)
+        array of unit-cube points (the search's evaluator, or any function of that form).
+    req_id : str
+        The requirement minimised.
+    dim : int
+        Dimension of the unit cube.
+    budget : int
+        Number of evaluations (simulations) at most.
+    seed : int
+        Seed of the warm-up points and of CMA-ES.
+    sigma0 : float
+        Initial CMA-ES step size (unit-cube units).
+    popsize : int
+        Population of the first run (0: CMA-ES's default, 4 + 3 ln dim).
+    stop_at_violation : bool
+        Stop at the first negative robustness.
+    warmup : int
+        Number of warm-up points before CMA-ES.
+    restart_sigma : float, optional
+        Step size of the restarts (default ``sigma0``).
+    ipop : bool
+        Double the population at every restart.
+    stall : int, optional
+        Generations without a new best before a restart (default :data:`RESTART_AFTER`;
+        0: never).
+
+    Returns
+    -------
+    SearchResult
+        ``method`` "cma-es", the robustness and unit-cube point of every evaluation, in order.
+    """
     stall = RESTART_AFTER if stall is None else stall
     import cma
     rob: list[float] = []
@@ -285,7 +321,7 @@ def falsify(params: Params, reqs: Sequence[R.Requirement], budget: int, seed: in
             dim = len(spaces[e].dims)
             rand = _random_search(ev, tuple(r.id for r in rs), dim, budget, seed)
             for r in rs:
-                out[r.id] = {"cma": _cma_search(ev, r.id, dim, budget, seed, sigma0, popsize, warmup=warmup,
+                out[r.id] = {"cma": cma_search(ev, r.id, dim, budget, seed, sigma0, popsize, warmup=warmup,
                                                 restart_sigma=sigma0),
                              "random": rand[r.id], "space": spaces[e],
                              "terrain_scale": terrain if e == "field" else None}
@@ -307,7 +343,7 @@ def simulations_to_first_violation(params: Params, req_id: str, budget: int, see
     ev = _Evaluator(_Context(params, req.experiment, terrain))
     if method == "cma-es":
         sigma0 = float(params.falsify.sigma0)
-        res = _cma_search(ev, req.id, len(sp.dims), budget, seed, sigma0, int(params.falsify.popsize),
+        res = cma_search(ev, req.id, len(sp.dims), budget, seed, sigma0, int(params.falsify.popsize),
                           stop_at_violation=True, warmup=int(params.falsify.warmup), restart_sigma=sigma0)
     elif method == "random":
         res = _random_search(ev, (req.id,), len(sp.dims), budget, seed, stop_at_violation=True)[req.id]
