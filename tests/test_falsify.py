@@ -320,13 +320,13 @@ def test_a_run_without_progress_restarts_with_twice_the_population():
         return {ids[0]: base + rng.random(len(U))}
 
     pop = 4 + int(3 * np.log(15))
-    res = search._cma_search(evaluate, "R", 15, 6 * pop + 2 * 2 * pop, 0, 0.3, 0)
+    res = search.cma_search(evaluate, "R", 15, 6 * pop + 2 * 2 * pop, 0, 0.3, 0)
     sizes = [len(c) for c in calls]
     assert sizes == [pop] * (search.RESTART_AFTER + 1) + [2 * pop] * 2
     assert len(res.robustness) == len(res.points) == sum(sizes)
     assert abs(float(np.mean(calls[0])) - 0.5) < 0.15      # about the centre
     calls.clear()
-    search._cma_search(evaluate, "R", 15, 8 * pop, 0, 0.3, 0, stall=0)
+    search.cma_search(evaluate, "R", 15, 8 * pop, 0, 0.3, 0, stall=0)
     assert [len(c) for c in calls] == [pop] * 8             # 0: no stall restart
 
 
