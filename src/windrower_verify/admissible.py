@@ -37,7 +37,7 @@ from .config import Params
 GRID = 16
 BISECTIONS = 8
 
-__all__ = ["Admissible", "admissible_intervals", "GRID", "BISECTIONS"]
+__all__ = ["Admissible", "admissible_intervals", "gain_passes", "GRID", "BISECTIONS"]
 
 
 @dataclass(frozen=True)
@@ -150,6 +150,32 @@ def _predicate(params: Params, doc: Mapping, key: str, loops, waivers, simulate:
         ids = {c.id for c in lc}
         return all(c.status not in (FAIL, INCONCLUSIVE) for c in apply_waivers(lc, [w for w in waivers if w.check in ids]))
     return passes
+
+
+def gain_passes(params: Params, doc: Mapping, key: str, *, waivers=(), simulate: bool = True) -> Callable[[float], bool]:
+    """The predicate :func:`admissible_interval` searches with: do the gate's checks pass at a gain?
+
+    Parameters
+    ----------
+    params : Params
+        The design (its ``specs`` give the thresholds).
+    doc : Mapping
+        A results document: its gated loops whose gain key is ``key`` are re-analysed.
+    key : str
+        The gain key varied (e.g. ``"current.kpi"``).
+    waivers : sequence of Waiver
+        The policy's waivers (:func:`windrower_verify.gate.waivers.load_waivers`).
+    simulate : bool
+        Also require the limit-cycle checks of the reference cascade where ``key`` enters them.
+
+    Returns
+    -------
+    callable
+        ``passes(k) -> bool``: True when every stability, robustness, margin and spec check of
+        those loops (and, with ``simulate``, the limit-cycle checks) passes or is waived at
+        ``key = k``; with no loop of ``key`` every gain passes.
+    """
+    return _predicate(params, doc, key, _loops_of(doc, key), waivers, simulate)
 
 
 def admissible_interval(params: Params, doc: Mapping, key: str, *, waivers=(), simulate: bool = True) -> Admissible | None:
