@@ -43,9 +43,8 @@ def test_admissible_interval_of_kpi(kpi46):
     assert a["method"] == "exact stable intervals, bisection on the loop analysis and the cascade"
     assert "bisected on the reference cascade" in a["detail"]
     # the checks pass inside and fail outside (the same predicate the search used)
-    loops = A._loops_of(doc, "current.kpi")
     from windrower_verify.gate.waivers import load_waivers
-    passes = A._predicate(p, doc, "current.kpi", loops, load_waivers(), True)
+    passes = A.gain_passes(p, doc, "current.kpi", waivers=load_waivers())
     assert passes(0.5 * (lo + hi)) and not passes(hi + 0.2) and not passes(46.0)
 
 
