@@ -179,13 +179,16 @@ def eig_radius(A: np.ndarray) -> np.ndarray:
     return np.abs(np.linalg.eigvals(comp)).max(axis=-1).reshape(shape)
 
 
-def spectral_radius_rows(A: np.ndarray, *, return_fallbacks: bool = False):
+def spectral_radius_rows(A: np.ndarray, *, return_fallbacks: bool = False, jit: bool | None = None):
     """``max |root|`` of the monic polynomials ``A[:, i, j]`` (rows ``i``, neighbours along ``j``).
 
     Parameters
     ----------
     A : ndarray, shape (n + 1, rows, cols), ``A[0] == 1``, n >= 1
     return_fallbacks : also return how many points of each row took the eigenvalue path
+    jit : use the compiled (numba) path; default: when numba is installed.  ``False`` takes
+        the plain eigenvalue path everywhere (what a machine without numba runs; ``True``
+        without numba also takes it)
 
     Returns
     -------
@@ -195,7 +198,7 @@ def spectral_radius_rows(A: np.ndarray, *, return_fallbacks: bool = False):
     if A.ndim != 3 or A.shape[0] < 2:
         raise ValueError("expected coefficients of shape (n + 1, rows, cols) with n >= 1")
     rows = A.shape[1]
-    if not HAVE_NUMBA:
+    if not (HAVE_NUMBA if jit is None else jit and HAVE_NUMBA):
         r = eig_radius(A)
         return (r, np.full(rows, A.shape[2])) if return_fallbacks else r
     out = np.empty(A.shape[1:])
