@@ -128,12 +128,11 @@ def test_switching_dominant_root_is_caught():
     assert fb[0] >= 2
 
 
-def test_plain_fallback_without_numba(monkeypatch):
+def test_plain_fallback_without_numba():
     rng = np.random.default_rng(1)
     A = rng.normal(size=(5, 2, 30))
     A[0] = 1.0
-    monkeypatch.setattr(SR, "HAVE_NUMBA", False)
-    r, fb = SR.spectral_radius_rows(A, return_fallbacks=True)
+    r, fb = SR.spectral_radius_rows(A, return_fallbacks=True, jit=False)
     assert np.array_equal(r, SR.eig_radius(A)) and np.all(fb == 30)
 
 
