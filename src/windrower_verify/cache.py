@@ -224,14 +224,24 @@ class StepCache:
     ----------
     directory : path, optional
         Where the entries live (default :func:`default_directory`).
+    code : str, optional
+        The code version entries are keyed by (default :func:`code_version`, the hash of the
+        package's sources); another value sees none of the entries of this one.
+    environment : str, optional
+        The environment entries are keyed by (default :func:`environment_key`); likewise.
     """
 
-    def __init__(self, directory: str | Path | None = None):
+    def __init__(self, directory: str | Path | None = None, *, code: str | None = None,
+                 environment: str | None = None):
         self.directory = Path(directory) if directory is not None else default_directory()
         self.stats = Stats()
+        self.code = code
+        self.environment = environment
 
     def _step_dir(self, step: str, extra: str) -> Path:
-        h = hashlib.sha256("\0".join((step, extra, code_version(), environment_key())).encode()).hexdigest()
+        code = self.code if self.code is not None else code_version()
+        env = self.environment if self.environment is not None else environment_key()
+        h = hashlib.sha256("\0".join((step, extra, code, env)).encode()).hexdigest()
         safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in step)[:60]
         return self.directory / f"{safe}-{h[:24]}"
 
