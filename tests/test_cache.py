@@ -5,7 +5,6 @@ import json
 
 import pytest
 
-from windrower_verify import cache as cache_mod
 from windrower_verify.cache import StepCache, TracedParams, Tracer
 from windrower_verify.config import default_params, load_config
 from windrower_verify.environment import RUN_KEYS
@@ -43,7 +42,7 @@ def _square_gain(p, factor):
     return {"value": p.current.kpi * factor}
 
 
-def test_hits_misses_and_invalidation(tmp_path, params, monkeypatch):
+def test_hits_misses_and_invalidation(tmp_path, params):
     c = StepCache(tmp_path)
     assert c.run("s", params, _square_gain, 2.0) == {"value": params.current.kpi * 2.0}
     assert c.run("s", params, _square_gain, 2.0) == {"value": params.current.kpi * 2.0}
@@ -55,12 +54,17 @@ def test_hits_misses_and_invalidation(tmp_path, params, monkeypatch):
     c.run("s", params.with_overrides({"current.kpi": 12.0}), _square_gain, 2.0)
     c.run("s", params, _square_gain, 3.0)
     assert c.stats.misses == ["s", "s", "s"]
-    # another code version or environment: recomputed
-    monkeypatch.setattr(cache_mod, "_CODE_VERSION", "another code version")
-    c.run("s", params, _square_gain, 2.0)
-    monkeypatch.setattr(cache_mod, "_ENVIRONMENT", "another environment")
-    c.run("s", params, _square_gain, 2.0)
-    assert c.stats.misses == ["s"] * 5
+    # another code version or environment: recomputed (the same directory, the same call)
+    other_code = StepCache(tmp_path, code="another code version")
+    other_code.run("s", params, _square_gain, 2.0)
+    other_env = StepCache(tmp_path, code="another code version", environment="another environment")
+    other_env.run("s", params, _square_gain, 2.0)
+    assert other_code.stats.misses == ["s"] and other_env.stats.misses == ["s"]
+    assert other_code.run("s", params, _square_gain, 2.0) and other_code.stats.hits == ["s"]
+    # the defaults are the package's own: a new cache on the directory hits
+    again = StepCache(tmp_path)
+    again.run("s", params, _square_gain, 2.0)
+    assert again.stats.hits == ["s"] and again.stats.misses == []
 
 
 def test_an_unreadable_entry_is_a_miss(tmp_path, params):
