@@ -175,7 +175,7 @@ def test_fuzz_sensitivity_files_are_refused_or_shown(tmp_path_factory, doc):
     rendered by the report's view and the sign-off without an exception."""
     from windrower_verify.config import ConfigError
     from windrower_verify.report.render import _sensitivity_view
-    from windrower_verify.report.signoff import _assumed, _nearest_gate_flips
+    from windrower_verify.report.signoff import sign_off
     p = tmp_path_factory.mktemp("s") / "s.json"
     p.write_text(json.dumps(doc))
     try:
@@ -185,8 +185,8 @@ def test_fuzz_sensitivity_files_are_refused_or_shown(tmp_path_factory, doc):
         return
     results = {"sensitivity": dict(loaded, stale=False), "assumptions": {"a": "why"}}
     _sensitivity_view(results["sensitivity"])
-    _nearest_gate_flips(results)
-    _assumed(results)
+    so = sign_off(results)          # the public sign-off (its nearest flips and assumptions read the study)
+    assert isinstance(so["nearest"], list) and [a["key"] for a in so["assumed"]] == ["a"]
     S.format_table(loaded)
 
 
