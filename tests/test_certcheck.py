@@ -11,6 +11,8 @@ import pytest
 from windrower_verify import catalogue, certcheck
 from windrower_verify.cli import main
 
+import textbook
+
 
 def test_checker_imports_nothing_from_the_analyses():
     """A fresh interpreter: importing the checker loads no other module of the package and no
@@ -114,12 +116,14 @@ def test_lyapunov_checker_rejects_an_indefinite_difference():
 
 
 def test_textbook_interval_certificate():
-    """Ogata's ZOH 1/(s(s+1)) at T = 1 s (DESIGN.md): stable for 0 < K < (1 - e^-1)/(1 - 2 e^-1)
-    = 2.3922; its certificate holds, one with the upper enclosure moved to 2.5 does not."""
-    a = "exp(-1)"
+    """Ogata's ZOH 1/(s(s+1)) at T = 1 s (tests/textbook.py, [Oga] Ch. 4; DESIGN.md): stable
+    for 0 < K < (1 - e^-1)/(1 - 2 e^-1) = 2.3922; its certificate holds, one with the upper
+    enclosure moved to 2.5 does not."""
+    a = textbook.OGATA_TYPE1_A
     cert = {"kind": "gain_interval", "check": "ogata", "den": [a, f"-1 - {a}", "1"],
             "num": [f"1 - 2*{a}", a], "lower": ["0", "0"],
             "upper": ["2.39221119", "2.39221120"], "sample": "1", "gain": "1", "contains": True}
+    assert float(cert["upper"][0]) < textbook.OGATA_TYPE1_K_MAX < float(cert["upper"][1])
     v, = certcheck.check_document({"certificate": cert})
     assert v.ok, v.detail
     cert["upper"] = ["2.5", "2.5"]
@@ -157,13 +161,15 @@ def test_results_carry_what_the_checker_accepts_and_signoff_reads_it(shipped_res
     assert cert["fails"] == [] and "stability.current" in cert["holds"]
     assert {"circle_criterion.velocity", "circle_criterion.velocity.with_delay"} <= set(cert["holds"])
     from windrower_verify.report import signoff
-    proved, numeric = signoff._proved(shipped_results)
+    so = signoff.sign_off(shipped_results)
+    proved, numeric = so["proved"], so["numeric"]
     assert any(i["what"].startswith("current: stable") for i in proved)
     assert any("circle criterion" in i["what"] for i in proved)
     doc = copy.deepcopy(shipped_results)
     doc["certification"]["holds"] = [c for c in cert["holds"] if c not in ("stability.current",
                                                                             "circle_criterion.velocity")]
-    proved, numeric = signoff._proved(doc)
+    so = signoff.sign_off(doc)
+    proved, numeric = so["proved"], so["numeric"]
     assert not any(i["what"].startswith("current: stable") for i in proved)
     assert any(i["what"].startswith("current: stable") for i in numeric)
     assert not any("(delay none)" in i["what"] for i in proved)

@@ -70,6 +70,8 @@ def test_exact_check_rejects_a_perturbed_certificate(shipped):
 
 
 def test_modes_cover_every_branch_and_region(shipped):
+    # Fig. 9's branches 1-4 in the regions of Sec. 2.5 (1A/1B Sec. 2.5.1, 2A Sec. 2.5.2, 3A/3B
+    # Sec. 2.5.3); the +/-20 % vertices are the configured ka1 uncertainty (an assumption, paper.toml)
     names = " ".join(m["name"] for m in shipped["modes"])
     for token in ("branch1.1A", "branch1.1B", "branch2.1A", "branch2.2A/3A", "branch2.3A",
                   "branch3.1B", "branch3.3B", "branch4.1A", "branch4.1B", "zero current"):
@@ -80,6 +82,8 @@ def test_modes_cover_every_branch_and_region(shipped):
 
 @pytest.mark.parametrize("name", sorted(lmi.classic_unstable_pairs()))
 def test_classic_negative_controls(name):
+    # two Schur-stable matrices whose switching diverges: per-mode stability does not imply
+    # stability under arbitrary switching (Liberzon, Switching in Systems and Control, 2003, Sec. 2.1)
     a1, a2 = lmi.classic_unstable_pairs()[name]
     for a in (a1, a2):
         assert max(abs(np.linalg.eigvals(np.array(a, dtype=float)))) < 1   # each one stable
@@ -93,7 +97,8 @@ def test_classic_negative_controls(name):
 
 
 def test_loop_negative_control(params):
-    """Branch gains that each pass the root-locus test in 1A and 1B but break the switched loop."""
+    """Branch gains that each pass the root-locus test in 1A and 1B but break the switched loop:
+    Kcp = 600 < 808 (Sec. 2.5.1's range 0 < Kcp < 2.25/(K T), both sides) on branches 1 and 4."""
     bad = params.with_overrides(lmi.LOOP_NEGATIVE_OVERRIDES)
     reg = analyze_regions(bad)
     assert reg["1A"]["verdict"] == "stable" and reg["1B"]["verdict"] == "stable"
@@ -125,29 +130,35 @@ def test_certified_design_never_diverges_under_switching(shipped):
 
 
 def test_unstable_mode_is_infeasible():
+    # diag(1.1, 0.5): spectral radius 1.1 > 1, no P > 0 with P - A'PA > 0 (Lyapunov, discrete time)
     res = lmi.negative_control([[[Fraction(11, 10), 0], [0, Fraction(1, 2)]]])
     assert res["status"] == "infeasible" and res["unstable_modes"] == ["A1"]
 
 
-def test_solver_failure_is_inconclusive(params, monkeypatch):
-    monkeypatch.setattr(lmi, "SOLVER", "NO_SUCH_SOLVER")
-    monkeypatch.setattr(lmi, "FALLBACK_SOLVER", "NO_SUCH_SOLVER_EITHER")
-    res = lmi.analyze_lmi(params, simulate=False, variants=False)
+def test_solver_failure_is_inconclusive(params):
+    none = lmi.SolverChoice("NO_SUCH_SOLVER", "NO_SUCH_SOLVER_EITHER")
+    res = lmi.analyze_lmi(params, simulate=False, variants=False, solvers=none)
     assert res["status"] == "inconclusive" and res["certificate_verified"] is False
     assert [a["status"] for a in res["solver"]["attempts"]] == ["error: SolverError"] * 4
 
 
-def _starved(monkeypatch, iters=3):
+def _starved(iters=3, fallback=lmi.FALLBACK_SOLVER):
     """Clarabel limited to a few iterations: an inaccurate first answer (user_limit)."""
     opts = dict(lmi.SOLVER_OPTIONS)
     opts["CLARABEL"] = {"max_iter": iters}
-    monkeypatch.setattr(lmi, "SOLVER_OPTIONS", opts)
+    return lmi.SolverChoice(lmi.SOLVER, fallback, opts)
 
 
-def test_inaccurate_first_solve_is_retried_with_the_second_solver(params, monkeypatch):
-    _starved(monkeypatch)
+def test_solver_choice_defaults_are_the_shipped_ones():
+    """The default choice is the module's documented one; the order is without repeats."""
+    assert lmi.DEFAULT_SOLVERS.order == (lmi.SOLVER, lmi.FALLBACK_SOLVER) == ("CLARABEL", "SCS")
+    assert lmi.SolverChoice("SCS", "SCS").order == ("SCS",)
+    assert lmi.DEFAULT_SOLVERS.options_for("SCS")["eps_abs"] == 1e-9 and lmi.DEFAULT_SOLVERS.options_for("X") == {}
+
+
+def test_inaccurate_first_solve_is_retried_with_the_second_solver(params):
     modes = lmi.merge_identical(lmi.cylinder_modes(params)[0])
-    res = lmi.common_lyapunov(modes, decay=False)
+    res = lmi.common_lyapunov(modes, decay=False, solvers=_starved())
     att = res["solver"]["attempts"]
     assert att[0] == {"solver": "CLARABEL", "problem": "as built", "status": "user_limit"}
     assert att[1]["problem"] == "rescaled" and att[1]["status"] != "optimal"
@@ -178,23 +189,21 @@ def _direct_negative_group(params):
     return [m for m in modes if "r>0" in m.group]
 
 
-def test_inaccurate_3x3_decided_by_the_second_solver(params, monkeypatch):
-    _starved(monkeypatch)
+def test_inaccurate_3x3_decided_by_the_second_solver(params):
     modes = _direct_negative_group(params)
     assert modes[0].n == 3
-    res = lmi.common_lyapunov(modes, decay=False)
+    res = lmi.common_lyapunov(modes, decay=False, solvers=_starved())
     att = res["solver"]["attempts"]
     assert att[0]["status"] == "user_limit" and att[-1]["solver"] == "SCS" and att[-1]["status"] == "optimal"
     assert res["status"] == "infeasible" and res["decided_by"] == "solver margin" and res["solver"]["t_opt"] < 0
 
 
-def test_inaccurate_3x3_decided_by_the_exact_negative_control(params, monkeypatch):
+def test_inaccurate_3x3_decided_by_the_exact_negative_control(params):
     """No solver reaches an accurate answer: the exactly proved destabilising product
     (spectral radius > 1) makes the result infeasible, not inconclusive."""
-    _starved(monkeypatch)
-    monkeypatch.setattr(lmi, "FALLBACK_SOLVER", "NO_SUCH_SOLVER")
+    starved = _starved(fallback="NO_SUCH_SOLVER")
     modes = _direct_negative_group(params)
-    res = lmi.common_lyapunov(modes, decay=False)
+    res = lmi.common_lyapunov(modes, decay=False, solvers=starved)
     assert all(a["status"] != "optimal" for a in res["solver"]["attempts"])
     assert res["status"] == "infeasible" and res["decided_by"] == "exact negative control"
     seq = res["negative_control"]
@@ -203,17 +212,15 @@ def test_inaccurate_3x3_decided_by_the_exact_negative_control(params, monkeypatc
     prod = ex.product_growth([m.exact() for m in modes], seq["sequence_index"])
     assert ex.spectral_radius_at_least(prod, Fraction(seq["proved_bound"])) and Fraction(seq["proved_bound"]) > 1
     # without the negative control the same solves are inconclusive
-    res2 = lmi.common_lyapunov(modes, decay=False, negative_control=False)
+    res2 = lmi.common_lyapunov(modes, decay=False, negative_control=False, solvers=starved)
     assert res2["status"] == "inconclusive"
 
 
-def test_negative_control_does_not_flip_a_stable_set(params, monkeypatch):
+def test_negative_control_does_not_flip_a_stable_set(params):
     """The shipped modes have no destabilising product: with every solver failing they
     stay inconclusive."""
-    _starved(monkeypatch)
-    monkeypatch.setattr(lmi, "FALLBACK_SOLVER", "NO_SUCH_SOLVER")
     modes = lmi.merge_identical(lmi.cylinder_modes(params)[0])
-    res = lmi.common_lyapunov(modes, decay=False)
+    res = lmi.common_lyapunov(modes, decay=False, solvers=_starved(fallback="NO_SUCH_SOLVER"))
     assert res["status"] == "inconclusive" and "decided_by" not in res
 
 
@@ -232,6 +239,8 @@ def test_deterministic_json(params):
 
 def test_exact_helpers():
     F = Fraction
+    # [[2, 1], [1, 1]]: leading minors 2, 1 > 0 (Sylvester); [[1, 2], [2, 1]]: det -3 < 0;
+    # [[0, 2], [2, 0]]: eigenvalues +/-2; [[1, 2], [3, 4]]: z^2 - (trace 5) z + (det -2)
     assert ex.is_pd([[F(2), F(1)], [F(1), F(1)]])[0]
     assert not ex.is_pd([[F(1), F(2)], [F(2), F(1)]])[0]
     assert ex.spectral_radius_at_least([[F(0), F(2)], [F(2), F(0)]], F(19, 10))
@@ -240,7 +249,8 @@ def test_exact_helpers():
 
 
 def test_modes_read_the_configured_decimals(params, shipped):
-    """Issue 22: the mode matrices hold the decimals (pole 0.8 is 4/5, T = 0.05 is 1/20), the
+    """Issue 22: the mode matrices hold the decimals (pole 0.8 of Eq. 5 is 4/5, T = 0.05 s of
+    Sec. 2.4 is 1/20), the
     exact intervals' reading, and the shipped certificate is exact for them."""
     modes, _ = lmi.cylinder_modes(params)
     entries = {x for m in modes for row in m.A for x in row}

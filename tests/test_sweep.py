@@ -5,7 +5,7 @@
 * on every grid line of the 2nd-order loops: the interval of the closed-form Jury
   inequalities, derived here from the python-control open loop ``N/D`` (not from the
   sweep's own coefficients);
-* the lead's exact intervals (analysis/exact_range.py) where that module is present.
+* the lead's exact intervals (analysis/exact_range.py).
 """
 
 from __future__ import annotations

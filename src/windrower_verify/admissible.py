@@ -40,7 +40,7 @@ from .config import Params
 GRID = 16
 BISECTIONS = 8
 
-__all__ = ["Admissible", "admissible_intervals", "GRID", "BISECTIONS"]
+__all__ = ["Admissible", "admissible_intervals", "gain_passes", "GRID", "BISECTIONS"]
 
 
 @dataclass(frozen=True)
@@ -223,6 +223,30 @@ def _cascade_blames(params: Params, doc: Mapping, key: str) -> bool:
             if blame.pick(keys)[0] == key:
                 return True
     return False
+def gain_passes(params: Params, doc: Mapping, key: str, *, waivers=(), simulate: bool = True) -> Callable[[float], bool]:
+    """The predicate :func:`admissible_interval` searches with: do the gate's checks pass at a gain?
+
+    Parameters
+    ----------
+    params : Params
+        The design (its ``specs`` give the thresholds).
+    doc : Mapping
+        A results document: its gated loops whose gain key is ``key`` are re-analysed.
+    key : str
+        The gain key varied (e.g. ``"current.kpi"``).
+    waivers : sequence of Waiver
+        The policy's waivers (:func:`windrower_verify.gate.waivers.load_waivers`).
+    simulate : bool
+        Also require the limit-cycle checks of the reference cascade where ``key`` enters them.
+
+    Returns
+    -------
+    callable
+        ``passes(k) -> bool``: True when every stability, robustness, margin and spec check of
+        those loops (and, with ``simulate``, the limit-cycle checks) passes or is waived at
+        ``key = k``; with no loop of ``key`` every gain passes.
+    """
+    return _predicate(params, doc, key, _loops_of(doc, key), waivers, simulate)
 
 
 def admissible_interval(params: Params, doc: Mapping, key: str, *, waivers=(), simulate: bool = True) -> Admissible | None:
