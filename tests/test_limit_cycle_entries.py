@@ -12,7 +12,7 @@ import pytest
 
 from windrower_verify.analysis import limit_cycles as lc
 from windrower_verify.validation import OPTIMISTIC, Runs
-from windrower_verify.validation import limit_cycle_entries as le
+from windrower_verify import validation as le
 
 
 def test_describing_functions_textbook_values():
