@@ -143,6 +143,8 @@ _CURRENT_UNC = (("current.plant_gain", "current.plant_gain_rel_uncertainty"),
                 ("current.solenoid_pole", "current.solenoid_pole_rel_uncertainty"))
 _VEL_KEYS = ("velocity.tau_i", "velocity.tau_d", "velocity.sample_time", "velocity.plant_gain",
              "velocity.time_constant")
+_VEL_UNC = (("velocity.plant_gain", "velocity.plant_gain_rel_uncertainty"),
+            ("velocity.time_constant", "velocity.time_constant_rel_uncertainty"))
 
 
 def _cylinder_entries() -> list[LoopEntry]:
@@ -197,14 +199,17 @@ ENTRIES: tuple[LoopEntry, ...] = (
         figure=None, model="paper",
         contents="Eq. 14 PID with tachometric derivative on ZOH(Gv) (Eq. 12) with the delay dropped",
         gain_key="velocity.kp", dependent_keys=_VEL_KEYS, path=("loops", "velocity"), gated=True,
-        specs=("overshoot",)),
+        specs=("overshoot",), uncertain=_VEL_UNC),
     LoopEntry(
         name="velocity.with_delay", family="velocity", check_id="velocity.with_delay",
         label="velocity (+ delay)", section="Sec. 2.6", figure=None, model="hardware",
         contents="Eq. 14 on ZOH(Gv) with Gv's transport delay kept exactly (modified z-transform)",
         gain_key="velocity.kp", dependent_keys=_VEL_KEYS + ("velocity.delay",),
         path=("loops", "velocity", "with_delay"), gated=True, specs=("overshoot",),
-        uncertain=(("velocity.delay", "velocity.delay_rel_uncertainty"),)),
+        # the time constant's uncertainty is proved on the paper's model (no delay) only: the
+        # branch and bound over (tau, delay) is not yet within the suite's budget
+        uncertain=(("velocity.plant_gain", "velocity.plant_gain_rel_uncertainty"),
+                   ("velocity.delay", "velocity.delay_rel_uncertainty"))),
     LoopEntry(
         name="velocity.with_delay.samples", family="velocity", check_id="velocity.with_delay.samples",
         label="velocity (+ delay, whole samples)", section="Sec. 2.6", figure=None, model="reading",

@@ -60,7 +60,7 @@ import flint
 import sympy as sp
 from flint import acb, acb_poly, arb, arb_mat, arb_poly, fmpq, fmpq_poly, fmpz_poly
 
-KINDS = ("gain_interval", "lyapunov", "robust_interval", "circle_positive")
+KINDS = ("gain_interval", "lyapunov", "robust_interval", "circle_positive", "robust_box", "cascade_schur")
 PRECISIONS = (128, 256, 512, 1024, 2048, 4096)
 
 
@@ -87,10 +87,11 @@ _TOKEN = re.compile(r"\s*(?:(\d+(?:\.\d+)?(?:[eE][-+]?\d+)?)|(\*\*|[-+*/^(),])|(
 _FUNCS = {"exp": sp.exp, "sqrt": sp.sqrt, "tanh": sp.tanh}
 
 
-def parse(text: str) -> sp.Expr:
+def parse(text: str, names: tuple = ()) -> sp.Expr:
     """An exact expression, built from sympy objects by a small recursive-descent parser (no
     eval).  Grammar: numbers (decimals read exactly), + - * / ^ **, parentheses,
-    exp/sqrt/tanh, the constants I and E; anything else is refused."""
+    exp/sqrt/tanh, the constants I and E, and the symbols ``names`` (a certificate's
+    parameters); anything else is refused."""
     toks, pos = [], 0
     text = str(text)
     while pos < len(text):
@@ -164,6 +165,8 @@ def parse(text: str) -> sp.Expr:
             return sp.I
         if t[0] == "name" and t[1] == "E":
             return sp.E
+        if t[0] == "name" and t[1] in names and t[1] not in _FUNCS and t[1] not in ("I", "E"):
+            return sp.Symbol(t[1], positive=True)
         if t[0] == "name" and t[1] in _FUNCS:
             take("op", "(")
             f = expr()
@@ -881,8 +884,337 @@ def _check_circle(cert: dict) -> str:
     raise CertificateError("unreachable")
 
 
+# --------------------------------------------------------------------------- robust box (branch and bound)
+
+_T = sp.Symbol("t", real=True)
+
+
+def _cfun(e: sp.Expr):
+    """A closure evaluating an expression at acb values of its symbols (rationals, I, pi,
+    + * integer powers, exp, sin)."""
+    if e.is_Rational:
+        c = fmpq(int(e.p), int(e.q))
+        return lambda v: acb(c)
+    if e is sp.I:
+        return lambda v: acb(0, 1)
+    if e is sp.pi:
+        return lambda v: acb.pi()
+    if e.is_Symbol:
+        return lambda v, n=e.name: v[n]
+    if isinstance(e, (sp.Add, sp.Mul)):
+        fs = [_cfun(a) for a in e.args]
+        add = isinstance(e, sp.Add)
+
+        def f(v):
+            out = acb(0) if add else acb(1)
+            for g in fs:
+                out = out + g(v) if add else out * g(v)
+            return out
+        return f
+    if isinstance(e, sp.Pow) and e.args[1].is_Integer:
+        g, n = _cfun(e.args[0]), int(e.args[1])
+        return lambda v: g(v) ** n
+    for fn, meth in ((sp.exp, "exp"), (sp.sin, "sin"), (sp.cos, "cos")):
+        if isinstance(e, fn):
+            g = _cfun(e.args[0])
+            return lambda v, meth=meth: getattr(g(v), meth)()
+    raise CertificateError(f"cannot evaluate {e}")
+
+
+def _iv(lo: Fraction, hi: Fraction) -> arb:
+    if lo == hi:
+        return _qb(lo)
+    import math
+    r = float((hi - lo) / 2)
+    return _qb((lo + hi) / 2) + arb(0, math.nextafter(r, math.inf))
+
+
+class _BoxLoop:
+    """c(z; K, q) = (z - 1)^m D1 + K N over boxes of (t, q), z = e^{i pi t}: whether a box
+    can hold a root on the circle at a gain of the window."""
+
+    def __init__(self, names: tuple, piece: dict):
+        self.names = names
+        self.m = int(piece["m"])
+        if self.m < 0 or self.m > 8:
+            raise CertificateError("m out of range")
+        syms = {n: sp.Symbol(n, positive=True) for n in names}
+        self.d1 = [[parse(c, names) for c in f] for f in piece["d1"]]
+        self.num = [[parse(c, names) for c in f] for f in piece["num"]]
+        zz = sp.exp(sp.I * sp.pi * _T)
+
+        def poly(fs):
+            out = sp.Integer(1)
+            for f in fs:
+                out *= sum((c * zz ** i for i, c in enumerate(f)), sp.Integer(0))
+            return out
+        D1, N = poly(self.d1), poly(self.num)
+        V = (sp.I * sp.exp(sp.I * sp.pi * _T / 2)) ** self.m * D1 / N
+        W = -(2 * sp.sin(sp.pi * _T / 2)) ** self.m * V
+        xs = [_T] + [syms[n] for n in names]
+        self.mv = {k: (_cfun(e), [_cfun(sp.diff(e, x)) for x in xs]) for k, e in (("N", N), ("V", V), ("W", W))}
+        self.fd = [[_cfun(c) for c in f] for f in self.d1]
+        self.fn = [[_cfun(c) for c in f] for f in self.num]
+
+    def _coeffs(self, vals):
+        return [[c(vals) for c in f] for f in self.fd], [[c(vals) for c in f] for f in self.fn]
+
+    def _mvf(self, k, mid, ball, rads):
+        f, ds = self.mv[k]
+        out = f(mid)
+        for d, r in zip(ds, rads):
+            if r is not None:
+                out += d(ball) * acb(arb(0, r))
+        return out
+
+    def _direct(self, box):
+        t = _iv(*box[0])
+        vals = {n: acb(_iv(*b)) for n, b in zip(self.names, box[1:])}
+        z = acb(t).exp_pi_i()
+        zm = acb(_qb((box[0][0] + box[0][1]) / 2)).exp_pi_i()
+        fd, fn = self._coeffs(vals)
+
+        def cen(cs):
+            if len(cs) == 1:
+                return cs[0]
+            val = acb(0)
+            for c in reversed(cs):
+                val = val * zm + c
+            der = acb(0)
+            for i in range(len(cs) - 1, 0, -1):
+                der = der * z + cs[i] * i
+            return val + (z - zm) * der
+        d1, n = acb(1), acb(1)
+        for f in fd:
+            d1 *= cen(f)
+        for f in fn:
+            n *= cen(f)
+        return d1, n, z, t
+
+    def gains(self, box):
+        """None (no real gain puts a root there), an arb (the gains that may), or "n0"."""
+        import math
+        names = ("t",) + tuple(self.names)
+        mid, ball, rads = {}, {}, []
+        for nm, (lo, hi) in zip(names, box):
+            mid[nm] = acb(_qb((lo + hi) / 2))
+            ball[nm] = acb(_iv(lo, hi))
+            r = float((hi - lo) / 2)
+            rads.append(math.nextafter(r, math.inf) if r > 0 else None)
+        r1 = "n0"
+        n = self._mvf("N", mid, ball, rads)
+        if not n.contains(0) and n.is_finite():
+            v = self._mvf("V", mid, ball, rads)
+            if v.is_finite():
+                if not v.imag.contains(0):
+                    return None
+                w = self._mvf("W", mid, ball, rads)
+                if w.is_finite():
+                    r1 = w.real
+        d1, n, z, t = self._direct(box)
+        if n.contains(0):
+            return r1
+        v = d1 / n
+        if self.m:
+            v = v * (acb(0, 1) * acb(t / 2).exp_pi_i()) ** self.m
+        if not v.imag.contains(0):
+            return None
+        r2 = -(2 * (t / 2).sin_pi()) ** self.m * v.real if self.m else -v.real
+        return r2 if isinstance(r1, str) else r1.intersection(r2)
+
+    def window_excludes(self, box, window: arb) -> bool:
+        d1, n, z, _ = self._direct(box)
+        return not ((z - 1) ** self.m * d1 + acb(window) * n).contains(0)
+
+    def full_at(self, q: list) -> list:
+        """The ascending ball coefficients of (z - 1)^m D1 and N at a rational point."""
+        fd, fn = self._coeffs({n: acb(_qb(x)) for n, x in zip(self.names, q)})
+
+        def prod(fs):
+            out = [arb(1)]
+            for f in fs:
+                f = [_real(c) for c in f]
+                new = [arb(0)] * (len(out) + len(f) - 1)
+                for i, x in enumerate(out):
+                    for j, y in enumerate(f):
+                        new[i + j] += x * y
+                out = new
+            return out
+        d = prod(fd)
+        for _ in range(self.m):
+            d = [(d[i - 1] if i else arb(0)) - (d[i] if i < len(d) else arb(0)) for i in range(len(d) + 1)]
+        return d, prod(fn)
+
+
+def _check_box_piece(names: tuple, piece: dict, lo: Fraction | None, hi: Fraction | None) -> int:
+    """Every leaf of the piece's tree excludes a root on the circle for every gain in the open
+    window (lo, hi); the reference plant is Schur stable at its gain in the window."""
+    loop = _BoxLoop(names, piece)
+    box0 = tuple((_q(a), _q(b)) for a, b in piece["box"])
+    if len(box0) != len(names) or any(a > b for a, b in box0):
+        raise CertificateError("a piece's box is malformed")
+    # strictly proper, fixed degree over the box: deg N < deg (z - 1)^m D1, D1's lead != 0
+    deg_d = loop.m + sum(len(f) - 1 for f in loop.d1)
+    deg_n = sum(len(f) - 1 for f in loop.num)
+    if deg_n >= deg_d:
+        raise CertificateError("the loop is not strictly proper")
+    bvals = {n: acb(_iv(a, b)) for n, (a, b) in zip(names, box0)}
+    for f in loop.fd:
+        if f[-1](bvals).contains(0):
+            raise CertificateError("a leading coefficient of D1 may vanish over the box")
+    if loop.m:
+        # z = 1 is a root at K = 0 for every plant: 0 must be outside the window, N(1) != 0
+        if (lo is None or lo < 0) and (hi is None or hi > 0):
+            raise CertificateError("the window contains K = 0, a boundary of every plant (the integrator)")
+        n1 = acb(1)
+        for f in loop.fn:
+            n1 *= sum((c(bvals) for c in f), acb(0))
+        if n1.contains(0):
+            raise CertificateError("N(1) may vanish over the box: a root at z = 1 for every gain")
+    window = None if lo is None or hi is None else _qb(lo).union(_qb(hi))
+    root = ((Fraction(0), Fraction(1)),) + box0
+    tree = str(piece["tree"])
+    pos, leaves = 0, 0
+    stack = [root]
+    while stack:
+        if pos >= len(tree):
+            raise CertificateError("the tree ends early")
+        ch = tree[pos]
+        pos += 1
+        box = stack.pop()
+        if ch == ".":
+            leaves += 1
+            r = loop.gains(box)
+            if r is None:
+                continue
+            if not isinstance(r, str) and ((lo is not None and r <= _qb(lo)) or (hi is not None and r >= _qb(hi))):
+                continue
+            if window is not None and loop.window_excludes(box, window):
+                continue
+            raise CertificateError(f"leaf {leaves} (t in [{box[0][0]}, {box[0][1]}]) may hold a root on the "
+                                   "unit circle at a gain of the window")
+        elif ch.isdigit() and int(ch) < len(box):
+            j = int(ch)
+            a, b = box[j]
+            if a == b:
+                raise CertificateError("a split of a zero-width dimension")
+            m = (a + b) / 2
+            left = box[:j] + ((a, m),) + box[j + 1:]
+            right = box[:j] + ((m, b),) + box[j + 1:]
+            stack += [right, left]
+        else:
+            raise CertificateError(f"unreadable tree symbol {ch!r}")
+    if pos != len(tree):
+        raise CertificateError("the tree has trailing symbols")
+    ref = [_q(x) for x in piece["ref"]]
+    if len(ref) != len(names) or any(not (a <= x <= b) for x, (a, b) in zip(ref, box0)):
+        raise CertificateError("the reference plant is outside its piece")
+    k = _q(piece["ref_gain"])
+    if not ((lo is None or k > lo) and (hi is None or k < hi)):
+        raise CertificateError("the reference gain is outside the window")
+    d, n = loop.full_at(ref)
+    kb = _qb(k)
+    c = [(d[j] if j < len(d) else arb(0)) + kb * (n[j] if j < len(n) else arb(0)) for j in range(len(d))]
+    try:
+        ok = _schur_stable(list(reversed(c)))
+    except _Undecided:
+        raise CertificateError("the reference plant's Schur-Cohn test is undecided") from None
+    if not ok:
+        raise CertificateError("the reference plant is not Schur stable at its gain")
+    return leaves
+
+
+def _check_box(cert: dict) -> str:
+    """A robust interval by branch and bound (see the module docstring)."""
+    names_map = cert["names"]
+    names = tuple(names_map)
+    for n in names:
+        if not re.fullmatch(r"[a-z]+", n) or n in _FUNCS or n == "t":
+            raise CertificateError(f"a parameter name {n!r} is not allowed")
+    lo = None if cert.get("lower") is None else _q(cert["lower"])
+    hi = None if cert.get("upper") is None else _q(cert["upper"])
+    if lo is not None and hi is not None and not lo < hi:
+        raise CertificateError("the window is empty")
+    pieces = cert["pieces"]
+    if not pieces:
+        raise CertificateError("no pieces")
+    # the pieces cover the declared box: each declared key's range value (1 -/+ rel), the
+    # pieces contiguous along the one dimension where they differ
+    key_of = {v: k for k, v in names_map.items()}
+    boxes = [[(_q(a), _q(b)) for a, b in p["box"]] for p in pieces]
+    for dec in cert.get("declared") or []:
+        v, r = _q(dec["value"]), _q(dec["rel"])
+        if dec["key"] not in key_of:
+            raise CertificateError(f"declared key {dec['key']} is not a parameter")
+        j = names.index(key_of[dec["key"]])
+        want = (v * (1 - r), v * (1 + r))
+        ranges = sorted({bx[j] for bx in boxes})
+        if ranges[0][0] != want[0] or ranges[-1][1] != want[1] or any(
+                x[1] != y[0] for x, y in zip(ranges[:-1], ranges[1:])):
+            raise CertificateError(f"the pieces do not cover {dec['key']} in [{want[0]}, {want[1]}]")
+    for j in range(len(names)):
+        if len({bx[j] for bx in boxes}) > 1 and any(
+                len({bx[i] for bx in boxes}) > 1 for i in range(len(names)) if i != j):
+            raise CertificateError("the pieces differ in more than one dimension")
+    leaves = 0
+    for i, prec in enumerate(PRECISIONS[:2]):
+        with flint.ctx.workprec(prec):
+            try:
+                leaves = sum(_check_box_piece(names, p, lo, hi) for p in pieces)
+                break
+            except CertificateError:
+                if i == 1:
+                    raise
+    _check_scaling(cert, None if lo is None else [lo, lo], None if hi is None else [hi, hi])
+    return f"{len(pieces)} pieces, {leaves} leaves: no plant of the box has a root on the circle in the window"
+
+
+def _check_scaling(cert: dict, lo, hi) -> None:
+    """The scaling factors cover each scaled key's box; ``contains`` agrees with ``gain``."""
+    s_lo, s_hi = _q(cert.get("scale_lower", "1")), _q(cert.get("scale_upper", "1"))
+    for sc in cert.get("scaling") or []:
+        v, r = _q(sc["value"]), _q(sc["rel"])
+        if s_hi > v / (v * (1 + r)) or (lo is not None and lo[0] >= 0 and s_lo < v / (v * (1 - r))):
+            raise CertificateError(f"the scaling factors do not cover {sc.get('key')}")
+    if "gain" in cert:
+        k0 = _q(cert["gain"])
+        inside = (lo is None or k0 > lo[1] * (s_lo if lo[1] >= 0 else s_hi)) and (hi is None or k0 < hi[0] * s_hi)
+        if bool(cert.get("contains")) and not inside:
+            raise CertificateError(f"the configured gain {k0} is not proved inside the robust interval")
+
+
+# --------------------------------------------------------------------------- the lifted cascade
+
+def _check_cascade(cert: dict) -> str:
+    """A lifted cascade's stability (analysis.cascade, ``cascade.linear``): the Schur-Cohn-Jury
+    recursion re-run on the stored ball coefficients of its characteristic polynomial.  What
+    it proves: every polynomial with coefficients in those balls has its roots inside the unit
+    circle; that the balls enclose the lifted matrix's characteristic polynomial rests on the
+    analysis (certified exponentials and arb's charpoly), not re-derived here."""
+    texts = cert["char_poly"]
+    if not isinstance(texts, list) or len(texts) < 2:
+        raise CertificateError("no characteristic polynomial")
+    prec = int(cert.get("prec", 128))
+    if not 53 <= prec <= 8192:
+        raise CertificateError("precision out of range")
+    with flint.ctx.workprec(prec):
+        try:
+            balls = [arb(str(t)) for t in texts]
+        except (ValueError, TypeError):
+            raise CertificateError("unreadable ball coefficients") from None
+        if balls[-1].contains(0):
+            raise CertificateError("the leading coefficient may vanish")
+        try:
+            ok = _schur_stable(list(reversed(balls)))
+        except _Undecided:
+            raise CertificateError("the Schur-Cohn-Jury recursion is undecided at the balls' width") from None
+        if not ok:
+            raise CertificateError("a root on or outside the unit circle")
+    return f"Schur-Cohn-Jury on {len(balls)} ball coefficients: every root inside the unit circle"
+
+
 _CHECKERS = {"gain_interval": _check_gain_interval, "lyapunov": _check_lyapunov, "robust_interval": _check_robust,
-             "circle_positive": _check_circle}
+             "circle_positive": _check_circle, "robust_box": _check_box, "cascade_schur": _check_cascade}
 
 
 # --------------------------------------------------------------------------- the document
@@ -893,6 +1225,12 @@ def certificates(doc, path: str = "") -> Iterator[tuple[str, dict]]:
         c = doc.get("certificate")
         if isinstance(c, dict) and c.get("kind") in KINDS:
             yield path or "/", c
+        elif (isinstance(c, dict) and "kind" not in c and "char_poly" in c
+              and path.startswith("/cascade/linear/combinations/")):
+            # analysis.cascade's lifted-cascade certificates (no kind member): their check id
+            # is the gate's stability.cascade.COMBINATION
+            comb = doc.get("combination", path.rsplit("/", 1)[-1])
+            yield path, {**c, "kind": "cascade_schur", "check": f"stability.cascade.{comb}"}
         for k, v in doc.items():
             yield from certificates(v, f"{path}/{k}")
     elif isinstance(doc, list):

@@ -425,6 +425,35 @@ def velocity_delay_family(params: Params, d: int) -> tuple[tuple, tuple, tuple]:
             _coeffs_asc(-cnum * g * (z - 1)))
 
 
+#: The symbols of the velocity plant's uncertain parameters in :func:`velocity_box_family`
+#: (grammar names of the certificate checker: letters only).
+TAU, DELAY = sp.symbols("tau delay", positive=True)
+
+
+def velocity_box_family(params: Params, d: int | None) -> tuple[tuple, tuple]:
+    """(D1, N) of the velocity loop as products of factors, each factor its ascending
+    coefficients as exact expressions in the symbols :data:`TAU` (the time constant, s) and
+    :data:`DELAY` (s), with ``c(z) = (z - 1) D1(z) + K N(z)`` (the PID's integrator divided
+    out exactly, the same for every plant).  Factored, each uncertain parameter appears once
+    per coefficient (tight ball enclosures).  ``d`` None: the delay dropped (the paper's
+    model); else the delay in ``[d T, (d + 1) T]`` by the modified z-transform of
+    :func:`velocity_char`, ``e1 = exp(-((d + 1) T - delay) / tau)`` (at delay = d T the loop
+    with d whole samples times z, at (d + 1) T the loop with d + 1).  The plant gain is the
+    configured decimal (it scales K: the vertex argument)."""
+    v = params.velocity
+    T = R(v.sample_time)
+    a = sp.exp(-T / TAU)
+    ki = T / (2 * R(v.tau_i))
+    kd = R(v.tau_d) / T
+    cnum = _coeffs_asc(((1 + ki) * z + (ki - 1)) * z + kd * (z - 1) ** 2)
+    g = R(v.plant_gain)
+    lag = (-a, sp.Integer(1))
+    if d is None:
+        return ((sp.Integer(0), sp.Integer(1)), lag), (cnum, (g * (1 - a),))
+    e1 = sp.exp(-((d + 1) * T - DELAY) / TAU)
+    return ((sp.Integer(0),) * (d + 2) + (sp.Integer(1),), lag), (cnum, (g * (e1 - a), g * (1 - e1)))
+
+
 def delay_atom(params: Params, fraction) -> sp.Expr:
     """e1 = exp(-(1 - f) T / tau) at an exact fraction f of a sample."""
     v = params.velocity

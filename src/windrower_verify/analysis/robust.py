@@ -54,7 +54,7 @@ from fractions import Fraction
 
 from .. import catalogue
 from ..config import Params
-from . import exact_range, poles as pa
+from . import boxcert, exact_range, poles as pa
 from . import exact_range as er
 
 #: Grid points over a non-scaling uncertain parameter.
@@ -62,7 +62,12 @@ GRID = 25
 #: Gain points of the bisection scan per grid point.
 GAIN_POINTS = 513
 #: Plant keys that multiply the loop gain (the vertex argument applies).
-SCALING_KEYS = frozenset({"cylinder.plant.ka1", "cylinder.plant.kb1", "current.plant_gain"})
+SCALING_KEYS = frozenset({"cylinder.plant.ka1", "cylinder.plant.kb1", "current.plant_gain",
+                          "velocity.plant_gain"})
+#: Velocity plant keys the certified branch and bound (:mod:`.boxcert`) takes as dimensions.
+BOX_KEYS = frozenset({"velocity.time_constant", "velocity.delay"})
+#: Relative tolerance of the branch and bound's window ends.
+BOX_TOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -163,9 +168,8 @@ def robust_interval(params: Params, entry: catalogue.LoopEntry,
                               nominal.upper_exact, {}, "no declared uncertainty: the nominal exact interval",
                               {}, _is_empty(nominal), *_margins_at(params, entry, [{}], nominal.upper, k0))
     scal = {k: v for k, v in bxe.items() if k in SCALING_KEYS}
-    other = {k: v for k, v in bxe.items() if k not in SCALING_KEYS}
-    if len(other) > 1:
-        raise NotImplementedError("more than one non-scaling uncertain parameter")
+    # a parameter declared with zero uncertainty is a fixed plant value, not a dimension
+    other = {k: v for k, v in bxe.items() if k not in SCALING_KEYS and v[0] != v[1]}
     methods = []
     # the bounds at the nominal scaling: (value, exact, method) per side, and where reached
     lo_b = (nominal.lower, nominal.lower_exact, nominal.methods[0])
@@ -175,7 +179,18 @@ def robust_interval(params: Params, entry: catalogue.LoopEntry,
     empty = False
     certified = True
     cert = None
-    if other:
+    boxed = None
+    if other and (len(other) > 1 or entry.name == "velocity") and set(other) <= BOX_KEYS and entry.family == "velocity":
+        try:
+            boxed = _box_robust(params, entry, bxe, Fraction(repr(float(k_ref))))
+        except (boxcert.NotDecided, NotCertified) as exc:
+            raise NotImplementedError(f"the certified branch and bound did not decide ({exc})") from None
+    if boxed is not None:
+        lo_b, hi_b, worst_lo, worst_hi, cert, meth, empty = boxed
+        methods.append(meth)
+    elif len(other) > 1:
+        raise NotImplementedError("more than one non-scaling uncertain parameter")
+    elif other:
         (key, (plo, phi)), = other.items()
         try:
             got = certified_robust(params, entry, key, plo, phi, k_ref)
@@ -218,6 +233,9 @@ def robust_interval(params: Params, entry: catalogue.LoopEntry,
         s_lo = max(_dec(params.get_path(k)) / v[0] for k, v in scal.items())
         if other and not certified:
             s_hi = s_lo = Fraction(1)   # the grid path already used the high vertex
+        if boxed is not None:
+            hi_b = (hi_b[0], hi_b[1], "exact-rational") if hi_b[0] is not None else hi_b
+            lo_b = (lo_b[0], lo_b[1], "exact-rational") if lo_b[0] is not None else lo_b
         up = _scale_text(hi_b[0], hi_b[1], hi_b[2], s_hi) if hi_b[0] is not None else (None, None)
         low_s = s_lo if (lo_b[0] is not None and lo_b[0] >= 0) else s_hi
         low = _scale_text(lo_b[0], lo_b[1], lo_b[2], low_s) if lo_b[0] is not None else (None, None)
@@ -768,3 +786,109 @@ def certified_robust(params: Params, entry: catalogue.LoopEntry, key: str, lo: F
                 if i == len(er.PRECISIONS) - 1:
                     raise NotCertified("undecided at the last working precision") from None
     raise NotCertified("unreachable")
+
+
+# --------------------------------------------------------------------------- the certified branch and bound
+
+def _box_pieces(params: Params, entry: catalogue.LoopEntry, bxe: Mapping) -> list:
+    """The velocity loop's box as :class:`~.boxcert.Piece` s: the time constant and (with the
+    delay kept) the delay, split at every whole number of samples (the cusps: the
+    polynomial's degree changes there).  A key without declared uncertainty is fixed."""
+    tau = bxe.get("velocity.time_constant") or (_dec(params.velocity.time_constant),) * 2
+    if entry.name == "velocity":
+        d1, n = er.velocity_box_family(params, None)
+        return [boxcert.Piece(("tau",), (tuple(tau),), d1, n, 1)]
+    T = _dec(params.velocity.sample_time)
+    lo, hi = bxe.get("velocity.delay") or (_dec(params.velocity.delay),) * 2
+    out = []
+    d = math.floor(lo / T)
+    while True:
+        a, b = max(lo, d * T), min(hi, (d + 1) * T)
+        if a < b or (a == b == lo == hi):
+            if a == b and a == (d + 1) * T:      # a whole number of samples: the next piece's start
+                d += 1
+                continue
+            d1, n = er.velocity_box_family(params, d)
+            out.append(boxcert.Piece(("tau", "delay"), (tuple(tau), (a, b)), d1, n, 1))
+        if (d + 1) * T >= hi:
+            break
+        d += 1
+    return out
+
+
+def _plant_overrides(piece: boxcert.Piece, point: Sequence[Fraction]) -> dict:
+    keys = {"tau": "velocity.time_constant", "delay": "velocity.delay"}
+    return {keys[n]: float(x) for n, x in zip(piece.names, point)}
+
+
+def _box_robust(params: Params, entry: catalogue.LoopEntry, bxe: Mapping, k0: Fraction):
+    """The robust interval over the velocity plant's time constant and delay by the certified
+    branch and bound (:func:`.boxcert.search`) per piece, at the nominal plant gain (the
+    gain scaling is applied by the caller): (lower, upper, worst_lo, worst_hi, certificate,
+    method, empty), lower/upper as (value, exact text, method) triples."""
+    pieces = _box_pieces(params, entry, bxe)
+    results, refs = [], []
+    for pc in pieces:
+        # the reference plant: the piece's midpoint, read as the nearest short decimals
+        mid = tuple(Fraction(repr(float((a + b) / 2))) for a, b in pc.box)
+        mid = tuple(min(max(x, a), b) for x, (a, b) in zip(mid, pc.box))
+        gi = _interval(params, entry, _plant_overrides(pc, mid))
+        if not gi.contains(float(k0)):
+            raise NotCertified(f"the plant at {_plant_overrides(pc, mid)} is not stable at K = {float(k0):.6g}")
+        hull_lo = Fraction(0) if gi.lower is None else er.bound_enclosure(gi.lower_exact, gi.methods[0])[0]
+        hull_hi = None if gi.upper is None else er.bound_enclosure(gi.upper_exact, gi.methods[1])[1]
+        if not boxcert.checked_stable(pc, mid, k0, er._schur_stable):
+            raise NotCertified("the reference plant's Schur-Cohn test in balls did not decide")
+        s = boxcert.search(pc, k0, None if hull_hi is None else (hull_lo, hull_hi), tol=BOX_TOL,
+                           exact_lower=Fraction(0) if k0 > 0 else None)
+        results.append(s)
+        refs.append(mid)
+    uppers = [(s.upper, i) for i, s in enumerate(results) if s.upper is not None]
+    lowers = [(s.lower, i) for i, s in enumerate(results) if s.lower is not None]
+    up, iu = min(uppers) if uppers else (None, None)
+    lo, il = max(lowers) if lowers else (None, None)
+    up = boxcert.shrink(up, Fraction(1, 10 ** 12), down=True)
+    lo = boxcert.shrink(lo, Fraction(1, 10 ** 12), down=False)
+    names = {"tau": "velocity.time_constant", "delay": "velocity.delay"}
+
+    def at(i, pt):
+        if i is None:
+            return {}
+        pc = pieces[i]
+        pt = pt or tuple(a for a, _ in pc.box)
+        return {names[n]: float(x) for n, x in zip(pc.names, pt[1:])}
+    worst_hi = at(iu, results[iu].upper_at) if iu is not None else {}
+    worst_lo = at(il, results[il].lower_at) if il is not None else {}
+    witness = None
+    if iu is not None and results[iu].upper_at is not None:
+        wgi = _interval(params, entry, worst_hi)
+        if wgi.upper is not None:
+            witness = {"plant": dict(worst_hi), "upper": wgi.upper, "upper_exact": wgi.upper_exact}
+    leaves = sum(s.leaves for s in results)
+    cert = {"kind": "robust_box", "check": f"robust_stability.{entry.check_id}",
+            "declared": [{"key": k, "value": repr(float(params.get_path(k))),
+                          "rel": repr(float(params.get_path(dict(entry.uncertain)[k])))}
+                         for k in sorted(bxe) if k in BOX_KEYS and bxe[k][0] != bxe[k][1]],
+            "names": {n: names[n] for n in pieces[0].names},
+            "pieces": [{"box": [[str(a), str(b)] for a, b in pc.box], "m": pc.m,
+                        "d1": [[sp.sstr(c) for c in f] for f in pc.d1],
+                        "num": [[sp.sstr(c) for c in f] for f in pc.num],
+                        "tree": s.tree, "ref": [str(x) for x in ref], "ref_gain": str(k0)}
+                       for pc, s, ref in zip(pieces, results, refs)],
+            "lower": None if lo is None else str(lo), "upper": None if up is None else str(up)}
+    if witness is not None:
+        cert["witness"] = witness
+    tight = ""
+    if witness is not None and up is not None:
+        tight = (f"; the plant at {', '.join(f'{k} = {v:.9g}' for k, v in sorted(worst_hi.items()))} is unstable "
+                 f"from {witness['upper']:.12g} on (the bound is tight to {abs(witness['upper'] / float(up) - 1):.1e})")
+    dims = ", ".join(sorted(names[n] for n in pieces[0].names if any(pc.box[pieces[0].names.index(n)][0] !=
+                                                                     pc.box[pieces[0].names.index(n)][1] for pc in pieces)))
+    meth = (f"{dims}: certified branch and bound over the continuous box in ball arithmetic (python-flint; "
+            f"{len(pieces)} piece(s) split at every whole number of delay samples, {leaves} leaves covering "
+            f"theta in [0, pi] x the box, each excluding a root on the unit circle for every gain of the window "
+            f"by mean-value enclosures; not a grid){tight}")
+    lo_t = None if lo is None else (float(lo), str(lo), "exact-rational")
+    hi_t = None if up is None else (float(up), str(up), "exact-rational")
+    empty = lo is not None and up is not None and lo >= up
+    return (lo_t or (None, None, None), hi_t or (None, None, None), worst_lo, worst_hi, cert, meth, empty)

@@ -267,6 +267,8 @@ _DECLARED: dict[str, Domain] = {
     "velocity.ui_min": real("input units", -1e4, 1e4),
     "velocity.ui_max": real("input units", -1e4, 1e4),
     "velocity.delay_rel_uncertainty": _FRACTION,
+    "velocity.plant_gain_rel_uncertainty": _FRACTION,
+    "velocity.time_constant_rel_uncertainty": _FRACTION,
     # the gate's thresholds
     "specs.current_settling_time": real("s", 1e-4, 10.0),
     "specs.current_damping": real("-", 0.0, 1.0),
@@ -589,7 +591,9 @@ UNCERTAIN = (("current.plant_gain", "current.plant_gain_rel_uncertainty"),
              ("cylinder.plant.ka1", "cylinder.plant.ka1_rel_uncertainty"),
              ("cylinder.plant.kb1", "cylinder.plant.ka1_rel_uncertainty"),
              ("cylinder.plant.ka3", "cylinder.plant.ka3_rel_uncertainty"),
-             ("velocity.delay", "velocity.delay_rel_uncertainty"))
+             ("velocity.delay", "velocity.delay_rel_uncertainty"),
+             ("velocity.plant_gain", "velocity.plant_gain_rel_uncertainty"),
+             ("velocity.time_constant", "velocity.time_constant_rel_uncertainty"))
 
 
 def _rule_box(key: str, rel_key: str) -> Rule:
