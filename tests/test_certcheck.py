@@ -35,14 +35,17 @@ def doc(shipped_results):
 def test_shipped_document_certificates_all_hold(doc, tmp_path, capsys):
     verdicts = certcheck.check_document(doc)
     kinds = {v.kind for v in verdicts}
-    assert kinds == {"gain_interval", "lyapunov", "robust_interval", "circle_positive"}
+    assert kinds == {"gain_interval", "lyapunov", "robust_interval", "circle_positive", "robust_box", "cascade_schur"}
     assert all(v.ok for v in verdicts), [v for v in verdicts if not v.ok]
     checks = {v.check for v in verdicts}
     for e in catalogue.entries(gated=True):
         assert f"stability.{e.check_id}" in checks, e.name
     assert "switched.certificate" in checks
-    for name in ("velocity.with_delay", "current", "cylinder.branch1.1B"):
+    for name in ("velocity.with_delay", "velocity", "current", "cylinder.branch1.1B"):
         assert f"robust_stability.{name}" in checks
+    # every lifted cascade's Schur certificate (cascade.linear) is re-checked too
+    for comb in doc["cascade"]["linear"]["combinations"]:
+        assert f"stability.cascade.{comb}" in checks
     # the filtered loop's robust bound is numerical: it carries no certificate
     assert "robust_stability.current.with_filter" not in checks
     f = tmp_path / "results.json"
@@ -76,6 +79,9 @@ def _bump_digit(text: str) -> str:
     ("robust_stability.velocity.with_delay", ("upper", 0)),   # a robust enclosure
     ("robust_stability.current", ("families", 0, "a2", 0)),    # the curve's polynomial (the PI zero)
     ("robust_stability.cylinder.branch1.1B", ("scale_upper",)),  # the vertex's exact factor
+    ("robust_stability.velocity", ("upper",)),                 # the branch and bound's window end
+    ("robust_stability.velocity", ("declared", 0, "rel")),     # the box the pieces must cover
+    ("stability.cascade.branch1.1A", ("char_poly", 11)),       # a ball coefficient of the lifted cascade
 ])
 def test_one_changed_digit_fails_and_is_named(doc, tmp_path, capsys, check, field):
     """A changed number that breaks the proof fails, named by its check.  (The checker decides
@@ -167,3 +173,12 @@ def test_results_carry_what_the_checker_accepts_and_signoff_reads_it(shipped_res
     assert not any(i["what"].startswith("current: stable") for i in proved)
     assert any(i["what"].startswith("current: stable") for i in numeric)
     assert not any("(delay none)" in i["what"] for i in proved)
+    # the lifted cascade and the velocity loop's branch and bound: proved exactly when accepted
+    assert any(i["what"].startswith("the lifted linear cascade (branch1.1A)") for i in signoff._proved(shipped_results)[0])
+    assert any(i["what"].startswith("velocity: robustly stable") for i in signoff._proved(shipped_results)[0])
+    doc["certification"]["holds"] = [c for c in cert["holds"] if c not in ("stability.cascade.branch1.1A",
+                                                                            "robust_stability.velocity")]
+    proved, numeric = signoff._proved(doc)
+    assert not any(i["what"].startswith(("the lifted linear cascade (branch1.1A)", "velocity: robustly"))
+                   for i in proved)
+    assert any(i["what"].startswith("the lifted linear cascade (branch1.1A)") for i in numeric)

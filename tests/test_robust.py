@@ -82,9 +82,11 @@ def test_cylinder_vertex_is_exact(params, robust_of):
 
 
 def test_no_uncertainty_gives_the_nominal_interval(params):
-    r = robust.robust_interval(params, catalogue.get("velocity"))
+    p = params.with_overrides({"velocity.plant_gain_rel_uncertainty": 0.0,
+                               "velocity.time_constant_rel_uncertainty": 0.0})
+    r = robust.robust_interval(p, catalogue.get("velocity"))
     from windrower_verify.analysis import exact_range
-    assert r.upper == exact_range.gain_interval(params, "velocity").upper and r.worst_case == {}
+    assert r.upper == exact_range.gain_interval(p, "velocity").upper and r.worst_case == {}
 
 
 def test_robust_check_fails_outside_and_names_the_worst_case(shipped_results, params):
@@ -190,7 +192,9 @@ def test_delay_cusp_is_the_certified_worst_case(params):
     """Issue 22: with velocity.delay = 0.16 the loop at 0.2 s (4 whole samples, inside the box)
     is unstable from 0.333429 on; the certified robust bound is at most 0.333430 and is
     reached at the cusp (a grid over the box found 0.333720 at 0.19997 s)."""
-    p = params.with_overrides({"velocity.delay": 0.16})
+    # the issue's case: the delay's box alone (the plant gain's uncertainty, which scales the
+    # bound exactly, is the vertex argument's and tested with the paper's model below)
+    p = params.with_overrides({"velocity.delay": 0.16, "velocity.plant_gain_rel_uncertainty": 0.0})
     r = robust.robust_interval(p, catalogue.get("velocity.with_delay"))
     assert r.certified and "certified minimum over the continuous range" in r.method and "grid" not in r.method
     assert r.upper <= 0.333430 and r.upper == pytest.approx(0.3334294446688412, rel=1e-12)
@@ -242,3 +246,76 @@ def test_uncurved_parameter_is_labelled_numerical(robust_of):
     r = robust_of["current.with_filter"]
     assert not r.certified and "numerical, not proved" in r.method
     assert r.to_dict()["certified"] is False
+
+
+# --------------------------------------------------------------------------- issue 22 part 3: the velocity plant's box
+
+@pytest.fixture(scope="module")
+def velocity_robust(params):
+    return robust.robust_interval(params, catalogue.get("velocity"))
+
+
+def test_velocity_box_is_declared_with_reasons(params):
+    """Sec. 2.6 (kappa = 78.9, the RLS identification) and Sec. 3.3 (acceleration and
+    deceleration differ): the velocity plant's gain and time constant carry a declared
+    uncertainty with its reason, and both velocity loops' boxes hold the gain."""
+    from windrower_verify.config import assumptions
+    a = assumptions()
+    for k in ("velocity.plant_gain_rel_uncertainty", "velocity.time_constant_rel_uncertainty"):
+        assert k in a and "RLS" in a[k]
+    assert "78.9" in a["velocity.plant_gain_rel_uncertainty"]
+    for name in ("velocity", "velocity.with_delay"):
+        assert "velocity.plant_gain" in dict(catalogue.get(name).uncertain)
+    assert "velocity.time_constant" in dict(catalogue.get("velocity").uncertain)
+
+
+def test_velocity_box_is_proved_by_branch_and_bound(params, velocity_robust):
+    """The paper's velocity loop over Kv x tau (Eq. 12 +/- the declared fractions): certified by
+    the ball-arithmetic branch and bound, no grid; the bound is the exact bound of the plant at
+    the fast end of tau times the gain vertex's 1/(1 + rel) (to 1e-8), and the certificate
+    holds in the independent checker."""
+    r = velocity_robust
+    assert r.certified and "branch and bound" in r.method and "not a grid" in r.method
+    assert "numerical" not in r.method
+    v = params.velocity
+    tau_lo = v.time_constant * (1 - v.time_constant_rel_uncertainty)
+    from windrower_verify.analysis import exact_range
+    end = exact_range.gain_interval(params.with_overrides({"velocity.time_constant": tau_lo}), "velocity").upper
+    assert r.upper <= end / (1 + v.plant_gain_rel_uncertainty) * (1 + 1e-12)
+    assert r.upper == pytest.approx(end / (1 + v.plant_gain_rel_uncertainty), rel=1e-8)
+    assert r.lower == 0.0 and r.contains(v.kp)
+    assert r.worst_case["velocity.plant_gain"] == pytest.approx(v.plant_gain * (1 + v.plant_gain_rel_uncertainty))
+    from windrower_verify import certcheck
+    verdict, = certcheck.check_document(r.to_dict())
+    assert verdict.kind == "robust_box" and verdict.ok, verdict.detail
+
+
+def test_velocity_box_against_a_dense_grid(params, velocity_robust):
+    """The test's cross-check (never the method): numpy eigenvalues of python-control's model
+    on a grid over tau at the gain's high vertex, stable just below the certified bound
+    (1e-7), unstable just above it at the reported worst case."""
+    r = velocity_robust
+    lo, hi = r.box["velocity.time_constant"]
+    kv = r.box["velocity.plant_gain"][1]
+    for t in np.linspace(lo, hi, 25):
+        assert _rho_model(params, "velocity", {"velocity.time_constant": float(t), "velocity.plant_gain": kv},
+                          r.upper * (1 - 1e-7)) < 1, t
+    assert _rho_model(params, "velocity", dict(r.worst_case), r.upper * (1 + 1e-7)) > 1
+
+
+def test_tampered_box_certificate_fails(velocity_robust):
+    """A changed window end, a cut tree or a narrowed declared box fails the checker."""
+    import json
+    from fractions import Fraction
+    from windrower_verify import certcheck
+    c = json.loads(json.dumps(velocity_robust.certificate))
+    for change in ("upper", "tree", "rel"):
+        bad = json.loads(json.dumps(c))
+        if change == "upper":
+            bad["upper"] = str(Fraction(bad["upper"]) * Fraction(11, 10))
+        elif change == "tree":
+            bad["pieces"][0]["tree"] = bad["pieces"][0]["tree"][:-2]
+        else:
+            bad["declared"][0]["rel"] = "0.25"
+        verdict, = certcheck.check_document({"certificate": bad})
+        assert not verdict.ok and verdict.check == "robust_stability.velocity", change

@@ -155,7 +155,8 @@ def _upper_scan(params: Params, entry: catalogue.LoopEntry, key: str, thetas: np
 def robust_interval(params: Params, entry: catalogue.LoopEntry,
                     nominal: exact_range.GainInterval | None = None) -> RobustInterval:
     """The robust stable interval of ``entry`` over its declared uncertainty box."""
-    bxe = box_exact(params, entry)
+    # a parameter declared with zero uncertainty is a fixed plant value, not a dimension
+    bxe = {k: v for k, v in box_exact(params, entry).items() if v[0] != v[1]}
     bx = {k: (float(a), float(b)) for k, (a, b) in sorted(bxe.items())}
     k0 = float(params.get_path(entry.gain_key))
     nominal = nominal or _interval(params, entry, {})
@@ -168,8 +169,7 @@ def robust_interval(params: Params, entry: catalogue.LoopEntry,
                               nominal.upper_exact, {}, "no declared uncertainty: the nominal exact interval",
                               {}, _is_empty(nominal), *_margins_at(params, entry, [{}], nominal.upper, k0))
     scal = {k: v for k, v in bxe.items() if k in SCALING_KEYS}
-    # a parameter declared with zero uncertainty is a fixed plant value, not a dimension
-    other = {k: v for k, v in bxe.items() if k not in SCALING_KEYS and v[0] != v[1]}
+    other = {k: v for k, v in bxe.items() if k not in SCALING_KEYS}
     methods = []
     # the bounds at the nominal scaling: (value, exact, method) per side, and where reached
     lo_b = (nominal.lower, nominal.lower_exact, nominal.methods[0])

@@ -344,6 +344,15 @@ def _proved(results: Mapping) -> tuple[list[dict], list[dict]]:
         else:
             numeric.append({"what": "switching among the cylinder branches: no verified certificate",
                             "how": str(lmi.get("status", "")), "href": "#certificate"})
+    lin = (results.get("cascade") or {}).get("linear") if isinstance(results.get("cascade"), Mapping) else None
+    combos = lin.get("combinations") if isinstance(lin, Mapping) else None
+    for comb, c in sorted(combos.items()) if isinstance(combos, Mapping) else ():
+        if not isinstance(c, Mapping) or not isinstance(c.get("certificate"), Mapping):
+            continue
+        item = {"what": f"the lifted linear cascade ({comb}): stable at the configured gains",
+                "how": str(c["certificate"].get("method", "")), "href": "#cascade"}
+        # proved only when the checker accepted its certificate
+        (proved if holds is not None and f"stability.cascade.{comb}" in holds else numeric).append(item)
     sat = ((results.get("loops") or {}).get("velocity") or {}).get("saturation")
     if isinstance(sat, Mapping):
         circ = sat.get("circle") or {}
