@@ -708,7 +708,7 @@ def test_falsification_checks_fail_on_a_counterexample(shipped_results, params):
 
 # --------------------------------------------------------------------------- issue 21: waivers
 
-def test_shipped_policy_waives_the_measured_hardware_deviations(shipped_doc):
+def test_shipped_policy_waives_the_measured_hardware_deviations(shipped_doc, params):
     """The shipped policy's limits are the shipped design's figures (the current loop with its
     filter, Eq. 2 kept) at 4 significant digits, rounded on the accepting side: damping
     0.3747 (specification 0.707, Sec. 2.3) and 5 % settling 0.1320 s (specification 0.03 s)."""
@@ -717,6 +717,12 @@ def test_shipped_policy_waives_the_measured_hardware_deviations(shipped_doc):
     L = shipped_doc["loops"]["current"]["variants"]["with_filter"]
     assert w["spec.current.with_filter.damping"].limit == math.floor(L["damping_ratio"] * 1e4) / 1e4
     assert w["spec.current.with_filter.settling_time"].limit == math.ceil(L["settling_time_5pct"] * 1e4) / 1e4
+    # the velocity plant's box (issue 22): the paper loop's worst-case gain margin in dB
+    gm = shipped_doc["loops"]["velocity"]["robust"]["worst_case_margins"]["gain_margin_db"]
+    assert w["robust_gain_margin.velocity"].limit == math.floor(gm * 1e3) / 1e3
+    ids = _by_id(G.run_gate(params, results=copy.deepcopy(shipped_doc)))
+    assert ids["robust_gain_margin.velocity"].status == "waived"
+    assert ids["robust_stability.velocity"].passed
     assert all(x.reason for x in w.values())
 
 
