@@ -914,6 +914,9 @@ def _cfun(e: sp.Expr):
     if isinstance(e, sp.Pow) and e.args[1].is_Integer:
         g, n = _cfun(e.args[0]), int(e.args[1])
         return lambda v: g(v) ** n
+    if isinstance(e, sp.Pow) and e.args[1] == sp.Rational(1, 2):
+        g = _cfun(e.args[0])
+        return lambda v: g(v).sqrt()
     for fn, meth in ((sp.exp, "exp"), (sp.sin, "sin"), (sp.cos, "cos")):
         if isinstance(e, fn):
             g = _cfun(e.args[0])

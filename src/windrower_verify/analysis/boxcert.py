@@ -95,6 +95,9 @@ def compile_expr(e: sp.Expr) -> Callable[[dict], arb]:
     if isinstance(e, sp.Pow) and e.args[1].is_Integer:
         f, n = compile_expr(e.args[0]), int(e.args[1])
         return lambda v: f(v) ** n
+    if isinstance(e, sp.Pow) and e.args[1] == sp.Rational(1, 2):
+        f = compile_expr(e.args[0])
+        return lambda v: f(v).sqrt()
     if isinstance(e, sp.exp):
         f = compile_expr(e.args[0])
         return lambda v: f(v).exp()
@@ -138,6 +141,9 @@ def compile_complex(e: sp.Expr) -> Callable[[dict], acb]:
     if isinstance(e, sp.Pow) and e.args[1].is_Integer:
         f, n = compile_complex(e.args[0]), int(e.args[1])
         return lambda v: f(v) ** n
+    if isinstance(e, sp.Pow) and e.args[1] == sp.Rational(1, 2):
+        f = compile_complex(e.args[0])
+        return lambda v: f(v).sqrt()
     for fn, meth in ((sp.exp, "exp"), (sp.sin, "sin"), (sp.cos, "cos")):
         if isinstance(e, fn):
             f = compile_complex(e.args[0])
