@@ -216,8 +216,15 @@ class _Eval:
         self.fd = [[compile_expr(sp.sympify(c)) for c in f] for f in piece.d1]
         self.fn = [[compile_expr(sp.sympify(c)) for c in f] for f in piece.num]
         self.count = 0
-        self.mv = {k: (compile_complex(e), [compile_complex(d) for d in ds])
-                   for k, (e, ds) in circle_functions(piece).items()}
+        self._mvs = None
+
+    @property
+    def mv(self) -> dict:
+        """The mean-value form's compiled functions (built on first use: sympy's derivatives)."""
+        if self._mvs is None:
+            self._mvs = {k: (compile_complex(e), [compile_complex(d) for d in ds])
+                         for k, (e, ds) in circle_functions(self.piece).items()}
+        return self._mvs
 
     def _mv(self, name: str, mid: dict, ball: dict, rads: list) -> acb:
         """The mean-value enclosure f(mid) + sum_j df/dx_j(box) [-r_j, r_j]."""
