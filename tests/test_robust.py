@@ -319,3 +319,17 @@ def test_tampered_box_certificate_fails(velocity_robust):
             bad["declared"][0]["rel"] = "0.25"
         verdict, = certcheck.check_document({"certificate": bad})
         assert not verdict.ok and verdict.check == "robust_stability.velocity", change
+
+
+def test_undecided_branch_and_bound_is_labelled_numerical(params, monkeypatch):
+    """Where the branch and bound gives up (here: a budget of 5 boxes), the velocity loop's
+    robust interval is the corners' exact intervals, labelled numerical and not certified,
+    with no certificate (the sign-off must not call it proved)."""
+    from windrower_verify.analysis import boxcert, exact_range
+    monkeypatch.setattr(boxcert, "MAX_BOXES", 5)
+    r = robust.robust_interval(params, catalogue.get("velocity"))
+    assert not r.certified and r.certificate is None and "numerical, not proved" in r.method
+    v = params.velocity
+    corner = params.with_overrides({"velocity.time_constant": v.time_constant * (1 - v.time_constant_rel_uncertainty),
+                                    "velocity.plant_gain": v.plant_gain * (1 + v.plant_gain_rel_uncertainty)})
+    assert r.upper == pytest.approx(exact_range.gain_interval(corner, "velocity").upper, rel=1e-12)

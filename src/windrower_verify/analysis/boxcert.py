@@ -350,13 +350,13 @@ PREC = 128
 
 
 def search(piece: Piece, k0: Fraction, hull: tuple[Fraction, Fraction] | None = None, *, tol: float = 1e-9,
-           max_boxes: int = MAX_BOXES, exact_lower: Fraction | None = None,
+           max_boxes: int | None = None, exact_lower: Fraction | None = None,
            exact_upper: Fraction | None = None) -> Search:
     """``hull``: a closed gain interval known to hold the window (one plant's stable interval
     about k0, from its exact analysis): a box on which no gain of it puts a root on the
     circle is a leaf at once (where N is small, the ball of K is wide but |D| > |K N|)."""
     with flint.ctx.workprec(PREC):
-        return _search(piece, k0, hull, tol, max_boxes, exact_lower, exact_upper)
+        return _search(piece, k0, hull, tol, MAX_BOXES if max_boxes is None else max_boxes, exact_lower, exact_upper)
 
 
 def _search(piece, k0, hull, tol, max_boxes, exact_lower, exact_upper) -> Search:

@@ -184,7 +184,8 @@ def robust_interval(params: Params, entry: catalogue.LoopEntry,
         try:
             boxed = _box_robust(params, entry, bxe, Fraction(repr(float(k_ref))))
         except (boxcert.NotDecided, NotCertified) as exc:
-            raise NotImplementedError(f"the certified branch and bound did not decide ({exc})") from None
+            boxed = _corner_fallback(params, entry, other, {k: float(v[1]) for k, v in scal.items()}, str(exc))
+            certified = False
     if boxed is not None:
         lo_b, hi_b, worst_lo, worst_hi, cert, meth, empty = boxed
         methods.append(meth)
@@ -233,7 +234,7 @@ def robust_interval(params: Params, entry: catalogue.LoopEntry,
         s_lo = max(_dec(params.get_path(k)) / v[0] for k, v in scal.items())
         if other and not certified:
             s_hi = s_lo = Fraction(1)   # the grid path already used the high vertex
-        if boxed is not None:
+        if boxed is not None and certified:
             hi_b = (hi_b[0], hi_b[1], "exact-rational") if hi_b[0] is not None else hi_b
             lo_b = (lo_b[0], lo_b[1], "exact-rational") if lo_b[0] is not None else lo_b
         up = _scale_text(hi_b[0], hi_b[1], hi_b[2], s_hi) if hi_b[0] is not None else (None, None)
@@ -892,3 +893,30 @@ def _box_robust(params: Params, entry: catalogue.LoopEntry, bxe: Mapping, k0: Fr
     hi_t = None if up is None else (float(up), str(up), "exact-rational")
     empty = lo is not None and up is not None and lo >= up
     return (lo_t or (None, None, None), hi_t or (None, None, None), worst_lo, worst_hi, cert, meth, empty)
+
+
+def _corner_fallback(params: Params, entry: catalogue.LoopEntry, other: Mapping, hi_vertex: Mapping, why: str):
+    """Where the branch and bound does not decide: the exact intervals at the box's corners
+    (at the gain scalings' high vertex), the tightest taken -- numerical, not proved, and
+    labelled so (``certified`` False)."""
+    import itertools
+    keys = sorted(other)
+    gis = []
+    for corner in itertools.product(*[other[k] for k in keys]):
+        pt = {**hi_vertex, **{k: float(v) for k, v in zip(keys, corner)}}
+        gis.append((pt, _interval(params, entry, pt)))
+    empty = any(_is_empty(gi) for _, gi in gis)
+    live = [(pt, gi) for pt, gi in gis if not _is_empty(gi)]
+    ups = [(gi.upper, pt, gi) for pt, gi in live if gi.upper is not None]
+    los = [(gi.lower, pt, gi) for pt, gi in live if gi.lower is not None]
+    hi_t, worst_hi = (None, None, None), {}
+    lo_t, worst_lo = (None, None, None), {}
+    if ups:
+        u, worst_hi, g = min(ups, key=lambda x: x[0])
+        hi_t = (u, g.upper_exact, g.methods[1])
+    if los:
+        lo, worst_lo, g = max(los, key=lambda x: x[0])
+        lo_t = (lo, g.lower_exact, g.methods[0])
+    meth = (f"{', '.join(keys)}: numerical, not proved: the certified branch and bound did not decide ({why}); "
+            f"the exact intervals at the box's {len(gis)} corners, the tightest taken")
+    return lo_t, hi_t, dict(worst_lo), dict(worst_hi), None, meth, empty
