@@ -333,3 +333,28 @@ def test_undecided_branch_and_bound_is_labelled_numerical(params, monkeypatch):
     corner = params.with_overrides({"velocity.time_constant": v.time_constant * (1 - v.time_constant_rel_uncertainty),
                                     "velocity.plant_gain": v.plant_gain * (1 + v.plant_gain_rel_uncertainty)})
     assert r.upper == pytest.approx(exact_range.gain_interval(corner, "velocity").upper, rel=1e-12)
+
+
+def test_random_velocity_box_against_a_dense_grid(params):
+    """A seeded random configuration of the paper's velocity loop and its box (a wide time
+    constant range whose fast end is unstable at the configured Kp = 0.15): certified, the
+    certificate holds, and the test's own eigenvalue grid agrees (stable just below the
+    bound at every grid point, unstable just above it at the worst case)."""
+    rng = np.random.default_rng(1)
+    over = {"velocity.tau_d": round(float(rng.uniform(0.0, 0.6)), 3),
+            "velocity.tau_i": round(float(rng.uniform(0.5, 3.0)), 3),
+            "velocity.time_constant": round(float(rng.uniform(0.4, 1.5)), 3),
+            "velocity.time_constant_rel_uncertainty": round(float(rng.uniform(0.05, 0.5)), 3),
+            "velocity.plant_gain_rel_uncertainty": round(float(rng.uniform(0.0, 0.3)), 3)}
+    p = params.with_overrides(over)
+    r = robust.robust_interval(p, catalogue.get("velocity"))
+    assert r.certified and not r.contains(p.velocity.kp), r.method
+    from windrower_verify import certcheck
+    verdict, = certcheck.check_document(r.to_dict())
+    assert verdict.kind == "robust_box" and verdict.ok, verdict.detail
+    lo, hi = r.box["velocity.time_constant"]
+    kv = r.box["velocity.plant_gain"][1]
+    for t in np.linspace(lo, hi, 15):
+        assert _rho_model(p, "velocity", {"velocity.time_constant": float(t), "velocity.plant_gain": kv},
+                          r.upper * (1 - 1e-7)) < 1, t
+    assert _rho_model(p, "velocity", dict(r.worst_case), r.upper * (1 + 1e-7)) > 1

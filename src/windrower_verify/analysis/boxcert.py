@@ -40,7 +40,7 @@ import sympy as sp
 from flint import acb, arb, fmpq
 
 #: Largest number of boxes one search may evaluate before it gives up.
-MAX_BOXES = 60000
+MAX_BOXES = 12000
 
 
 class NotDecided(Exception):

@@ -822,12 +822,34 @@ def _plant_overrides(piece: boxcert.Piece, point: Sequence[Fraction]) -> dict:
     return {keys[n]: float(x) for n, x in zip(piece.names, point)}
 
 
+def _box_reference_gain(params: Params, entry: catalogue.LoopEntry, pieces: list, k0: Fraction) -> Fraction:
+    """A gain at which the box's corner plants are all stable: ``k0`` when it is, else a short
+    rational inside the intersection of their exact intervals (the search needs a gain with
+    no boundary of the box on it; a configured gain outside the robust interval has one)."""
+    import itertools
+    lo, hi = None, None
+    for pc in pieces:
+        for corner in itertools.product(*pc.box):
+            gi = _interval(params, entry, _plant_overrides(pc, corner))
+            if _is_empty(gi):
+                raise NotCertified(f"the plant at {_plant_overrides(pc, corner)} has no stable gain")
+            a, b = gi.lower, gi.upper
+            lo = a if lo is None or (a is not None and a > lo) else lo
+            hi = b if hi is None or (b is not None and b < hi) else hi
+    if (lo is None or lo < float(k0)) and (hi is None or float(k0) < hi):
+        return k0
+    if lo is not None and hi is not None and lo < hi:
+        return Fraction(repr(0.5 * (lo + hi)))
+    raise NotCertified("the corner plants have no common stable gain")
+
+
 def _box_robust(params: Params, entry: catalogue.LoopEntry, bxe: Mapping, k0: Fraction):
     """The robust interval over the velocity plant's time constant and delay by the certified
     branch and bound (:func:`.boxcert.search`) per piece, at the nominal plant gain (the
     gain scaling is applied by the caller): (lower, upper, worst_lo, worst_hi, certificate,
     method, empty), lower/upper as (value, exact text, method) triples."""
     pieces = _box_pieces(params, entry, bxe)
+    k0 = _box_reference_gain(params, entry, pieces, k0)
     results, refs = [], []
     for pc in pieces:
         # the reference plant: the piece's midpoint, read as the nearest short decimals
