@@ -42,6 +42,21 @@ the document with a ``"certificate"`` member whose ``kind`` is known is checked:
     (Chebyshev T in x = cos(theta)) has no real root in [-1, 1] and is positive at 0; for
     eps = 0 the integrator's exact root D(1) = 0 is divided out first.
 
+``robust_box`` (a robust interval by certified branch and bound, analysis.boxcert)
+    ``pieces``: per range of the box, ``c = (z - 1)^m D1 + K N`` with ``d1``/``num`` products of
+    factors whose coefficients are exact expressions in the parameters ``names``, and ``tree``
+    (preorder: ``.`` a leaf, digit j a bisection of dimension j, 0 = t with theta = pi t); every
+    leaf of (t, box) must exclude a root on the circle for every gain of the open window
+    (``lower``, ``upper``): Im V bounded away from 0 or the ball of K outside the window
+    (mean-value and direct ball enclosures), or ``(z - 1)^m D1 + K N`` free of 0 for the whole
+    window; the pieces cover ``declared`` (value x (1 -/+ rel)); the reference plant is Schur
+    stable at ``ref_gain``; strictly proper, N(1) != 0 and K = 0 outside the window when m > 0;
+    then the scalings as for ``robust_interval``.
+``cascade_schur`` (the lifted cascade of ``cascade.linear``, whose certificates carry no kind)
+    ``char_poly``: ball coefficients; the Schur-Cohn-Jury recursion proves every polynomial in
+    the balls Schur stable (that the balls enclose the lifted matrix's polynomial rests on the
+    analysis).  Check id ``stability.cascade.COMBINATION``.
+
 A failed or undecidable certificate is reported by its ``check`` and JSON path; nothing is
 repaired.  Changing a number of a certificate so that it stays a valid proof (widening an
 enclosure) is accepted: the checker decides validity, not identity.
