@@ -177,6 +177,17 @@ def test_every_declared_uncertainty_is_searched():
             yield from flat(v, key) if isinstance(v, dict) else [key]
     declared = {k for k in flat(p.to_dict()) if k.endswith("_rel_uncertainty")}
     assert len(declared) >= 8
+    # Eq. 12's gain and time constant are the identified model Gv's (the robust intervals of the
+    # velocity loop, issue 22); the reference cascade does not read them (its drivetrain is
+    # sim.vehicle.*), so the falsifier has nothing to search for them.  The delay is searched,
+    # realised on the cascade as CAN samples and sensor lag.
+    not_simulated = {"velocity.plant_gain_rel_uncertainty", "velocity.time_constant_rel_uncertainty"}
+    from pathlib import Path
+    import windrower_verify.sim as sim_pkg
+    for f in Path(sim_pkg.__file__).parent.glob("*.py"):
+        text = f.read_text()
+        assert "velocity.plant_gain" not in text and "velocity.time_constant" not in text, f.name
+    declared -= not_simulated
     searched = {d.range_key for e in R.EXPERIMENTS for d in space.search_space(p, e).dims if d.range_key}
     assert declared <= searched, sorted(declared - searched)
     # the current loop's plant acts inside the cylinder and velocity cascades too
