@@ -275,7 +275,9 @@ def run_rows(rows: np.ndarray, mode: str, ref: np.ndarray, *, table: np.ndarray 
     decimate = int(decimate)
     if decimate < 1:
         raise ValueError("decimate must be >= 1")
-    init = np.zeros((B, 2)) if init is None else np.ascontiguousarray(np.broadcast_to(init, (B, 2)), dtype=float)
+    # a writable copy: a read-only array (np.broadcast_to's view) would make numba compile every
+    # kernel a second time for that type
+    init = np.zeros((B, 2)) if init is None else np.array(np.broadcast_to(init, (B, 2)), dtype=float)
     use_lanes = kernel == "lanes" or (kernel == "auto" and HAVE_NUMBA and B >= LANES_MIN_BATCH)
     if use_lanes and _uniform_rates(rows):
         logcol = np.full(N_COLUMNS, -1, dtype=np.int64)
