@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Mapping
+from collections.abc import Mapping   # (typing.Mapping's isinstance is several times slower)
 
 from ..config import ConfigError
 from .records import FAIL, PASS, Check, fmt
