@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 import re
+from functools import lru_cache
 from dataclasses import dataclass
 from typing import Any, Iterator
 
@@ -75,9 +76,16 @@ _NUMBER = re.compile(r"(?<![\w.])[-+]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][-+]?\d+)?(?
 _VERSION = re.compile(r"(?<![\w.])\d+\.\d+\.\d+[\w.+-]*")
 
 
+@lru_cache(maxsize=None)
+def _pattern(pattern: str) -> re.Pattern:
+    """``pattern`` compiled once (re.search's own cache costs more per call than the match on
+    these short paths: a document has about 10^5 of them)."""
+    return re.compile(pattern)
+
+
 def tolerance_for(path: str) -> Tolerance:
     for tol in TOLERANCES:
-        if re.search(tol.pattern, path):
+        if _pattern(tol.pattern).search(path):
             return tol
     return TOLERANCES[-1]
 
@@ -138,9 +146,10 @@ def compare_text(old: str, new: str, tol: Tolerance, path: str = "") -> Differen
     return None
 
 
-def _walk(old: Any, new: Any, path: str, env: tuple) -> Iterator[Difference]:
-    if any(re.search(p, path) for p in env):
-        return
+def _walk(old: Any, new: Any, path: str, env: tuple[re.Pattern, ...]) -> Iterator[Difference]:
+    for p in env:
+        if p.search(path):
+            return
     if isinstance(old, dict) and isinstance(new, dict):
         for k in sorted(set(old) | set(new)):
             sub = f"{path}/{k}" if path else str(k)
@@ -185,7 +194,7 @@ def compare_documents(old: Any, new: Any, *, limit: int = 20,
                       environment_paths: tuple[str, ...] = ENVIRONMENT_PATHS) -> list[Difference]:
     """The first ``limit`` differences between two JSON documents beyond the tolerances."""
     out = []
-    for d in _walk(old, new, "", tuple(environment_paths)):
+    for d in _walk(old, new, "", tuple(_pattern(p) for p in environment_paths)):
         out.append(d)
         if len(out) >= limit:
             break
