@@ -59,7 +59,9 @@ def _doc_with(params, base: dict, loops_changed: set, robust: bool = False) -> d
     robust checks fail as not computed and are left out of the comparisons)."""
     from windrower_verify import results as R
 
-    doc = copy.deepcopy(base)
+    # every section copied but the drawing data, which the gate never reads (shared, read-only;
+    # copying it cost most of this helper's time)
+    doc = {k: v if k == "figure_data" else copy.deepcopy(v) for k, v in base.items()}
     doc["config"] = params.to_dict()
     L = doc["loops"]
     if "current" in loops_changed:
