@@ -188,7 +188,7 @@ def _drift_reads(doc):
     return nums
 
 
-@FUZZ(120)
+@FUZZ(60)   # derandomised: the same 60 examples every run (was 120: 32 CPU-s, the slowest test)
 @given(st.sampled_from(_PATHS), st.one_of(_json, st.just("__delete__")))
 def test_fuzz_baseline_members(path, replacement):
     doc = json.loads(_TEXT)
