@@ -130,16 +130,13 @@ def test_vel_sim_and_vel_field_cite_the_falsification_search(shipped_results):
     assert "No falsification search in this document" in notes["VEL-FIELD"]
 
 
-def test_the_citation_is_a_sentence_of_its_own(params, shipped_results):
-    """The note and the citation are separate sentences ("... hardware. Falsification search ...").
-    The ledger is decided on the session document's regions and LMI sections, as
-    results.attach_falsification decides it (computing them again cost 4 of this test's 6 CPU-s)."""
+def test_the_citation_is_a_sentence_of_its_own(params):
+    """The note and the citation are separate sentences ("... hardware. Falsification search ...")."""
     import re
     from windrower_verify.claims import decide
     sec = {"VEL-FIELD-BAND": {"falsified": True, "simulations_to_violation": 1, "budget": 300, "min_robustness": -3.2,
                               "seed": 0, "robustness_unit": "multiples of 'field_band'"}}
-    note = next(c["note"] for c in decide(params, regions=shipped_results["regions"], lmi=shipped_results["lmi"],
-                                            falsification=sec) if c["id"] == "VEL-FIELD")
+    note = next(c["note"] for c in decide(params, falsification=sec) if c["id"] == "VEL-FIELD")
     assert "Falsification search (seed 0): VEL-FIELD-BAND falsified after 1 of 300" in note
     assert re.search(r"[A-Za-z0-9)%] Falsification search", note) is None, note
 
