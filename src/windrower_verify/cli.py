@@ -398,7 +398,17 @@ def _cache(args):
 def _params(args):
     params = load_config(getattr(args, "config", None), tuple(getattr(args, "set", []) or ()))
     _check_key_use(params, args)
+    _check_work(params, args)
     return params
+
+
+def _check_work(params, args) -> None:
+    """``--runs``, ``--budget``, ``--falsify-budget`` against MAX_CAMPAIGN_STEPS with the
+    configuration's run lengths (config.domains.check_work_arguments), before any work."""
+    from .config.domains import check_work_arguments
+    check_work_arguments(params.get_path, {"--runs": getattr(args, "runs", None),
+                                           "--budget": getattr(args, "budget", None),
+                                           "--falsify-budget": getattr(args, "falsify_budget", None)})
 
 
 def _refuse(command: str, args, options: dict, because: str) -> None:
@@ -514,6 +524,7 @@ def cmd_gate(args) -> int:
     from .gate.waivers import load_waivers
     waivers = load_waivers(getattr(args, "policy", None))   # the shipped policy's without --policy
     _check_key_use(params, args)
+    _check_work(params, args)
     baseline = None
     if getattr(args, "baseline", None) is not None:
         baseline = load_baseline(args.baseline)

@@ -630,6 +630,8 @@ def campaign(params: Params, n_runs: int | None = None, *, seed: int = 0, schedu
     n_runs = _check_int("runs", params.montecarlo.runs if n_runs is None else n_runs, 1)
     seed = _check_int("seed", seed, 0)
     chunk = _check_int("chunk", chunk, 1)
+    from ..config.domains import check_work_arguments
+    check_work_arguments(params.get_path, {"--runs": n_runs})   # bounded work before the calibration
     from ..progress import stage
     if terrain_scale is None:
         stage("Monte-Carlo: calibrating the terrain scale on the configured plant")

@@ -55,9 +55,45 @@ MAX_GRID_POINTS = 10_000_000
 #: (1 + velocity.delay_rel_uncertainty) / velocity.sample_time`` (the loop's order grows
 #: by one per sample; 100 samples is 5 s at the design's 20 Hz).
 MAX_DELAY_SAMPLES = 100
-#: Most fine integration steps of one simulation run (``sim.terrain.duration /
-#: sim.fine_step``; the shipped field run is 240,000).
-MAX_SIM_STEPS = 4_000_000
+# The work model of the reference implementation (issue 26: a configuration at the old
+# 4,000,000-step limit took 562 s and 1.1 GB, a fine step of 1e-5 s ran past 240 s, a current
+# sample time of 1e-4 s took 1.6 GB).  A run costs one unit per fine step (``sim.fine_step``)
+# and holds 17 logged columns of 8 bytes per current-loop sample (``current.sample_time``);
+# the analyses' own runs have fixed lengths in seconds (at most 300 s) or in current-loop
+# samples (at most 20,000 per run, 84,000 in one bisection).  The bounds below make every
+# valid configuration's work a fixed multiple of the shipped design's:
+#   fine steps of a run of T seconds  <= T / FINE_STEP_MIN             (50 x the shipped 0.5 ms)
+#   fine steps per current sample     <= MAX_FINE_PER_SAMPLE           (5 x the shipped 20)
+#   logged samples of a run of T s    <= T / CURRENT_SAMPLE_MIN        (10 x the shipped 10 ms)
+#   a configured run (field, falsify) <= MAX_SIM_STEPS fine steps      (4.2 x the shipped 240,000)
+#   a campaign (Monte-Carlo, one falsification search) <= MAX_CAMPAIGN_STEPS fine steps
+# Measured (2 cores shared, user CPU): 6.5 million fine steps per CPU-second for one run, about
+# 13 million in a Monte-Carlo batch; the gate at the worst fine step and a field run at
+# MAX_SIM_STEPS (sim.fine_step = 1e-4, sim.terrain.duration = 100) took 15 CPU-s and 336 MB.
+# ``worst_case_work()`` states the bounds; benchmarks/bench_extremes.py times the worst cases.
+
+#: Smallest ``sim.fine_step``, s (the shipped step is 0.5 ms): the key's domain, and what the
+#: rules leave of it, CURRENT_SAMPLE_MIN / MAX_FINE_PER_SAMPLE.
+FINE_STEP_MIN = 1e-5
+#: Smallest ``current.sample_time`` the simulation takes, s (a rule on configurations with a
+#: ``sim`` table; the linear analyses take the key's domain; the shipped loop runs at 100 Hz).
+CURRENT_SAMPLE_MIN = 1e-3
+#: Most fine steps per current-loop sample, ``current.sample_time / sim.fine_step`` (shipped: 20).
+MAX_FINE_PER_SAMPLE = 100
+#: Most fine integration steps of one configured simulation run (``sim.terrain.duration /
+#: sim.fine_step``, a falsification run's step time and hold; the shipped field run is 240,000).
+MAX_SIM_STEPS = 1_000_000
+#: Most fine integration steps of one campaign: a Monte-Carlo campaign (``montecarlo.runs`` or
+#: ``--runs`` times a step test of MC_STEP_TEST_S and a field run) or the search of one
+#: requirement (``falsify.budget`` or ``--budget`` times the longest run of the search).
+#: The shipped campaign is 256 x 302,000 = 77 million; the limit is about 150 CPU-s.
+MAX_CAMPAIGN_STEPS = 2_000_000_000
+#: s, the length of a Monte-Carlo run's velocity step test (sim.scenarios.VELOCITY_SCHEDULE[1][0]).
+MC_STEP_TEST_S = 31.0
+#: Logged columns of the reference implementation (sim.cascade.N_COLUMNS) and bytes each.
+LOG_BYTES_PER_SAMPLE = 17 * 8
+#: s, the longest run of the validation (its fixed-length runs, validation.CYL-BOUND's cap).
+LONGEST_FIXED_RUN_S = 300.0
 #: Most elements of a configuration list (terrain segments, filter coefficients).
 MAX_LIST_LENGTH = 1000
 #: Longest field path, ``sum(sim.terrain.segment_length)`` in m (the simulation tabulates
@@ -71,7 +107,7 @@ MAX_BASELINE_BYTES = 64 << 20
 MAX_OVERRIDE_CHARS = 4096
 
 LIMITS = {"MAX_GRID_POINTS": MAX_GRID_POINTS, "MAX_DELAY_SAMPLES": MAX_DELAY_SAMPLES,
-          "MAX_SIM_STEPS": MAX_SIM_STEPS, "MAX_LIST_LENGTH": MAX_LIST_LENGTH, "MAX_PATH_LENGTH": MAX_PATH_LENGTH,
+          "MAX_SIM_STEPS": MAX_SIM_STEPS, "MAX_CAMPAIGN_STEPS": MAX_CAMPAIGN_STEPS, "MAX_LIST_LENGTH": MAX_LIST_LENGTH, "MAX_PATH_LENGTH": MAX_PATH_LENGTH,
           "MAX_CONFIG_BYTES": MAX_CONFIG_BYTES, "MAX_BASELINE_BYTES": MAX_BASELINE_BYTES,
           "MAX_OVERRIDE_CHARS": MAX_OVERRIDE_CHARS}
 
@@ -285,7 +321,7 @@ _DECLARED: dict[str, Domain] = {
     "specs.limit_cycle_velocity_kmh": real("km/h", 0.0, 50.0, lo_open=True,
                                            note="amplitude of v - v_ref after settling"),
     # the reference implementation (plant.toml)
-    "sim.fine_step": real("s", 1e-5, 1e-2),
+    "sim.fine_step": real("s", FINE_STEP_MIN, 1e-2),
     "sim.switching": boolean(),
     "sim.current.u_max": real("controller units", 1e-3, 1e4),
     "sim.current.measurement_filter": boolean(),
@@ -379,9 +415,12 @@ THRESHOLD_INPUTS: Mapping[str, str] = {
 #: (the parser checks each value before any work; a value outside is exit 2).
 ARGUMENTS: Mapping[str, Domain] = {
     "--seed": integer("-", 0, 2**32 - 1, note="numpy's and CMA-ES's seed range"),
-    "--budget": integer("simulations", 1, 100_000, note="per requirement, as falsify.budget"),
-    "--falsify-budget": integer("simulations", 1, 100_000, note="per requirement, as falsify.budget"),
-    "--runs": integer("runs", 1, 100_000, note="as montecarlo.runs"),
+    "--budget": integer("simulations", 1, 100_000, note="per requirement, as falsify.budget; with the run "
+                        "lengths at most MAX_CAMPAIGN_STEPS fine steps"),
+    "--falsify-budget": integer("simulations", 1, 100_000, note="per requirement, as falsify.budget; with the run "
+                                "lengths at most MAX_CAMPAIGN_STEPS fine steps"),
+    "--runs": integer("runs", 1, 100_000, note="as montecarlo.runs; with the run lengths at most "
+                      "MAX_CAMPAIGN_STEPS fine steps"),
 }
 
 #: Optional dependencies an option needs: option -> (importable module, the install hint).
@@ -666,6 +705,102 @@ def _check_steps(v):
     return None
 
 
+def _check_current_sample(v):
+    tc = v["current.sample_time"]
+    if tc < CURRENT_SAMPLE_MIN:
+        return (f"expected current.sample_time >= {CURRENT_SAMPLE_MIN:g} s (CURRENT_SAMPLE_MIN: the simulation logs "
+                f"every current-loop sample, {LOG_BYTES_PER_SAMPLE} bytes each), found {tc!r}")
+    return None
+
+
+def _check_fine_per_sample(v):
+    tc, h = v["current.sample_time"], v["sim.fine_step"]
+    n = tc / h
+    if n > MAX_FINE_PER_SAMPLE * (1 + 1e-9):
+        return (f"expected current.sample_time / sim.fine_step <= {MAX_FINE_PER_SAMPLE} fine steps per current "
+                f"sample (MAX_FINE_PER_SAMPLE), found {tc!r} / {h!r} = {n:.6g}")
+    return None
+
+
+def montecarlo_run_steps(duration: float, fine_step: float) -> float:
+    """Fine steps of one Monte-Carlo run: its velocity step test (MC_STEP_TEST_S) and its
+    field run (``sim.terrain.duration``)."""
+    return (MC_STEP_TEST_S + duration) / fine_step
+
+
+def falsify_run_steps(v: Mapping[str, Any]) -> float:
+    """Fine steps of the longest run of a falsification search: the latest step time of an
+    experiment's search space plus its hold, or the field run (``sim.terrain.duration``)."""
+    h = v["sim.fine_step"]
+    runs = [v["sim.terrain.duration"]]
+    for exp, dim in (("speed_step", "v_step_time"), ("cylinder_step", "y_step_time"), ("current_step", "i_step_time")):
+        runs.append(v[f"falsify.space.{dim}.high"] + v[f"falsify.{exp}.hold"])
+    return max(runs) / h
+
+
+def check_campaign(what: str, n: int, per_run: float, *, file: str | None = None, key: str | None = None,
+                   line: int | None = None) -> None:
+    """Raise :class:`ConfigError` when ``n`` runs of ``per_run`` fine steps exceed
+    :data:`MAX_CAMPAIGN_STEPS` (``what``: e.g. ``"Monte-Carlo runs"``); the message gives the
+    most runs the limit allows."""
+    total = n * per_run
+    if not total <= MAX_CAMPAIGN_STEPS:
+        most = int(MAX_CAMPAIGN_STEPS // per_run) if per_run > 0 else 0
+        raise ConfigError(f"expected at most {MAX_CAMPAIGN_STEPS:,} fine simulation steps in one campaign "
+                          f"(MAX_CAMPAIGN_STEPS), found {n:,} {what} x {per_run:,.0f} steps = {total:.4g}; "
+                          f"at most {most:,} {what} at this sim.fine_step and run length", file=file, key=key, line=line)
+
+
+def _check_montecarlo_work(v):
+    try:
+        check_campaign("Monte-Carlo runs", v["montecarlo.runs"],
+                       montecarlo_run_steps(v["sim.terrain.duration"], v["sim.fine_step"]))
+    except ConfigError as exc:
+        return exc.reason
+    return None
+
+
+_FALSIFY_WORK_KEYS = ("falsify.budget", "sim.fine_step", "sim.terrain.duration", "falsify.speed_step.hold",
+                      "falsify.cylinder_step.hold", "falsify.current_step.hold",
+                      *(f"falsify.space.{d}.high" for d in ("v_step_time", "y_step_time", "i_step_time")))
+
+
+def _check_falsify_work(v):
+    try:
+        check_campaign("simulations", v["falsify.budget"], falsify_run_steps(v))
+    except ConfigError as exc:
+        return exc.reason
+    return None
+
+
+def check_work_arguments(get: Callable[[str], Any], options: Mapping[str, Any]) -> None:
+    """The campaign options (``--runs``, ``--budget``, ``--falsify-budget``: ``{option: value
+    or None}``) against :data:`MAX_CAMPAIGN_STEPS` with the configuration's run lengths
+    (``get``: dotted key -> value); a ConfigError naming the option, before any work."""
+    for option, n in options.items():
+        if n is None:
+            continue
+        if option == "--runs":
+            check_campaign("Monte-Carlo runs", n, montecarlo_run_steps(get("sim.terrain.duration"), get("sim.fine_step")),
+                           file=option)
+        else:
+            check_campaign("simulations", n, falsify_run_steps({k: get(k) for k in _FALSIFY_WORK_KEYS}), file=option)
+
+
+def worst_case_work() -> dict:
+    """The work bounds the domains and rules give every valid configuration (issue 26):
+    fine steps and logged bytes of the longest fixed-length run of the analyses, fine steps
+    of a run counted in current samples, of a configured run and of a campaign."""
+    return {
+        "fixed_run_fine_steps": LONGEST_FIXED_RUN_S / FINE_STEP_MIN,
+        "fixed_run_logged_bytes": LONGEST_FIXED_RUN_S / CURRENT_SAMPLE_MIN * LOG_BYTES_PER_SAMPLE,
+        "fine_steps_per_current_sample": MAX_FINE_PER_SAMPLE,
+        "configured_run_fine_steps": MAX_SIM_STEPS,
+        "configured_run_logged_bytes": MAX_SIM_STEPS * LOG_BYTES_PER_SAMPLE,   # samples <= fine steps
+        "campaign_fine_steps": MAX_CAMPAIGN_STEPS,
+    }
+
+
 def _check_dither(v):
     f, h = v["sim.current.dither_frequency"], v["sim.fine_step"]
     if not f <= 0.5 / h:
@@ -719,6 +854,16 @@ RULES: tuple[Rule, ...] = (
     _rule_less("sim.terrain.settle_time", "sim.terrain.duration"),
     Rule(("sim.terrain.duration", "sim.fine_step"),
          f"`sim.terrain.duration / sim.fine_step <= {MAX_SIM_STEPS:,}` (MAX_SIM_STEPS)", _check_steps),
+    Rule(("current.sample_time",), f"`current.sample_time >= {CURRENT_SAMPLE_MIN:g}` s (CURRENT_SAMPLE_MIN, for "
+         "the simulation)", _check_current_sample, requires="sim"),
+    Rule(("sim.fine_step", "current.sample_time"),
+         f"`current.sample_time / sim.fine_step <= {MAX_FINE_PER_SAMPLE}` (MAX_FINE_PER_SAMPLE)", _check_fine_per_sample),
+    Rule(("montecarlo.runs", "sim.terrain.duration", "sim.fine_step"),
+         f"`montecarlo.runs * ({MC_STEP_TEST_S:g} + sim.terrain.duration) / sim.fine_step <= {MAX_CAMPAIGN_STEPS:,}` "
+         "(MAX_CAMPAIGN_STEPS)", _check_montecarlo_work),
+    Rule(_FALSIFY_WORK_KEYS,
+         f"`falsify.budget` times the longest falsification run (step time and hold, or the field run) in fine steps "
+         f"`<= {MAX_CAMPAIGN_STEPS:,}` (MAX_CAMPAIGN_STEPS)", _check_falsify_work),
     Rule(("sim.current.dither_frequency", "sim.fine_step"),
          "`sim.current.dither_frequency <= 1 / (2 sim.fine_step)`", _check_dither),
     _rule_less_equal("falsify.warmup", "falsify.budget", " (the warm-up is part of the budget)"),

@@ -259,6 +259,8 @@ def falsify(params: Params, reqs: Sequence[R.Requirement], budget: int, seed: in
     "random": SearchResult, "space": SearchSpace, "terrain_scale": float | None}}``."""
     budget = _check_int("--budget", budget, 1)
     seed = _check_int("--seed", seed, 0)
+    from ..config.domains import check_work_arguments
+    check_work_arguments(params.get_path, {"--budget": budget})   # bounded work before any simulation
     sigma0 = float(params.falsify.sigma0)
     if not 0.0 < sigma0 <= 1.0:
         raise ConfigError(f"expected 0 < sigma0 <= 1, found {sigma0!r}", file="falsify.toml", key="falsify.sigma0")

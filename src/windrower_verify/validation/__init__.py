@@ -74,9 +74,18 @@ def linear_bound(loop: loops.LoopModel, k_start: float | None = None, rel: float
 
 
 def model_step(loop: loops.LoopModel, n: int, k: float | None = None) -> np.ndarray:
+    """The closed loop's unit step response at its first ``n`` samples (``n >= 1``).
+
+    python-control reads a time vector of one element as a final time (and then fails on
+    it), so a window holding a single sample of a slow loop (``cylinder.sample_time = 10``
+    in an 8 s run) is computed on two samples and cut to one.  ``n < 1`` (a window shorter
+    than any sample) is a ValueError, which :func:`_guarded` reports as not decided."""
+    n = int(n)
+    if n < 1:
+        raise ValueError(f"the comparison window holds no sample of the loop (sample time {loop.dt:g} s)")
     cl = loop.closed_loop(k)
-    t = np.arange(n) * loop.dt
-    return np.asarray(ct.step_response(cl, T=t).outputs).squeeze()
+    t = np.arange(max(n, 2)) * loop.dt
+    return np.asarray(ct.step_response(cl, T=t).outputs).reshape(-1)[:n]
 
 
 def step_overshoot(y: np.ndarray, y0: float, y1: float) -> float:
