@@ -341,3 +341,67 @@ def test_fuzz_exhaustively_and_count(places, monkeypatch, capsys):
             print(f"  document {kind}: {docs[(kind, 'valid')] + docs[(kind, 'exit2')] + docs[(kind, 'traceback')]} "
                   f"/ {docs[(kind, 'exit2')]} / {docs[(kind, 'valid')]} valid / {docs[(kind, 'traceback')]} / 0")
     assert not bad, bad[:10]
+
+
+# --------------------------------------------------------------------------- the longer run
+
+_COMBO_COUNTS: Counter = Counter()
+
+
+def _combo_argv(command: str, chosen: list[tuple[str, str]], places: dict) -> list[str]:
+    """The command with hostile values for several of its arguments at once (the others the
+    valid-looking required ones)."""
+    sub = _subparsers()[command]
+    names = {o for o, _ in chosen}
+    req = _required(command, "")
+    # drop a required option (and its value) that is among the hostile ones
+    kept, i = [], 0
+    while i < len(req):
+        if req[i] in names:
+            i += 2 if i + 1 < len(req) and not req[i + 1].startswith("--") else 1
+            continue
+        kept.append(req[i])
+        i += 1
+    positional, optional = [], []
+    for option, value in chosen:
+        act = next(a for a in sub._actions if (a.option_strings[-1] if a.option_strings else a.dest) == option)
+        v = value.format(**places) if "{" in value else value
+        if act.option_strings:
+            optional += [option, v]
+        else:
+            positional.append(v)
+            kept = [x for x in kept if x != (next(iter(act.choices)) if act.choices else "current")] \
+                if command != "simulate" else [x for x in kept if x != "velocity-step"]
+    return [command, *positional, *[x.format(**places) for x in kept], *optional]
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not os.environ.get("WINDROWER_FUZZ_ALL"), reason="the longer run: set WINDROWER_FUZZ_ALL=1")
+@settings(max_examples=int(os.environ.get("WINDROWER_FUZZ_COMBOS", "600")), derandomize=True, database=None,
+          deadline=None, suppress_health_check=list(HealthCheck))
+@given(data=st.data())
+def test_fuzz_option_combinations(data, places, monkeypatch):
+    """Hypothesis over every command: one to three of its arguments hostile at once (the
+    exhaustive run above takes one at a time); never a traceback or a hang."""
+    command = data.draw(st.sampled_from(sorted({c for c, _, _ in OPTIONS})))
+    opts = [(o, k) for c, o, k in OPTIONS if c == command]
+    chosen = data.draw(st.lists(st.sampled_from(opts), min_size=1, max_size=3, unique_by=lambda x: x[0]))
+    picked = [(o, data.draw(st.sampled_from(HOSTILE[k]))) for o, k in chosen]
+    with _sentinels(monkeypatch):
+        outcome, detail = run_one(_combo_argv(command, picked, places))
+    _COMBO_COUNTS[(command, outcome)] += 1
+    assert outcome not in ("traceback", "hang"), (command, picked, detail)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not os.environ.get("WINDROWER_FUZZ_ALL"), reason="the longer run: set WINDROWER_FUZZ_ALL=1")
+def test_fuzz_option_combinations_counts(capsys):
+    """Prints the longer run's counts per command: tried / exit 2 / reached the work / tracebacks / hangs."""
+    assert _COMBO_COUNTS, "run with test_fuzz_option_combinations first (the same session)"
+    with capsys.disabled():
+        print("\ncombinations: tried / exit2 / work / traceback / hang")
+        for command in sorted({c for c, _ in _COMBO_COUNTS}):
+            row = {o: _COMBO_COUNTS[(command, o)] for o in ("exit2", "work", "exit0", "exit1", "traceback", "hang")}
+            print(f"  {command}: {sum(row.values())} / {row['exit2']} / {row['work'] + row['exit0'] + row['exit1']} "
+                  f"/ {row['traceback']} / {row['hang']}")
+    assert not any(_COMBO_COUNTS[(c, o)] for c, o in _COMBO_COUNTS if o in ("traceback", "hang"))

@@ -67,9 +67,13 @@ MAX_DELAY_SAMPLES = 100
 #   logged samples of a run of T s    <= T / CURRENT_SAMPLE_MIN        (10 x the shipped 10 ms)
 #   a configured run (field, falsify) <= MAX_SIM_STEPS fine steps      (4.2 x the shipped 240,000)
 #   a campaign (Monte-Carlo, one falsification search) <= MAX_CAMPAIGN_STEPS fine steps
-# Measured (2 cores shared, user CPU): 6.5 million fine steps per CPU-second for one run, about
-# 13 million in a Monte-Carlo batch; the gate at the worst fine step and a field run at
-# MAX_SIM_STEPS (sim.fine_step = 1e-4, sim.terrain.duration = 100) took 15 CPU-s and 336 MB.
+# Measured (user CPU of a whole ``gate --no-cache`` process, peak resident memory; 2 cores
+# shared): one run steps 6.5 million fine steps per CPU-second, a Monte-Carlo batch about 13
+# million.  The shipped design 28 CPU-s and 428 MB (numba's cache cold); cylinder.sample_time
+# = 10: 27 CPU-s, 322 MB; velocity.sample_time = 10: 26 CPU-s, 336 MB; current.sample_time = 1:
+# 32 CPU-s, 327 MB; current.sample_time = CURRENT_SAMPLE_MIN with sim.fine_step = 2e-5 and a
+# field run of MAX_SIM_STEPS: 23 CPU-s, 448 MB; sim.fine_step = 1e-4 with a field run of
+# MAX_SIM_STEPS: 15 CPU-s, 336 MB (before these bounds: current.sample_time = 1e-4 took 1.6 GB).
 # ``worst_case_work()`` states the bounds; benchmarks/bench_extremes.py times the worst cases.
 
 #: Smallest ``sim.fine_step``, s (the shipped step is 0.5 ms): the key's domain, and what the
