@@ -73,7 +73,9 @@ MAX_DELAY_SAMPLES = 100
 # = 10: 27 CPU-s, 322 MB; velocity.sample_time = 10: 26 CPU-s, 336 MB; current.sample_time = 1:
 # 32 CPU-s, 327 MB; current.sample_time = CURRENT_SAMPLE_MIN with sim.fine_step = 2e-5 and a
 # field run of MAX_SIM_STEPS: 23 CPU-s, 448 MB; sim.fine_step = 1e-4 with a field run of
-# MAX_SIM_STEPS: 15 CPU-s, 336 MB (before these bounds: current.sample_time = 1e-4 took 1.6 GB).
+# MAX_SIM_STEPS: 15 CPU-s, 336 MB; ``analyze`` (the 256-run campaign included) with a field run
+# of MAX_SIM_STEPS at the shipped step: 56 CPU-s, 473 MB (before these bounds: current.sample_time
+# = 1e-4 took 1.6 GB, a field run of 4,000,000 steps 562 s and 1.1 GB).
 # ``worst_case_work()`` states the bounds; benchmarks/bench_extremes.py times the worst cases.
 
 #: Smallest ``sim.fine_step``, s (the shipped step is 0.5 ms): the key's domain, and what the
