@@ -786,11 +786,12 @@ def check_work_arguments(get: Callable[[str], Any], options: Mapping[str, Any]) 
     for option, n in options.items():
         if n is None:
             continue
-        if option == "--runs":
-            check_campaign("Monte-Carlo runs", n, montecarlo_run_steps(get("sim.terrain.duration"), get("sim.fine_step")),
-                           file=option)
-        else:
-            check_campaign("simulations", n, falsify_run_steps({k: get(k) for k in _FALSIFY_WORK_KEYS}), file=option)
+        try:   # a configuration without the run lengths (no sim table) runs no campaign: as the rules, skip
+            per = (montecarlo_run_steps(float(get("sim.terrain.duration")), float(get("sim.fine_step")))
+                   if option == "--runs" else falsify_run_steps({k: float(get(k)) for k in _FALSIFY_WORK_KEYS}))
+        except (KeyError, TypeError):
+            continue
+        check_campaign("Monte-Carlo runs" if option == "--runs" else "simulations", n, per, file=option)
 
 
 def worst_case_work() -> dict:
