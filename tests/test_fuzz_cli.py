@@ -256,6 +256,15 @@ def test_the_harness_fails_on_a_traceback(places, monkeypatch):
         assert run_one(["claims"])[0] == "traceback"
 
 
+def test_a_cache_directory_the_file_system_refuses_is_a_usage_error(places):
+    """Found by the longer run: ``analyze --cache-dir`` with a 400-character name traced back
+    (``OSError: File name too long`` from ``Path.exists``); now exit 2, the name shortened."""
+    for d in ("1" * 400, places["fifo"], places["missing"] + "/x"):
+        with pytest.raises(cli.UsageError, match="--cache-dir") as exc:
+            cli._cache(argparse.Namespace(no_cache=False, cache_dir=d))
+        assert len(str(exc.value)) < 300
+
+
 # --------------------------------------------------------------------------- documents
 
 def _json_paths(doc, prefix=()):

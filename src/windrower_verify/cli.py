@@ -369,7 +369,7 @@ def _add_sensitivity(p: argparse.ArgumentParser) -> None:
 
 def _add_cache(p: argparse.ArgumentParser) -> None:
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--cache-dir", metavar="DIR", default=None,
+    g.add_argument("--cache-dir", metavar="DIR", default=None, type=_path_arg,
                    help="keep each analysis step's result here, keyed by the config keys it read, the code and "
                         "the environment (default: $WINDROWER_VERIFY_CACHE_DIR, else the user cache directory, "
                         "~/.cache/windrower_verify); a step whose keys kept their values is not computed again")
@@ -388,10 +388,14 @@ def _cache(args):
     from .cache import StepCache
     if directory is not None:
         d = Path(directory)
-        if d.exists() and not d.is_dir():
-            raise UsageError(f"--cache-dir {directory}: not a directory")
-        if not d.exists() and not d.parent.is_dir():
-            raise UsageError(f"--cache-dir {directory}: its parent directory {d.parent} does not exist")
+        shown = directory if len(directory) <= 200 else directory[:197] + "..."
+        try:
+            if d.exists() and not d.is_dir():
+                raise UsageError(f"--cache-dir {shown}: not a directory")
+            if not d.exists() and not d.parent.is_dir():
+                raise UsageError(f"--cache-dir {shown}: its parent directory does not exist")
+        except OSError as exc:   # e.g. a name too long for the file system (issue 26's fuzz harness)
+            raise UsageError(f"--cache-dir {shown}: {exc.strerror or type(exc).__name__}") from None
     return StepCache(directory)
 
 
