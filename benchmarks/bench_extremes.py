@@ -34,11 +34,11 @@ CASES = {
     "current_sample_1": ["gate", "--set", "current.sample_time=1.0", "--set", "cylinder.sample_time=1.0",
                          "--set", "velocity.sample_time=1.0", "--set", "sim.vehicle.can_delay=0",
                          "--set", "sim.fine_step=0.01", "--set", "sim.current.dither_frequency=0.5"],
-    # CURRENT_SAMPLE_MIN with 50 fine steps a sample and a field run of MAX_SIM_STEPS (the
-    # finest step a gain file can reach: the policy's falsify.speed_step.hold = 15 s must stay
-    # within MAX_SIM_STEPS too)
-    "current_sample_min_fine_step": ["gate", "--set", "current.sample_time=0.001", "--set", "sim.fine_step=2e-5",
-                                     "--set", "sim.terrain.duration=20", "--set", "sim.terrain.settle_time=5"],
+    # CURRENT_SAMPLE_MIN with 20 fine steps a sample and a field run of MAX_SIM_STEPS (near the
+    # finest step a gain file can reach: the shipped falsification runs, up to 16 s + the
+    # policy's falsify.speed_step.hold of 15 s, must stay within MAX_SIM_STEPS too)
+    "current_sample_min_fine_step": ["gate", "--set", "current.sample_time=0.001", "--set", "sim.fine_step=5e-5",
+                                     "--set", "sim.terrain.duration=50"],
     # every analysis, the 256-run campaign included, on a field run of MAX_SIM_STEPS
     "analyze_field_max_steps": ["analyze", "--set", "sim.terrain.duration=500", "--json", "{tmp}/results.json"],
 }

@@ -72,11 +72,16 @@ def test_the_worst_configurations_load_and_one_step_more_is_refused():
     h = D.FINE_STEP_MIN
     tc = D.CURRENT_SAMPLE_MIN
     du = D.MAX_SIM_STEPS * h                     # 10 s: exactly MAX_SIM_STEPS fine steps
+    # every configured run within 10 s: the field run, and each falsification run (latest step
+    # time plus hold)
     worst = {"current.sample_time": tc, "sim.fine_step": h, "sim.terrain.duration": du,
-             "sim.terrain.settle_time": 5.0, "falsify.speed_step.hold": 9.0}
+             "sim.terrain.settle_time": 5.0, "falsify.speed_step.hold": 9.0,
+             "falsify.space.v_step_time.low": 0.0, "falsify.space.v_step_time.high": 1.0,
+             "falsify.space.y_step_time.low": 0.0, "falsify.space.y_step_time.high": 1.0}
     p = load_config(None, [f"{k}={v!r}" for k, v in worst.items()])
     assert float(p.sim.terrain.duration) / float(p.sim.fine_step) == pytest.approx(D.MAX_SIM_STEPS)
     for over, limit in ((dict(worst, **{"sim.terrain.duration": du * 1.001}), "MAX_SIM_STEPS"),
+                        (dict(worst, **{"falsify.space.v_step_time.high": 1.001}), "MAX_SIM_STEPS"),
                         (dict(worst, **{"current.sample_time": tc / 2, "sim.fine_step": tc / 20}),
                          "CURRENT_SAMPLE_MIN"),
                         ({"sim.fine_step": 1.25e-4, "sim.terrain.duration": 100.0, "current.sample_time": 0.025},

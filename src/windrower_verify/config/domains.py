@@ -72,7 +72,8 @@ MAX_DELAY_SAMPLES = 100
 # million.  The shipped design 28 CPU-s and 428 MB (numba's cache cold); cylinder.sample_time
 # = 10: 27 CPU-s, 322 MB; velocity.sample_time = 10: 26 CPU-s, 336 MB; current.sample_time = 1:
 # 32 CPU-s, 327 MB; current.sample_time = CURRENT_SAMPLE_MIN with sim.fine_step = 2e-5 and a
-# field run of MAX_SIM_STEPS: 23 CPU-s, 448 MB; sim.fine_step = 1e-4 with a field run of
+# field run of MAX_SIM_STEPS: 23 CPU-s, 448 MB (measured before the falsification runs were
+# bounded too; the shipped ones now need sim.fine_step >= 3.1e-5); sim.fine_step = 1e-4 with a field run of
 # MAX_SIM_STEPS: 15 CPU-s, 336 MB; ``analyze`` (the 256-run campaign included) with a field run
 # of MAX_SIM_STEPS at the shipped step: 56 CPU-s, 473 MB (before these bounds: current.sample_time
 # = 1e-4 took 1.6 GB, a field run of 4,000,000 steps 562 s and 1.1 GB).
@@ -649,14 +650,17 @@ def _rule_box(key: str, rel_key: str) -> Rule:
     return Rule((key, rel_key), f"`{key} * (1 +/- {rel_key})` lies in `{key}`'s domain", check)
 
 
-def _rule_steps(key: str) -> Rule:
+def _rule_steps(key: str, step_key: str) -> Rule:
+    """A falsification run, the latest step time of its search space and the hold after it,
+    in at most MAX_SIM_STEPS fine steps."""
     def check(v):
-        n = v[key] / v["sim.fine_step"]
+        n = (v[step_key] + v[key]) / v["sim.fine_step"]
         if n > MAX_SIM_STEPS:
-            return (f"expected {key} / sim.fine_step <= {MAX_SIM_STEPS:,} steps (MAX_SIM_STEPS), "
-                    f"found {v[key]!r} / {v['sim.fine_step']!r} = {n:.6g}")
+            return (f"expected ({step_key} + {key}) / sim.fine_step <= {MAX_SIM_STEPS:,} steps (MAX_SIM_STEPS), "
+                    f"found ({v[step_key]!r} + {v[key]!r}) / {v['sim.fine_step']!r} = {n:.6g}")
         return None
-    return Rule((key, "sim.fine_step"), f"`{key} / sim.fine_step <= {MAX_SIM_STEPS:,}` (MAX_SIM_STEPS)", check)
+    return Rule((key, "sim.fine_step", step_key),
+                f"`({step_key} + {key}) / sim.fine_step <= {MAX_SIM_STEPS:,}` (MAX_SIM_STEPS)", check)
 
 
 def _check_filter(v):
@@ -876,7 +880,8 @@ RULES: tuple[Rule, ...] = (
     _rule_less_equal("falsify.warmup", "falsify.budget", " (the warm-up is part of the budget)"),
     _rule_less("falsify.cylinder_step.settle", "falsify.cylinder_step.hold"),
     _rule_less("falsify.cylinder_step.skip", "falsify.cylinder_step.hold"),
-    *(_rule_steps(f"falsify.{k}.hold") for k in ("speed_step", "cylinder_step", "current_step")),
+    *(_rule_steps(f"falsify.{k}.hold", f"falsify.space.{d}.high")
+      for k, d in (("speed_step", "v_step_time"), ("cylinder_step", "y_step_time"), ("current_step", "i_step_time"))),
     *(_rule_less_equal(f"falsify.space.{name}.low", f"falsify.space.{name}.high")
       for name in ("v_from", "v_size", "v_direction", "v_step_time", "y_from", "y_size", "y_direction",
                    "y_step_time", "i_from", "i_size", "i_direction", "i_step_time", "roughness_scale",
