@@ -71,9 +71,9 @@ MAX_DELAY_SAMPLES = 100
 # shared): one run steps 6.5 million fine steps per CPU-second, a Monte-Carlo batch about 13
 # million.  The shipped design 28 CPU-s and 428 MB (numba's cache cold); cylinder.sample_time
 # = 10: 27 CPU-s, 322 MB; velocity.sample_time = 10: 26 CPU-s, 336 MB; current.sample_time = 1:
-# 32 CPU-s, 327 MB; current.sample_time = CURRENT_SAMPLE_MIN with sim.fine_step = 2e-5 and a
-# field run of MAX_SIM_STEPS: 23 CPU-s, 448 MB (measured before the falsification runs were
-# bounded too; the shipped ones now need sim.fine_step >= 3.1e-5); sim.fine_step = 1e-4 with a field run of
+# 32 CPU-s, 327 MB; current.sample_time = CURRENT_SAMPLE_MIN with sim.fine_step = 5e-5 and a
+# field run of MAX_SIM_STEPS: 24 CPU-s, 449 MB (with 2e-5, before the shipped falsification
+# runs of up to 31 s bounded the step to >= 3.1e-5: 23 CPU-s, 448 MB); sim.fine_step = 1e-4 with a field run of
 # MAX_SIM_STEPS: 15 CPU-s, 336 MB; ``analyze`` (the 256-run campaign included) with a field run
 # of MAX_SIM_STEPS at the shipped step: 56 CPU-s, 473 MB (before these bounds: current.sample_time
 # = 1e-4 took 1.6 GB, a field run of 4,000,000 steps 562 s and 1.1 GB).
