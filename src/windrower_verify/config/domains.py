@@ -56,8 +56,8 @@ MAX_GRID_POINTS = 10_000_000
 #: by one per sample; 100 samples is 5 s at the design's 20 Hz).
 MAX_DELAY_SAMPLES = 100
 # The work model of the reference implementation (issue 26: a configuration at the old
-# 4,000,000-step limit took 562 s and 1.1 GB, a fine step of 1e-5 s ran past 240 s, a current
-# sample time of 1e-4 s took 1.6 GB).  A run costs one unit per fine step (``sim.fine_step``)
+# 4,000,000-step limit took 562 s and 1.1 GB, a fine step at that limit ran past 240 s; measured
+# here, a current sample time of 1e-4 s took 1.6 GB).  A run costs one unit per fine step (``sim.fine_step``)
 # and holds 17 logged columns of 8 bytes per current-loop sample (``current.sample_time``);
 # the analyses' own runs have fixed lengths in seconds (at most 300 s) or in current-loop
 # samples (at most 20,000 per run, 84,000 in one bisection).  The bounds below make every
@@ -73,8 +73,8 @@ MAX_DELAY_SAMPLES = 100
 # = 10: 27 CPU-s, 322 MB; velocity.sample_time = 10: 26 CPU-s, 336 MB; current.sample_time = 1:
 # 32 CPU-s, 327 MB; current.sample_time = CURRENT_SAMPLE_MIN with sim.fine_step = 5e-5 and a
 # field run of MAX_SIM_STEPS: 24 CPU-s, 449 MB (with 2e-5, before the shipped falsification
-# runs of up to 31 s bounded the step to >= 3.1e-5: 23 CPU-s, 448 MB); sim.fine_step = 1e-4 with a field run of
-# MAX_SIM_STEPS: 15 CPU-s, 336 MB; ``analyze`` (the 256-run campaign included) with a field run
+# runs of up to 31 s bounded the step to >= 3.1e-5: 23 CPU-s, 448 MB); sim.fine_step = 1e-4
+# with a field run of MAX_SIM_STEPS: 15 CPU-s, 336 MB; ``analyze`` (the 256-run campaign included) with a field run
 # of MAX_SIM_STEPS at the shipped step: 56 CPU-s, 473 MB (before these bounds: current.sample_time
 # = 1e-4 took 1.6 GB, a field run of 4,000,000 steps 562 s and 1.1 GB).
 # ``worst_case_work()`` states the bounds; benchmarks/bench_extremes.py times the worst cases.
@@ -114,7 +114,8 @@ MAX_BASELINE_BYTES = 64 << 20
 MAX_OVERRIDE_CHARS = 4096
 
 LIMITS = {"MAX_GRID_POINTS": MAX_GRID_POINTS, "MAX_DELAY_SAMPLES": MAX_DELAY_SAMPLES,
-          "MAX_SIM_STEPS": MAX_SIM_STEPS, "MAX_CAMPAIGN_STEPS": MAX_CAMPAIGN_STEPS, "MAX_LIST_LENGTH": MAX_LIST_LENGTH, "MAX_PATH_LENGTH": MAX_PATH_LENGTH,
+          "MAX_SIM_STEPS": MAX_SIM_STEPS, "MAX_CAMPAIGN_STEPS": MAX_CAMPAIGN_STEPS,
+          "MAX_LIST_LENGTH": MAX_LIST_LENGTH, "MAX_PATH_LENGTH": MAX_PATH_LENGTH,
           "MAX_CONFIG_BYTES": MAX_CONFIG_BYTES, "MAX_BASELINE_BYTES": MAX_BASELINE_BYTES,
           "MAX_OVERRIDE_CHARS": MAX_OVERRIDE_CHARS}
 
