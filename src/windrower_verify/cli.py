@@ -369,7 +369,7 @@ def _add_sensitivity(p: argparse.ArgumentParser) -> None:
 
 def _add_cache(p: argparse.ArgumentParser) -> None:
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--cache-dir", metavar="DIR", default=None,
+    g.add_argument("--cache-dir", metavar="DIR", default=None, type=_path_arg,
                    help="keep each analysis step's result here, keyed by the config keys it read, the code and "
                         "the environment (default: $WINDROWER_VERIFY_CACHE_DIR, else the user cache directory, "
                         "~/.cache/windrower_verify); a step whose keys kept their values is not computed again")
@@ -388,17 +388,31 @@ def _cache(args):
     from .cache import StepCache
     if directory is not None:
         d = Path(directory)
-        if d.exists() and not d.is_dir():
-            raise UsageError(f"--cache-dir {directory}: not a directory")
-        if not d.exists() and not d.parent.is_dir():
-            raise UsageError(f"--cache-dir {directory}: its parent directory {d.parent} does not exist")
+        shown = directory if len(directory) <= 200 else directory[:197] + "..."
+        try:
+            if d.exists() and not d.is_dir():
+                raise UsageError(f"--cache-dir {shown}: not a directory")
+            if not d.exists() and not d.parent.is_dir():
+                raise UsageError(f"--cache-dir {shown}: its parent directory does not exist")
+        except OSError as exc:   # e.g. a name too long for the file system (issue 26's fuzz harness)
+            raise UsageError(f"--cache-dir {shown}: {exc.strerror or type(exc).__name__}") from None
     return StepCache(directory)
 
 
 def _params(args):
     params = load_config(getattr(args, "config", None), tuple(getattr(args, "set", []) or ()))
     _check_key_use(params, args)
+    _check_work(params, args)
     return params
+
+
+def _check_work(params, args) -> None:
+    """``--runs``, ``--budget``, ``--falsify-budget`` against MAX_CAMPAIGN_STEPS with the
+    configuration's run lengths (config.domains.check_work_arguments), before any work."""
+    from .config.domains import check_work_arguments
+    check_work_arguments(params.get_path, {"--runs": getattr(args, "runs", None),
+                                           "--budget": getattr(args, "budget", None),
+                                           "--falsify-budget": getattr(args, "falsify_budget", None)})
 
 
 def _refuse(command: str, args, options: dict, because: str) -> None:
@@ -516,6 +530,7 @@ def cmd_gate(args) -> int:
     from .gate.waivers import load_waivers
     waivers = load_waivers(getattr(args, "policy", None))   # the shipped policy's without --policy
     _check_key_use(params, args)
+    _check_work(params, args)
     baseline = None
     if getattr(args, "baseline", None) is not None:
         baseline = load_baseline(args.baseline)
