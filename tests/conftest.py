@@ -5,8 +5,20 @@ import pytest
 
 matplotlib.use("Agg")
 os.environ.setdefault("CI", "true")  # no progress output in tests
-# the commands compute every step in tests (the step cache is tested on its own, tests/test_cache.py)
-os.environ["WINDROWER_VERIFY_CACHE"] = "off"
+# One step cache for the session, in a fresh directory removed at its end: the shipped design's
+# steps are computed once (by the ``shipped_results`` fixture) and the commands of the tests,
+# in-process or as subprocesses, reuse every step whose keys kept their values.  That a cached
+# step is byte-identical to a fresh one is tested on every step in tests/test_cache.py; the tests
+# that compare two builds for determinism pass ``--no-cache`` (fresh against the fixture's fresh
+# build).
+import atexit
+import shutil
+import tempfile
+
+_SESSION_CACHE = tempfile.mkdtemp(prefix="wv-test-cache-")
+atexit.register(shutil.rmtree, _SESSION_CACHE, True)
+os.environ["WINDROWER_VERIFY_CACHE_DIR"] = _SESSION_CACHE
+os.environ.pop("WINDROWER_VERIFY_CACHE", None)
 
 
 @pytest.fixture(scope="session")
@@ -29,9 +41,10 @@ def write(tmp_path):
 def shipped_results():
     """The full results document of the shipped design, built once per test session.
     Tests must not modify it (deep-copy first)."""
+    from windrower_verify.cache import StepCache
     from windrower_verify.config import default_params
     from windrower_verify.results import build_results
-    return build_results(default_params())
+    return build_results(default_params(), cache=StepCache(_SESSION_CACHE))
 
 
 @pytest.fixture(scope="session")

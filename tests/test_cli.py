@@ -7,10 +7,11 @@ from windrower_verify.cli import main
 
 def test_analyze_json_is_deterministic_and_complete(tmp_path, capsys, shipped_results):
     """Two builds of the same inputs give the same bytes: the command's document against the
-    session's (built earlier in this process by results.build_results)."""
+    session's (built earlier in this process by results.build_results); ``--no-cache``: a fresh
+    build against the fixture's, which filled the session's step cache."""
     from windrower_verify.results import dumps
     a = tmp_path / "a.json"
-    assert main(["analyze", "--json", str(a)]) == 0
+    assert main(["analyze", "--no-cache", "--json", str(a)]) == 0
     cap = capsys.readouterr()
     out = cap.out
     # stderr is not a terminal here: timestamped stage lines, so a CI log never looks hung
