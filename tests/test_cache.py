@@ -5,6 +5,7 @@ import json
 
 import pytest
 
+from windrower_verify import cache as cache_mod
 from windrower_verify.cache import StepCache, TracedParams, Tracer
 from windrower_verify.config import default_params, load_config
 from windrower_verify.environment import RUN_KEYS

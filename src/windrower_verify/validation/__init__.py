@@ -1267,7 +1267,11 @@ def measured_mismatch_oscillation(params: Params, shift: float) -> dict:
     n = int(round(MISMATCH_HOLD_S / tc))
     r = cascade.run_batch(p, "cylinder", np.full(n, 5.0),
                           overrides_rows={"IDEAL_CURRENT": 1.0, "INV_SHIFT_A": shift, "INV_SHIFT_B": shift})
-    return _hold_measure(r["y"][0], tc, LC_MIN_AMPLITUDE_MM)
+    m = _hold_measure(r["y"][0], tc, LC_MIN_AMPLITUDE_MM)
+    t = np.arange(n) * tc
+    m["record"] = run_oscillation(f"5 mm hold, crack {'over' if shift > 0 else 'under'}estimated by {abs(shift):.3g} A",
+                                  t, {"cylinder": (r["y"][0], 5.0)}, (t[-1] / 2, t[-1]), gated=False)
+    return m
 
 
 def _finding(predicted: bool, measured: bool) -> str:
@@ -1294,7 +1298,7 @@ def inversion_mismatch_entry(runs: Runs):
     from ..analysis.limit_cycles import inversion_mismatch
     params = runs.params
     p = mismatch_params(params)
-    ana, sim, found = [], [], []
+    ana, sim, found, records = [], [], [], []
     for shift in mismatch_shifts(params):
         lc = inversion_mismatch(p, shift)
         m = runs.get(("lc-mismatch", shift), lambda s=shift: measured_mismatch_oscillation(params, s))
@@ -1303,12 +1307,14 @@ def inversion_mismatch_entry(runs: Runs):
                                  if lc.exists else "no limit cycle"))
         sim.append(f"{tag}: {_sim_text(m, 'mm', 4)}")
         found.append(_finding(lc.exists, m["sustained"]))
+        records.append(m["record"])
     e = _entry("LC-INVERSION-MISMATCH", "describing function: " + "; ".join(ana), "; ".join(sim), _worst(found),
                "one-sided: the analysis may not miss an oscillation the implementation shows; the inversion's cracking "
                "currents to P set the declared spread (montecarlo.cracking_current_rel_uncertainty of "
                "cylinder.valve.i_ap) above and below the valve's; 5 mm hold, branch 1 only, current loop ideal, valve "
                f"linear, no quantisation, dither off, {MISMATCH_HOLD_S:g} s; 'sustained' = above {LC_MIN_AMPLITUDE_MM:g} "
-               f"mm and not decaying. {inversion_mismatch(p, mismatch_shifts(params)[0]).method}.")
+               f"mm and not decaying. {inversion_mismatch(p, mismatch_shifts(params)[0]).method}.",
+               oscillation=records[0])
     return replace(e, keys=("cylinder.branch1.kcp", "cylinder.branch1.zero", "cylinder.branch1.pole",
                             "cylinder.plant.ka1", "cylinder.sample_time", "cylinder.valve.i_ap",
                             "cylinder.valve.i_ap_max", "cylinder.valve.uc_max",
@@ -1335,7 +1341,11 @@ def measured_velocity_oscillation(params: Params) -> dict:
     v0 = aw_speed(params)
     y0 = v0 / float(p.sim.vehicle.speed_per_mm)
     r = cascade.run_batch(p, "velocity", np.full(n, v0), init=np.array([[y0, v0]]))
-    return _hold_measure(r["v"][0], tc, LC_MIN_AMPLITUDE_KMH)
+    m = _hold_measure(r["v"][0], tc, LC_MIN_AMPLITUDE_KMH)
+    t = np.arange(n) * tc
+    m["record"] = run_oscillation(f"speed hold at {v0:.4g} km/h", t, {"velocity": (r["v"][0], v0)},
+                                  (t[-1] / 2, t[-1]), gated=False)
+    return m
 
 
 def velocity_antiwindup_entry(runs: Runs):
@@ -1360,7 +1370,8 @@ def velocity_antiwindup_entry(runs: Runs):
                f"one-sided: the analysis may not miss an oscillation the implementation shows; hold at {speed:.4g} km/h "
                f"(the velocity output at {AW_HOLD_FRACTION:g} of velocity.u_max), the whole implementation with the "
                f"real current loop, switching, dither, quantisation and spring load off, kb1 = ka1, {AW_HOLD_S:g} s; "
-               f"'sustained' = above {LC_MIN_AMPLITUDE_KMH:g} km/h and not decaying. {lc.method}.")
+               f"'sustained' = above {LC_MIN_AMPLITUDE_KMH:g} km/h and not decaying. {lc.method}.",
+               oscillation=m["record"])
     return replace(e, keys=("velocity.kp", "velocity.tau_i", "velocity.tau_d", "velocity.u_min", "velocity.u_max",
                             "velocity.sample_time", "velocity.input_unit_mm", "sim.vehicle.can_delay",
                             "sim.vehicle.speed_per_mm", "sim.vehicle.drive_time_constant"))
