@@ -159,6 +159,24 @@ def test_expression_grammar_refuses_code():
         certcheck.parse("2**10000")
 
 
+def test_valve_regions_are_proved_only_with_a_certificate_the_checker_accepts(shipped_results):
+    """The valve regions' verdicts (Sec. 2.5, Fig. 10: exact Jury intervals and a sympy Lyapunov
+    argument) carry no certificate that ``certify`` re-checks, so the sign-off lists them as
+    evidence, not as proved; a document whose checker held ``regions.NAME`` would list it as proved."""
+    from windrower_verify.report import signoff
+    regions = sorted(n for n, r in shipped_results["regions"].items() if r.get("verdict"))
+    assert regions
+    proved, numeric = signoff._proved(shipped_results)
+    assert not any(i["what"].startswith("valve region") for i in proved)
+    assert {i["what"].split(":")[0] for i in numeric if i["what"].startswith("valve region")} == \
+        {f"valve region {n}" for n in regions}
+    doc = copy.deepcopy(shipped_results)
+    doc["certification"]["holds"] = list(doc["certification"]["holds"]) + [f"regions.{regions[0]}"]
+    proved, _ = signoff._proved(doc)
+    assert [i["what"].split(":")[0] for i in proved if i["what"].startswith("valve region")] == \
+        [f"valve region {regions[0]}"]
+
+
 def test_results_carry_what_the_checker_accepts_and_signoff_reads_it(shipped_results):
     """results["certification"] is the checker's verdict on the document's certificates; the
     sign-off's proved list follows it: a loop whose certificate is not accepted moves to the

@@ -405,8 +405,13 @@ def _proved(results: Mapping) -> tuple[list[dict], list[dict]]:
     for name, r in sorted((results.get("regions") or {}).items()):
         if isinstance(r, Mapping) and r.get("verdict"):
             arg = str(r.get("argument", ""))
-            proved.append({"what": f"valve region {name}: {r.get('verdict')}",
-                           "how": arg if len(arg) <= 240 else arg[:arg.rfind(" ", 0, 240)] + " …", "href": "#regions"})
+            arg = arg if len(arg) <= 240 else arg[:arg.rfind(" ", 0, 240)] + " …"
+            if accepted(f"regions.{name}"):
+                proved.append({"what": f"valve region {name}: {r.get('verdict')}", "how": arg, "href": "#regions"})
+            else:   # an exact argument of the analysis that the certificate checker does not re-verify
+                numeric.append({"what": f"valve region {name}: {r.get('verdict')} (exact in the analysis; no "
+                                        "certificate that `certify` re-checks, so not listed as proved)",
+                                "how": arg, "href": "#regions"})
     lmi = results.get("lmi")
     if isinstance(lmi, Mapping) and lmi:
         ex = lmi.get("exact_check") or {}
